@@ -1,0 +1,303 @@
+//! The CPU backend: every stage as a rayon loop over particles. It is the reference the GPU
+//! backends are tested against, so it is written for clarity first; each particle's sums run
+//! over its neighbours in grid order, so results do not depend on the thread count.
+
+use super::{Backend, Extremes};
+use crate::params::SimParams;
+use crate::particles::{BoundaryParticles, FluidParticles};
+use crate::sph::grid::{self, CellIndex};
+use crate::sph::{eos, forces, kernel};
+use glam::{Vec3, Vec3A};
+use rayon::prelude::*;
+
+/// The rayon backend.
+#[derive(Debug, Default, Clone)]
+pub struct CpuBackend;
+
+/// Fluid and boundary arrays in host memory, each ordered by its grid.
+#[derive(Debug, Clone, Default)]
+pub struct CpuState {
+    pos: Vec<Vec3A>,
+    vel: Vec<Vec3A>,
+    acc: Vec<Vec3A>,
+    density: Vec<f32>,
+    pressure: Vec<f32>,
+    fluid_index: CellIndex,
+    b_pos: Vec<Vec3A>,
+    b_vel: Vec<Vec3A>,
+    b_psi: Vec<f32>,
+    b_body: Vec<u32>,
+    b_local: Vec<Vec3A>,
+    boundary_index: CellIndex,
+}
+
+fn to_a(v: &[Vec3]) -> Vec<Vec3A> {
+    v.iter().map(|&x| x.into()).collect()
+}
+
+fn from_a(v: &[Vec3A]) -> Vec<Vec3> {
+    v.iter().map(|&x| x.into()).collect()
+}
+
+impl Backend for CpuBackend {
+    type State = CpuState;
+
+    fn name(&self) -> &'static str {
+        "cpu"
+    }
+
+    fn device(&self) -> String {
+        format!("CPU, {} rayon threads", rayon::current_num_threads())
+    }
+
+    fn create(
+        &self,
+        params: &SimParams,
+        fluid: &FluidParticles,
+        boundary: &BoundaryParticles,
+        capacity: usize,
+    ) -> anyhow::Result<CpuState> {
+        let mut s = CpuState {
+            pos: to_a(&fluid.position),
+            vel: to_a(&fluid.velocity),
+            acc: to_a(&fluid.acceleration),
+            density: fluid.density.clone(),
+            pressure: fluid.pressure.clone(),
+            b_pos: to_a(&boundary.position),
+            b_vel: to_a(&boundary.velocity),
+            b_psi: boundary.psi.clone(),
+            b_body: boundary.body.clone(),
+            b_local: to_a(&boundary.local),
+            ..Default::default()
+        };
+        for v in [&mut s.pos, &mut s.vel, &mut s.acc] {
+            v.reserve(capacity.saturating_sub(fluid.len()));
+        }
+        self.sort_boundary(&mut s, params)?;
+        self.sort_fluid(&mut s, params)?;
+        Ok(s)
+    }
+
+    fn download_fluid(&self, s: &CpuState) -> anyhow::Result<FluidParticles> {
+        Ok(FluidParticles {
+            position: from_a(&s.pos),
+            velocity: from_a(&s.vel),
+            acceleration: from_a(&s.acc),
+            density: s.density.clone(),
+            pressure: s.pressure.clone(),
+        })
+    }
+
+    fn download_boundary(&self, s: &CpuState) -> anyhow::Result<BoundaryParticles> {
+        Ok(BoundaryParticles {
+            position: from_a(&s.b_pos),
+            velocity: from_a(&s.b_vel),
+            psi: s.b_psi.clone(),
+            body: s.b_body.clone(),
+            local: from_a(&s.b_local),
+        })
+    }
+
+    fn append_fluid(
+        &self,
+        s: &mut CpuState,
+        _params: &SimParams,
+        new: &FluidParticles,
+    ) -> anyhow::Result<()> {
+        s.pos.extend(new.position.iter().map(|&x| Vec3A::from(x)));
+        s.vel.extend(new.velocity.iter().map(|&x| Vec3A::from(x)));
+        s.acc
+            .extend(new.acceleration.iter().map(|&x| Vec3A::from(x)));
+        s.density.extend_from_slice(&new.density);
+        s.pressure.extend_from_slice(&new.pressure);
+        Ok(())
+    }
+
+    fn move_bodies(
+        &self,
+        s: &mut CpuState,
+        _params: &SimParams,
+        poses: &[(Vec3, Vec3)],
+    ) -> anyhow::Result<()> {
+        s.b_pos
+            .par_iter_mut()
+            .zip(s.b_vel.par_iter_mut())
+            .zip(s.b_body.par_iter().zip(s.b_local.par_iter()))
+            .for_each(|((x, v), (&body, &local))| {
+                if body > 0 {
+                    let (c, u) = poses[body as usize - 1];
+                    *x = Vec3A::from(c) + local;
+                    *v = u.into();
+                }
+            });
+        Ok(())
+    }
+
+    fn sort_fluid(&self, s: &mut CpuState, params: &SimParams) -> anyhow::Result<()> {
+        let index = grid::counting_sort(&params.grid(), &s.pos);
+        grid::permute(&mut s.pos, &index.order);
+        grid::permute(&mut s.vel, &index.order);
+        grid::permute(&mut s.acc, &index.order);
+        grid::permute(&mut s.density, &index.order);
+        grid::permute(&mut s.pressure, &index.order);
+        s.fluid_index = index;
+        Ok(())
+    }
+
+    fn sort_boundary(&self, s: &mut CpuState, params: &SimParams) -> anyhow::Result<()> {
+        let index = grid::counting_sort(&params.grid(), &s.b_pos);
+        grid::permute(&mut s.b_pos, &index.order);
+        grid::permute(&mut s.b_vel, &index.order);
+        grid::permute(&mut s.b_psi, &index.order);
+        grid::permute(&mut s.b_body, &index.order);
+        grid::permute(&mut s.b_local, &index.order);
+        s.boundary_index = index;
+        Ok(())
+    }
+
+    fn density(&self, s: &mut CpuState, p: &SimParams) -> anyhow::Result<()> {
+        let spec = p.grid();
+        let h = p.h;
+        let (pos, fi, bpos, bi, bpsi) = (
+            &s.pos,
+            &s.fluid_index,
+            &s.b_pos,
+            &s.boundary_index,
+            &s.b_psi,
+        );
+        s.density
+            .par_iter_mut()
+            .zip(s.pressure.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, (rho, pr))| {
+                let x_i = pos[i];
+                let mut fluid = 0.0;
+                grid::for_each_neighbour(&spec, fi, pos, x_i, h, |_, _, r| {
+                    fluid += kernel::w(r, h)
+                });
+                let mut wall = 0.0;
+                grid::for_each_neighbour(&spec, bi, bpos, x_i, h, |b, _, r| {
+                    wall += bpsi[b] * kernel::w(r, h)
+                });
+                *rho = p.mass * fluid + wall;
+                *pr = eos::pressure(*rho, p.rest_density, p.stiffness, p.gamma);
+            });
+        Ok(())
+    }
+
+    fn forces(&self, s: &mut CpuState, p: &SimParams) -> anyhow::Result<()> {
+        let spec = p.grid();
+        let h = p.h;
+        let g = Vec3A::from(p.gravity());
+        let s_ref = &*s;
+        let acc: Vec<Vec3A> = (0..s.pos.len())
+            .into_par_iter()
+            .map(|i| {
+                let (x_i, v_i, rho_i) = (s_ref.pos[i], s_ref.vel[i], s_ref.density[i]);
+                let pi_rho2 = s_ref.pressure[i] / (rho_i * rho_i);
+                let mut a = g;
+                grid::for_each_neighbour(
+                    &spec,
+                    &s_ref.fluid_index,
+                    &s_ref.pos,
+                    x_i,
+                    h,
+                    |j, d, _| {
+                        if j != i {
+                            let rho_j = s_ref.density[j];
+                            let pj_rho2 = s_ref.pressure[j] / (rho_j * rho_j);
+                            let visc = forces::artificial_viscosity(
+                                v_i - s_ref.vel[j],
+                                d,
+                                rho_i,
+                                rho_j,
+                                h,
+                                p.viscosity,
+                                p.sound_speed,
+                            );
+                            a += forces::fluid_pair(p.mass, pi_rho2, pj_rho2, visc, d, h);
+                        }
+                    },
+                );
+                grid::for_each_neighbour(
+                    &spec,
+                    &s_ref.boundary_index,
+                    &s_ref.b_pos,
+                    x_i,
+                    h,
+                    |b, d, _| {
+                        let visc = forces::artificial_viscosity(
+                            v_i - s_ref.b_vel[b],
+                            d,
+                            rho_i,
+                            p.rest_density,
+                            h,
+                            p.boundary_viscosity,
+                            p.sound_speed,
+                        );
+                        a += forces::boundary_pair(s_ref.b_psi[b], pi_rho2, visc, d, h);
+                    },
+                );
+                a
+            })
+            .collect();
+        s.acc = acc;
+        Ok(())
+    }
+
+    fn kick_drift(
+        &self,
+        s: &mut CpuState,
+        _p: &SimParams,
+        kick: f32,
+        drift: f32,
+    ) -> anyhow::Result<()> {
+        s.pos
+            .par_iter_mut()
+            .zip(s.vel.par_iter_mut())
+            .zip(s.acc.par_iter())
+            .for_each(|((x, v), a)| {
+                *v += *a * kick;
+                *x += *v * drift;
+            });
+        Ok(())
+    }
+
+    fn extremes(&self, s: &CpuState, _p: &SimParams) -> anyhow::Result<Extremes> {
+        let n = s.pos.len();
+        let (max_speed, fastest) = (0..n)
+            .into_par_iter()
+            .map(|i| (s.vel[i].length(), i as u32))
+            .reduce(
+                || (0.0, 0),
+                |a, b| {
+                    if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) {
+                        b
+                    } else {
+                        a
+                    }
+                },
+            );
+        let max_acceleration = s
+            .acc
+            .par_iter()
+            .map(|a| a.length())
+            .reduce(|| 0.0, f32::max);
+        let first_non_finite = (0..n)
+            .into_par_iter()
+            .find_first(|&i| {
+                !(s.pos[i].is_finite() && s.vel[i].is_finite() && s.acc[i].is_finite())
+            })
+            .map(|i| i as u32);
+        Ok(Extremes {
+            max_speed,
+            max_acceleration,
+            first_non_finite,
+            fastest,
+        })
+    }
+
+    fn sync(&self) -> anyhow::Result<()> {
+        Ok(())
+    }
+}

@@ -1,0 +1,99 @@
+//! The `Backend` trait: the stages of one time step, each enqueued on state that stays
+//! resident on the backend between steps. Data reaches the host only through the explicit
+//! downloads. The stage order is written once, in [`crate::sim`]; backends implement stages.
+//!
+//! | backend | feature | where it runs |
+//! |---|---|---|
+//! | [`cpu::CpuBackend`] | always | rayon threads; the reference the others are tested against |
+
+pub mod cpu;
+
+use crate::params::SimParams;
+use crate::particles::{BoundaryParticles, FluidParticles};
+use glam::Vec3;
+
+/// Extremes of the fluid state, reduced on the backend after each step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Extremes {
+    /// Largest particle speed (m/s).
+    pub max_speed: f32,
+    /// Largest acceleration magnitude (m/s^2).
+    pub max_acceleration: f32,
+    /// The lowest index of a particle whose position, velocity or acceleration is not finite.
+    pub first_non_finite: Option<u32>,
+    /// The index of the fastest particle.
+    pub fastest: u32,
+}
+
+/// A compute backend running the stages of weakly compressible SPH.
+pub trait Backend {
+    /// The run's state as the backend holds it (host vectors, device buffers).
+    type State;
+
+    /// Short name used on the command line (`cpu`, `wgpu`, `cuda`).
+    fn name(&self) -> &'static str;
+
+    /// The device, in words.
+    fn device(&self) -> String;
+
+    /// Uploads an initial state with room for `capacity` fluid particles.
+    fn create(
+        &self,
+        params: &SimParams,
+        fluid: &FluidParticles,
+        boundary: &BoundaryParticles,
+        capacity: usize,
+    ) -> anyhow::Result<Self::State>;
+
+    /// Copies the fluid particles to the host, in the backend's current order.
+    fn download_fluid(&self, state: &Self::State) -> anyhow::Result<FluidParticles>;
+
+    /// Copies the boundary particles to the host, in the backend's current order.
+    fn download_boundary(&self, state: &Self::State) -> anyhow::Result<BoundaryParticles>;
+
+    /// Appends fluid particles (an emitter's inflow); `params.n_fluid` is the count before.
+    fn append_fluid(
+        &self,
+        state: &mut Self::State,
+        params: &SimParams,
+        new: &FluidParticles,
+    ) -> anyhow::Result<()>;
+
+    /// Places each moving body's particles at `centre + local` with the body's velocity;
+    /// `poses[k]` is (centre, velocity) of body k + 1.
+    fn move_bodies(
+        &self,
+        state: &mut Self::State,
+        params: &SimParams,
+        poses: &[(Vec3, Vec3)],
+    ) -> anyhow::Result<()>;
+
+    /// Counting sort of the fluid particles by cell, every fluid field reordered.
+    fn sort_fluid(&self, state: &mut Self::State, params: &SimParams) -> anyhow::Result<()>;
+
+    /// Counting sort of the boundary particles by cell, every boundary field reordered.
+    fn sort_boundary(&self, state: &mut Self::State, params: &SimParams) -> anyhow::Result<()>;
+
+    /// SPH density (paper Eq. 3 with phi = rho) from fluid and boundary neighbours, then the
+    /// Tait pressure.
+    fn density(&self, state: &mut Self::State, params: &SimParams) -> anyhow::Result<()>;
+
+    /// Acceleration: gravity, pressure and viscosity from fluid and boundary neighbours
+    /// (paper Eq. 2).
+    fn forces(&self, state: &mut Self::State, params: &SimParams) -> anyhow::Result<()>;
+
+    /// Leapfrog update: v += a * kick, then x += v * drift.
+    fn kick_drift(
+        &self,
+        state: &mut Self::State,
+        params: &SimParams,
+        kick: f32,
+        drift: f32,
+    ) -> anyhow::Result<()>;
+
+    /// Reduces the fluid state to its extremes (one small download).
+    fn extremes(&self, state: &Self::State, params: &SimParams) -> anyhow::Result<Extremes>;
+
+    /// Waits until all enqueued work has finished.
+    fn sync(&self) -> anyhow::Result<()>;
+}

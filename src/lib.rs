@@ -1,0 +1,22 @@
+//! # wavesph
+//!
+//! Weakly compressible SPH with the particle wavelet turbulence of Fujisawa et al., "A Fast
+//! Simulation Method Using SPH and Wavelet for Sub-Particle-Scale Turbulent Flow", on
+//! backends that run side by side behind one [`backend::Backend`] trait.
+//!
+//! ```text
+//! scene.toml --Scene::load--> setup::build --Backend::create--> Simulation::step ...
+//!   step: kick+drift | bodies | emit | sort (grid) | density | forces | kick | reduce
+//! ```
+//!
+//! | feature | backend | needs |
+//! |---|---|---|
+//! | (always) | `cpu` (rayon) | nothing |
+
+pub mod backend;
+pub mod params;
+pub mod particles;
+pub mod scene;
+pub mod setup;
+pub mod sim;
+pub mod sph;

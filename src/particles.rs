@@ -1,0 +1,94 @@
+//! Host copies of the particle state: what backends upload from and download to, what
+//! checkpoints hold and what output writers read. Structure of arrays.
+
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+
+/// Fluid particles (SPH particles, level 0 of the paper).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct FluidParticles {
+    /// Positions (m).
+    pub position: Vec<Vec3>,
+    /// Velocities (m/s).
+    pub velocity: Vec<Vec3>,
+    /// Accelerations of the last force evaluation (m/s^2), needed by the leapfrog's first kick.
+    pub acceleration: Vec<Vec3>,
+    /// SPH densities (kg/m^3).
+    pub density: Vec<f32>,
+    /// Pressures (Pa).
+    pub pressure: Vec<f32>,
+}
+
+impl FluidParticles {
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.position.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.position.is_empty()
+    }
+
+    /// Particles at `position` with `velocity`, at rest density, no force yet.
+    pub fn at_rest(position: Vec<Vec3>, velocity: Vec<Vec3>, rest_density: f32) -> Self {
+        let n = position.len();
+        Self {
+            position,
+            velocity,
+            acceleration: vec![Vec3::ZERO; n],
+            density: vec![rest_density; n],
+            pressure: vec![0.0; n],
+        }
+    }
+
+    /// Appends all of `other`.
+    pub fn extend(&mut self, other: &FluidParticles) {
+        self.position.extend_from_slice(&other.position);
+        self.velocity.extend_from_slice(&other.velocity);
+        self.acceleration.extend_from_slice(&other.acceleration);
+        self.density.extend_from_slice(&other.density);
+        self.pressure.extend_from_slice(&other.pressure);
+    }
+
+    /// Total kinetic energy for particles of mass `m` (J).
+    pub fn kinetic_energy(&self, m: f32) -> f64 {
+        self.velocity
+            .iter()
+            .map(|v| 0.5 * m as f64 * v.length_squared() as f64)
+            .sum()
+    }
+
+    /// Largest speed (m/s).
+    pub fn max_speed(&self) -> f32 {
+        self.velocity.iter().map(|v| v.length()).fold(0.0, f32::max)
+    }
+}
+
+/// Boundary particles (Akinci et al. 2012): one layer sampling every solid surface.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct BoundaryParticles {
+    /// Positions (m).
+    pub position: Vec<Vec3>,
+    /// Velocities of the surface they sample (m/s).
+    pub velocity: Vec<Vec3>,
+    /// Psi_b = rho_0 V_b, with V_b = 1 / sum_k W(x_b - x_k) over the same body's particles
+    /// (Akinci et al. 2012, Eq. 4-5) (kg).
+    pub psi: Vec<f32>,
+    /// The body each belongs to: 0 for static geometry, k >= 1 for moving body k - 1.
+    pub body: Vec<u32>,
+    /// Offset from the body's centre (m), for moving bodies.
+    pub local: Vec<Vec3>,
+}
+
+impl BoundaryParticles {
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.position.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.position.is_empty()
+    }
+}

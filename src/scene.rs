@@ -1,0 +1,616 @@
+//! The scene file: a TOML description of the domain, the fluid, its sources, the boundaries,
+//! the solver parameters and the output. Parsing rejects unknown keys and wrong types (with the
+//! key's path); [`Scene::validate`] rejects impossible values before a run starts, naming the
+//! key and the problem.
+
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// A scene error: the file, the key path and what is wrong with it.
+#[derive(Debug, thiserror::Error)]
+#[error("{file}: {key}: {problem}")]
+pub struct SceneError {
+    /// The scene file, as given.
+    pub file: String,
+    /// The dotted path of the offending key (`boundary[2].radius`), or `-` for the whole file.
+    pub key: String,
+    /// What is wrong.
+    pub problem: String,
+}
+
+/// A whole scene, as read from its TOML file.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// A short human-readable name.
+    #[serde(default)]
+    pub name: String,
+    /// The simulation domain: the neighbour grid covers it, and no particle may leave it.
+    pub domain: Domain,
+    /// Particle resolution and fluid material.
+    pub particles: ParticleSpec,
+    /// Time stepping and forces.
+    #[serde(default)]
+    pub solver: Solver,
+    /// Fluid blocks present at t = 0.
+    #[serde(default)]
+    pub fluid: Vec<FluidBlock>,
+    /// Inflow sources that add particles over time.
+    #[serde(default)]
+    pub emitter: Vec<Emitter>,
+    /// Solid boundaries, sampled as boundary particles (Akinci et al. 2012).
+    #[serde(default)]
+    pub boundary: Vec<Boundary>,
+    /// What the run writes.
+    #[serde(default)]
+    pub output: Output,
+    /// The folder relative paths in the scene (terrain images) are read from.
+    #[serde(skip)]
+    pub base_dir: PathBuf,
+}
+
+/// The axis-aligned simulation domain.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Domain {
+    /// Lower corner (m).
+    pub min: [f32; 3],
+    /// Upper corner (m).
+    pub max: [f32; 3],
+}
+
+/// Resolution and material of the fluid.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParticleSpec {
+    /// Initial particle spacing dp (m).
+    pub spacing: f32,
+    /// Kernel support radius in spacings (h = support * dp); 2 gives about 30 neighbours.
+    #[serde(default = "default_support")]
+    pub support: f32,
+    /// Rest density rho_0 (kg/m^3).
+    #[serde(default = "default_rest_density")]
+    pub rest_density: f32,
+}
+
+fn default_support() -> f32 {
+    2.0
+}
+fn default_rest_density() -> f32 {
+    1000.0
+}
+
+/// Time stepping and force parameters of weakly compressible SPH (Becker & Teschner 2007).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Solver {
+    /// Gravity (m/s^2).
+    pub gravity: [f32; 3],
+    /// Monaghan's artificial viscosity alpha between fluid particles.
+    pub viscosity: f32,
+    /// Artificial viscosity alpha against boundary particles (wall friction).
+    pub boundary_viscosity: f32,
+    /// Numerical speed of sound c_0 (m/s); 0 picks 10x the largest expected speed.
+    pub sound_speed: f32,
+    /// Tait exponent gamma.
+    pub gamma: f32,
+    /// CFL number for dt <= cfl * h / (c_0 + v_max).
+    pub cfl: f32,
+    /// Upper bound on the time step (s).
+    pub max_dt: f32,
+    /// A run stops as exploded when a particle is faster than this (m/s); 0 uses c_0.
+    pub max_speed: f32,
+    /// Particle capacity for emitters; 0 means the initial count plus what emitters can add.
+    pub max_particles: usize,
+}
+
+impl Default for Solver {
+    fn default() -> Self {
+        Self {
+            gravity: [0.0, -9.81, 0.0],
+            viscosity: 0.05,
+            boundary_viscosity: 0.0,
+            sound_speed: 0.0,
+            gamma: 7.0,
+            cfl: 0.4,
+            max_dt: 2.0e-3,
+            max_speed: 0.0,
+            max_particles: 0,
+        }
+    }
+}
+
+/// A box of fluid filled on a cubic lattice of the particle spacing at t = 0.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FluidBlock {
+    /// Lower corner (m).
+    pub min: [f32; 3],
+    /// Upper corner (m).
+    pub max: [f32; 3],
+    /// Initial velocity (m/s).
+    #[serde(default)]
+    pub velocity: [f32; 3],
+}
+
+/// A rectangular inflow: layers of particles leave it with its velocity until `max_count`
+/// particles have been emitted or `stop` is reached.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Emitter {
+    /// Centre of the inflow rectangle (m).
+    pub center: [f32; 3],
+    /// Inflow velocity (m/s); the rectangle is perpendicular to it.
+    pub velocity: [f32; 3],
+    /// Width and height of the rectangle (m).
+    pub size: [f32; 2],
+    /// Time the inflow starts (s).
+    #[serde(default)]
+    pub start: f32,
+    /// Time the inflow stops (s); absent means never.
+    #[serde(default)]
+    pub stop: Option<f32>,
+    /// Most particles this emitter adds.
+    pub max_count: usize,
+}
+
+/// A solid boundary, sampled as one layer of boundary particles.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum Boundary {
+    /// The walls of an axis-aligned box, the fluid inside.
+    Box {
+        /// Lower corner (m).
+        min: [f32; 3],
+        /// Upper corner (m).
+        max: [f32; 3],
+        /// Leave the top face (largest y) open.
+        #[serde(default = "yes")]
+        open_top: bool,
+    },
+    /// A finite rectangle through `point` with normal `normal`.
+    Plane {
+        /// A point of the plane, the rectangle's centre (m).
+        point: [f32; 3],
+        /// The plane's normal.
+        normal: [f32; 3],
+        /// Width and height of the rectangle (m).
+        size: [f32; 2],
+    },
+    /// A fixed sphere.
+    Sphere {
+        /// Centre (m).
+        center: [f32; 3],
+        /// Radius (m).
+        radius: f32,
+    },
+    /// A height field y = f(x, z) over a rectangle, from an expression or a greyscale PNG.
+    Terrain {
+        /// Lower (x, z) corner of the rectangle (m).
+        min: [f32; 2],
+        /// Upper (x, z) corner of the rectangle (m).
+        max: [f32; 2],
+        /// An expression in `x` and `z` (evalexpr syntax: `math::sin(x)`, `math::exp(-z*z)`).
+        #[serde(default)]
+        height: Option<String>,
+        /// A greyscale PNG: black is `height_range[0]`, white `height_range[1]`; the image's
+        /// x runs along x, its rows along z.
+        #[serde(default)]
+        image: Option<PathBuf>,
+        /// Heights of black and white pixels (m), for `image`.
+        #[serde(default)]
+        height_range: Option<[f32; 2]>,
+    },
+    /// A kinematic sphere moving with a constant velocity or along a piecewise-linear path.
+    MovingSphere {
+        /// Centre at t = 0 (m), when `velocity` is given.
+        #[serde(default)]
+        center: Option<[f32; 3]>,
+        /// Radius (m).
+        radius: f32,
+        /// Constant velocity (m/s).
+        #[serde(default)]
+        velocity: Option<[f32; 3]>,
+        /// Keyframes `[t, x, y, z]`, increasing in t; held at the ends.
+        #[serde(default)]
+        path: Option<Vec<[f32; 4]>>,
+    },
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// What a run writes; the command line can override these.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Output {
+    /// Steps between written frames.
+    pub every: u64,
+    /// Frames between checkpoints.
+    pub checkpoint_every: u64,
+}
+
+impl Default for Output {
+    fn default() -> Self {
+        Self {
+            every: 20,
+            checkpoint_every: 10,
+        }
+    }
+}
+
+/// Bytes of memory one fluid particle needs on the host (state, sort buffers, output copy).
+pub const BYTES_PER_PARTICLE: u64 = 192;
+/// Bytes of memory one cell of the neighbour grid needs (cell start, counts).
+pub const BYTES_PER_CELL: u64 = 12;
+
+impl Scene {
+    /// Reads, parses and validates a scene file.
+    pub fn load(path: &Path) -> Result<Scene, SceneError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| SceneError {
+            file: file.clone(),
+            key: "-".into(),
+            problem: format!("cannot read the scene file: {e}"),
+        })?;
+        let mut scene = Scene::parse(&text, &file)?;
+        scene.base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        scene.validate(&file)?;
+        Ok(scene)
+    }
+
+    /// Parses scene text; `file` names it in errors. Does not validate values.
+    pub fn parse(text: &str, file: &str) -> Result<Scene, SceneError> {
+        let de = toml::Deserializer::parse(text).map_err(|e| SceneError {
+            file: file.into(),
+            key: "-".into(),
+            problem: format!("not valid TOML: {}", e.message()),
+        })?;
+        serde_path_to_error::deserialize(de).map_err(|e| {
+            let key = e.path().to_string();
+            SceneError {
+                file: file.into(),
+                key: if key == "." { "-".into() } else { key },
+                problem: e.into_inner().message().to_string(),
+            }
+        })
+    }
+
+    /// The kernel support radius h = support * spacing (m).
+    pub fn support_radius(&self) -> f32 {
+        self.particles.support * self.particles.spacing
+    }
+
+    /// Checks every value for the problems a run cannot survive: non-finite numbers, negative
+    /// sizes, an empty domain, objects outside it, grids or particle counts beyond memory.
+    pub fn validate(&self, file: &str) -> Result<(), SceneError> {
+        let v = Validator { file };
+        v.vec3("domain.min", self.domain.min)?;
+        v.vec3("domain.max", self.domain.max)?;
+        for k in 0..3 {
+            if self.domain.max[k] <= self.domain.min[k] {
+                return Err(v.err(
+                    "domain",
+                    format!(
+                        "empty domain: max[{k}] = {} is not above min[{k}] = {}",
+                        self.domain.max[k], self.domain.min[k]
+                    ),
+                ));
+            }
+        }
+        v.positive("particles.spacing", self.particles.spacing)?;
+        v.positive("particles.support", self.particles.support)?;
+        if self.particles.support < 1.0 || self.particles.support > 4.0 {
+            return Err(v.err(
+                "particles.support",
+                format!("{} spacings is outside [1, 4]", self.particles.support),
+            ));
+        }
+        v.positive("particles.rest_density", self.particles.rest_density)?;
+        let s = &self.solver;
+        v.vec3("solver.gravity", s.gravity)?;
+        v.non_negative("solver.viscosity", s.viscosity)?;
+        v.non_negative("solver.boundary_viscosity", s.boundary_viscosity)?;
+        v.non_negative("solver.sound_speed", s.sound_speed)?;
+        v.positive("solver.gamma", s.gamma)?;
+        v.positive("solver.cfl", s.cfl)?;
+        if s.cfl > 1.0 {
+            return Err(v.err(
+                "solver.cfl",
+                format!("{} is above 1: the step would be unstable", s.cfl),
+            ));
+        }
+        v.positive("solver.max_dt", s.max_dt)?;
+        v.non_negative("solver.max_speed", s.max_speed)?;
+
+        let h = self.support_radius();
+        let cells: u64 = (0..3)
+            .map(|k| (((self.domain.max[k] - self.domain.min[k]) / h).ceil() as u64).max(1))
+            .product();
+        for (i, b) in self.fluid.iter().enumerate() {
+            let key = format!("fluid[{i}]");
+            v.vec3(&format!("{key}.min"), b.min)?;
+            v.vec3(&format!("{key}.max"), b.max)?;
+            v.vec3(&format!("{key}.velocity"), b.velocity)?;
+            v.non_empty_box(&key, b.min, b.max)?;
+            v.inside(&key, &self.domain, b.min, b.max)?;
+        }
+        for (i, e) in self.emitter.iter().enumerate() {
+            let key = format!("emitter[{i}]");
+            v.vec3(&format!("{key}.center"), e.center)?;
+            v.vec3(&format!("{key}.velocity"), e.velocity)?;
+            if glam::Vec3::from(e.velocity).length() <= 0.0 {
+                return Err(v.err(
+                    &format!("{key}.velocity"),
+                    "an emitter needs a non-zero velocity".into(),
+                ));
+            }
+            v.positive(&format!("{key}.size[0]"), e.size[0])?;
+            v.positive(&format!("{key}.size[1]"), e.size[1])?;
+            v.non_negative(&format!("{key}.start"), e.start)?;
+            if let Some(stop) = e.stop {
+                v.finite(&format!("{key}.stop"), stop)?;
+                if stop <= e.start {
+                    return Err(v.err(
+                        &format!("{key}.stop"),
+                        format!("{stop} is not after start = {}", e.start),
+                    ));
+                }
+            }
+            v.inside(&format!("{key}.center"), &self.domain, e.center, e.center)?;
+        }
+        for (i, b) in self.boundary.iter().enumerate() {
+            self.validate_boundary(&v, &format!("boundary[{i}]"), b)?;
+        }
+        v.positive_int("output.every", self.output.every)?;
+        v.positive_int("output.checkpoint_every", self.output.checkpoint_every)?;
+
+        let fluid_count = crate::setup::initial_fluid_count(self);
+        let capacity = crate::setup::capacity(self, fluid_count);
+        if capacity == 0 {
+            return Err(v.err(
+                "fluid",
+                "the scene has no fluid block and no emitter".into(),
+            ));
+        }
+        if s.max_particles != 0 && s.max_particles < fluid_count {
+            return Err(v.err(
+                "solver.max_particles",
+                format!(
+                    "{} is below the {fluid_count} particles of the fluid blocks",
+                    s.max_particles
+                ),
+            ));
+        }
+        let need = capacity as u64 * BYTES_PER_PARTICLE + cells * BYTES_PER_CELL;
+        let have = available_memory();
+        if need > have {
+            return Err(v.err(
+                "particles.spacing",
+                format!(
+                    "{capacity} particles on a grid of {cells} cells need about {} MiB, more than the {} MiB of memory available",
+                    need >> 20,
+                    have >> 20
+                ),
+            ));
+        }
+        if cells > u32::MAX as u64 / 2 {
+            return Err(v.err(
+                "domain",
+                format!("the neighbour grid would have {cells} cells"),
+            ));
+        }
+        Ok(())
+    }
+
+    fn validate_boundary(&self, v: &Validator, key: &str, b: &Boundary) -> Result<(), SceneError> {
+        match b {
+            Boundary::Box { min, max, .. } => {
+                v.vec3(&format!("{key}.min"), *min)?;
+                v.vec3(&format!("{key}.max"), *max)?;
+                v.non_empty_box(key, *min, *max)?;
+                v.inside(key, &self.domain, *min, *max)
+            }
+            Boundary::Plane {
+                point,
+                normal,
+                size,
+            } => {
+                v.vec3(&format!("{key}.point"), *point)?;
+                v.vec3(&format!("{key}.normal"), *normal)?;
+                if glam::Vec3::from(*normal).length() < 1e-6 {
+                    return Err(v.err(
+                        &format!("{key}.normal"),
+                        "the normal has zero length".into(),
+                    ));
+                }
+                v.positive(&format!("{key}.size[0]"), size[0])?;
+                v.positive(&format!("{key}.size[1]"), size[1])
+            }
+            Boundary::Sphere { center, radius } => {
+                v.vec3(&format!("{key}.center"), *center)?;
+                v.positive(&format!("{key}.radius"), *radius)
+            }
+            Boundary::Terrain {
+                min,
+                max,
+                height,
+                image,
+                height_range,
+            } => {
+                for k in 0..2 {
+                    v.finite(&format!("{key}.min[{k}]"), min[k])?;
+                    v.finite(&format!("{key}.max[{k}]"), max[k])?;
+                    if max[k] <= min[k] {
+                        return Err(v.err(
+                            key,
+                            format!("empty rectangle: max[{k}] is not above min[{k}]"),
+                        ));
+                    }
+                }
+                match (height, image) {
+                    (Some(_), Some(_)) => {
+                        Err(v.err(key, "give either `height` or `image`, not both".into()))
+                    }
+                    (None, None) => Err(v.err(
+                        key,
+                        "a terrain needs `height` (an expression) or `image` (a PNG)".into(),
+                    )),
+                    (Some(expr), None) => {
+                        crate::setup::HeightField::from_expression(expr, *min, *max)
+                            .map(|_| ())
+                            .map_err(|e| v.err(&format!("{key}.height"), e))
+                    }
+                    (None, Some(path)) => {
+                        let Some(range) = height_range else {
+                            return Err(v.err(
+                                &format!("{key}.height_range"),
+                                "an image terrain needs `height_range = [black, white]`".into(),
+                            ));
+                        };
+                        v.finite(&format!("{key}.height_range[0]"), range[0])?;
+                        v.finite(&format!("{key}.height_range[1]"), range[1])?;
+                        crate::setup::HeightField::from_image(
+                            &self.base_dir.join(path),
+                            *range,
+                            *min,
+                            *max,
+                        )
+                        .map(|_| ())
+                        .map_err(|e| v.err(&format!("{key}.image"), e))
+                    }
+                }
+            }
+            Boundary::MovingSphere {
+                center,
+                radius,
+                velocity,
+                path,
+            } => {
+                v.positive(&format!("{key}.radius"), *radius)?;
+                match (center, velocity, path) {
+                    (Some(c), Some(u), None) => {
+                        v.vec3(&format!("{key}.center"), *c)?;
+                        v.vec3(&format!("{key}.velocity"), *u)
+                    }
+                    (None, None, Some(p)) => {
+                        if p.is_empty() {
+                            return Err(
+                                v.err(&format!("{key}.path"), "the path has no keyframe".into())
+                            );
+                        }
+                        for (j, k) in p.iter().enumerate() {
+                            for (c, x) in k.iter().enumerate() {
+                                v.finite(&format!("{key}.path[{j}][{c}]"), *x)?;
+                            }
+                            if j > 0 && k[0] <= p[j - 1][0] {
+                                return Err(v.err(
+                                    &format!("{key}.path[{j}]"),
+                                    "keyframe times must increase".into(),
+                                ));
+                            }
+                        }
+                        Ok(())
+                    }
+                    _ => Err(v.err(
+                        key,
+                        "a moving sphere needs either `center` and `velocity`, or `path`".into(),
+                    )),
+                }
+            }
+        }
+    }
+}
+
+/// Memory the run may use: MemAvailable from /proc/meminfo, else 8 GiB.
+fn available_memory() -> u64 {
+    std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("MemAvailable:"))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|kb| kb.parse::<u64>().ok())
+        })
+        .map(|kb| kb * 1024)
+        .unwrap_or(8 << 30)
+}
+
+struct Validator<'a> {
+    file: &'a str,
+}
+
+impl Validator<'_> {
+    fn err(&self, key: &str, problem: String) -> SceneError {
+        SceneError {
+            file: self.file.into(),
+            key: key.into(),
+            problem,
+        }
+    }
+    fn finite(&self, key: &str, x: f32) -> Result<(), SceneError> {
+        if x.is_finite() {
+            Ok(())
+        } else {
+            Err(self.err(key, format!("{x} is not a finite number")))
+        }
+    }
+    fn positive(&self, key: &str, x: f32) -> Result<(), SceneError> {
+        self.finite(key, x)?;
+        if x > 0.0 {
+            Ok(())
+        } else {
+            Err(self.err(key, format!("must be positive, got {x}")))
+        }
+    }
+    fn non_negative(&self, key: &str, x: f32) -> Result<(), SceneError> {
+        self.finite(key, x)?;
+        if x >= 0.0 {
+            Ok(())
+        } else {
+            Err(self.err(key, format!("must not be negative, got {x}")))
+        }
+    }
+    fn positive_int(&self, key: &str, x: u64) -> Result<(), SceneError> {
+        if x > 0 {
+            Ok(())
+        } else {
+            Err(self.err(key, "must be at least 1".into()))
+        }
+    }
+    fn vec3(&self, key: &str, x: [f32; 3]) -> Result<(), SceneError> {
+        for (k, c) in x.iter().enumerate() {
+            self.finite(&format!("{key}[{k}]"), *c)?;
+        }
+        Ok(())
+    }
+    fn non_empty_box(&self, key: &str, min: [f32; 3], max: [f32; 3]) -> Result<(), SceneError> {
+        for k in 0..3 {
+            if max[k] <= min[k] {
+                return Err(self.err(
+                    key,
+                    format!(
+                        "empty box: max[{k}] = {} is not above min[{k}] = {}",
+                        max[k], min[k]
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+    fn inside(
+        &self,
+        key: &str,
+        d: &Domain,
+        min: [f32; 3],
+        max: [f32; 3],
+    ) -> Result<(), SceneError> {
+        for k in 0..3 {
+            if min[k] < d.min[k] || max[k] > d.max[k] {
+                return Err(self.err(key, format!("reaches outside the domain along axis {k}")));
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,408 @@
+//! The simulation driver: the one place the stage order of a time step is written.
+//!
+//! One step of length dt (paper §3, steps 1 and 4; leapfrog, kick-drift-kick):
+//!
+//! 1. kick and drift: v += a dt / 2, x += v dt
+//! 2. move kinematic bodies to their pose at t + dt
+//! 3. emit inflow particles
+//! 4. sort fluid (and, when bodies moved, boundary) particles into the neighbour grid
+//! 5. density and pressure
+//! 6. forces: pressure, viscosity, gravity, boundaries -> a
+//! 7. kick: v += a dt / 2
+//! 8. reduce to the extremes: stop on NaN or explosion, choose the next dt (CFL)
+
+use crate::backend::{Backend, Extremes};
+use crate::params::SimParams;
+use crate::particles::{BoundaryParticles, FluidParticles};
+use crate::scene::Scene;
+use crate::setup::{self, EmitterState, Motion};
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// The stages whose time is measured, in step order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Stage {
+    /// First half kick and drift.
+    KickDrift,
+    /// Kinematic bodies.
+    Bodies,
+    /// Inflow.
+    Emit,
+    /// Neighbour grids.
+    Sort,
+    /// Density and pressure.
+    Density,
+    /// Forces.
+    Forces,
+    /// Second half kick.
+    Kick,
+    /// Reduction and time step.
+    Reduce,
+}
+
+impl Stage {
+    /// All stages, in step order.
+    pub const ALL: [Stage; 8] = [
+        Stage::KickDrift,
+        Stage::Bodies,
+        Stage::Emit,
+        Stage::Sort,
+        Stage::Density,
+        Stage::Forces,
+        Stage::Kick,
+        Stage::Reduce,
+    ];
+
+    /// The stage's name in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::KickDrift => "kick_drift",
+            Stage::Bodies => "bodies",
+            Stage::Emit => "emit",
+            Stage::Sort => "sort",
+            Stage::Density => "density",
+            Stage::Forces => "forces",
+            Stage::Kick => "kick",
+            Stage::Reduce => "reduce",
+        }
+    }
+}
+
+/// Milliseconds spent per stage in the last step.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct StageTimes(pub [f64; Stage::ALL.len()]);
+
+impl StageTimes {
+    /// Time of one stage (ms).
+    pub fn get(&self, s: Stage) -> f64 {
+        self.0[s as usize]
+    }
+
+    /// Total (ms).
+    pub fn total(&self) -> f64 {
+        self.0.iter().sum()
+    }
+}
+
+/// Why a run cannot go on.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// A particle's state is NaN or infinite.
+    #[error("step {step} (t = {time:.5} s): fluid particle {particle} has a non-finite state (at {position:?}); the run blew up")]
+    NonFinite {
+        /// The step that produced it.
+        step: u64,
+        /// Simulated time.
+        time: f64,
+        /// Particle index in the backend's order.
+        particle: u32,
+        /// Its position.
+        position: [f32; 3],
+    },
+    /// A particle moves faster than the scene's bound.
+    #[error("step {step} (t = {time:.5} s): fluid particle {particle} at {position:?} moves at {speed:.3} m/s, above the limit of {limit:.3} m/s; the run exploded (try a smaller solver.cfl or solver.max_dt)")]
+    Exploded {
+        /// The step that produced it.
+        step: u64,
+        /// Simulated time.
+        time: f64,
+        /// Particle index in the backend's order.
+        particle: u32,
+        /// Its position.
+        position: [f32; 3],
+        /// Its speed (m/s).
+        speed: f32,
+        /// The limit (m/s).
+        limit: f32,
+    },
+}
+
+/// Everything needed to continue a run exactly where it stopped.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Checkpoint {
+    /// Steps taken.
+    pub step: u64,
+    /// Simulated time (s).
+    pub time: f64,
+    /// The next time step (s).
+    pub dt: f32,
+    /// The fluid state, in the backend's order.
+    pub fluid: FluidParticles,
+    /// The boundary state, in the backend's order.
+    pub boundary: BoundaryParticles,
+    /// The emitters' progress.
+    pub emitters: Vec<EmitterState>,
+    /// The parameters of the run (checked against the scene on resume).
+    pub params_bytes: Vec<u8>,
+}
+
+/// A running simulation on backend `B`.
+pub struct Simulation<B: Backend> {
+    backend: B,
+    state: B::State,
+    scene: Scene,
+    params: SimParams,
+    bodies: Vec<Motion>,
+    emitters: Vec<EmitterState>,
+    capacity: usize,
+    speed_limit: f32,
+    time: f64,
+    step: u64,
+    dt: f32,
+    extremes: Extremes,
+    times: StageTimes,
+    profile: bool,
+}
+
+impl<B: Backend> Simulation<B> {
+    /// Sets up a validated scene on `backend` and evaluates the initial forces.
+    pub fn new(backend: B, scene: Scene) -> anyhow::Result<Self> {
+        let setup = setup::build(&scene)?;
+        let state = backend.create(&setup.params, &setup.fluid, &setup.boundary, setup.capacity)?;
+        let mut sim = Self {
+            backend,
+            state,
+            params: setup.params,
+            bodies: setup.bodies,
+            emitters: vec![EmitterState::new(); scene.emitter.len()],
+            scene,
+            capacity: setup.capacity,
+            speed_limit: setup.speed_limit,
+            time: 0.0,
+            step: 0,
+            dt: 0.0,
+            extremes: Extremes {
+                max_speed: 0.0,
+                max_acceleration: 0.0,
+                first_non_finite: None,
+                fastest: 0,
+            },
+            times: StageTimes::default(),
+            profile: false,
+        };
+        sim.backend.density(&mut sim.state, &sim.params)?;
+        sim.backend.forces(&mut sim.state, &sim.params)?;
+        sim.extremes = sim.backend.extremes(&sim.state, &sim.params)?;
+        sim.check()?;
+        sim.dt = sim.next_dt();
+        Ok(sim)
+    }
+
+    /// Continues from a checkpoint of the same scene.
+    pub fn resume(backend: B, scene: Scene, ck: Checkpoint) -> anyhow::Result<Self> {
+        let setup = setup::build(&scene)?;
+        let mut params = setup.params;
+        params.n_fluid = ck.fluid.len() as u32;
+        if ck.params_bytes != bytemuck::bytes_of(&params) {
+            anyhow::bail!("the checkpoint was written by a run of different scene parameters; resume it with the scene it came from");
+        }
+        if ck.emitters.len() != scene.emitter.len() || ck.boundary.len() != setup.boundary.len() {
+            anyhow::bail!("the checkpoint's emitters or boundaries do not match the scene");
+        }
+        let state = backend.create(&params, &ck.fluid, &ck.boundary, setup.capacity)?;
+        let mut sim = Self {
+            backend,
+            state,
+            params,
+            bodies: setup.bodies,
+            emitters: ck.emitters,
+            scene,
+            capacity: setup.capacity,
+            speed_limit: setup.speed_limit,
+            time: ck.time,
+            step: ck.step,
+            dt: ck.dt,
+            extremes: Extremes {
+                max_speed: 0.0,
+                max_acceleration: 0.0,
+                first_non_finite: None,
+                fastest: 0,
+            },
+            times: StageTimes::default(),
+            profile: false,
+        };
+        sim.extremes = sim.backend.extremes(&sim.state, &sim.params)?;
+        Ok(sim)
+    }
+
+    /// Waits for the backend after every stage, so that [`Self::stage_times`] measures each
+    /// stage alone (GPU backends otherwise overlap them).
+    pub fn set_profiling(&mut self, on: bool) {
+        self.profile = on;
+    }
+
+    fn timed(
+        &mut self,
+        stage: Stage,
+        f: impl FnOnce(&mut Self) -> anyhow::Result<()>,
+    ) -> anyhow::Result<()> {
+        let t0 = Instant::now();
+        f(self)?;
+        if self.profile {
+            self.backend.sync()?;
+        }
+        self.times.0[stage as usize] = t0.elapsed().as_secs_f64() * 1e3;
+        Ok(())
+    }
+
+    /// Advances one time step.
+    pub fn step(&mut self) -> anyhow::Result<()> {
+        let dt = self.dt;
+        let half = 0.5 * dt;
+        self.timed(Stage::KickDrift, |s| {
+            s.backend.kick_drift(&mut s.state, &s.params, half, dt)
+        })?;
+        let t_new = self.time + dt as f64;
+        self.timed(Stage::Bodies, |s| {
+            if s.bodies.is_empty() {
+                return Ok(());
+            }
+            let poses: Vec<_> = s.bodies.iter().map(|m| m.pose(t_new)).collect();
+            s.backend.move_bodies(&mut s.state, &s.params, &poses)
+        })?;
+        self.timed(Stage::Emit, |s| s.emit(dt))?;
+        self.timed(Stage::Sort, |s| {
+            if !s.bodies.is_empty() {
+                s.backend.sort_boundary(&mut s.state, &s.params)?;
+            }
+            s.backend.sort_fluid(&mut s.state, &s.params)
+        })?;
+        self.timed(Stage::Density, |s| {
+            s.backend.density(&mut s.state, &s.params)
+        })?;
+        self.timed(Stage::Forces, |s| s.backend.forces(&mut s.state, &s.params))?;
+        self.timed(Stage::Kick, |s| {
+            s.backend.kick_drift(&mut s.state, &s.params, half, 0.0)
+        })?;
+        self.time = t_new;
+        self.step += 1;
+        self.timed(Stage::Reduce, |s| {
+            s.extremes = s.backend.extremes(&s.state, &s.params)?;
+            Ok(())
+        })?;
+        self.check()?;
+        self.dt = self.next_dt();
+        Ok(())
+    }
+
+    fn emit(&mut self, dt: f32) -> anyhow::Result<()> {
+        let mut new = FluidParticles::default();
+        for (e, st) in self.scene.emitter.iter().zip(self.emitters.iter_mut()) {
+            let room = self.capacity - self.params.n_fluid as usize - new.len();
+            new.extend(&st.emit(
+                e,
+                self.time,
+                dt,
+                self.scene.particles.spacing,
+                self.params.rest_density,
+                room,
+            ));
+        }
+        if !new.is_empty() {
+            self.backend
+                .append_fluid(&mut self.state, &self.params, &new)?;
+            self.params.n_fluid += new.len() as u32;
+        }
+        Ok(())
+    }
+
+    fn check(&self) -> anyhow::Result<()> {
+        let e = self.extremes;
+        if let Some(i) = e.first_non_finite {
+            let f = self.backend.download_fluid(&self.state)?;
+            return Err(RunError::NonFinite {
+                step: self.step,
+                time: self.time,
+                particle: i,
+                position: f.position[i as usize].into(),
+            }
+            .into());
+        }
+        if e.max_speed > self.speed_limit {
+            let f = self.backend.download_fluid(&self.state)?;
+            return Err(RunError::Exploded {
+                step: self.step,
+                time: self.time,
+                particle: e.fastest,
+                position: f.position[e.fastest as usize].into(),
+                speed: e.max_speed,
+                limit: self.speed_limit,
+            }
+            .into());
+        }
+        Ok(())
+    }
+
+    /// dt = min(cfl h / (c_0 + v_max), 0.25 sqrt(h / a_max), max_dt) (Monaghan 1992 and
+    /// Becker & Teschner 2007 conditions).
+    fn next_dt(&self) -> f32 {
+        let p = &self.params;
+        let cfl = self.scene.solver.cfl * p.h / (p.sound_speed + self.extremes.max_speed);
+        let force = 0.25 * (p.h / self.extremes.max_acceleration.max(1e-6)).sqrt();
+        cfl.min(force).min(self.scene.solver.max_dt)
+    }
+
+    /// The state needed to resume (downloads from the backend).
+    pub fn checkpoint(&self) -> anyhow::Result<Checkpoint> {
+        Ok(Checkpoint {
+            step: self.step,
+            time: self.time,
+            dt: self.dt,
+            fluid: self.backend.download_fluid(&self.state)?,
+            boundary: self.backend.download_boundary(&self.state)?,
+            emitters: self.emitters.clone(),
+            params_bytes: bytemuck::bytes_of(&self.params).to_vec(),
+        })
+    }
+
+    /// Downloads the fluid particles.
+    pub fn fluid(&self) -> anyhow::Result<FluidParticles> {
+        self.backend.download_fluid(&self.state)
+    }
+
+    /// Downloads the boundary particles.
+    pub fn boundary(&self) -> anyhow::Result<BoundaryParticles> {
+        self.backend.download_boundary(&self.state)
+    }
+
+    /// The backend.
+    pub fn backend(&self) -> &B {
+        &self.backend
+    }
+
+    /// The scene.
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    /// The current parameters.
+    pub fn params(&self) -> &SimParams {
+        &self.params
+    }
+
+    /// Simulated time (s).
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> u64 {
+        self.step
+    }
+
+    /// The next time step (s).
+    pub fn dt(&self) -> f32 {
+        self.dt
+    }
+
+    /// Extremes after the last step.
+    pub fn extremes(&self) -> Extremes {
+        self.extremes
+    }
+
+    /// Milliseconds per stage of the last step.
+    pub fn stage_times(&self) -> &StageTimes {
+        &self.times
+    }
+}

@@ -1,0 +1,6 @@
+//! The scalar math of SPH, shared by the CPU backend and the GPU kernels' reference tests.
+
+pub mod eos;
+pub mod forces;
+pub mod grid;
+pub mod kernel;
