@@ -14,6 +14,7 @@
 //! | (always) | `cpu` (rayon) | nothing |
 
 pub mod backend;
+pub mod io;
 pub mod params;
 pub mod particles;
 pub mod scene;

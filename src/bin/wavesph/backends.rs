@@ -1,0 +1,60 @@
+//! Which backend a command runs on: the one place a backend name becomes a backend value.
+//! A new backend is one more arm in [`with_backend`].
+
+use anyhow::bail;
+use wavesph::backend::cpu::CpuBackend;
+use wavesph::backend::Backend;
+
+/// A backend named on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum BackendChoice {
+    /// The fastest backend this build has (for now, cpu).
+    Auto,
+    /// rayon threads on the host.
+    Cpu,
+    /// wgpu (Vulkan, Metal, DX12).
+    Wgpu,
+    /// CUDA, with the `cuda` feature.
+    Cuda,
+}
+
+impl BackendChoice {
+    /// The backends that can be named, `auto` aside.
+    pub const CONCRETE: [BackendChoice; 3] =
+        [BackendChoice::Cpu, BackendChoice::Wgpu, BackendChoice::Cuda];
+
+    /// The name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            BackendChoice::Auto => "auto",
+            BackendChoice::Cpu => "cpu",
+            BackendChoice::Wgpu => "wgpu",
+            BackendChoice::Cuda => "cuda",
+        }
+    }
+}
+
+/// Work that runs on whichever backend was chosen, written once, generic over it.
+pub trait OnBackend {
+    /// What the work returns.
+    type Output;
+    /// Does the work on `backend`.
+    fn run<B: Backend>(self, backend: B) -> anyhow::Result<Self::Output>;
+}
+
+/// Runs `job` on the chosen backend, or says why this build cannot.
+pub fn with_backend<J: OnBackend>(choice: BackendChoice, job: J) -> anyhow::Result<J::Output> {
+    match choice {
+        BackendChoice::Auto | BackendChoice::Cpu => job.run(CpuBackend),
+        BackendChoice::Wgpu if cfg!(feature = "wgpu") => {
+            bail!("this build has no wgpu backend yet; use --backend cpu")
+        }
+        BackendChoice::Wgpu => bail!("built without the wgpu feature; use --backend cpu"),
+        BackendChoice::Cuda if cfg!(feature = "cuda") => {
+            bail!("this build has no cuda backend yet; use --backend cpu")
+        }
+        BackendChoice::Cuda => bail!(
+            "built without the cuda feature (rebuild with `--features cuda`); use --backend cpu"
+        ),
+    }
+}

@@ -1,0 +1,146 @@
+//! `wavesph bench`: W warm-up steps, then N profiled steps (the backend waits after every
+//! stage, so each stage is timed alone); reports medians per step and per stage.
+
+use crate::backends::{with_backend, BackendChoice, OnBackend};
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::Instant;
+use wavesph::backend::Backend;
+use wavesph::io::stats::StageMs;
+use wavesph::scene::Scene;
+use wavesph::sim::{Simulation, Stage};
+
+/// Arguments of `wavesph bench`.
+#[derive(clap::Args)]
+pub struct BenchArgs {
+    /// The scene file (TOML).
+    scene: PathBuf,
+    /// The backend to measure.
+    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+    backend: BackendChoice,
+    /// Steps measured.
+    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..))]
+    steps: u64,
+    /// Steps run first and not measured.
+    #[arg(long, default_value_t = 10)]
+    warmup: u64,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+/// What a benchmark measured.
+#[derive(serde::Serialize)]
+struct Report {
+    scene: String,
+    backend: &'static str,
+    device: String,
+    fluid_particles: u32,
+    boundary_particles: u32,
+    warmup: u64,
+    steps: u64,
+    median_step_ms: f64,
+    min_step_ms: f64,
+    median_stage_ms: StageMs,
+}
+
+struct Bench {
+    scene: Scene,
+    name: String,
+    warmup: u64,
+    steps: u64,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 {
+        0.0
+    } else if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+impl OnBackend for Bench {
+    type Output = Report;
+
+    fn run<B: Backend>(self, backend: B) -> anyhow::Result<Report> {
+        let mut sim = Simulation::new(backend, self.scene)?;
+        sim.set_profiling(true);
+        for _ in 0..self.warmup {
+            sim.step()?;
+        }
+        let mut step_ms = Vec::with_capacity(self.steps as usize);
+        let mut stage_ms: Vec<Vec<f64>> =
+            vec![Vec::with_capacity(self.steps as usize); Stage::ALL.len()];
+        for _ in 0..self.steps {
+            let t0 = Instant::now();
+            sim.step()?;
+            step_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+            for (v, &t) in stage_ms.iter_mut().zip(&sim.stage_times().0) {
+                v.push(t);
+            }
+        }
+        let p = sim.params();
+        let mut stages = StageMs::default();
+        for (m, v) in stages.0.iter_mut().zip(stage_ms) {
+            *m = median(v);
+        }
+        Ok(Report {
+            scene: self.name,
+            backend: sim.backend().name(),
+            device: sim.backend().device(),
+            fluid_particles: p.n_fluid,
+            boundary_particles: p.n_boundary,
+            warmup: self.warmup,
+            steps: self.steps,
+            min_step_ms: step_ms.iter().copied().fold(f64::INFINITY, f64::min),
+            median_step_ms: median(step_ms),
+            median_stage_ms: stages,
+        })
+    }
+}
+
+/// Benchmarks a scene on a backend.
+pub fn bench(args: BenchArgs, out: &mut dyn Write) -> anyhow::Result<()> {
+    let scene = Scene::load(&args.scene)?;
+    let job = Bench {
+        name: args.scene.display().to_string(),
+        scene,
+        warmup: args.warmup,
+        steps: args.steps,
+    };
+    let r = with_backend(args.backend, job)?;
+    if args.json {
+        writeln!(out, "{}", serde_json::to_string(&r)?)?;
+        return Ok(());
+    }
+    writeln!(out, "scene: {}", r.scene)?;
+    writeln!(out, "backend: {} ({})", r.backend, r.device)?;
+    writeln!(
+        out,
+        "particles: {} fluid + {} boundary",
+        r.fluid_particles, r.boundary_particles
+    )?;
+    writeln!(
+        out,
+        "steps: {} measured after {} warm-up",
+        r.steps, r.warmup
+    )?;
+    writeln!(
+        out,
+        "median ms per step: {:.3} (min {:.3})",
+        r.median_step_ms, r.min_step_ms
+    )?;
+    for stage in Stage::ALL {
+        writeln!(
+            out,
+            "  {:<10} {:.3}",
+            stage.name(),
+            r.median_stage_ms.0[stage as usize]
+        )?;
+    }
+    Ok(())
+}

@@ -1,0 +1,53 @@
+//! `wavesph check SCENE`: parses, validates and sets up a scene, and prints what a run would
+//! start from.
+
+use anyhow::Context;
+use std::io::Write;
+use std::path::PathBuf;
+use wavesph::scene::Scene;
+use wavesph::setup;
+
+/// Arguments of `wavesph check`.
+#[derive(clap::Args)]
+pub struct CheckArgs {
+    /// The scene file (TOML).
+    scene: PathBuf,
+}
+
+/// Prints particle counts, h, mass, c0 and the grid of a scene.
+pub fn check(args: CheckArgs, out: &mut dyn Write) -> anyhow::Result<()> {
+    let scene = Scene::load(&args.scene)?;
+    let s = setup::build(&scene)
+        .with_context(|| format!("{}: cannot set the scene up", args.scene.display()))?;
+    let p = &s.params;
+    let [nx, ny, nz, cells] = p.grid_dims;
+    writeln!(out, "scene: {} ({})", scene.name, args.scene.display())?;
+    writeln!(
+        out,
+        "fluid particles: {} (capacity {})",
+        s.fluid.len(),
+        s.capacity
+    )?;
+    writeln!(out, "boundary particles: {}", s.boundary.len())?;
+    writeln!(out, "moving bodies: {}", s.bodies.len())?;
+    writeln!(out, "emitters: {}", scene.emitter.len())?;
+    writeln!(
+        out,
+        "spacing: {} m, h: {} m ({} spacings)",
+        scene.particles.spacing, p.h, scene.particles.support
+    )?;
+    writeln!(out, "particle mass: {:.6e} kg", p.mass)?;
+    writeln!(
+        out,
+        "c0: {} m/s, Tait B: {:.6e} Pa, gamma: {}",
+        p.sound_speed, p.stiffness, p.gamma
+    )?;
+    writeln!(out, "speed limit: {} m/s", s.speed_limit)?;
+    writeln!(out, "grid: {nx} x {ny} x {nz} = {cells} cells")?;
+    writeln!(
+        out,
+        "output: a frame every {} steps, a checkpoint every {} frames",
+        scene.output.every, scene.output.checkpoint_every
+    )?;
+    Ok(())
+}

@@ -1,0 +1,53 @@
+//! The `wavesph` command line: run a scene to frames and checkpoints, benchmark a backend,
+//! check a scene, list what this build has. Every failure is reported as `error: ...` with
+//! its causes, and exit code 1.
+
+mod backends;
+mod bench;
+mod check;
+mod info;
+mod run;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// SPH with particle wavelet turbulence and vortex sub-particles (Fujisawa et al.).
+#[derive(Parser)]
+#[command(name = "wavesph", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scene: frames to DIR/particles, statistics to DIR/stats.jsonl, checkpoints.
+    Run(run::RunArgs),
+    /// The backends this build has, their devices, the version and the features.
+    Info,
+    /// Median milliseconds per step and per stage of a scene on one backend.
+    Bench(bench::BenchArgs),
+    /// Parse and validate a scene and print what a run would set up.
+    Check(check::CheckArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let mut out = std::io::stdout().lock();
+    let result = match cli.command {
+        Command::Run(args) => run::run(args, &mut out),
+        Command::Info => info::info(&mut out),
+        Command::Bench(args) => bench::bench(args, &mut out),
+        Command::Check(args) => check::check(args, &mut out),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            for cause in e.chain().skip(1) {
+                eprintln!("  caused by: {cause}");
+            }
+            ExitCode::FAILURE
+        }
+    }
+}

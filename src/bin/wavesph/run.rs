@@ -1,0 +1,302 @@
+//! `wavesph run`: frame 0, then a frame every K steps and a checkpoint every C frames, until a
+//! step count or a simulated time; `--resume DIR` continues from DIR's newest checkpoint.
+
+use crate::backends::{with_backend, BackendChoice, OnBackend};
+use anyhow::{bail, Context};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+use wavesph::backend::Backend;
+use wavesph::io::checkpoint::{self, Saved};
+use wavesph::io::frames::OutputDir;
+use wavesph::io::points::Points;
+use wavesph::io::stats::{FrameStats, StageClock, StatsLog};
+use wavesph::scene::Scene;
+use wavesph::sim::{RunError, Simulation};
+
+/// Arguments of `wavesph run`.
+#[derive(clap::Args)]
+#[command(group(clap::ArgGroup::new("length").required(true).args(["steps", "time"])))]
+pub struct RunArgs {
+    /// The scene file (TOML).
+    scene: PathBuf,
+    /// The backend to run on.
+    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+    backend: BackendChoice,
+    /// Run until this many steps have been taken since t = 0 (a resumed run counts the steps
+    /// before its checkpoint).
+    #[arg(long)]
+    steps: Option<u64>,
+    /// Run until this simulated time (s).
+    #[arg(long, value_parser = parse_time)]
+    time: Option<f64>,
+    /// The output folder [default: out/<scene file name>].
+    #[arg(long, value_name = "DIR", conflicts_with = "resume")]
+    out: Option<PathBuf>,
+    /// Steps between frames [default: the scene's output.every].
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u64).range(1..))]
+    every: Option<u64>,
+    /// Also write each frame as legacy VTK.
+    #[arg(long)]
+    vtk: bool,
+    /// Continue the run in DIR from its newest checkpoint, writing into DIR.
+    #[arg(long, value_name = "DIR")]
+    resume: Option<PathBuf>,
+    /// Frames between checkpoints [default: the scene's output.checkpoint_every].
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u64).range(1..))]
+    checkpoint_every: Option<u64>,
+}
+
+fn parse_time(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(t) if t.is_finite() && t >= 0.0 => Ok(t),
+        Ok(t) => Err(format!(
+            "{t} is not a time in seconds (finite, not negative)"
+        )),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
+/// Where the run stops.
+#[derive(Debug, Clone, Copy)]
+enum Target {
+    Steps(u64),
+    Time(f64),
+}
+
+impl Target {
+    fn reached<B: Backend>(self, sim: &Simulation<B>) -> bool {
+        match self {
+            Target::Steps(n) => sim.steps() >= n,
+            Target::Time(t) => sim.time() >= t,
+        }
+    }
+}
+
+/// Runs a scene as the arguments say.
+pub fn run(args: RunArgs, out: &mut dyn Write) -> anyhow::Result<()> {
+    let scene = Scene::load(&args.scene)?;
+    let folder = match (&args.resume, &args.out) {
+        (Some(dir), _) | (None, Some(dir)) => dir.clone(),
+        (None, None) => Path::new("out").join(args.scene.file_stem().unwrap_or_default()),
+    };
+    let target = match (args.steps, args.time) {
+        (Some(n), _) => Target::Steps(n),
+        (None, Some(t)) => Target::Time(t),
+        (None, None) => bail!("give --steps or --time"),
+    };
+    let job = RunJob {
+        every: args.every.unwrap_or(scene.output.every),
+        checkpoint_every: args
+            .checkpoint_every
+            .unwrap_or(scene.output.checkpoint_every),
+        scene,
+        dir: OutputDir::new(&folder, args.vtk),
+        resume: args.resume.is_some(),
+        target,
+    };
+    let summary = with_backend(args.backend, job)?;
+    writeln!(out, "{summary}")?;
+    Ok(())
+}
+
+/// A run, ready to go on any backend.
+struct RunJob {
+    scene: Scene,
+    dir: OutputDir,
+    resume: bool,
+    target: Target,
+    every: u64,
+    checkpoint_every: u64,
+}
+
+/// The frame and statistics writer of a run.
+struct Writer<'a> {
+    dir: &'a OutputDir,
+    stats: StatsLog,
+    clock: StageClock,
+    started: Instant,
+    frame: u64,
+    written: u64,
+}
+
+impl Writer<'_> {
+    fn write<B: Backend>(&mut self, sim: &Simulation<B>) -> anyhow::Result<()> {
+        let fluid = sim.fluid()?;
+        self.dir
+            .write_frame(self.frame, &Points::from_fluid(&fluid))?;
+        let wall = self.started.elapsed().as_secs_f64();
+        let stats = FrameStats::of(sim, &fluid, self.frame, wall, self.clock.take());
+        self.stats.write(&stats)?;
+        self.written += 1;
+        Ok(())
+    }
+
+    fn checkpoint<B: Backend>(&self, sim: &Simulation<B>) -> anyhow::Result<PathBuf> {
+        let saved = Saved {
+            frame: self.frame,
+            sim: sim.checkpoint()?,
+        };
+        checkpoint::save(&self.dir.checkpoints(), &saved)
+    }
+}
+
+impl RunJob {
+    /// The simulation at the newest checkpoint, and the frame written last before it.
+    fn resume<B: Backend>(&self, backend: B) -> anyhow::Result<(Simulation<B>, u64)> {
+        let folder = self.dir.checkpoints();
+        let Some(path) = checkpoint::latest(&folder)? else {
+            bail!(
+                "cannot resume: {} holds no checkpoint (a run writes one every --checkpoint-every frames and at its end)",
+                folder.display()
+            );
+        };
+        let saved = checkpoint::load(&path).with_context(|| {
+            match checkpoint::list(&folder)
+                .ok()
+                .and_then(|l| l.into_iter().rev().nth(1))
+            {
+                Some((_, older)) => format!(
+                    "cannot resume from {}; to resume from the older {}, remove it",
+                    path.display(),
+                    older.display()
+                ),
+                None => format!("cannot resume from {}", path.display()),
+            }
+        })?;
+        let frame = saved.frame;
+        let sim = Simulation::resume(backend, self.scene.clone(), saved.sim)
+            .with_context(|| format!("cannot resume from {}", path.display()))?;
+        let removed = self.dir.start_resumed(frame)?;
+        if removed > 0 {
+            eprintln!(
+                "note: replacing {removed} frame(s) after frame {frame}, written past the checkpoint"
+            );
+        }
+        Ok((sim, frame))
+    }
+}
+
+impl OnBackend for RunJob {
+    type Output = String;
+
+    fn run<B: Backend>(self, backend: B) -> anyhow::Result<String> {
+        let started = Instant::now();
+        let (mut sim, frame) = if self.resume {
+            self.resume(backend)?
+        } else {
+            let sim = Simulation::new(backend, self.scene.clone())?;
+            self.dir.start_fresh()?;
+            (sim, 0)
+        };
+        let mut w = Writer {
+            dir: &self.dir,
+            stats: StatsLog::append(&self.dir.stats())?,
+            clock: StageClock::default(),
+            started,
+            frame,
+            written: 0,
+        };
+        if !self.resume {
+            w.write(&sim)?;
+        }
+        let first_step = sim.steps();
+        let mut checkpointed = self.resume.then_some(first_step);
+        let progress = Progress::new(self.target, &sim);
+        while !self.target.reached(&sim) {
+            if let Err(e) = sim.step() {
+                progress.bar.abandon();
+                let what = if e.is::<RunError>() {
+                    "the run failed"
+                } else {
+                    "the run stopped"
+                };
+                return Err(e.context(format!(
+                    "{what}; frames up to {} stay in {}, and no checkpoint was written for the failed state",
+                    w.frame,
+                    self.dir.particles().display()
+                )));
+            }
+            w.clock.add(sim.stage_times());
+            if sim.steps() % self.every == 0 {
+                w.frame += 1;
+                w.write(&sim)?;
+                if w.frame % self.checkpoint_every == 0 {
+                    w.checkpoint(&sim)?;
+                    checkpointed = Some(sim.steps());
+                }
+            }
+            progress.update(&sim);
+        }
+        progress.bar.finish_and_clear();
+        if checkpointed != Some(sim.steps()) {
+            w.checkpoint(&sim)?;
+        }
+        let wall = started.elapsed().as_secs_f64();
+        let steps = sim.steps() - first_step;
+        let frames = match w.written {
+            0 => "no new frame".to_string(),
+            n => format!("frames {}..={}", w.frame + 1 - n, w.frame),
+        };
+        Ok(format!(
+            "{} steps ({first_step} -> {}) to t = {:.6} s on {} in {wall:.2} s ({:.1} steps/s), {frames} in {}",
+            steps,
+            sim.steps(),
+            sim.time(),
+            sim.backend().name(),
+            steps as f64 / wall.max(1e-9),
+            self.dir.root().display()
+        ))
+    }
+}
+
+/// The progress bar on stderr (hidden when stderr is not a terminal): position in steps or in
+/// microseconds of simulated time, with steps, steps/s and simulated time in the message.
+struct Progress {
+    bar: ProgressBar,
+    target: Target,
+    first_step: u64,
+    started: Instant,
+}
+
+impl Progress {
+    fn new<B: Backend>(target: Target, sim: &Simulation<B>) -> Self {
+        let len = match target {
+            Target::Steps(n) => n,
+            Target::Time(t) => (t * 1e6).ceil() as u64,
+        };
+        let bar = ProgressBar::with_draw_target(Some(len), ProgressDrawTarget::stderr());
+        bar.set_style(
+            ProgressStyle::with_template("{bar:30} {msg} | ETA {eta}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        bar.enable_steady_tick(Duration::from_millis(250));
+        let p = Self {
+            bar,
+            target,
+            first_step: sim.steps(),
+            started: Instant::now(),
+        };
+        p.update(sim);
+        p.bar.reset_eta();
+        p
+    }
+
+    fn update<B: Backend>(&self, sim: &Simulation<B>) {
+        let pos = match self.target {
+            Target::Steps(_) => sim.steps(),
+            Target::Time(_) => (sim.time() * 1e6) as u64,
+        };
+        self.bar.set_position(pos);
+        if self.bar.is_hidden() {
+            return;
+        }
+        let rate = (sim.steps() - self.first_step) as f64 / self.started.elapsed().as_secs_f64();
+        self.bar.set_message(format!(
+            "step {} | {rate:.1} steps/s | t = {:.5} s",
+            sim.steps(),
+            sim.time()
+        ));
+    }
+}

@@ -1,0 +1,111 @@
+//! Particles as named `f32` columns, the shape the PLY and VTK writers take: a new per-particle
+//! quantity (the wavelet energy) is one more column, with no change to the writers.
+
+use crate::particles::FluidParticles;
+
+/// Per-vertex `f32` columns, all of one length.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Points {
+    columns: Vec<(String, Vec<f32>)>,
+}
+
+impl Points {
+    /// No columns.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The fluid particles as columns `x y z vx vy vz density pressure`.
+    pub fn from_fluid(f: &FluidParticles) -> Self {
+        let mut p = Points::new();
+        for (k, axis) in ["x", "y", "z"].into_iter().enumerate() {
+            p.push(axis, f.position.iter().map(|v| v[k]).collect());
+        }
+        for (k, axis) in ["vx", "vy", "vz"].into_iter().enumerate() {
+            p.push(axis, f.velocity.iter().map(|v| v[k]).collect());
+        }
+        p.push("density", f.density.clone());
+        p.push("pressure", f.pressure.clone());
+        p
+    }
+
+    /// Appends a column.
+    ///
+    /// # Panics
+    /// If `values` differs in length from the columns already there, or `name` is empty, has
+    /// white space or is already taken: all of them mistakes of the caller, not of its input.
+    pub fn push(&mut self, name: &str, values: Vec<f32>) {
+        assert!(
+            !name.is_empty() && !name.contains(char::is_whitespace),
+            "column name {name:?} must be one word"
+        );
+        assert!(self.column(name).is_none(), "column {name} twice");
+        if let Some((first, v)) = self.columns.first() {
+            assert_eq!(
+                v.len(),
+                values.len(),
+                "column {name} has {} values, column {first} {}",
+                values.len(),
+                v.len()
+            );
+        }
+        self.columns.push((name.to_string(), values));
+    }
+
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.columns.first().map_or(0, |(_, v)| v.len())
+    }
+
+    /// Whether there are no points.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The column called `name`.
+    pub fn column(&self, name: &str) -> Option<&[f32]> {
+        self.columns
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, v)| v.as_slice())
+    }
+
+    /// The columns in order, as (name, values).
+    pub fn columns(&self) -> impl Iterator<Item = (&str, &[f32])> {
+        self.columns.iter().map(|(n, v)| (n.as_str(), v.as_slice()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec3;
+
+    #[test]
+    fn fluid_particles_become_position_velocity_density_pressure_columns() {
+        let mut f = FluidParticles::at_rest(
+            vec![Vec3::new(1.0, 2.0, 3.0), Vec3::new(4.0, 5.0, 6.0)],
+            vec![Vec3::new(-1.0, -2.0, -3.0), Vec3::ZERO],
+            1000.0,
+        );
+        f.pressure = vec![7.0, 8.0];
+        let p = Points::from_fluid(&f);
+        let names: Vec<_> = p.columns().map(|(n, _)| n).collect();
+        assert_eq!(
+            names,
+            ["x", "y", "z", "vx", "vy", "vz", "density", "pressure"]
+        );
+        assert_eq!(p.len(), 2);
+        assert_eq!(p.column("y"), Some(&[2.0, 5.0][..]));
+        assert_eq!(p.column("vz"), Some(&[-3.0, 0.0][..]));
+        assert_eq!(p.column("pressure"), Some(&[7.0, 8.0][..]));
+    }
+
+    #[test]
+    #[should_panic(expected = "column energy has 1 values")]
+    fn a_column_of_another_length_is_refused() {
+        let mut p = Points::new();
+        p.push("x", vec![0.0, 1.0]);
+        p.push("energy", vec![0.0]);
+    }
+}
