@@ -88,8 +88,9 @@ install_nvcc() {
         "nvidia-cuda-crt==$CUDA_PIP_VERSION" \
         "nvidia-nvvm==$CUDA_PIP_VERSION" \
         "nvidia-cuda-runtime==$CUDA_PIP_VERSION" >&2
-    root="$(dirname "$(dirname "$(ls -d "$NVCC_DIR"/venv/lib/python3*/site-packages/nvidia/cu*/bin/nvcc | head -n1)")")"
-    [[ -x "$root/bin/nvcc" ]] || die "nvcc not found in the pip install under $NVCC_DIR"
+    local -a found=("$NVCC_DIR"/venv/lib/python3*/site-packages/nvidia/cu*/bin/nvcc)
+    [[ -x "${found[0]}" ]] || die "nvcc not found in the pip install under $NVCC_DIR"
+    root="$(dirname "$(dirname "${found[0]}")")"
     [[ -f "$root/include/cuda_runtime.h" ]] || die "cuda_runtime.h missing under $root/include"
     [[ -x "$root/nvvm/bin/cicc" ]] || die "cicc missing under $root/nvvm/bin"
 
@@ -113,6 +114,7 @@ libcuda_ok() {
 install_libcuda() {
     local codename keyring apt_dir deb real
     log "fetching Debian's libcuda1 into $LIBCUDA_DIR"
+    # shellcheck source=/dev/null
     codename="$(. /etc/os-release && echo "${VERSION_CODENAME:-}")"
     [[ -n "$codename" ]] || die "cannot tell the Debian release from /etc/os-release"
     keyring=""
@@ -139,13 +141,13 @@ install_libcuda() {
     )
     apt-get "${opts[@]}" -qq update >&2
     (cd "$apt_dir/dl" && apt-get "${opts[@]}" -qq download libcuda1 >&2)
-    deb="$(ls "$apt_dir"/dl/libcuda1_*.deb | head -n1)"
+    local -a debs=("$apt_dir"/dl/libcuda1_*.deb)
+    deb="${debs[0]}"
     [[ -f "$deb" ]] || die "apt-get download libcuda1 produced no .deb"
 
     mkdir -p "$LIBCUDA_DIR/lib64"
     dpkg-deb -x "$deb" "$apt_dir/x"
-    real="$(ls "$apt_dir"/x/usr/lib/*/nvidia/current/libcuda.so.*.* 2>/dev/null | head -n1)"
-    [[ -f "$real" ]] || real="$(find "$apt_dir/x" -name 'libcuda.so.*.*' -type f | head -n1)"
+    real="$(find "$apt_dir/x" -name 'libcuda.so.*.*' -type f -print -quit)"
     [[ -f "$real" ]] || die "no libcuda.so.<version> inside $deb"
     cp "$real" "$LIBCUDA_DIR/lib64/"
     ln -sfn "$(basename "$real")" "$LIBCUDA_DIR/lib64/libcuda.so.1"

@@ -102,6 +102,11 @@ pub struct Solver {
     pub max_speed: f32,
     /// Particle capacity for emitters; 0 means the initial count plus what emitters can add.
     pub max_particles: usize,
+    /// Velocities decay at this rate (1/s) while t < `settle_time`, so that a start-up state
+    /// (a column released at uniform density) settles before the flow of interest.
+    pub settle_damping: f32,
+    /// End of the settling phase (s).
+    pub settle_time: f32,
 }
 
 impl Default for Solver {
@@ -116,6 +121,8 @@ impl Default for Solver {
             max_dt: 2.0e-3,
             max_speed: 0.0,
             max_particles: 0,
+            settle_damping: 0.0,
+            settle_time: 0.0,
         }
     }
 }
@@ -154,7 +161,9 @@ pub struct Emitter {
     pub max_count: usize,
 }
 
-/// A solid boundary, sampled as one layer of boundary particles.
+/// A solid boundary, sampled as one layer of boundary particles half a spacing behind the
+/// surface (inside the solid), so the first fluid layer, half a spacing in front of it, lies one
+/// spacing from them. Plane normals point into the fluid.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum Boundary {
@@ -323,6 +332,8 @@ impl Scene {
         }
         v.positive("solver.max_dt", s.max_dt)?;
         v.non_negative("solver.max_speed", s.max_speed)?;
+        v.non_negative("solver.settle_damping", s.settle_damping)?;
+        v.non_negative("solver.settle_time", s.settle_time)?;
 
         let h = self.support_radius();
         let cells: u64 = (0..3)

@@ -241,25 +241,24 @@ pub fn build(scene: &Scene) -> anyhow::Result<Setup> {
     for (i, b) in scene.boundary.iter().enumerate() {
         let (points, body) = match b {
             Boundary::Box { min, max, open_top } => {
-                (sample_box((*min).into(), (*max).into(), dp, *open_top), 0)
+                let behind = Vec3::splat(0.5 * dp);
+                let (lo, hi) = (Vec3::from(*min) - behind, Vec3::from(*max) + behind);
+                (sample_box(lo, hi, dp, *open_top), 0)
             }
             Boundary::Plane {
                 point,
                 normal,
                 size,
-            } => (
-                sample_rectangle((*point).into(), Vec3::from(*normal).normalize(), *size, dp),
-                0,
-            ),
-            Boundary::Sphere { center, radius } => {
-                solids.push(Solid::Sphere((*center).into(), *radius));
+            } => {
+                let n = Vec3::from(*normal).normalize();
                 (
-                    sample_sphere(Vec3::ZERO, *radius, dp)
-                        .into_iter()
-                        .map(|p| p + Vec3::from(*center))
-                        .collect(),
+                    sample_rectangle(Vec3::from(*point) - 0.5 * dp * n, n, *size, dp),
                     0,
                 )
+            }
+            Boundary::Sphere { center, radius } => {
+                solids.push(Solid::Sphere((*center).into(), *radius));
+                (sample_sphere((*center).into(), *radius - 0.5 * dp, dp), 0)
             }
             Boundary::Terrain {
                 min,
@@ -313,7 +312,7 @@ pub fn build(scene: &Scene) -> anyhow::Result<Setup> {
                 let (c, u) = motion.pose(0.0);
                 solids.push(Solid::Sphere(c, *radius));
                 bodies.push(motion);
-                let local = sample_sphere(Vec3::ZERO, *radius, dp);
+                let local = sample_sphere(Vec3::ZERO, *radius - 0.5 * dp, dp);
                 let body = bodies.len() as u32;
                 boundary.local.extend_from_slice(&local);
                 boundary
@@ -358,7 +357,7 @@ pub fn build(scene: &Scene) -> anyhow::Result<Setup> {
     let domain_min = Vec3::from(scene.domain.min);
     let domain_max = Vec3::from(scene.domain.max);
     let spec = grid::GridSpec::covering(domain_min, domain_max, h);
-    boundary.psi = boundary_psi(&spec, &boundary, h, rho0);
+    boundary.psi = boundary_psi(&spec, &boundary, dp, h, rho0);
 
     let expected_speed = expected_speed(scene, &fluid, &bodies);
     let c0 = if scene.solver.sound_speed > 0.0 {
@@ -450,10 +449,21 @@ fn expected_speed(scene: &Scene, fluid: &FluidParticles, bodies: &[Motion]) -> f
     fall.max(inflow).max(initial).max(body)
 }
 
-/// Psi_b = rho_0 / sum_k W(x_b - x_k, h) over the particles of the same body (Akinci et al.
-/// 2012, Eq. 4-5), so that a rigid body keeps its values as it moves.
-fn boundary_psi(spec: &grid::GridSpec, b: &BoundaryParticles, h: f32, rho0: f32) -> Vec<f32> {
+/// Psi_b = gamma rho_0 / sum_k W(x_b - x_k, h) over the particles of the same body (Akinci
+/// et al. 2012, Eq. 4-5), so that a rigid body keeps its values as it moves. Akinci's plain
+/// Psi (gamma = 1) makes a flat single-layer wall at the particle spacing weigh as much as a
+/// half space, but with a compact kernel one fluid layer is all that is missing, so fluid
+/// resting on the wall would start 2-3% overdense. gamma = [`wall_gamma`] scales a flat wall to
+/// exactly one missing lattice layer, and the fluid at a wall starts at rest density.
+fn boundary_psi(
+    spec: &grid::GridSpec,
+    b: &BoundaryParticles,
+    dp: f32,
+    h: f32,
+    rho0: f32,
+) -> Vec<f32> {
     use rayon::prelude::*;
+    let gamma = wall_gamma(dp, h);
     let pos: Vec<Vec3A> = b.position.iter().map(|&p| p.into()).collect();
     let index = grid::counting_sort(spec, &pos);
     let sorted: Vec<Vec3A> = index.order.iter().map(|&i| pos[i as usize]).collect();
@@ -466,9 +476,25 @@ fn boundary_psi(spec: &grid::GridSpec, b: &BoundaryParticles, h: f32, rho0: f32)
                     sum += kernel::w(r, h);
                 }
             });
-            rho0 / sum
+            gamma * rho0 / sum
         })
         .collect()
+}
+
+/// The ratio of the kernel sums over a square lattice plane and over a cubic lattice, both of
+/// spacing `dp`: with it, a flat wall's Psi_b equals the lattice particle mass.
+pub fn wall_gamma(dp: f32, h: f32) -> f32 {
+    let reach = (h / dp).ceil() as i32;
+    let (mut plane, mut space) = (0.0, 0.0);
+    for i in -reach..=reach {
+        for j in -reach..=reach {
+            plane += kernel::w(Vec3::new(i as f32, j as f32, 0.0).length() * dp, h);
+            for k in -reach..=reach {
+                space += kernel::w(Vec3::new(i as f32, j as f32, k as f32).length() * dp, h);
+            }
+        }
+    }
+    plane / space
 }
 
 /// Solids that fluid blocks must not fill.
@@ -569,9 +595,9 @@ pub fn sample_terrain(field: &HeightField, min: [f32; 2], max: [f32; 2], dp: f32
                 low = low.min(at(i, k + 1));
             }
             let (x, z) = (min[0] + i as f32 * sx, min[1] + k as f32 * sz);
-            out.push(Vec3::new(x, top, z));
-            let mut yy = top - dp;
-            while yy > low + 0.5 * dp {
+            out.push(Vec3::new(x, top - 0.5 * dp, z));
+            let mut yy = top - 1.5 * dp;
+            while yy > low {
                 out.push(Vec3::new(x, yy, z));
                 yy -= dp;
             }
@@ -643,11 +669,10 @@ impl Default for EmitterState {
 mod tests {
     use super::*;
 
-    /// Akinci's Psi_b on a flat wall is what a half space of fluid would weigh: a fluid
-    /// particle at the wall sees about rho_0 from the wall side (within 30%, as a single
-    /// layer is only an approximation of the half space).
+    /// Fluid on a lattice resting against a flat wall one spacing away sits at rest density
+    /// (within 0.5%), and the wall's Psi_b equals the fluid particle mass.
     #[test]
-    fn single_layer_wall_stands_in_for_half_a_fluid_kernel() {
+    fn fluid_resting_on_a_flat_wall_is_at_rest_density() {
         let dp = 0.02;
         let h = 2.0 * dp;
         let wall = sample_rectangle(Vec3::ZERO, Vec3::Y, [0.6, 0.6], dp);
@@ -659,17 +684,38 @@ mod tests {
             position: wall,
         };
         let spec = grid::GridSpec::covering(Vec3::splat(-0.4), Vec3::splat(0.4), h);
-        let psi = boundary_psi(&spec, &b, h, 1000.0);
-        let x = Vec3::new(0.003, 0.0, -0.004);
-        let from_wall: f32 = b
+        let psi = boundary_psi(&spec, &b, dp, h, 1000.0);
+        let m = lattice_mass(1000.0, dp, h);
+        let centre = b
+            .position
+            .iter()
+            .zip(&psi)
+            .find(|(p, _)| p.length() < 1e-4)
+            .unwrap()
+            .1;
+        assert!((centre / m - 1.0).abs() < 1e-3, "Psi {centre} vs m {m}");
+        let x = Vec3::new(0.0, dp, 0.0);
+        let wall_part: f32 = b
             .position
             .iter()
             .zip(&psi)
             .map(|(p, s)| s * kernel::w((x - *p).length(), h))
             .sum();
+        let mut fluid_part = 0.0;
+        for i in -3..=3 {
+            for j in 1..=4 {
+                for k in -3..=3 {
+                    fluid_part += m * kernel::w(
+                        (x - Vec3::new(i as f32, j as f32, k as f32) * dp).length(),
+                        h,
+                    );
+                }
+            }
+        }
+        let rho = wall_part + fluid_part;
         assert!(
-            (from_wall / 1000.0 - 1.0).abs() < 0.3,
-            "wall density at the wall {from_wall}"
+            (rho / 1000.0 - 1.0).abs() < 5e-3,
+            "density at the wall {rho}"
         );
     }
 

@@ -2,12 +2,12 @@
 //!
 //! One step of length dt (paper §3, steps 1 and 4; leapfrog, kick-drift-kick):
 //!
-//! 1. kick and drift: v += a dt / 2, x += v dt
+//! 1. kick and drift: v += a dt / 2, x += v dt (velocities damped while a scene settles)
 //! 2. move kinematic bodies to their pose at t + dt
 //! 3. emit inflow particles
 //! 4. sort fluid (and, when bodies moved, boundary) particles into the neighbour grid
 //! 5. density and pressure
-//! 6. forces: pressure, viscosity, gravity, boundaries -> a
+//! 6. forces: wall pressures, then pressure, viscosity, gravity, boundaries -> a
 //! 7. kick: v += a dt / 2
 //! 8. reduce to the extremes: stop on NaN or explosion, choose the next dt (CFL)
 
@@ -182,6 +182,7 @@ impl<B: Backend> Simulation<B> {
             profile: false,
         };
         sim.backend.density(&mut sim.state, &sim.params)?;
+        sim.backend.boundary_pressure(&mut sim.state, &sim.params)?;
         sim.backend.forces(&mut sim.state, &sim.params)?;
         sim.extremes = sim.backend.extremes(&sim.state, &sim.params)?;
         sim.check()?;
@@ -250,8 +251,14 @@ impl<B: Backend> Simulation<B> {
     pub fn step(&mut self) -> anyhow::Result<()> {
         let dt = self.dt;
         let half = 0.5 * dt;
+        let keep = if self.time < self.scene.solver.settle_time as f64 {
+            (-self.scene.solver.settle_damping * half).exp()
+        } else {
+            1.0
+        };
         self.timed(Stage::KickDrift, |s| {
-            s.backend.kick_drift(&mut s.state, &s.params, half, dt)
+            s.backend
+                .kick_drift(&mut s.state, &s.params, half, dt, keep)
         })?;
         let t_new = self.time + dt as f64;
         self.timed(Stage::Bodies, |s| {
@@ -271,9 +278,13 @@ impl<B: Backend> Simulation<B> {
         self.timed(Stage::Density, |s| {
             s.backend.density(&mut s.state, &s.params)
         })?;
-        self.timed(Stage::Forces, |s| s.backend.forces(&mut s.state, &s.params))?;
+        self.timed(Stage::Forces, |s| {
+            s.backend.boundary_pressure(&mut s.state, &s.params)?;
+            s.backend.forces(&mut s.state, &s.params)
+        })?;
         self.timed(Stage::Kick, |s| {
-            s.backend.kick_drift(&mut s.state, &s.params, half, 0.0)
+            s.backend
+                .kick_drift(&mut s.state, &s.params, half, 0.0, keep)
         })?;
         self.time = t_new;
         self.step += 1;

@@ -26,6 +26,7 @@ pub struct CpuState {
     b_pos: Vec<Vec3A>,
     b_vel: Vec<Vec3A>,
     b_psi: Vec<f32>,
+    b_pressure: Vec<f32>,
     b_body: Vec<u32>,
     b_local: Vec<Vec3A>,
     boundary_index: CellIndex,
@@ -66,6 +67,7 @@ impl Backend for CpuBackend {
             b_pos: to_a(&boundary.position),
             b_vel: to_a(&boundary.velocity),
             b_psi: boundary.psi.clone(),
+            b_pressure: vec![0.0; boundary.len()],
             b_body: boundary.body.clone(),
             b_local: to_a(&boundary.local),
             ..Default::default()
@@ -185,6 +187,26 @@ impl Backend for CpuBackend {
         Ok(())
     }
 
+    fn boundary_pressure(&self, s: &mut CpuState, p: &SimParams) -> anyhow::Result<()> {
+        let spec = p.grid();
+        let (h, g) = (p.h, Vec3A::from(p.gravity()));
+        let (pos, fi, rho, pr, bpos) = (&s.pos, &s.fluid_index, &s.density, &s.pressure, &s.b_pos);
+        s.b_pressure
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(b, out)| {
+                let (mut sum_pw, mut sum_rho_rw, mut sum_w) = (0.0, Vec3A::ZERO, 0.0);
+                grid::for_each_neighbour(&spec, fi, pos, bpos[b], h, |f, d, r| {
+                    let w = kernel::w(r, h);
+                    sum_pw += pr[f] * w;
+                    sum_rho_rw += d * (rho[f] * w);
+                    sum_w += w;
+                });
+                *out = forces::wall_pressure(sum_pw, sum_rho_rw, sum_w, g);
+            });
+        Ok(())
+    }
+
     fn forces(&self, s: &mut CpuState, p: &SimParams) -> anyhow::Result<()> {
         let spec = p.grid();
         let h = p.h;
@@ -235,7 +257,8 @@ impl Backend for CpuBackend {
                             p.boundary_viscosity,
                             p.sound_speed,
                         );
-                        a += forces::boundary_pair(s_ref.b_psi[b], pi_rho2, visc, d, h);
+                        let pb_rho2 = s_ref.b_pressure[b] / (p.rest_density * p.rest_density);
+                        a += forces::boundary_pair(s_ref.b_psi[b], pi_rho2, pb_rho2, visc, d, h);
                     },
                 );
                 a
@@ -251,13 +274,14 @@ impl Backend for CpuBackend {
         _p: &SimParams,
         kick: f32,
         drift: f32,
+        keep: f32,
     ) -> anyhow::Result<()> {
         s.pos
             .par_iter_mut()
             .zip(s.vel.par_iter_mut())
             .zip(s.acc.par_iter())
             .for_each(|((x, v), a)| {
-                *v += *a * kick;
+                *v = (*v + *a * kick) * keep;
                 *x += *v * drift;
             });
         Ok(())

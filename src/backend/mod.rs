@@ -78,17 +78,22 @@ pub trait Backend {
     /// Tait pressure.
     fn density(&self, state: &mut Self::State, params: &SimParams) -> anyhow::Result<()>;
 
+    /// Wall pressures extrapolated from the fluid ([`crate::sph::forces::wall_pressure`]).
+    fn boundary_pressure(&self, state: &mut Self::State, params: &SimParams) -> anyhow::Result<()>;
+
     /// Acceleration: gravity, pressure and viscosity from fluid and boundary neighbours
     /// (paper Eq. 2).
     fn forces(&self, state: &mut Self::State, params: &SimParams) -> anyhow::Result<()>;
 
-    /// Leapfrog update: v += a * kick, then x += v * drift.
+    /// Leapfrog update: v = (v + a * kick) * keep, then x += v * drift; `keep` < 1 only while
+    /// a scene settles.
     fn kick_drift(
         &self,
         state: &mut Self::State,
         params: &SimParams,
         kick: f32,
         drift: f32,
+        keep: f32,
     ) -> anyhow::Result<()>;
 
     /// Reduces the fluid state to its extremes (one small download).

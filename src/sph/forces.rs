@@ -34,10 +34,33 @@ pub fn fluid_pair(m: f32, pi_rho2: f32, pj_rho2: f32, visc: f32, x_ij: Vec3A, h:
 }
 
 /// Acceleration of i from boundary particle b with Psi_b = rho_0 V_b (Akinci et al. 2012,
-/// Eq. 10 for pressure, Eq. 11-13 for friction): -Psi_b (p_i / rho_i^2 + Pi_ib) grad W.
+/// Eq. 10 and 11-13), with the wall's own pressure term p_b / rho_0^2 from
+/// [`wall_pressure`]: -Psi_b (p_i / rho_i^2 + p_b / rho_0^2 + Pi_ib) grad W.
 #[inline]
-pub fn boundary_pair(psi_b: f32, pi_rho2: f32, visc: f32, x_ib: Vec3A, h: f32) -> Vec3A {
-    Vec3A::from(grad_w(x_ib.into(), h)) * (-psi_b * (pi_rho2 + visc))
+pub fn boundary_pair(
+    psi_b: f32,
+    pi_rho2: f32,
+    pb_rho2: f32,
+    visc: f32,
+    x_ib: Vec3A,
+    h: f32,
+) -> Vec3A {
+    Vec3A::from(grad_w(x_ib.into(), h)) * (-psi_b * (pi_rho2 + pb_rho2 + visc))
+}
+
+/// The pressure of a wall particle extrapolated from the fluid around it (Adami, Hu & Adams
+/// 2012, Eq. 27, wall acceleration neglected): p_b = (sum_f p_f W_bf + g . sum_f rho_f (x_b -
+/// x_f) W_bf) / sum_f W_bf, or 0 with no fluid neighbour. The sums are the arguments, so that
+/// every backend accumulates them in its own neighbour loop. With it, a fluid particle beside
+/// a wall feels the vertical pressure gradient that the missing half of its kernel would give,
+/// and a resting column holds rho g d.
+#[inline]
+pub fn wall_pressure(sum_pw: f32, sum_rho_rw: Vec3A, sum_w: f32, gravity: Vec3A) -> f32 {
+    if sum_w > 0.0 {
+        ((sum_pw + gravity.dot(sum_rho_rw)) / sum_w).max(0.0)
+    } else {
+        0.0
+    }
 }
 
 #[cfg(test)]

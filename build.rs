@@ -1,0 +1,226 @@
+//! Build script for wavesph.
+//!
+//! Only does work when the `cuda` feature is on (`CARGO_FEATURE_CUDA`): every
+//! `kernels-cuda/*.cu` is compiled to PTX with nvcc into `$OUT_DIR/<stem>.ptx`,
+//! and `$OUT_DIR/kernels.rs` is generated with one
+//! `pub const <STEM>_PTX: &str = include_str!(...)` per kernel file (plus a
+//! `KERNELS` table), for the crate to `include!(concat!(env!("OUT_DIR"), "/kernels.rs"))`.
+//!
+//! Without the feature it does nothing, so CPU/wgpu builds never need nvcc.
+//!
+//! nvcc is looked up as: `$NVCC`, else `$CUDA_PATH/bin/nvcc`, else `nvcc` on `PATH`.
+//! `.ci/cuda-tools.sh` installs one (pip) and prints the matching exports.
+//!
+//! Flags: `-ptx -O3 -arch=compute_80 -std=c++17 -I kernels-cuda`, no
+//! `--use_fast_math` (results are compared against the CPU reference).
+//! compute_80 PTX is JIT-compiled by the driver for any sm_80+ GPU, the H100/H200
+//! (sm_90) included; nvcc 13.0 writes PTX ISA `.version 9.0`, which driver 580
+//! (CUDA 13.0) accepts. Newer nvcc releases write newer ISAs that driver 580
+//! refuses, so keep nvcc at 13.0.x unless the GPU driver moves on.
+//! Overrides: `WAVESPH_CUDA_ARCH` (e.g. `compute_90`) replaces the `-arch`
+//! value, `WAVESPH_NVCC_FLAGS` (whitespace separated) is appended.
+
+use std::env;
+use std::fmt::Write as _;
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const KERNEL_DIR: &str = "kernels-cuda";
+const DEFAULT_ARCH: &str = "compute_80";
+
+fn main() {
+    println!("cargo:rerun-if-changed=build.rs");
+    if env::var_os("CARGO_FEATURE_CUDA").is_none() {
+        return;
+    }
+    for var in [
+        "NVCC",
+        "CUDA_PATH",
+        "WAVESPH_CUDA_ARCH",
+        "WAVESPH_NVCC_FLAGS",
+    ] {
+        println!("cargo:rerun-if-env-changed={var}");
+    }
+
+    let manifest_dir = PathBuf::from(env::var_os("CARGO_MANIFEST_DIR").unwrap());
+    let out_dir = PathBuf::from(env::var_os("OUT_DIR").unwrap());
+    let kernel_dir = manifest_dir.join(KERNEL_DIR);
+    // Directory entry: catches kernel files being added or removed.
+    println!("cargo:rerun-if-changed={}", kernel_dir.display());
+
+    let mut kernels = Vec::new(); // (stem, path)
+    let entries = match fs::read_dir(&kernel_dir) {
+        Ok(entries) => entries.collect::<Vec<_>>(),
+        // git keeps no empty directories: no kernels yet is not an error.
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            println!("cargo:warning={KERNEL_DIR}/ does not exist: no CUDA kernels built");
+            Vec::new()
+        }
+        Err(e) => panic!("cannot read {}: {e}", kernel_dir.display()),
+    };
+    for entry in entries {
+        let path = entry.expect("reading kernels-cuda").path();
+        let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+        if ext == "cu" || ext == "cuh" {
+            println!("cargo:rerun-if-changed={}", path.display());
+        }
+        if ext == "cu" {
+            let stem = path
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .unwrap_or_else(|| panic!("kernel file name is not UTF-8: {}", path.display()))
+                .to_owned();
+            kernels.push((stem, path));
+        }
+    }
+    kernels.sort();
+
+    let nvcc = find_nvcc();
+    let arch = env::var("WAVESPH_CUDA_ARCH").unwrap_or_else(|_| DEFAULT_ARCH.to_owned());
+    let extra: Vec<String> = env::var("WAVESPH_NVCC_FLAGS")
+        .map(|s| s.split_whitespace().map(str::to_owned).collect())
+        .unwrap_or_default();
+
+    // nvcc is single-threaded; compile the kernel files in parallel.
+    let results: Vec<Result<(), String>> = std::thread::scope(|s| {
+        let handles: Vec<_> = kernels
+            .iter()
+            .map(|(stem, src)| {
+                let out = out_dir.join(format!("{stem}.ptx"));
+                let (nvcc, arch, extra, kernel_dir) = (&nvcc, &arch, &extra, &kernel_dir);
+                s.spawn(move || compile(nvcc, src, &out, arch, extra, kernel_dir))
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    let errors: Vec<String> = results.into_iter().filter_map(Result::err).collect();
+    if !errors.is_empty() {
+        panic!("\n{}", errors.join("\n\n"));
+    }
+
+    fs::write(out_dir.join("kernels.rs"), generate_rs(&kernels)).expect("writing kernels.rs");
+}
+
+fn find_nvcc() -> PathBuf {
+    if let Some(p) = env::var_os("NVCC").filter(|p| !p.is_empty()) {
+        let p = PathBuf::from(p);
+        // A bare name (NVCC=nvcc-13) is left to the OS's PATH lookup.
+        if p.components().count() > 1 && !p.is_file() {
+            panic!(
+                "NVCC is set to {} but that file does not exist.\n\
+                 Run `exports=\"$(bash .ci/cuda-tools.sh)\" && eval \"$exports\"` or point NVCC at nvcc.",
+                p.display()
+            );
+        }
+        return p;
+    }
+    if let Some(root) = env::var_os("CUDA_PATH").filter(|p| !p.is_empty()) {
+        let p = Path::new(&root).join("bin").join("nvcc");
+        if p.is_file() {
+            return p;
+        }
+    }
+    // Only when it comes to PATH does PATH matter (re-running on every PATH
+    // change would otherwise rebuild the crate whenever a shell differs).
+    println!("cargo:rerun-if-env-changed=PATH");
+    if let Some(paths) = env::var_os("PATH") {
+        for dir in env::split_paths(&paths) {
+            let p = dir.join("nvcc");
+            if p.is_file() {
+                return p;
+            }
+        }
+    }
+    panic!(
+        "the `cuda` feature needs nvcc to compile {KERNEL_DIR}/*.cu to PTX, and none was found.\n\
+         Looked in: (1) $NVCC, (2) $CUDA_PATH/bin/nvcc, (3) `nvcc` on PATH.\n\
+         To install one: \
+         `exports=\"$(bash .ci/cuda-tools.sh)\" && eval \"$exports\"`, or build without `--features cuda`."
+    );
+}
+
+fn compile(
+    nvcc: &Path,
+    src: &Path,
+    out: &Path,
+    arch: &str,
+    extra: &[String],
+    include: &Path,
+) -> Result<(), String> {
+    let mut cmd = Command::new(nvcc);
+    cmd.arg("-ptx")
+        .arg("-O3")
+        .arg(format!("-arch={arch}"))
+        .arg("-std=c++17")
+        .arg("-I")
+        .arg(include)
+        .args(extra)
+        .arg("-o")
+        .arg(out)
+        .arg(src);
+    let shown = format!("{cmd:?}");
+    let output = cmd
+        .output()
+        .map_err(|e| format!("could not run {}: {e}\n  command: {shown}", nvcc.display()))?;
+    // nvcc warnings go to stderr even on success; surface them.
+    for line in String::from_utf8_lossy(&output.stderr).lines() {
+        if output.status.success() && !line.trim().is_empty() {
+            println!("cargo:warning={}: {line}", src.display());
+        }
+    }
+    if !output.status.success() {
+        return Err(format!(
+            "nvcc failed on {} ({})\n  command: {shown}\n{}{}",
+            src.display(),
+            output.status,
+            String::from_utf8_lossy(&output.stdout),
+            String::from_utf8_lossy(&output.stderr)
+        ));
+    }
+    Ok(())
+}
+
+fn const_name(stem: &str) -> String {
+    let mut name: String = stem
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() {
+                c.to_ascii_uppercase()
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if name.starts_with(|c: char| c.is_ascii_digit()) {
+        name.insert(0, '_');
+    }
+    name.push_str("_PTX");
+    name
+}
+
+fn generate_rs(kernels: &[(String, PathBuf)]) -> String {
+    let mut rs = String::from("// @generated by build.rs from kernels-cuda/*.cu; do not edit.\n");
+    let mut seen = std::collections::HashMap::new();
+    for (stem, _) in kernels {
+        let name = const_name(stem);
+        if let Some(other) = seen.insert(name.clone(), stem.clone()) {
+            panic!("kernels-cuda/{other}.cu and kernels-cuda/{stem}.cu both map to `{name}`; rename one");
+        }
+        writeln!(
+            rs,
+            "/// PTX compiled from `kernels-cuda/{stem}.cu`.\n\
+             #[allow(dead_code)]\n\
+             pub const {name}: &str = include_str!(concat!(env!(\"OUT_DIR\"), \"/{stem}.ptx\"));"
+        )
+        .unwrap();
+    }
+    rs.push_str(
+        "/// Every kernel file as (file stem, PTX).\n#[allow(dead_code)]\npub const KERNELS: &[(&str, &str)] = &[\n",
+    );
+    for (stem, _) in kernels {
+        writeln!(rs, "    ({stem:?}, {}),", const_name(stem)).unwrap();
+    }
+    rs.push_str("];\n");
+    rs
+}
