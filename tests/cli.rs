@@ -1,0 +1,499 @@
+//! The `wavesph` command line as a user meets it: what `run` writes, how `--resume` continues,
+//! and how every kind of bad input is refused (a message naming the problem, a non-zero exit,
+//! never a panic). Scenes are small (about a thousand particles, tens of steps).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use wavesph::io::{checkpoint, ply};
+
+/// A dam break of 15 x 15 x 6 particles in a closed box.
+const DAM: &str = r#"
+name = "small dam break"
+
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [0.4, 0.3, 0.06]
+
+[particles]
+spacing = 0.01
+
+[[fluid]]
+min = [0.0, 0.0, 0.0]
+max = [0.15, 0.15, 0.06]
+
+[[boundary]]
+type = "box"
+min = [0.0, 0.0, 0.0]
+max = [0.4, 0.3, 0.06]
+
+[output]
+every = 10
+"#;
+
+fn wavesph(args: &[&str], cwd: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_wavesph"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("the wavesph binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn assert_ok(o: &Output) {
+    assert!(o.status.success(), "wavesph failed:\n{}", stderr(o));
+}
+
+/// Exits with 1 (or clap's 2 for bad arguments), says `error`, names the problem, no panic.
+fn assert_refused(o: &Output, needles: &[&str]) {
+    let err = stderr(o);
+    assert!(!o.status.success(), "wavesph succeeded; stderr:\n{err}");
+    assert!(!err.contains("panicked"), "wavesph panicked:\n{err}");
+    assert!(err.contains("error"), "no `error` in:\n{err}");
+    for n in needles {
+        assert!(err.contains(n), "`{n}` not in:\n{err}");
+    }
+}
+
+/// A temporary folder holding `scene.toml` with `text`.
+fn scene(text: &str) -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("scene.toml");
+    std::fs::write(&path, text).unwrap();
+    (dir, path)
+}
+
+fn stats_lines(out: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(out.join("stats.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("each stats line is JSON"))
+        .collect()
+}
+
+fn frame_files(out: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(out.join("particles"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
+
+#[test]
+fn run_writes_frame_zero_then_a_frame_every_k_steps_with_a_stats_line_each() {
+    let (dir, _) = scene(DAM);
+    let o = wavesph(
+        &["run", "scene.toml", "--steps", "30", "--out", "o", "--vtk"],
+        dir.path(),
+    );
+    assert_ok(&o);
+    assert!(
+        stdout(&o).contains("30 steps"),
+        "summary line: {}",
+        stdout(&o)
+    );
+    let out = dir.path().join("o");
+    assert_eq!(
+        frame_files(&out),
+        [
+            "000000.ply",
+            "000000.vtk",
+            "000001.ply",
+            "000001.vtk",
+            "000002.ply",
+            "000002.vtk",
+            "000003.ply",
+            "000003.vtk"
+        ]
+    );
+    let stats = stats_lines(&out);
+    assert_eq!(stats.len(), 4);
+    for (f, s) in stats.iter().enumerate() {
+        for key in [
+            "frame",
+            "step",
+            "time",
+            "dt",
+            "particles",
+            "kinetic_energy",
+            "max_speed",
+        ] {
+            assert!(s.get(key).is_some_and(|v| v.is_number()), "{key} in {s}");
+        }
+        assert_eq!(s["frame"], f as u64);
+        assert_eq!(s["step"], 10 * f as u64);
+        for stage in ["kick_drift", "sort", "density", "forces", "kick", "reduce"] {
+            assert!(s["stage_ms"][stage].is_number(), "stage_ms.{stage} in {s}");
+        }
+        let file = out.join(format!("particles/{f:06}.ply"));
+        let bytes = std::fs::read(&file).unwrap();
+        let n = s["particles"].as_u64().unwrap();
+        let header =
+            format!("ply\nformat binary_little_endian 1.0\nelement vertex {n}\nproperty float x\n");
+        assert!(bytes.starts_with(header.as_bytes()), "{}", file.display());
+        let points = ply::read_points(&file).unwrap();
+        assert_eq!(points.len() as u64, n);
+        assert!(points.column("pressure").is_some());
+    }
+    assert_eq!(stats[0]["time"], 0.0, "frame 0 is the initial state");
+    assert!(
+        stats[3]["kinetic_energy"].as_f64().unwrap() > 0.0,
+        "the dam breaks"
+    );
+    let saved = checkpoint::latest(&out.join("checkpoints")).unwrap();
+    assert_eq!(
+        saved,
+        Some(out.join("checkpoints/000030.bin")),
+        "a checkpoint at the end"
+    );
+}
+
+#[test]
+fn a_run_to_a_simulated_time_stops_at_it() {
+    let (dir, _) = scene(DAM);
+    let o = wavesph(
+        &[
+            "run",
+            "scene.toml",
+            "--time",
+            "0.005",
+            "--out",
+            "o",
+            "--every",
+            "5",
+        ],
+        dir.path(),
+    );
+    assert_ok(&o);
+    let ck = checkpoint::load(
+        &checkpoint::latest(&dir.path().join("o/checkpoints"))
+            .unwrap()
+            .unwrap(),
+    )
+    .unwrap();
+    assert!(
+        ck.sim.time >= 0.005 && ck.sim.time < 0.005 + 0.002,
+        "{}",
+        ck.sim.time
+    );
+}
+
+#[test]
+fn resume_continues_the_numbering_and_ends_bit_for_bit_where_an_uninterrupted_run_ends() {
+    let (dir, _) = scene(DAM);
+    let args = |steps: &'static str, out: &'static str| {
+        vec![
+            "run",
+            "scene.toml",
+            "--steps",
+            steps,
+            "--out",
+            out,
+            "--checkpoint-every",
+            "1",
+        ]
+    };
+    assert_ok(&wavesph(&args("40", "whole"), dir.path()));
+    assert_ok(&wavesph(&args("20", "parts"), dir.path()));
+    let parts = dir.path().join("parts");
+    let early = std::fs::read(parts.join("particles/000002.ply")).unwrap();
+    let o = wavesph(
+        &[
+            "run",
+            "scene.toml",
+            "--steps",
+            "40",
+            "--resume",
+            "parts",
+            "--checkpoint-every",
+            "1",
+        ],
+        dir.path(),
+    );
+    assert_ok(&o);
+    assert!(stdout(&o).contains("frames 3..=4"), "{}", stdout(&o));
+    assert_eq!(
+        std::fs::read(parts.join("particles/000002.ply")).unwrap(),
+        early,
+        "frames before the checkpoint stay as they were"
+    );
+    let whole = dir.path().join("whole");
+    assert_eq!(frame_files(&parts), frame_files(&whole));
+    assert_eq!(
+        std::fs::read(parts.join("particles/000004.ply")).unwrap(),
+        std::fs::read(whole.join("particles/000004.ply")).unwrap(),
+        "the resumed run ends in the uninterrupted run's state"
+    );
+    let frames: Vec<_> = stats_lines(&parts)
+        .iter()
+        .map(|s| s["frame"].clone())
+        .collect();
+    assert_eq!(frames, [0, 1, 2, 3, 4]);
+    let kept = checkpoint::list(&parts.join("checkpoints")).unwrap();
+    let steps: Vec<u64> = kept.iter().map(|(s, _)| *s).collect();
+    assert_eq!(steps, [30, 40], "the latest two checkpoints");
+}
+
+#[test]
+fn resume_replaces_the_frames_an_interrupted_run_wrote_after_its_last_checkpoint() {
+    let (dir, _) = scene(DAM);
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            "scene.toml",
+            "--steps",
+            "40",
+            "--checkpoint-every",
+            "2",
+        ];
+        args.extend_from_slice(extra);
+        wavesph(&args, dir.path())
+    };
+    assert_ok(&run(&["--out", "o"]));
+    let out = dir.path().join("o");
+    let last = std::fs::read(out.join("particles/000004.ply")).unwrap();
+    std::fs::remove_file(out.join("checkpoints/000040.bin")).unwrap();
+    let o = run(&["--resume", "o"]);
+    assert_ok(&o);
+    assert!(
+        stderr(&o).contains("replacing 2 frame(s) after frame 2"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(
+        std::fs::read(out.join("particles/000004.ply")).unwrap(),
+        last
+    );
+    let frames: Vec<_> = stats_lines(&out)
+        .iter()
+        .map(|s| s["frame"].clone())
+        .collect();
+    assert_eq!(frames, [0, 1, 2, 3, 4], "one stats line per frame");
+}
+
+#[test]
+fn resume_refuses_a_folder_without_checkpoint_and_names_a_damaged_one() {
+    let (dir, _) = scene(DAM);
+    std::fs::create_dir(dir.path().join("empty")).unwrap();
+    let o = wavesph(
+        &["run", "scene.toml", "--steps", "10", "--resume", "empty"],
+        dir.path(),
+    );
+    assert_refused(&o, &["no checkpoint"]);
+
+    assert_ok(&wavesph(
+        &["run", "scene.toml", "--steps", "10", "--out", "o"],
+        dir.path(),
+    ));
+    let file = dir.path().join("o/checkpoints/000010.bin");
+    let mut bytes = std::fs::read(&file).unwrap();
+    bytes.truncate(bytes.len() / 2);
+    std::fs::write(&file, bytes).unwrap();
+    let o = wavesph(
+        &["run", "scene.toml", "--steps", "20", "--resume", "o"],
+        dir.path(),
+    );
+    assert_refused(&o, &["000010.bin", "truncated"]);
+}
+
+#[test]
+fn a_new_run_does_not_overwrite_a_folder_that_holds_one() {
+    let (dir, _) = scene(DAM);
+    let args = ["run", "scene.toml", "--steps", "0", "--out", "o"];
+    assert_ok(&wavesph(&args, dir.path()));
+    assert_refused(
+        &wavesph(&args, dir.path()),
+        &["already holds a run", "--resume"],
+    );
+}
+
+#[test]
+fn a_run_that_blows_up_names_the_step_and_particle_and_keeps_its_frames() {
+    let boom = DAM
+        .replace("max = [0.15, 0.15, 0.06]", "max = [0.1, 0.29, 0.06]")
+        .replace(
+            "[output]",
+            "[solver]\nsound_speed = 0.01\nmax_speed = 0.5\n\n[output]",
+        )
+        .replace("every = 10", "every = 5");
+    let (dir, _) = scene(&boom);
+    let o = wavesph(
+        &["run", "scene.toml", "--steps", "500", "--out", "o"],
+        dir.path(),
+    );
+    assert_refused(&o, &["step", "fluid particle", "exploded"]);
+    assert_eq!(o.status.code(), Some(1));
+    let out = dir.path().join("o");
+    let frames = frame_files(&out);
+    assert!(
+        frames.len() >= 2,
+        "frames before the failure stay: {frames:?}"
+    );
+    assert_eq!(stats_lines(&out).len(), frames.len());
+    assert_eq!(
+        checkpoint::latest(&out.join("checkpoints")).unwrap(),
+        None,
+        "no checkpoint of the failed state"
+    );
+}
+
+#[test]
+fn a_missing_scene_file_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = wavesph(&["run", "nowhere.toml", "--steps", "1"], dir.path());
+    assert_refused(&o, &["nowhere.toml", "cannot read"]);
+}
+
+#[test]
+fn malformed_toml_is_refused() {
+    let (dir, _) = scene("[domain\nmin = [0, 0, 0]");
+    assert_refused(&wavesph(&["check", "scene.toml"], dir.path()), &["TOML"]);
+}
+
+#[test]
+fn an_unknown_key_is_named() {
+    let (dir, _) = scene(&DAM.replace("spacing = 0.01", "spacing = 0.01\nspaceing = 0.02"));
+    assert_refused(
+        &wavesph(&["run", "scene.toml", "--steps", "1"], dir.path()),
+        &["spaceing"],
+    );
+}
+
+#[test]
+fn a_value_of_the_wrong_type_is_named() {
+    let (dir, _) = scene(&DAM.replace("spacing = 0.01", "spacing = \"fine\""));
+    assert_refused(
+        &wavesph(&["run", "scene.toml", "--steps", "1"], dir.path()),
+        &["particles.spacing"],
+    );
+}
+
+#[test]
+fn a_negative_spacing_is_refused() {
+    let (dir, _) = scene(&DAM.replace("spacing = 0.01", "spacing = -0.01"));
+    assert_refused(
+        &wavesph(&["run", "scene.toml", "--steps", "1"], dir.path()),
+        &["particles.spacing", "positive"],
+    );
+}
+
+#[test]
+fn a_nan_is_refused() {
+    let (dir, _) = scene(&DAM.replace("max = [0.15, 0.15, 0.06]", "max = [0.15, nan, 0.06]"));
+    assert_refused(
+        &wavesph(&["run", "scene.toml", "--steps", "1"], dir.path()),
+        &["fluid[0].max[1]", "finite"],
+    );
+}
+
+#[test]
+fn an_empty_domain_is_refused() {
+    let (dir, _) = scene(&DAM.replace(
+        "max = [0.4, 0.3, 0.06]\n\n[particles]",
+        "max = [0.4, 0.0, 0.06]\n\n[particles]",
+    ));
+    assert_refused(
+        &wavesph(&["check", "scene.toml"], dir.path()),
+        &["empty domain"],
+    );
+}
+
+#[test]
+fn a_scene_beyond_memory_is_refused_before_it_allocates() {
+    let (dir, _) = scene(
+        "[domain]\nmin = [0.0, 0.0, 0.0]\nmax = [1e4, 1e4, 1e4]\n\n\
+         [particles]\nspacing = 1e-3\n\n\
+         [[fluid]]\nmin = [0.0, 0.0, 0.0]\nmax = [0.1, 0.1, 0.1]\n",
+    );
+    assert_refused(
+        &wavesph(&["run", "scene.toml", "--steps", "1"], dir.path()),
+        &["memory"],
+    );
+}
+
+#[test]
+fn steps_and_time_are_exclusive_and_one_is_required() {
+    let (dir, _) = scene(DAM);
+    let both = wavesph(
+        &["run", "scene.toml", "--steps", "1", "--time", "1"],
+        dir.path(),
+    );
+    assert_refused(&both, &["--steps", "--time"]);
+    assert_refused(&wavesph(&["run", "scene.toml"], dir.path()), &["--steps"]);
+    let negative = wavesph(&["run", "scene.toml", "--time", "-1"], dir.path());
+    assert_refused(&negative, &["-1"]);
+}
+
+#[test]
+fn a_backend_this_build_lacks_is_refused_with_the_reason() {
+    let (dir, _) = scene(DAM);
+    for backend in ["wgpu", "cuda"] {
+        let o = wavesph(
+            &["run", "scene.toml", "--steps", "1", "--backend", backend],
+            dir.path(),
+        );
+        assert_refused(&o, &[backend]);
+    }
+}
+
+#[test]
+fn check_prints_what_a_run_would_set_up() {
+    let (dir, _) = scene(DAM);
+    let o = wavesph(&["check", "scene.toml"], dir.path());
+    assert_ok(&o);
+    let text = stdout(&o);
+    for needle in [
+        "fluid particles: 1350",
+        "boundary particles",
+        "h: 0.02",
+        "mass",
+        "c0",
+        "grid: 20 x ",
+        " cells",
+    ] {
+        assert!(text.contains(needle), "`{needle}` not in:\n{text}");
+    }
+}
+
+#[test]
+fn info_lists_the_cpu_backend_and_the_version() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = wavesph(&["info"], dir.path());
+    assert_ok(&o);
+    let text = stdout(&o);
+    assert!(text.contains(env!("CARGO_PKG_VERSION")), "{text}");
+    assert!(text.contains("cpu") && text.contains("threads"), "{text}");
+}
+
+#[test]
+fn bench_json_reports_median_step_and_stage_times() {
+    let (dir, _) = scene(DAM);
+    let o = wavesph(
+        &[
+            "bench",
+            "scene.toml",
+            "--steps",
+            "5",
+            "--warmup",
+            "1",
+            "--json",
+        ],
+        dir.path(),
+    );
+    assert_ok(&o);
+    let r: serde_json::Value = serde_json::from_str(stdout(&o).trim()).unwrap();
+    assert_eq!(r["backend"], "cpu");
+    assert_eq!(r["fluid_particles"], 1350);
+    assert!(r["median_step_ms"].as_f64().unwrap() > 0.0, "{r}");
+    assert!(
+        r["median_stage_ms"]["forces"].as_f64().unwrap() > 0.0,
+        "{r}"
+    );
+}
