@@ -1,0 +1,245 @@
+//! The backend parity suite, written once and instantiated per backend (`tests/parity_*.rs`):
+//! each stage, run from the same input state, must give what the CPU reference gives within
+//! a stated tolerance, and whole runs must agree in their integrals.
+//!
+//! Backends may order particles differently within a cell, so per-particle results are
+//! matched by position (the sort only permutes; positions are copied bit for bit).
+
+use glam::Vec3;
+use wavesph::backend::cpu::CpuBackend;
+use wavesph::backend::Backend;
+use wavesph::params::SimParams;
+use wavesph::particles::{BoundaryParticles, FluidParticles};
+use wavesph::scene::Scene;
+use wavesph::sim::Simulation;
+
+/// Relative tolerance for per-particle densities and pressures.
+pub const DENSITY_TOL: f32 = 1e-4;
+/// Tolerance for accelerations, relative to the largest acceleration of the state (single
+/// precision sums of ~30 terms of either sign, added in another order).
+pub const FORCE_TOL: f32 = 1e-4;
+/// Relative tolerance for the kinetic energy of whole runs.
+pub const RUN_TOL: f64 = 0.01;
+
+/// A small dam break with a moving ball: a few thousand particles, fast enough for lavapipe.
+pub fn small_scene() -> Scene {
+    let text = r#"
+        [domain]
+        min = [0.0, 0.0, 0.0]
+        max = [0.6, 0.4, 0.12]
+        [particles]
+        spacing = 0.02
+        [solver]
+        boundary_viscosity = 0.1
+        [[fluid]]
+        min = [0.0, 0.0, 0.0]
+        max = [0.2, 0.3, 0.12]
+        [[boundary]]
+        type = "box"
+        min = [0.0, 0.0, 0.0]
+        max = [0.6, 0.4, 0.12]
+        [[boundary]]
+        type = "moving-sphere"
+        center = [0.4, 0.08, 0.06]
+        radius = 0.05
+        velocity = [-0.2, 0.0, 0.0]
+    "#;
+    let scene = Scene::parse(text, "parity.toml").unwrap();
+    scene.validate("parity.toml").unwrap();
+    scene
+}
+
+/// A flowing state: the small scene after 40 CPU steps.
+pub struct Flowing {
+    /// Parameters.
+    pub params: SimParams,
+    /// Fluid state.
+    pub fluid: FluidParticles,
+    /// Boundary state.
+    pub boundary: BoundaryParticles,
+    /// Particle capacity.
+    pub capacity: usize,
+}
+
+/// The small scene after `steps` CPU steps.
+pub fn flowing(steps: usize) -> Flowing {
+    let mut sim = Simulation::new(CpuBackend, small_scene()).unwrap();
+    for _ in 0..steps {
+        sim.step().unwrap();
+    }
+    Flowing {
+        params: *sim.params(),
+        fluid: sim.fluid().unwrap(),
+        boundary: sim.boundary().unwrap(),
+        capacity: sim.params().n_fluid as usize,
+    }
+}
+
+/// The stages the suite compares, each applied after the ones before it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Step {
+    /// Counting sort of the fluid.
+    Sort,
+    /// Density and pressure.
+    Density,
+    /// Wall pressure and forces.
+    Forces,
+    /// A leapfrog update.
+    KickDrift,
+}
+
+/// Uploads the flowing state to `b`, applies `steps` in order and downloads the fluid.
+pub fn after<B: Backend>(b: &B, state: &Flowing, steps: &[Step]) -> FluidParticles {
+    let p = &state.params;
+    let mut s = b
+        .create(p, &state.fluid, &state.boundary, state.capacity)
+        .unwrap();
+    for st in steps {
+        match st {
+            Step::Sort => b.sort_fluid(&mut s, p).unwrap(),
+            Step::Density => b.density(&mut s, p).unwrap(),
+            Step::Forces => {
+                b.boundary_pressure(&mut s, p).unwrap();
+                b.forces(&mut s, p).unwrap()
+            }
+            Step::KickDrift => b.kick_drift(&mut s, p, 1e-4, 2e-4, 1.0).unwrap(),
+        }
+    }
+    b.sync().unwrap();
+    b.download_fluid(&s).unwrap()
+}
+
+fn key(p: Vec3) -> [u32; 3] {
+    [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]
+}
+
+/// Indices of `f` ordered by position bits, for matching particles across backends.
+fn by_position(f: &FluidParticles) -> Vec<usize> {
+    let mut idx: Vec<usize> = (0..f.len()).collect();
+    idx.sort_by_key(|&i| key(f.position[i]));
+    idx
+}
+
+/// Whether a and b agree to `rel` relative or `abs` absolute.
+pub fn close(a: f32, b: f32, rel: f32, abs: f32) -> bool {
+    (a - b).abs() <= (rel * 0.5 * (a.abs() + b.abs())).max(abs)
+}
+
+/// The counting sort: the same particles, bit for bit, grouped by cell in key order.
+pub fn sort_matches_cpu<B: Backend>(b: &B) {
+    let state = flowing(40);
+    let cpu = after(&CpuBackend, &state, &[Step::Sort]);
+    let dev = after(b, &state, &[Step::Sort]);
+    let spec = state.params.grid();
+    let keys: Vec<u32> = dev
+        .position
+        .iter()
+        .map(|&x| spec.key_of(x.into()))
+        .collect();
+    assert!(
+        keys.windows(2).all(|w| w[0] <= w[1]),
+        "{}: particles are not grouped by cell",
+        b.name()
+    );
+    let (ic, id) = (by_position(&cpu), by_position(&dev));
+    for (i, j) in ic.iter().zip(&id) {
+        assert_eq!(key(cpu.position[*i]), key(dev.position[*j]));
+        assert_eq!(cpu.velocity[*i], dev.velocity[*j]);
+    }
+}
+
+/// Density and pressure of every particle within [`DENSITY_TOL`].
+pub fn density_matches_cpu<B: Backend>(b: &B) {
+    let state = flowing(40);
+    let cpu = after(&CpuBackend, &state, &[Step::Sort, Step::Density]);
+    let dev = after(b, &state, &[Step::Sort, Step::Density]);
+    let p_scale = cpu.pressure.iter().cloned().fold(0.0, f32::max);
+    for (i, j) in by_position(&cpu).into_iter().zip(by_position(&dev)) {
+        assert!(
+            close(cpu.density[i], dev.density[j], DENSITY_TOL, 0.0),
+            "density {} vs {}",
+            cpu.density[i],
+            dev.density[j]
+        );
+        assert!(
+            close(
+                cpu.pressure[i],
+                dev.pressure[j],
+                10.0 * DENSITY_TOL,
+                1e-3 * p_scale
+            ),
+            "pressure {} vs {}",
+            cpu.pressure[i],
+            dev.pressure[j]
+        );
+    }
+}
+
+/// Accelerations (wall pressure, pressure, viscosity, gravity) within [`FORCE_TOL`] of the
+/// largest.
+pub fn forces_match_cpu<B: Backend>(b: &B) {
+    let state = flowing(40);
+    let steps = [Step::Sort, Step::Density, Step::Forces];
+    let cpu = after(&CpuBackend, &state, &steps);
+    let dev = after(b, &state, &steps);
+    let scale = cpu
+        .acceleration
+        .iter()
+        .map(|a| a.length())
+        .fold(0.0, f32::max);
+    for (i, j) in by_position(&cpu).into_iter().zip(by_position(&dev)) {
+        let d = (cpu.acceleration[i] - dev.acceleration[j]).length();
+        assert!(
+            d <= FORCE_TOL * scale,
+            "acceleration {} vs {} (scale {scale})",
+            cpu.acceleration[i],
+            dev.acceleration[j]
+        );
+    }
+}
+
+/// The leapfrog update: positions agree to 1 um (the accelerations' differences move them
+/// by far less in one step of 2e-4 s).
+pub fn kick_drift_matches_cpu<B: Backend>(b: &B) {
+    let state = flowing(40);
+    let steps = [Step::Sort, Step::Density, Step::Forces, Step::KickDrift];
+    let cpu = after(&CpuBackend, &state, &steps);
+    let dev = after(b, &state, &steps);
+    let mut cpu_pos: Vec<Vec3> = cpu.position.clone();
+    let mut dev_pos: Vec<Vec3> = dev.position.clone();
+    let order = |v: &mut Vec<Vec3>| {
+        v.sort_by(|a, b| {
+            a.x.total_cmp(&b.x)
+                .then(a.y.total_cmp(&b.y))
+                .then(a.z.total_cmp(&b.z))
+        })
+    };
+    order(&mut cpu_pos);
+    order(&mut dev_pos);
+    let worst = cpu_pos
+        .iter()
+        .zip(&dev_pos)
+        .map(|(a, b)| (*a - *b).length())
+        .fold(0.0, f32::max);
+    assert!(worst < 1e-6, "positions differ by {worst} m");
+}
+
+/// 50-step runs from the same scene agree in kinetic energy within [`RUN_TOL`].
+pub fn run_matches_cpu<B: Backend>(b: B) {
+    let mut cpu = Simulation::new(CpuBackend, small_scene()).unwrap();
+    let mut dev = Simulation::new(b, small_scene()).unwrap();
+    for _ in 0..50 {
+        cpu.step().unwrap();
+        dev.step().unwrap();
+    }
+    let m = cpu.params().mass;
+    let (kc, kd) = (
+        cpu.fluid().unwrap().kinetic_energy(m),
+        dev.fluid().unwrap().kinetic_energy(m),
+    );
+    assert!(
+        (kc - kd).abs() <= RUN_TOL * kc,
+        "kinetic energy {kc} (cpu) vs {kd}"
+    );
+    assert_eq!(cpu.steps(), dev.steps());
+}

@@ -1,0 +1,32 @@
+//! The parity suite run against the CPU backend itself: the suite's own check (it must pass
+//! trivially, and fails if the suite's matching is broken).
+
+mod common;
+
+use common::parity;
+use wavesph::backend::cpu::CpuBackend;
+
+#[test]
+fn sort() {
+    parity::sort_matches_cpu(&CpuBackend);
+}
+
+#[test]
+fn density() {
+    parity::density_matches_cpu(&CpuBackend);
+}
+
+#[test]
+fn forces() {
+    parity::forces_match_cpu(&CpuBackend);
+}
+
+#[test]
+fn kick_drift() {
+    parity::kick_drift_matches_cpu(&CpuBackend);
+}
+
+#[test]
+fn run() {
+    parity::run_matches_cpu(CpuBackend);
+}
