@@ -1,1 +1,62 @@
-fn main() {}
+//! One CPU time step (`Simulation::step`: sort, density, forces, integration) on a small dam
+//! break built here, and on `paper-scenes/dam-break.toml`. Short by default (10 samples, 3 s):
+//! `cargo bench --bench step`.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use std::path::Path;
+use std::time::Duration;
+use wavesph::backend::cpu::CpuBackend;
+use wavesph::scene::Scene;
+use wavesph::sim::Simulation;
+
+/// A water column of 15 x 15 x 6 particles collapsing in a closed box.
+const SMALL_DAM_BREAK: &str = r#"
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [0.4, 0.3, 0.06]
+
+[particles]
+spacing = 0.01
+
+[[fluid]]
+min = [0.0, 0.0, 0.0]
+max = [0.15, 0.15, 0.06]
+
+[[boundary]]
+type = "box"
+min = [0.0, 0.0, 0.0]
+max = [0.4, 0.3, 0.06]
+"#;
+
+fn bench_scene(c: &mut Criterion, name: &str, scene: Scene) {
+    let mut sim = Simulation::new(CpuBackend, scene).expect("the scene sets up");
+    let p = sim.params();
+    let id = format!(
+        "cpu step/{name} ({} + {} particles)",
+        p.n_fluid, p.n_boundary
+    );
+    c.bench_function(&id, |b| b.iter(|| sim.step().expect("the step succeeds")));
+}
+
+fn step(c: &mut Criterion) {
+    let small = Scene::parse(SMALL_DAM_BREAK, "small dam break").expect("the scene parses");
+    small
+        .validate("small dam break")
+        .expect("the scene is valid");
+    bench_scene(c, "small dam break", small);
+    let paper = Path::new(env!("CARGO_MANIFEST_DIR")).join("paper-scenes/dam-break.toml");
+    if paper.exists() {
+        let scene = Scene::load(&paper).expect("paper-scenes/dam-break.toml loads");
+        bench_scene(c, "paper dam break", scene);
+    }
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default()
+        .sample_size(10)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(3));
+    targets = step
+}
+criterion_main!(benches);
