@@ -219,10 +219,10 @@ impl OnBackend for RunJob {
                 )));
             }
             w.clock.add(sim.stage_times());
-            if sim.steps() % self.every == 0 {
+            if sim.steps().is_multiple_of(self.every) {
                 w.frame += 1;
                 w.write(&sim)?;
-                if w.frame % self.checkpoint_every == 0 {
+                if w.frame.is_multiple_of(self.checkpoint_every) {
                     w.checkpoint(&sim)?;
                     checkpointed = Some(sim.steps());
                 }
