@@ -385,15 +385,6 @@ impl Scene {
                 "the scene has no fluid block and no emitter".into(),
             ));
         }
-        if s.max_particles != 0 && s.max_particles < fluid_count {
-            return Err(v.err(
-                "solver.max_particles",
-                format!(
-                    "{} is below the {fluid_count} particles of the fluid blocks",
-                    s.max_particles
-                ),
-            ));
-        }
         let need = capacity as u64 * BYTES_PER_PARTICLE + cells * BYTES_PER_CELL;
         let have = available_memory();
         if need > have {

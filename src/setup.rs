@@ -353,6 +353,13 @@ pub fn build(scene: &Scene) -> anyhow::Result<Setup> {
         }
     }
     let fluid = FluidParticles::at_rest(position, velocity, rho0);
+    let capacity = capacity(scene, fluid.len());
+    if capacity < fluid.len() {
+        anyhow::bail!(
+            "solver.max_particles: {capacity} is below the {} particles of the fluid blocks",
+            fluid.len()
+        );
+    }
 
     let domain_min = Vec3::from(scene.domain.min);
     let domain_max = Vec3::from(scene.domain.max);
@@ -396,7 +403,7 @@ pub fn build(scene: &Scene) -> anyhow::Result<Setup> {
     };
     Ok(Setup {
         params,
-        capacity: capacity(scene, fluid.len()),
+        capacity,
         fluid,
         boundary,
         bodies,

@@ -224,7 +224,7 @@ impl Backend for CpuBackend {
                     &s_ref.pos,
                     x_i,
                     h,
-                    |j, d, _| {
+                    |j, d, r| {
                         if j != i {
                             let rho_j = s_ref.density[j];
                             let pj_rho2 = s_ref.pressure[j] / (rho_j * rho_j);
@@ -237,7 +237,7 @@ impl Backend for CpuBackend {
                                 p.viscosity,
                                 p.sound_speed,
                             );
-                            a += forces::fluid_pair(p.mass, pi_rho2, pj_rho2, visc, d, h);
+                            a += forces::fluid_pair(p.mass, pi_rho2, pj_rho2, visc, d, r, h);
                         }
                     },
                 );
@@ -247,7 +247,7 @@ impl Backend for CpuBackend {
                     &s_ref.b_pos,
                     x_i,
                     h,
-                    |b, d, _| {
+                    |b, d, r| {
                         let visc = forces::artificial_viscosity(
                             v_i - s_ref.b_vel[b],
                             d,
@@ -258,7 +258,7 @@ impl Backend for CpuBackend {
                             p.sound_speed,
                         );
                         let pb_rho2 = s_ref.b_pressure[b] / (p.rest_density * p.rest_density);
-                        a += forces::boundary_pair(s_ref.b_psi[b], pi_rho2, pb_rho2, visc, d, h);
+                        a += forces::boundary_pair(s_ref.b_psi[b], pi_rho2, pb_rho2, visc, d, r, h);
                     },
                 );
                 a

@@ -29,8 +29,16 @@ pub fn artificial_viscosity(
 
 /// Acceleration of i from fluid neighbour j: -m (p_i / rho_i^2 + p_j / rho_j^2 + Pi_ij) grad W.
 #[inline]
-pub fn fluid_pair(m: f32, pi_rho2: f32, pj_rho2: f32, visc: f32, x_ij: Vec3A, h: f32) -> Vec3A {
-    Vec3A::from(grad_w(x_ij.into(), h)) * (-m * (pi_rho2 + pj_rho2 + visc))
+pub fn fluid_pair(
+    m: f32,
+    pi_rho2: f32,
+    pj_rho2: f32,
+    visc: f32,
+    x_ij: Vec3A,
+    r: f32,
+    h: f32,
+) -> Vec3A {
+    grad_w(x_ij, r, h) * (-m * (pi_rho2 + pj_rho2 + visc))
 }
 
 /// Acceleration of i from boundary particle b with Psi_b = rho_0 V_b (Akinci et al. 2012,
@@ -43,9 +51,10 @@ pub fn boundary_pair(
     pb_rho2: f32,
     visc: f32,
     x_ib: Vec3A,
+    r: f32,
     h: f32,
 ) -> Vec3A {
-    Vec3A::from(grad_w(x_ib.into(), h)) * (-psi_b * (pi_rho2 + pb_rho2 + visc))
+    grad_w(x_ib, r, h) * (-psi_b * (pi_rho2 + pb_rho2 + visc))
 }
 
 /// The pressure of a wall particle extrapolated from the fluid around it (Adami, Hu & Adams
@@ -71,8 +80,8 @@ mod tests {
     #[test]
     fn pressure_pair_is_repulsive_and_antisymmetric() {
         let x_ij = Vec3A::new(0.01, 0.005, 0.0);
-        let a_i = fluid_pair(1.0, 1.0, 2.0, 0.0, x_ij, 0.04);
-        let a_j = fluid_pair(1.0, 2.0, 1.0, 0.0, -x_ij, 0.04);
+        let a_i = fluid_pair(1.0, 1.0, 2.0, 0.0, x_ij, x_ij.length(), 0.04);
+        let a_j = fluid_pair(1.0, 2.0, 1.0, 0.0, -x_ij, x_ij.length(), 0.04);
         assert!(a_i.dot(x_ij) > 0.0);
         assert!((a_i + a_j).length() < 1e-6 * a_i.length());
     }
@@ -84,7 +93,7 @@ mod tests {
         let approaching = Vec3A::new(-1.0, 0.0, 0.0);
         let pi = artificial_viscosity(approaching, x_ij, 1000.0, 1000.0, 0.04, 0.1, 20.0);
         assert!(pi > 0.0);
-        assert!(fluid_pair(1.0, 0.0, 0.0, pi, x_ij, 0.04).dot(x_ij) > 0.0);
+        assert!(fluid_pair(1.0, 0.0, 0.0, pi, x_ij, x_ij.length(), 0.04).dot(x_ij) > 0.0);
         assert_eq!(
             artificial_viscosity(-approaching, x_ij, 1000.0, 1000.0, 0.04, 0.1, 20.0),
             0.0

@@ -6,7 +6,7 @@
 //! The same formulas are written in `kernels-cuda/common.cuh` and `shaders-wgsl/common.wgsl`;
 //! tests compare the backends against these functions.
 
-use glam::Vec3;
+use glam::Vec3A;
 use std::f32::consts::PI;
 
 /// W(r, h) of the cubic spline, r >= 0.
@@ -24,13 +24,13 @@ pub fn w(r: f32, h: f32) -> f32 {
     }
 }
 
-/// The gradient of W with respect to x_i, for the separation `d = x_i - x_j`.
+/// The gradient of W with respect to x_i, for the separation `d = x_i - x_j` of length `r`
+/// (which the neighbour loop has already computed).
 #[inline]
-pub fn grad_w(d: Vec3, h: f32) -> Vec3 {
-    let r = d.length();
+pub fn grad_w(d: Vec3A, r: f32, h: f32) -> Vec3A {
     let q = r / h;
     if r <= 1.0e-9 * h || q > 1.0 {
-        return Vec3::ZERO;
+        return Vec3A::ZERO;
     }
     let l = 48.0 / (PI * h * h * h);
     let grad_q = d / (r * h);
@@ -46,12 +46,12 @@ pub fn grad_w(d: Vec3, h: f32) -> Vec3 {
 mod tests {
     use super::*;
 
-    fn lattice(dx: f32, reach: i32) -> impl Iterator<Item = Vec3> {
+    fn lattice(dx: f32, reach: i32) -> impl Iterator<Item = Vec3A> {
         let r = -reach..=reach;
         r.clone().flat_map(move |i| {
             let r = -reach..=reach;
             r.clone().flat_map(move |j| {
-                (-reach..=reach).map(move |k| Vec3::new(i as f32, j as f32, k as f32) * dx)
+                (-reach..=reach).map(move |k| Vec3A::new(i as f32, j as f32, k as f32) * dx)
             })
         })
     }
@@ -75,12 +75,12 @@ mod tests {
     fn lattice_sum_of_grad_w_vanishes() {
         let dx = 0.1;
         let h = 2.0 * dx;
-        let x_i = Vec3::new(0.013, -0.021, 0.007);
-        let s: Vec3 = lattice(dx, 4)
-            .map(|x| grad_w(x_i - x, h) * dx * dx * dx)
+        let x_i = Vec3A::new(0.013, -0.021, 0.007);
+        let s: Vec3A = lattice(dx, 4)
+            .map(|x| grad_w(x_i - x, (x_i - x).length(), h) * dx * dx * dx)
             .sum();
         let scale: f32 = lattice(dx, 4)
-            .map(|x| grad_w(x_i - x, h).length() * dx * dx * dx)
+            .map(|x| grad_w(x_i - x, (x_i - x).length(), h).length() * dx * dx * dx)
             .sum();
         assert!(
             s.length() < 0.05 * scale,
@@ -103,7 +103,7 @@ mod tests {
             .sum();
         assert!((integral - 1.0).abs() < 1e-3, "integral {integral}");
         assert_eq!(w(1.0001, h), 0.0);
-        assert_eq!(grad_w(Vec3::new(1.0001, 0.0, 0.0), h), Vec3::ZERO);
+        assert_eq!(grad_w(Vec3A::new(1.0001, 0.0, 0.0), 1.0001, h), Vec3A::ZERO);
     }
 
     /// grad W equals the central finite difference of W.
@@ -111,17 +111,17 @@ mod tests {
     fn grad_w_is_the_derivative_of_w() {
         let h = 0.7;
         for d in [
-            Vec3::new(0.1, 0.2, -0.05),
-            Vec3::new(0.3, -0.2, 0.3),
-            Vec3::new(0.0, 0.5, 0.1),
+            Vec3A::new(0.1, 0.2, -0.05),
+            Vec3A::new(0.3, -0.2, 0.3),
+            Vec3A::new(0.0, 0.5, 0.1),
         ] {
             let e = 1e-3;
             let fd = Vec3::new(
-                (w((d + Vec3::X * e).length(), h) - w((d - Vec3::X * e).length(), h)) / (2.0 * e),
-                (w((d + Vec3::Y * e).length(), h) - w((d - Vec3::Y * e).length(), h)) / (2.0 * e),
-                (w((d + Vec3::Z * e).length(), h) - w((d - Vec3::Z * e).length(), h)) / (2.0 * e),
+                (w((d + Vec3A::X * e).length(), h) - w((d - Vec3A::X * e).length(), h)) / (2.0 * e),
+                (w((d + Vec3A::Y * e).length(), h) - w((d - Vec3A::Y * e).length(), h)) / (2.0 * e),
+                (w((d + Vec3A::Z * e).length(), h) - w((d - Vec3A::Z * e).length(), h)) / (2.0 * e),
             );
-            let g = grad_w(d, h);
+            let g = grad_w(d, d.length(), h);
             assert!(
                 (g - fd).length() < 1e-2 * g.length().max(1e-3),
                 "{g} vs {fd}"
