@@ -116,7 +116,7 @@ mod tests {
             Vec3A::new(0.0, 0.5, 0.1),
         ] {
             let e = 1e-3;
-            let fd = Vec3::new(
+            let fd = Vec3A::new(
                 (w((d + Vec3A::X * e).length(), h) - w((d - Vec3A::X * e).length(), h)) / (2.0 * e),
                 (w((d + Vec3A::Y * e).length(), h) - w((d - Vec3A::Y * e).length(), h)) / (2.0 * e),
                 (w((d + Vec3A::Z * e).length(), h) - w((d - Vec3A::Z * e).length(), h)) / (2.0 * e),
