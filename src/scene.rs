@@ -336,8 +336,12 @@ impl Scene {
         v.non_negative("solver.settle_time", s.settle_time)?;
 
         let h = self.support_radius();
-        let cells: u64 = (0..3)
-            .map(|k| (((self.domain.max[k] - self.domain.min[k]) / h).ceil() as u64).max(1))
+        let cells: f64 = (0..3)
+            .map(|k| {
+                (((self.domain.max[k] - self.domain.min[k]) / h) as f64)
+                    .ceil()
+                    .max(1.0)
+            })
             .product();
         for (i, b) in self.fluid.iter().enumerate() {
             let key = format!("fluid[{i}]");
@@ -385,22 +389,22 @@ impl Scene {
                 "the scene has no fluid block and no emitter".into(),
             ));
         }
-        let need = capacity as u64 * BYTES_PER_PARTICLE + cells * BYTES_PER_CELL;
-        let have = available_memory();
+        let need = capacity as f64 * BYTES_PER_PARTICLE as f64 + cells * BYTES_PER_CELL as f64;
+        let have = available_memory() as f64;
         if need > have {
             return Err(v.err(
                 "particles.spacing",
                 format!(
-                    "{capacity} particles on a grid of {cells} cells need about {} MiB, more than the {} MiB of memory available",
-                    need >> 20,
-                    have >> 20
+                    "{capacity} particles on a grid of {cells:.3e} cells need about {:.3e} MiB, more than the {:.0} MiB of memory available",
+                    need / 1048576.0,
+                    have / 1048576.0
                 ),
             ));
         }
-        if cells > u32::MAX as u64 / 2 {
+        if cells > (u32::MAX / 2) as f64 {
             return Err(v.err(
                 "domain",
-                format!("the neighbour grid would have {cells} cells"),
+                format!("the neighbour grid would have {cells:.3e} cells, more than 2^31"),
             ));
         }
         Ok(())

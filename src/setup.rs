@@ -24,9 +24,9 @@ pub fn initial_fluid_count(scene: &Scene) -> usize {
         .map(|b| {
             lattice_counts(b.min, b.max, scene.particles.spacing)
                 .iter()
-                .product::<usize>()
+                .fold(1usize, |n, &k| n.saturating_mul(k))
         })
-        .sum()
+        .fold(0, usize::saturating_add)
 }
 
 /// The particle capacity of a run: `solver.max_particles`, or the initial count plus
@@ -35,7 +35,11 @@ pub fn capacity(scene: &Scene, initial: usize) -> usize {
     if scene.solver.max_particles > 0 {
         scene.solver.max_particles
     } else {
-        initial + scene.emitter.iter().map(|e| e.max_count).sum::<usize>()
+        scene
+            .emitter
+            .iter()
+            .map(|e| e.max_count)
+            .fold(initial, usize::saturating_add)
     }
 }
 
