@@ -30,6 +30,78 @@ pub struct CpuState {
     b_body: Vec<u32>,
     b_local: Vec<Vec3A>,
     boundary_index: CellIndex,
+    fluid_neighbours: NeighbourLists,
+    boundary_neighbours: NeighbourLists,
+}
+
+/// Neighbour lists found by the density pass and reused by the force pass of the same step,
+/// so the forces visit the ~30 neighbours of a particle rather than the ~200 candidates of its
+/// 27 cells. Fixed stride; a particle with more neighbours than the stride is flagged and the
+/// force pass searches the grid for it again, so the result never depends on the stride.
+#[derive(Debug, Clone, Default)]
+struct NeighbourLists {
+    count: Vec<u32>,
+    index: Vec<u32>,
+}
+
+/// Neighbours kept per particle (about twice the bulk count at the default support).
+const LIST_STRIDE: usize = 64;
+/// The count of a particle whose list overflowed.
+const OVERFLOW: u32 = u32::MAX;
+
+/// One particle's list while the density pass fills it.
+struct ListRow<'a> {
+    count: &'a mut u32,
+    index: &'a mut [u32],
+}
+
+impl ListRow<'_> {
+    fn push(&mut self, j: usize) {
+        let c = *self.count as usize;
+        if c < LIST_STRIDE {
+            self.index[c] = j as u32;
+            *self.count += 1;
+        } else {
+            *self.count = OVERFLOW;
+        }
+    }
+}
+
+impl NeighbourLists {
+    fn resize(&mut self, n: usize) {
+        self.count.clear();
+        self.count.resize(n, 0);
+        self.index.resize(n * LIST_STRIDE, 0);
+    }
+
+    fn rows(&mut self) -> impl IndexedParallelIterator<Item = ListRow<'_>> {
+        self.count
+            .par_iter_mut()
+            .zip(self.index.par_chunks_mut(LIST_STRIDE))
+            .map(|(count, index)| ListRow { count, index })
+    }
+
+    /// Calls `f(j, x_i - x_j, r)` for the listed neighbours of `i`, or for those the grid
+    /// finds when the list overflowed.
+    #[inline]
+    fn for_each(
+        &self,
+        i: usize,
+        (spec, index, sorted): (&grid::GridSpec, &CellIndex, &[Vec3A]),
+        x_i: Vec3A,
+        h: f32,
+        mut f: impl FnMut(usize, Vec3A, f32),
+    ) {
+        let c = self.count.get(i).copied().unwrap_or(OVERFLOW);
+        if c == OVERFLOW {
+            grid::for_each_neighbour(spec, index, sorted, x_i, h, f);
+            return;
+        }
+        for &j in &self.index[i * LIST_STRIDE..i * LIST_STRIDE + c as usize] {
+            let d = x_i - sorted[j as usize];
+            f(j as usize, d, d.length());
+        }
+    }
 }
 
 fn to_a(v: &[Vec3]) -> Vec<Vec3A> {
@@ -167,18 +239,24 @@ impl Backend for CpuBackend {
             &s.boundary_index,
             &s.b_psi,
         );
+        s.fluid_neighbours.resize(pos.len());
+        s.boundary_neighbours.resize(pos.len());
         s.density
             .par_iter_mut()
             .zip(s.pressure.par_iter_mut())
+            .zip(s.fluid_neighbours.rows())
+            .zip(s.boundary_neighbours.rows())
             .enumerate()
-            .for_each(|(i, (rho, pr))| {
+            .for_each(|(i, (((rho, pr), mut fluid_row), mut wall_row))| {
                 let x_i = pos[i];
                 let mut fluid = 0.0;
-                grid::for_each_neighbour(&spec, fi, pos, x_i, h, |_, _, r| {
+                grid::for_each_neighbour(&spec, fi, pos, x_i, h, |j, _, r| {
+                    fluid_row.push(j);
                     fluid += kernel::w(r, h)
                 });
                 let mut wall = 0.0;
                 grid::for_each_neighbour(&spec, bi, bpos, x_i, h, |b, _, r| {
+                    wall_row.push(b);
                     wall += bpsi[b] * kernel::w(r, h)
                 });
                 *rho = p.mass * fluid + wall;
@@ -218,10 +296,9 @@ impl Backend for CpuBackend {
                 let (x_i, v_i, rho_i) = (s_ref.pos[i], s_ref.vel[i], s_ref.density[i]);
                 let pi_rho2 = s_ref.pressure[i] / (rho_i * rho_i);
                 let mut a = g;
-                grid::for_each_neighbour(
-                    &spec,
-                    &s_ref.fluid_index,
-                    &s_ref.pos,
+                s_ref.fluid_neighbours.for_each(
+                    i,
+                    (&spec, &s_ref.fluid_index, &s_ref.pos),
                     x_i,
                     h,
                     |j, d, r| {
@@ -241,10 +318,9 @@ impl Backend for CpuBackend {
                         }
                     },
                 );
-                grid::for_each_neighbour(
-                    &spec,
-                    &s_ref.boundary_index,
-                    &s_ref.b_pos,
+                s_ref.boundary_neighbours.for_each(
+                    i,
+                    (&spec, &s_ref.boundary_index, &s_ref.b_pos),
                     x_i,
                     h,
                     |b, d, r| {
