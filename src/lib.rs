@@ -12,6 +12,7 @@
 //! | feature | backend | needs |
 //! |---|---|---|
 //! | (always) | `cpu` (rayon) | nothing |
+//! | `cuda` | `cuda` (cust) | nvcc to build, an NVIDIA driver to run |
 
 pub mod backend;
 pub mod io;

@@ -5,8 +5,11 @@
 //! | backend | feature | where it runs |
 //! |---|---|---|
 //! | [`cpu::CpuBackend`] | always | rayon threads; the reference the others are tested against |
+//! | `cuda::CudaBackend` | `cuda` | an NVIDIA GPU, kernels of `kernels-cuda/` loaded as PTX |
 
 pub mod cpu;
+#[cfg(feature = "cuda")]
+pub mod cuda;
 
 use crate::params::SimParams;
 use crate::particles::{BoundaryParticles, FluidParticles};

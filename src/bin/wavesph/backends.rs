@@ -3,12 +3,14 @@
 
 use anyhow::bail;
 use wavesph::backend::cpu::CpuBackend;
+#[cfg(feature = "cuda")]
+use wavesph::backend::cuda::{CudaBackend, NoCudaDevice};
 use wavesph::backend::Backend;
 
 /// A backend named on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum BackendChoice {
-    /// The fastest backend this build has (for now, cpu).
+    /// The fastest backend this build has: cuda when a CUDA device is present, else cpu.
     Auto,
     /// rayon threads on the host.
     Cpu,
@@ -45,14 +47,25 @@ pub trait OnBackend {
 /// Runs `job` on the chosen backend, or says why this build cannot.
 pub fn with_backend<J: OnBackend>(choice: BackendChoice, job: J) -> anyhow::Result<J::Output> {
     match choice {
-        BackendChoice::Auto | BackendChoice::Cpu => job.run(CpuBackend),
+        #[cfg(feature = "cuda")]
+        BackendChoice::Auto => match CudaBackend::new() {
+            Ok(cuda) => job.run(cuda),
+            Err(e) if e.is::<NoCudaDevice>() => job.run(CpuBackend),
+            Err(e) => Err(e),
+        },
+        #[cfg(not(feature = "cuda"))]
+        BackendChoice::Auto => job.run(CpuBackend),
+        BackendChoice::Cpu => job.run(CpuBackend),
         BackendChoice::Wgpu if cfg!(feature = "wgpu") => {
             bail!("this build has no wgpu backend yet; use --backend cpu")
         }
         BackendChoice::Wgpu => bail!("built without the wgpu feature; use --backend cpu"),
-        BackendChoice::Cuda if cfg!(feature = "cuda") => {
-            bail!("this build has no cuda backend yet; use --backend cpu")
-        }
+        #[cfg(feature = "cuda")]
+        BackendChoice::Cuda => match CudaBackend::new() {
+            Ok(cuda) => job.run(cuda),
+            Err(e) => bail!("the cuda backend cannot start: {e:#}; use --backend cpu"),
+        },
+        #[cfg(not(feature = "cuda"))]
         BackendChoice::Cuda => bail!(
             "built without the cuda feature (rebuild with `--features cuda`); use --backend cpu"
         ),

@@ -1,0 +1,157 @@
+// Shared by every kernel file: the parameter struct of src/params.rs and the scalar SPH
+// math of src/sph/{kernel,eos,forces,grid}.rs, written line by line as the Rust reference
+// writes it, so that the CUDA backend and the CPU backend compute the same sums.
+#pragma once
+
+#include <cstddef>
+
+// `SimParams` of src/params.rs (#[repr(C)]); float4/uint4 stand for its [f32; 4]/[u32; 4].
+struct SimParams {
+    float4 grid_origin;
+    uint4 grid_dims;
+    float4 gravity;
+    float4 domain_min;
+    float4 domain_max;
+    float h;
+    float mass;
+    float rest_density;
+    float stiffness;
+    float gamma;
+    float sound_speed;
+    float viscosity;
+    float boundary_viscosity;
+    unsigned n_fluid;
+    unsigned n_boundary;
+    unsigned pad[2];
+};
+static_assert(sizeof(SimParams) == 128, "SimParams must match SIM_PARAMS_SIZE in src/params.rs");
+static_assert(offsetof(SimParams, h) == 80, "SimParams layout differs from src/params.rs");
+static_assert(offsetof(SimParams, n_fluid) == 112, "SimParams layout differs from src/params.rs");
+
+// std::f32::consts::PI.
+constexpr float PI_F = 3.14159265358979323846f;
+
+__device__ inline float3 xyz(float4 v) { return make_float3(v.x, v.y, v.z); }
+__device__ inline float4 with_w0(float3 v) { return make_float4(v.x, v.y, v.z, 0.0f); }
+__device__ inline float3 operator+(float3 a, float3 b) { return make_float3(a.x + b.x, a.y + b.y, a.z + b.z); }
+__device__ inline float3 operator-(float3 a, float3 b) { return make_float3(a.x - b.x, a.y - b.y, a.z - b.z); }
+__device__ inline float3 operator*(float3 a, float s) { return make_float3(a.x * s, a.y * s, a.z * s); }
+__device__ inline float3 operator/(float3 a, float s) { return make_float3(a.x / s, a.y / s, a.z / s); }
+__device__ inline float3& operator+=(float3& a, float3 b) { a = a + b; return a; }
+__device__ inline float dot(float3 a, float3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+__device__ inline float length(float3 a) { return sqrtf(dot(a, a)); }
+__device__ inline bool is_finite(float3 a) { return isfinite(a.x) && isfinite(a.y) && isfinite(a.z); }
+
+// ---------------------------------------------------------------- src/sph/kernel.rs
+// The cubic spline kernel (Monaghan 1992) with support radius h, q = r / h.
+
+// W(r, h), r >= 0.
+__device__ inline float kernel_w(float r, float h) {
+    float q = r / h;
+    float k = 8.0f / (PI_F * h * h * h);
+    if (q <= 0.5f) {
+        return k * (6.0f * (q * q * q - q * q) + 1.0f);
+    } else if (q <= 1.0f) {
+        float f = 1.0f - q;
+        return k * 2.0f * f * f * f;
+    }
+    return 0.0f;
+}
+
+// grad W with respect to x_i for d = x_i - x_j of length r.
+__device__ inline float3 kernel_grad_w(float3 d, float r, float h) {
+    float q = r / h;
+    if (r <= 1.0e-9f * h || q > 1.0f) {
+        return make_float3(0.0f, 0.0f, 0.0f);
+    }
+    float l = 48.0f / (PI_F * h * h * h);
+    float3 grad_q = d / (r * h);
+    if (q <= 0.5f) {
+        return grad_q * (l * q * (3.0f * q - 2.0f));
+    }
+    float f = 1.0f - q;
+    return grad_q * (-l * f * f);
+}
+
+// ------------------------------------------------------------------- src/sph/eos.rs
+// Tait equation of state (Becker & Teschner 2007, Eq. 6), clamped at zero.
+__device__ inline float tait_pressure(float rho, float rest_density, float stiffness, float gamma) {
+    return fmaxf(stiffness * (powf(rho / rest_density, gamma) - 1.0f), 0.0f);
+}
+
+// ---------------------------------------------------------------- src/sph/forces.rs
+// Monaghan's artificial viscosity Pi_ij (Becker & Teschner 2007, Eq. 11).
+__device__ inline float artificial_viscosity(float3 v_ij, float3 x_ij, float rho_i, float rho_j,
+                                             float h, float alpha, float c0) {
+    float vx = dot(v_ij, x_ij);
+    if (vx >= 0.0f) {
+        return 0.0f;
+    }
+    float nu = 2.0f * alpha * h * c0 / (rho_i + rho_j);
+    return -nu * vx / (dot(x_ij, x_ij) + 0.01f * h * h);
+}
+
+// Acceleration of i from fluid neighbour j: -m (p_i / rho_i^2 + p_j / rho_j^2 + Pi_ij) grad W.
+__device__ inline float3 fluid_pair(float m, float pi_rho2, float pj_rho2, float visc, float3 x_ij,
+                                    float r, float h) {
+    return kernel_grad_w(x_ij, r, h) * (-m * (pi_rho2 + pj_rho2 + visc));
+}
+
+// Acceleration of i from boundary particle b (Akinci et al. 2012, Eq. 10-13):
+// -Psi_b (p_i / rho_i^2 + p_b / rho_0^2 + Pi_ib) grad W.
+__device__ inline float3 boundary_pair(float psi_b, float pi_rho2, float pb_rho2, float visc,
+                                       float3 x_ib, float r, float h) {
+    return kernel_grad_w(x_ib, r, h) * (-psi_b * (pi_rho2 + pb_rho2 + visc));
+}
+
+// Wall pressure extrapolated from the fluid (Adami, Hu & Adams 2012, Eq. 27) from the sums
+// of p_f W, rho_f (x_b - x_f) W and W over the fluid neighbours.
+__device__ inline float wall_pressure(float sum_pw, float3 sum_rho_rw, float sum_w, float3 gravity) {
+    if (sum_w > 0.0f) {
+        return fmaxf((sum_pw + dot(gravity, sum_rho_rw)) / sum_w, 0.0f);
+    }
+    return 0.0f;
+}
+
+// ------------------------------------------------------------------ src/sph/grid.rs
+// Cells are h wide; positions outside the grid fall in its border cells.
+__device__ inline int3 cell_coords(const SimParams& p, float3 x) {
+    float3 c = (x - xyz(p.grid_origin)) / p.h;
+    return make_int3(min(max((int)floorf(c.x), 0), (int)p.grid_dims.x - 1),
+                     min(max((int)floorf(c.y), 0), (int)p.grid_dims.y - 1),
+                     min(max((int)floorf(c.z), 0), (int)p.grid_dims.z - 1));
+}
+
+// The linear cell key, x fastest.
+__device__ inline unsigned cell_key(const SimParams& p, int x, int y, int z) {
+    return (unsigned)x + p.grid_dims.x * ((unsigned)y + p.grid_dims.y * (unsigned)z);
+}
+
+// Calls f(j, x_i - x_j, |x_i - x_j|) for every particle j of the sorted set `pos` (cell ranges
+// `start`) closer than h to x_i; each row of three cells along x is one contiguous range.
+template <class F>
+__device__ inline void for_each_neighbour(const SimParams& p, const unsigned* __restrict__ start,
+                                          const float4* __restrict__ pos, float3 x_i, F f) {
+    int3 c = cell_coords(p, x_i);
+    float h2 = p.h * p.h;
+    int x0 = max(c.x - 1, 0);
+    int x1 = min(c.x + 1, (int)p.grid_dims.x - 1);
+    int z1 = min(c.z + 1, (int)p.grid_dims.z - 1);
+    int y1 = min(c.y + 1, (int)p.grid_dims.y - 1);
+    for (int z = max(c.z - 1, 0); z <= z1; ++z) {
+        for (int y = max(c.y - 1, 0); y <= y1; ++y) {
+            unsigned a = start[cell_key(p, x0, y, z)];
+            unsigned b = start[cell_key(p, x1, y, z) + 1];
+            for (unsigned j = a; j < b; ++j) {
+                float3 d = x_i - xyz(pos[j]);
+                float r2 = dot(d, d);
+                if (r2 < h2) {
+                    f(j, d, sqrtf(r2));
+                }
+            }
+        }
+    }
+}
+
+// The index of this thread in a 1D launch.
+__device__ inline unsigned thread_index() { return blockIdx.x * blockDim.x + threadIdx.x; }

@@ -1,0 +1,58 @@
+//! The parity suite run against the CUDA backend. Without a device (CI has the driver
+//! library but no GPU) every test says it was skipped and passes.
+#![cfg(feature = "cuda")]
+
+mod common;
+
+use common::parity;
+use wavesph::backend::cuda::{CudaBackend, NoCudaDevice};
+
+/// The backend, or `None` (with a message) when there is no CUDA device; any other failure
+/// to start it fails the test.
+fn cuda() -> Option<CudaBackend> {
+    match CudaBackend::new() {
+        Ok(b) => Some(b),
+        Err(e) => match e.downcast_ref::<NoCudaDevice>() {
+            Some(NoCudaDevice(why)) => {
+                println!("skipped: no CUDA device ({why})");
+                None
+            }
+            None => panic!("the CUDA backend failed to start: {e:#}"),
+        },
+    }
+}
+
+#[test]
+fn sort() {
+    if let Some(b) = cuda() {
+        parity::sort_matches_cpu(&b);
+    }
+}
+
+#[test]
+fn density() {
+    if let Some(b) = cuda() {
+        parity::density_matches_cpu(&b);
+    }
+}
+
+#[test]
+fn forces() {
+    if let Some(b) = cuda() {
+        parity::forces_match_cpu(&b);
+    }
+}
+
+#[test]
+fn kick_drift() {
+    if let Some(b) = cuda() {
+        parity::kick_drift_matches_cpu(&b);
+    }
+}
+
+#[test]
+fn run() {
+    if let Some(b) = cuda() {
+        parity::run_matches_cpu(b);
+    }
+}
