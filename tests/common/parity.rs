@@ -84,12 +84,10 @@ pub enum Step {
     Density,
     /// Wall pressure and forces.
     Forces,
-    /// A leapfrog update.
-    KickDrift,
 }
 
-/// Uploads the flowing state to `b`, applies `steps` in order and downloads the fluid.
-pub fn after<B: Backend>(b: &B, state: &Flowing, steps: &[Step]) -> FluidParticles {
+/// Uploads the flowing state to `b` and applies `steps` in order.
+fn state_after<B: Backend>(b: &B, state: &Flowing, steps: &[Step]) -> B::State {
     let p = &state.params;
     let mut s = b
         .create(p, &state.fluid, &state.boundary, state.capacity)
@@ -102,9 +100,14 @@ pub fn after<B: Backend>(b: &B, state: &Flowing, steps: &[Step]) -> FluidParticl
                 b.boundary_pressure(&mut s, p).unwrap();
                 b.forces(&mut s, p).unwrap()
             }
-            Step::KickDrift => b.kick_drift(&mut s, p, 1e-4, 2e-4, 1.0).unwrap(),
         }
     }
+    s
+}
+
+/// Uploads the flowing state to `b`, applies `steps` in order and downloads the fluid.
+pub fn after<B: Backend>(b: &B, state: &Flowing, steps: &[Step]) -> FluidParticles {
+    let s = state_after(b, state, steps);
     b.sync().unwrap();
     b.download_fluid(&s).unwrap()
 }
@@ -198,24 +201,28 @@ pub fn forces_match_cpu<B: Backend>(b: &B) {
     }
 }
 
+/// Positions after one leapfrog update of the state after `Sort, Density, Forces`, in the
+/// order of the positions before it. Those are bit for bit the same on every backend, while
+/// the updated ones differ in the last bits, and many particles share a coordinate: ordering
+/// the updated positions themselves would pair different particles.
+fn kicked<B: Backend>(b: &B, state: &Flowing) -> Vec<Vec3> {
+    let mut s = state_after(b, state, &[Step::Sort, Step::Density, Step::Forces]);
+    let before = b.download_fluid(&s).unwrap();
+    b.kick_drift(&mut s, &state.params, 1e-4, 2e-4, 1.0)
+        .unwrap();
+    b.sync().unwrap();
+    let moved = b.download_fluid(&s).unwrap();
+    by_position(&before)
+        .into_iter()
+        .map(|i| moved.position[i])
+        .collect()
+}
+
 /// The leapfrog update: positions agree to 1 um (the accelerations' differences move them
 /// by far less in one step of 2e-4 s).
 pub fn kick_drift_matches_cpu<B: Backend>(b: &B) {
     let state = flowing(40);
-    let steps = [Step::Sort, Step::Density, Step::Forces, Step::KickDrift];
-    let cpu = after(&CpuBackend, &state, &steps);
-    let dev = after(b, &state, &steps);
-    let mut cpu_pos: Vec<Vec3> = cpu.position.clone();
-    let mut dev_pos: Vec<Vec3> = dev.position.clone();
-    let order = |v: &mut Vec<Vec3>| {
-        v.sort_by(|a, b| {
-            a.x.total_cmp(&b.x)
-                .then(a.y.total_cmp(&b.y))
-                .then(a.z.total_cmp(&b.z))
-        })
-    };
-    order(&mut cpu_pos);
-    order(&mut dev_pos);
+    let (cpu_pos, dev_pos) = (kicked(&CpuBackend, &state), kicked(b, &state));
     let worst = cpu_pos
         .iter()
         .zip(&dev_pos)
