@@ -13,6 +13,7 @@
 //! |---|---|---|
 //! | (always) | `cpu` (rayon) | nothing |
 //! | `cuda` | `cuda` (cust) | nvcc to build, an NVIDIA driver to run |
+//! | `wgpu` (default) | `wgpu` | a Vulkan, Metal or DX12 driver to run (Mesa lavapipe will do) |
 
 pub mod backend;
 pub mod io;

@@ -6,10 +6,13 @@
 //! |---|---|---|
 //! | [`cpu::CpuBackend`] | always | rayon threads; the reference the others are tested against |
 //! | `cuda::CudaBackend` | `cuda` | an NVIDIA GPU, kernels of `kernels-cuda/` loaded as PTX |
+//! | `wgpu::WgpuBackend` | `wgpu` (default) | any wgpu adapter (Vulkan, Metal, DX12), shaders of `shaders-wgsl/` |
 
 pub mod cpu;
 #[cfg(feature = "cuda")]
 pub mod cuda;
+#[cfg(feature = "wgpu")]
+pub mod wgpu;
 
 use crate::params::SimParams;
 use crate::particles::{BoundaryParticles, FluidParticles};

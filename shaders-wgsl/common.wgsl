@@ -1,0 +1,136 @@
+// common.wgsl: what every stage family shares, concatenated in front of each of them at load
+// (src/backend/wgpu/device.rs). Line by line the formulas of src/sph/{kernel,eos,forces,grid}.rs;
+// the CPU backend is the reference they are tested against (tests/parity_wgpu.rs).
+
+// The fields of src/params.rs in the same order; both sides are 128 bytes, and tests/wgsl.rs
+// checks naga's layout of this struct against Rust's, member by member.
+struct SimParams {
+    grid_origin: vec4<f32>,
+    grid_dims: vec4<u32>,
+    gravity: vec4<f32>,
+    domain_min: vec4<f32>,
+    domain_max: vec4<f32>,
+    h: f32,
+    mass: f32,
+    rest_density: f32,
+    stiffness: f32,
+    gamma: f32,
+    sound_speed: f32,
+    viscosity: f32,
+    boundary_viscosity: f32,
+    n_fluid: u32,
+    n_boundary: u32,
+    pad: vec2<u32>,
+}
+
+@group(0) @binding(0) var<uniform> params: SimParams;
+
+const PI: f32 = 3.14159265358979323846;
+
+// Threads per workgroup of the kernels that run one thread per particle.
+const PARTICLE_WG: u32 = 64u;
+
+// Grids larger than 65,535 workgroups are dispatched as rows of workgroups (the limit is per
+// dimension), so a thread's linear index counts whole rows first.
+fn linear_index(wid: vec3<u32>, nwg: vec3<u32>, lid: u32, size: u32) -> u32 {
+    return (wid.y * nwg.x + wid.x) * size + lid;
+}
+
+// The cubic spline W(r, h) of Monaghan (1992) with support h (src/sph/kernel.rs `w`).
+fn kernel_w(r: f32, h: f32) -> f32 {
+    let q = r / h;
+    let k = 8.0 / (PI * h * h * h);
+    if q <= 0.5 {
+        return k * (6.0 * (q * q * q - q * q) + 1.0);
+    } else if q <= 1.0 {
+        let f = 1.0 - q;
+        return k * 2.0 * f * f * f;
+    }
+    return 0.0;
+}
+
+// grad W with respect to x_i for d = x_i - x_j (src/sph/kernel.rs `grad_w`).
+fn grad_w(d: vec3<f32>, h: f32) -> vec3<f32> {
+    let r = length(d);
+    let q = r / h;
+    if r <= 1.0e-9 * h || q > 1.0 {
+        return vec3<f32>(0.0);
+    }
+    let l = 48.0 / (PI * h * h * h);
+    let grad_q = d / (r * h);
+    if q <= 0.5 {
+        return grad_q * (l * q * (3.0 * q - 2.0));
+    }
+    let f = 1.0 - q;
+    return grad_q * (-l * f * f);
+}
+
+// Tait pressure of Becker & Teschner (2007, Eq. 6), clamped at zero (src/sph/eos.rs).
+fn tait_pressure(rho: f32, rest_density: f32, stiffness: f32, gamma: f32) -> f32 {
+    return max(stiffness * (pow(rho / rest_density, gamma) - 1.0), 0.0);
+}
+
+// Monaghan's artificial viscosity Pi_ij as in Becker & Teschner (2007, Eq. 11)
+// (src/sph/forces.rs `artificial_viscosity`).
+fn artificial_viscosity(
+    v_ij: vec3<f32>,
+    x_ij: vec3<f32>,
+    rho_i: f32,
+    rho_j: f32,
+    h: f32,
+    alpha: f32,
+    c0: f32,
+) -> f32 {
+    let vx = dot(v_ij, x_ij);
+    if vx >= 0.0 {
+        return 0.0;
+    }
+    let nu = 2.0 * alpha * h * c0 / (rho_i + rho_j);
+    return -nu * vx / (dot(x_ij, x_ij) + 0.01 * h * h);
+}
+
+// Acceleration of i from fluid neighbour j (src/sph/forces.rs `fluid_pair`).
+fn fluid_pair(m: f32, pi_rho2: f32, pj_rho2: f32, visc: f32, x_ij: vec3<f32>, h: f32) -> vec3<f32> {
+    return grad_w(x_ij, h) * (-m * (pi_rho2 + pj_rho2 + visc));
+}
+
+// Acceleration of i from boundary particle b, Akinci et al. (2012, Eq. 10 and 11-13)
+// (src/sph/forces.rs `boundary_pair`).
+fn boundary_pair(psi_b: f32, pi_rho2: f32, pb_rho2: f32, visc: f32, x_ib: vec3<f32>, h: f32) -> vec3<f32> {
+    return grad_w(x_ib, h) * (-psi_b * (pi_rho2 + pb_rho2 + visc));
+}
+
+// Wall pressure extrapolated from the fluid, Adami, Hu & Adams (2012, Eq. 27)
+// (src/sph/forces.rs `wall_pressure`).
+fn wall_pressure(sum_pw: f32, sum_rho_rw: vec3<f32>, sum_w: f32, gravity: vec3<f32>) -> f32 {
+    if sum_w > 0.0 {
+        return max((sum_pw + dot(gravity, sum_rho_rw)) / sum_w, 0.0);
+    }
+    return 0.0;
+}
+
+// Integer cell of a position, clamped into the grid (src/sph/grid.rs `GridSpec::coords`).
+fn cell_coords(p: vec3<f32>) -> vec3<i32> {
+    let c = (p - params.grid_origin.xyz) / params.h;
+    let hi = vec3<i32>(params.grid_dims.xyz) - vec3<i32>(1);
+    return clamp(vec3<i32>(floor(c)), vec3<i32>(0), hi);
+}
+
+// Linear cell key, x fastest (src/sph/grid.rs `GridSpec::key`).
+fn cell_key(c: vec3<i32>) -> u32 {
+    let d = params.grid_dims;
+    return u32(c.x) + d.x * (u32(c.y) + d.y * u32(c.z));
+}
+
+// The 3 x 3 x 3 block of cells around a position, clipped to the grid; each of its nine rows
+// along x is one contiguous range of the sorted arrays (src/sph/grid.rs `for_each_neighbour`).
+struct CellBlock {
+    lo: vec3<i32>,
+    hi: vec3<i32>,
+}
+
+fn neighbour_block(x: vec3<f32>) -> CellBlock {
+    let c = cell_coords(x);
+    let top = vec3<i32>(params.grid_dims.xyz) - vec3<i32>(1);
+    return CellBlock(max(c - vec3<i32>(1), vec3<i32>(0)), min(c + vec3<i32>(1), top));
+}

@@ -1,0 +1,128 @@
+// integrate.wgsl: the per-particle updates and the reduction of a step: the leapfrog kick and
+// drift, kinematic bodies, and the extremes that stop a run on NaN and choose the next dt.
+
+// kick_drift's coefficients: v = (v + a kick) keep, then x += v drift.
+struct Leapfrog {
+    kick: f32,
+    drift: f32,
+    keep: f32,
+    pad: f32,
+}
+
+@group(0) @binding(1) var<uniform> leapfrog: Leapfrog;
+@group(0) @binding(2) var<storage, read_write> pos: array<vec4<f32>>;
+@group(0) @binding(3) var<storage, read_write> vel: array<vec4<f32>>;
+@group(0) @binding(4) var<storage, read> acc: array<vec4<f32>>;
+@group(0) @binding(5) var<storage, read_write> b_pos: array<vec4<f32>>;
+@group(0) @binding(6) var<storage, read_write> b_vel: array<vec4<f32>>;
+@group(0) @binding(7) var<storage, read> b_body: array<u32>;
+@group(0) @binding(8) var<storage, read> b_local: array<vec4<f32>>;
+// (centre, velocity) of body k + 1 at 2 k and 2 k + 1.
+@group(0) @binding(9) var<storage, read> poses: array<vec4<f32>>;
+// max speed bits, max acceleration bits, first non-finite index, fastest index. Lengths are
+// non-negative, and non-negative floats order as their bit patterns, so u32 atomics take
+// their maximum exactly and in any order.
+@group(0) @binding(10) var<storage, read_write> extremes: array<atomic<u32>, 4>;
+
+const NONE: u32 = 0xffffffffu;
+const EXPONENT: u32 = 0x7f800000u;
+
+var<workgroup> wg_speed: atomic<u32>;
+var<workgroup> wg_acc: atomic<u32>;
+var<workgroup> wg_bad: atomic<u32>;
+
+@compute @workgroup_size(PARTICLE_WG)
+fn kick_drift(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let i = linear_index(wid, nwg, lid, PARTICLE_WG);
+    if i >= params.n_fluid {
+        return;
+    }
+    let v = (vel[i].xyz + acc[i].xyz * leapfrog.kick) * leapfrog.keep;
+    vel[i] = vec4<f32>(v, 0.0);
+    pos[i] = vec4<f32>(pos[i].xyz + v * leapfrog.drift, 0.0);
+}
+
+// Places moving bodies' particles at centre + local with the body's velocity; static
+// geometry (body 0) stays.
+@compute @workgroup_size(PARTICLE_WG)
+fn move_bodies(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let b = linear_index(wid, nwg, lid, PARTICLE_WG);
+    if b >= params.n_boundary {
+        return;
+    }
+    let body = b_body[b];
+    if body > 0u {
+        let k = 2u * (body - 1u);
+        b_pos[b] = vec4<f32>(poses[k].xyz + b_local[b].xyz, 0.0);
+        b_vel[b] = vec4<f32>(poses[k + 1u].xyz, 0.0);
+    }
+}
+
+fn is_finite(v: vec3<f32>) -> bool {
+    let bits = bitcast<vec3<u32>>(v) & vec3<u32>(EXPONENT);
+    return all(bits != vec3<u32>(EXPONENT));
+}
+
+// Bits of a length for the maximum: NaN (bits above infinity's) never wins, as f32::max
+// ignores it on the CPU.
+fn length_bits(v: vec3<f32>) -> u32 {
+    let bits = bitcast<u32>(length(v));
+    return select(0u, bits, bits <= EXPONENT);
+}
+
+// Maxima of speed and acceleration and the first non-finite particle: within the workgroup
+// first, so that each workgroup touches the global atomics once.
+@compute @workgroup_size(PARTICLE_WG)
+fn reduce_extremes(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    if lid == 0u {
+        atomicStore(&wg_speed, 0u);
+        atomicStore(&wg_acc, 0u);
+        atomicStore(&wg_bad, NONE);
+    }
+    workgroupBarrier();
+    let i = linear_index(wid, nwg, lid, PARTICLE_WG);
+    if i < params.n_fluid {
+        let x = pos[i].xyz;
+        let v = vel[i].xyz;
+        let a = acc[i].xyz;
+        atomicMax(&wg_speed, length_bits(v));
+        atomicMax(&wg_acc, length_bits(a));
+        if !(is_finite(x) && is_finite(v) && is_finite(a)) {
+            atomicMin(&wg_bad, i);
+        }
+    }
+    workgroupBarrier();
+    if lid == 0u {
+        atomicMax(&extremes[0], atomicLoad(&wg_speed));
+        atomicMax(&extremes[1], atomicLoad(&wg_acc));
+        atomicMin(&extremes[2], atomicLoad(&wg_bad));
+    }
+}
+
+// The lowest index among the particles at the maximum speed, as the CPU reduction breaks ties.
+@compute @workgroup_size(PARTICLE_WG)
+fn find_fastest(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let i = linear_index(wid, nwg, lid, PARTICLE_WG);
+    if i >= params.n_fluid {
+        return;
+    }
+    if length_bits(vel[i].xyz) == atomicLoad(&extremes[0]) {
+        atomicMin(&extremes[3], i);
+    }
+}

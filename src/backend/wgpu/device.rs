@@ -1,0 +1,405 @@
+//! The wgpu device: adapter selection, shader modules, kernels with their buffers, and
+//! submissions and readbacks that wait with a deadline, so that a hung driver (a software
+//! rasteriser in CI, say) fails a run instead of hanging it.
+
+use anyhow::{anyhow, bail, Context};
+use std::borrow::Cow;
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+use wgpu::naga;
+
+/// The longest wait for one submission before the run is failed.
+const POLL_TIMEOUT: Duration = Duration::from_secs(60);
+
+/// Storage buffers one SPH kernel binds at most (the force kernel of `sph.wgsl`).
+const STORAGE_BUFFERS_NEEDED: u32 = 11;
+
+/// The WGSL every stage family is concatenated with.
+const COMMON_WGSL: &str = include_str!("../../../shaders-wgsl/common.wgsl");
+
+/// The instance's backends: `WGPU_BACKEND` (e.g. `vulkan`) when set, else every backend.
+fn backends() -> wgpu::Backends {
+    wgpu::Backends::from_env().unwrap_or(wgpu::Backends::all())
+}
+
+fn instance() -> wgpu::Instance {
+    wgpu::Instance::new(wgpu::InstanceDescriptor {
+        backends: backends(),
+        ..wgpu::InstanceDescriptor::new_without_display_handle().with_env()
+    })
+}
+
+/// No adapter is available: the one failure that means "this machine cannot run wgpu"
+/// rather than "the backend is broken".
+#[derive(Debug, thiserror::Error)]
+#[error("no wgpu adapter: {reason}")]
+pub struct NoAdapter {
+    /// wgpu's answer, with the backends that were tried.
+    pub reason: String,
+}
+
+/// The adapters the instance finds, for `wavesph info`.
+pub fn adapters() -> Vec<wgpu::AdapterInfo> {
+    pollster::block_on(instance().enumerate_adapters(backends()))
+        .iter()
+        .map(|a| a.get_info())
+        .collect()
+}
+
+/// An opened device with its queue. Validation errors and device loss are recorded instead of
+/// panicking (wgpu's default), and every submission reports them as errors.
+pub(super) struct Gpu {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    info: wgpu::AdapterInfo,
+    max_groups: u32,
+    error: Arc<Mutex<Option<String>>>,
+}
+
+impl Gpu {
+    /// Opens the preferred adapter with every limit it has: the force kernel binds more
+    /// storage buffers than WebGPU's default of 8, and large scenes need large bindings.
+    /// Dispatches use at most `row_limit` workgroups per dimension, or the adapter's limit.
+    pub fn new(row_limit: Option<u32>) -> anyhow::Result<Self> {
+        let instance = instance();
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+            power_preference: wgpu::PowerPreference::HighPerformance,
+            ..Default::default()
+        }))
+        .map_err(|e| NoAdapter {
+            reason: format!(
+                "{e} (backends {:?}; install a Vulkan driver, e.g. Mesa lavapipe, or set WGPU_BACKEND)",
+                backends()
+            ),
+        })?;
+        let info = adapter.get_info();
+        let limits = adapter.limits();
+        if limits.max_storage_buffers_per_shader_stage < STORAGE_BUFFERS_NEEDED {
+            bail!(
+                "wgpu adapter {} binds {} storage buffers per shader stage; the SPH kernels need {STORAGE_BUFFERS_NEEDED}",
+                info.name,
+                limits.max_storage_buffers_per_shader_stage
+            );
+        }
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("wavesph"),
+            required_features: wgpu::Features::empty(),
+            required_limits: limits.clone(),
+            ..Default::default()
+        }))
+        .with_context(|| format!("opening wgpu device {}", info.name))?;
+        let error = Arc::new(Mutex::new(None));
+        let slot = error.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            slot.lock().unwrap().get_or_insert_with(|| e.to_string());
+        }));
+        let slot = error.clone();
+        device.set_device_lost_callback(move |reason, message| {
+            slot.lock()
+                .unwrap()
+                .get_or_insert_with(|| format!("device lost ({reason:?}): {message}"));
+        });
+        Ok(Self {
+            device,
+            queue,
+            info,
+            max_groups: row_limit.map_or(limits.max_compute_workgroups_per_dimension, |r| {
+                r.clamp(1, limits.max_compute_workgroups_per_dimension)
+            }),
+            error,
+        })
+    }
+
+    /// The adapter, in words.
+    pub fn describe(&self) -> String {
+        let i = &self.info;
+        format!(
+            "{} ({}, {:?}, {} {}, subgroups {}-{})",
+            i.name,
+            i.backend,
+            i.device_type,
+            i.driver,
+            i.driver_info,
+            i.subgroup_min_size,
+            i.subgroup_max_size
+        )
+    }
+
+    /// Fails with the first validation error or device loss since the device opened.
+    fn check(&self) -> anyhow::Result<()> {
+        match self.error.lock().unwrap().as_ref() {
+            Some(e) => bail!("wgpu: {e}"),
+            None => Ok(()),
+        }
+    }
+
+    /// Compiles `common.wgsl` followed by a stage family's source. naga parses it here too,
+    /// for readable errors and for the workgroup sizes and constants the host needs.
+    pub fn module(&self, name: &str, family: &str) -> anyhow::Result<Module> {
+        let source = format!("{COMMON_WGSL}\n{family}");
+        let parsed = naga::front::wgsl::parse_str(&source)
+            .map_err(|e| anyhow!("{name}: {}", e.emit_to_string(&source)))?;
+        let workgroup = parsed
+            .entry_points
+            .iter()
+            .map(|ep| (ep.name.clone(), ep.workgroup_size.iter().product()))
+            .collect();
+        let constants = parsed
+            .constants
+            .iter()
+            .filter_map(|(_, c)| match parsed.global_expressions[c.init] {
+                naga::Expression::Literal(naga::Literal::U32(v)) => Some((c.name.clone()?, v)),
+                _ => None,
+            })
+            .collect();
+        let module = self
+            .device
+            .create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(name),
+                source: wgpu::ShaderSource::Wgsl(Cow::Owned(source)),
+            });
+        self.check()?;
+        Ok(Module {
+            name: name.to_string(),
+            module,
+            workgroup,
+            constants,
+        })
+    }
+
+    /// A storage buffer of `bytes`, at least one vec4: a binding must hold one element of
+    /// its array, also for an empty set.
+    pub fn storage(&self, label: &str, bytes: u64) -> wgpu::Buffer {
+        self.storage_exact(label, bytes.max(16).next_multiple_of(4))
+    }
+
+    /// A storage buffer of `len` u32s exactly (at least one), for kernels that take their
+    /// length from the binding (WGSL `arrayLength`).
+    pub fn storage_u32s(&self, label: &str, len: u32) -> wgpu::Buffer {
+        self.storage_exact(label, 4 * len.max(1) as u64)
+    }
+
+    fn storage_exact(&self, label: &str, bytes: u64) -> wgpu::Buffer {
+        self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: bytes,
+            usage: wgpu::BufferUsages::STORAGE
+                | wgpu::BufferUsages::COPY_SRC
+                | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
+    }
+
+    /// A uniform buffer of `bytes`.
+    pub fn uniform(&self, label: &str, bytes: u64) -> wgpu::Buffer {
+        self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: bytes,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
+    }
+
+    /// A host-readable buffer for copies back.
+    pub fn staging(&self, label: &str, bytes: u64) -> wgpu::Buffer {
+        self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: bytes.max(4).next_multiple_of(4),
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
+    }
+
+    /// Queues `data` for `buffer` at byte `offset`; it lands before the next submission runs.
+    pub fn write(&self, buffer: &wgpu::Buffer, offset: u64, data: &[u8]) {
+        if !data.is_empty() {
+            self.queue.write_buffer(buffer, offset, data);
+        }
+    }
+
+    pub fn encoder(&self, label: &str) -> wgpu::CommandEncoder {
+        self.device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(label) })
+    }
+
+    /// Submits without waiting.
+    pub fn submit(&self, encoder: wgpu::CommandEncoder) -> anyhow::Result<wgpu::SubmissionIndex> {
+        let index = self.queue.submit([encoder.finish()]);
+        self.check()?;
+        Ok(index)
+    }
+
+    /// Runs one kernel over `threads` threads in a submission of its own.
+    pub fn dispatch(&self, kernel: &Bound, threads: u32) -> anyhow::Result<()> {
+        let mut enc = self.encoder(&kernel.name);
+        kernel.threads(&mut enc.begin_compute_pass(&Default::default()), threads);
+        self.submit(enc)?;
+        Ok(())
+    }
+
+    /// Waits for `index` (everything submitted when `None`), at most [`POLL_TIMEOUT`].
+    pub fn wait(&self, index: Option<wgpu::SubmissionIndex>) -> anyhow::Result<()> {
+        self.device
+            .poll(wgpu::PollType::Wait {
+                submission_index: index,
+                timeout: Some(POLL_TIMEOUT),
+            })
+            .map_err(|e| {
+                anyhow!(
+                    "wgpu: waited {} s for the device: {e}",
+                    POLL_TIMEOUT.as_secs()
+                )
+            })?;
+        self.check()
+    }
+
+    /// Submits `encoder` with copies of `size` bytes of each source into its staging buffer,
+    /// waits, and returns the bytes.
+    pub fn read(
+        &self,
+        mut encoder: wgpu::CommandEncoder,
+        copies: &[(&wgpu::Buffer, &wgpu::Buffer, u64)],
+    ) -> anyhow::Result<Vec<Vec<u8>>> {
+        for &(src, dst, size) in copies {
+            if size > 0 {
+                encoder.copy_buffer_to_buffer(src, 0, dst, 0, size);
+            }
+        }
+        let index = self.submit(encoder)?;
+        let mapped = Arc::new(Mutex::new(Vec::new()));
+        for &(_, dst, _) in copies {
+            let mapped = mapped.clone();
+            dst.map_async(wgpu::MapMode::Read, .., move |r| {
+                mapped.lock().unwrap().push(r)
+            });
+        }
+        self.wait(Some(index))?;
+        let results = std::mem::take(&mut *mapped.lock().unwrap());
+        if results.len() != copies.len() {
+            bail!("wgpu: the readback was not mapped after its submission finished");
+        }
+        results
+            .into_iter()
+            .collect::<Result<Vec<()>, _>>()
+            .map_err(|e| anyhow!("wgpu: mapping a readback: {e}"))?;
+        let bytes = copies
+            .iter()
+            .map(|&(_, dst, size)| {
+                let out = dst.get_mapped_range(..)?[..size as usize].to_vec();
+                dst.unmap();
+                Ok(out)
+            })
+            .collect::<Result<_, wgpu::MapRangeError>>()
+            .map_err(|e| anyhow!("wgpu: reading a readback: {e}"))?;
+        Ok(bytes)
+    }
+}
+
+/// A compiled stage family with what the host reads from its source.
+pub(super) struct Module {
+    name: String,
+    module: wgpu::ShaderModule,
+    workgroup: HashMap<String, u32>,
+    constants: HashMap<String, u32>,
+}
+
+impl Module {
+    /// The pipeline of entry point `entry`; its bind group layout is derived from the bindings
+    /// the entry point uses.
+    pub fn kernel(&self, gpu: &Gpu, entry: &str) -> anyhow::Result<Kernel> {
+        let size = *self
+            .workgroup
+            .get(entry)
+            .ok_or_else(|| anyhow!("{} has no entry point {entry}", self.name))?;
+        let pipeline = gpu
+            .device
+            .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: None,
+                module: &self.module,
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                cache: None,
+            });
+        gpu.check()?;
+        Ok(Kernel {
+            name: entry.to_string(),
+            pipeline,
+            size,
+        })
+    }
+
+    /// A `const NAME: u32` of the source.
+    pub fn constant(&self, name: &str) -> anyhow::Result<u32> {
+        self.constants
+            .get(name)
+            .copied()
+            .ok_or_else(|| anyhow!("{} declares no u32 constant {name}", self.name))
+    }
+}
+
+/// One entry point's pipeline.
+pub(super) struct Kernel {
+    name: String,
+    pipeline: wgpu::ComputePipeline,
+    size: u32,
+}
+
+impl Kernel {
+    /// The kernel with its buffers, `(binding, buffer)` for exactly the bindings it uses.
+    pub fn bind(&self, gpu: &Gpu, buffers: &[(u32, &wgpu::Buffer)]) -> anyhow::Result<Bound> {
+        let entries: Vec<_> = buffers
+            .iter()
+            .map(|&(binding, b)| wgpu::BindGroupEntry {
+                binding,
+                resource: b.as_entire_binding(),
+            })
+            .collect();
+        let group = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(&self.name),
+            layout: &self.pipeline.get_bind_group_layout(0),
+            entries: &entries,
+        });
+        gpu.check()
+            .with_context(|| format!("binding the buffers of {}", self.name))?;
+        Ok(Bound {
+            name: self.name.clone(),
+            pipeline: self.pipeline.clone(),
+            group,
+            size: self.size,
+            max_groups: gpu.max_groups,
+        })
+    }
+}
+
+/// A kernel bound to its buffers, ready to dispatch.
+pub(super) struct Bound {
+    name: String,
+    pipeline: wgpu::ComputePipeline,
+    group: wgpu::BindGroup,
+    size: u32,
+    max_groups: u32,
+}
+
+impl Bound {
+    /// One thread for each of `threads` (nothing when zero).
+    pub fn threads(&self, pass: &mut wgpu::ComputePass, threads: u32) {
+        self.groups(pass, threads.div_ceil(self.size));
+    }
+
+    /// `groups` workgroups in all, in rows when they exceed the per-dimension limit.
+    pub fn groups(&self, pass: &mut wgpu::ComputePass, groups: u32) {
+        if groups == 0 {
+            return;
+        }
+        let (x, y) = if groups <= self.max_groups {
+            (groups, 1)
+        } else {
+            (self.max_groups, groups.div_ceil(self.max_groups))
+        };
+        pass.set_pipeline(&self.pipeline);
+        pass.set_bind_group(0, &self.group, &[]);
+        pass.dispatch_workgroups(x, y, 1);
+    }
+}

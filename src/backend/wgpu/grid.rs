@@ -1,0 +1,174 @@
+//! The counting sort of [`crate::sph::grid`] on the device (`shaders-wgsl/grid.wgsl`): count
+//! per cell, a multi-pass block scan of the counts, scatter, and a gather of every field.
+
+use super::device::{Bound, Gpu, Kernel};
+use wgpu::Buffer;
+
+const SOURCE: &str = include_str!("../../../shaders-wgsl/grid.wgsl");
+
+/// The fields of one particle set in the order `reorder` moves them: three of vec4 and two
+/// of 4-byte scalars.
+#[derive(Clone)]
+pub(super) struct Fields {
+    pub vec4: [Buffer; 3],
+    pub scalar: [Buffer; 2],
+}
+
+/// The pipelines of `grid.wgsl`.
+pub(super) struct GridShader {
+    count: Kernel,
+    scan: Kernel,
+    add: Kernel,
+    scatter: Kernel,
+    reorder: Kernel,
+    /// Elements one `scan_blocks` workgroup scans.
+    scan_block: u32,
+}
+
+/// One set's sort: its scratch buffers and bound kernels. `start` holds, after a sort, the
+/// first sorted index of each cell and the count at the end.
+pub(super) struct CellSort {
+    set: Buffer,
+    start: Buffer,
+    fields: Fields,
+    scratch: Fields,
+    count: Bound,
+    /// Per level but the last: its length, its block scan and its add-back.
+    levels: Vec<(u32, Bound, Bound)>,
+    scatter: Bound,
+    reorder: Bound,
+}
+
+impl GridShader {
+    pub fn new(gpu: &Gpu) -> anyhow::Result<Self> {
+        let m = gpu.module("grid.wgsl", SOURCE)?;
+        Ok(Self {
+            count: m.kernel(gpu, "count_cells")?,
+            scan: m.kernel(gpu, "scan_blocks")?,
+            add: m.kernel(gpu, "add_block_offsets")?,
+            scatter: m.kernel(gpu, "scatter")?,
+            reorder: m.kernel(gpu, "reorder")?,
+            scan_block: m.constant("SCAN_BLOCK")?,
+        })
+    }
+
+    /// The sort of a set of up to `capacity` particles whose fields are `fields` (positions
+    /// first) over `cells` cells, with the parameters' uniform `params`.
+    pub fn cell_sort(
+        &self,
+        gpu: &Gpu,
+        params: &Buffer,
+        fields: Fields,
+        capacity: usize,
+        cells: usize,
+    ) -> anyhow::Result<CellSort> {
+        let n = capacity as u64;
+        let set = gpu.uniform("set", 16);
+        let keys = gpu.storage("keys", 4 * n);
+        let ranks = gpu.storage("ranks", 4 * n);
+        let order = gpu.storage("order", 4 * n);
+        let scratch = Fields {
+            vec4: std::array::from_fn(|_| gpu.storage("sort scratch", 16 * n)),
+            scalar: std::array::from_fn(|_| gpu.storage("sort scratch", 4 * n)),
+        };
+        // Level 0 is the counts with one extra entry (the total); each next level holds the
+        // totals of the blocks of the one before, down to a single block's total. The scan
+        // kernels read each level's length from its binding, so the sizes are exact.
+        let mut len = cells as u32 + 1;
+        let mut lens = vec![len];
+        while len > 1 {
+            len = len.div_ceil(self.scan_block);
+            lens.push(len);
+        }
+        let buffers: Vec<Buffer> = lens
+            .iter()
+            .map(|&len| gpu.storage_u32s("cell scan", len))
+            .collect();
+        let levels = lens
+            .iter()
+            .zip(buffers.windows(2))
+            .map(|(&len, p)| {
+                let pair = [(6, &p[0]), (7, &p[1])];
+                Ok((len, self.scan.bind(gpu, &pair)?, self.add.bind(gpu, &pair)?))
+            })
+            .collect::<anyhow::Result<_>>()?;
+        let start = buffers[0].clone();
+        let (f, s) = (&fields, &scratch);
+        Ok(CellSort {
+            count: self.count.bind(
+                gpu,
+                &[
+                    (0, params),
+                    (1, &set),
+                    (2, &f.vec4[0]),
+                    (3, &keys),
+                    (4, &ranks),
+                    (5, &start),
+                ],
+            )?,
+            scatter: self.scatter.bind(
+                gpu,
+                &[(1, &set), (3, &keys), (4, &ranks), (8, &start), (9, &order)],
+            )?,
+            reorder: self.reorder.bind(
+                gpu,
+                &[
+                    (1, &set),
+                    (9, &order),
+                    (10, &f.vec4[0]),
+                    (11, &f.vec4[1]),
+                    (12, &f.vec4[2]),
+                    (13, &f.scalar[0]),
+                    (14, &f.scalar[1]),
+                    (15, &s.vec4[0]),
+                    (16, &s.vec4[1]),
+                    (17, &s.vec4[2]),
+                    (18, &s.scalar[0]),
+                    (19, &s.scalar[1]),
+                ],
+            )?,
+            levels,
+            set,
+            start,
+            fields,
+            scratch,
+        })
+    }
+
+    /// Sorts the first `n` particles of a set by cell, in one submission: the sorted fields
+    /// are gathered into scratch buffers and copied back, so that every bind group of the
+    /// state stays valid.
+    pub fn sort(&self, gpu: &Gpu, sort: &CellSort, n: u32) -> anyhow::Result<()> {
+        gpu.write(&sort.set, 0, bytemuck::bytes_of(&[n, 0, 0, 0]));
+        let mut enc = gpu.encoder("sort");
+        enc.clear_buffer(&sort.start, 0, None);
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            sort.count.threads(&mut pass, n);
+            for (len, scan, _) in &sort.levels {
+                scan.groups(&mut pass, len.div_ceil(self.scan_block));
+            }
+            // The coarsest scanned level is a single block, already final.
+            for (len, _, add) in sort.levels.iter().rev().skip(1) {
+                add.threads(&mut pass, *len);
+            }
+            sort.scatter.threads(&mut pass, n);
+            sort.reorder.threads(&mut pass, n);
+        }
+        for (src, dst) in sort.scratch.vec4.iter().zip(&sort.fields.vec4) {
+            enc.copy_buffer_to_buffer(src, 0, dst, 0, 16 * n as u64);
+        }
+        for (src, dst) in sort.scratch.scalar.iter().zip(&sort.fields.scalar) {
+            enc.copy_buffer_to_buffer(src, 0, dst, 0, 4 * n as u64);
+        }
+        gpu.submit(enc)?;
+        Ok(())
+    }
+}
+
+impl CellSort {
+    /// Cell ranges of the sorted set: `start[c]..start[c + 1]`.
+    pub fn start(&self) -> &Buffer {
+        &self.start
+    }
+}

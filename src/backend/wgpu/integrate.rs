@@ -1,0 +1,101 @@
+//! Time integration and the step's reduction on the device (`shaders-wgsl/integrate.wgsl`):
+//! the leapfrog kick and drift, kinematic bodies, and the extremes.
+
+use super::device::{Bound, Gpu, Kernel};
+use super::Buffers;
+use crate::backend::Extremes;
+
+const SOURCE: &str = include_str!("../../../shaders-wgsl/integrate.wgsl");
+
+/// "No particle" in the extremes' index slots, as the shader's `NONE`.
+const NONE: u32 = u32::MAX;
+
+/// The pipelines of `integrate.wgsl`.
+pub(super) struct IntegrateShader {
+    kick_drift: Kernel,
+    move_bodies: Kernel,
+    reduce: Kernel,
+    fastest: Kernel,
+}
+
+/// The integration kernels bound to one state's buffers.
+pub(super) struct IntegrateStages {
+    pub kick_drift: Bound,
+    pub move_bodies: Bound,
+    reduce: Bound,
+    fastest: Bound,
+}
+
+impl IntegrateShader {
+    pub fn new(gpu: &Gpu) -> anyhow::Result<Self> {
+        let m = gpu.module("integrate.wgsl", SOURCE)?;
+        Ok(Self {
+            kick_drift: m.kernel(gpu, "kick_drift")?,
+            move_bodies: m.kernel(gpu, "move_bodies")?,
+            reduce: m.kernel(gpu, "reduce_extremes")?,
+            fastest: m.kernel(gpu, "find_fastest")?,
+        })
+    }
+
+    pub fn bind(&self, gpu: &Gpu, s: &Buffers) -> anyhow::Result<IntegrateStages> {
+        let (f, b) = (&s.fluid, &s.boundary);
+        Ok(IntegrateStages {
+            kick_drift: self.kick_drift.bind(
+                gpu,
+                &[
+                    (0, &s.params),
+                    (1, &s.leapfrog),
+                    (2, &f.pos),
+                    (3, &f.vel),
+                    (4, &f.acc),
+                ],
+            )?,
+            move_bodies: self.move_bodies.bind(
+                gpu,
+                &[
+                    (0, &s.params),
+                    (5, &b.pos),
+                    (6, &b.vel),
+                    (7, &b.body),
+                    (8, &b.local),
+                    (9, &s.poses),
+                ],
+            )?,
+            reduce: self.reduce.bind(
+                gpu,
+                &[
+                    (0, &s.params),
+                    (2, &f.pos),
+                    (3, &f.vel),
+                    (4, &f.acc),
+                    (10, &s.extremes),
+                ],
+            )?,
+            fastest: self
+                .fastest
+                .bind(gpu, &[(0, &s.params), (3, &f.vel), (10, &s.extremes)])?,
+        })
+    }
+}
+
+impl IntegrateStages {
+    /// Reduces the first `n` fluid particles in two passes (maxima, then the lowest index at
+    /// the maximum speed) and reads back the 16 bytes of the result.
+    pub fn extremes(&self, gpu: &Gpu, s: &Buffers, n: u32) -> anyhow::Result<Extremes> {
+        gpu.write(&s.extremes, 0, bytemuck::bytes_of(&[0, 0, NONE, NONE]));
+        let mut enc = gpu.encoder("extremes");
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            self.reduce.threads(&mut pass, n);
+            self.fastest.threads(&mut pass, n);
+        }
+        let bytes = gpu.read(enc, &[(&s.extremes, &s.extremes_readback, 16)])?;
+        let e: [u32; 4] = bytemuck::pod_read_unaligned(&bytes[0]);
+        Ok(Extremes {
+            max_speed: f32::from_bits(e[0]),
+            max_acceleration: f32::from_bits(e[1]),
+            first_non_finite: (e[2] != NONE).then_some(e[2]),
+            fastest: if e[3] == NONE { 0 } else { e[3] },
+        })
+    }
+}

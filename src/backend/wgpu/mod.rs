@@ -1,0 +1,414 @@
+//! The wgpu backend: every stage as a WGSL compute shader (`shaders-wgsl/`), on whatever
+//! adapter wgpu finds (Vulkan, Metal, DX12; Mesa lavapipe in CI).
+//!
+//! The state stays on the device; the host reads it only in the downloads and in
+//! [`Backend::extremes`] (16 bytes). Each stage call is one submission:
+//!
+//! | stage | dispatches |
+//! |---|---|
+//! | `kick_drift`, `move_bodies`, `density`, `boundary_pressure`, `forces` | 1 |
+//! | `sort_fluid`, `sort_boundary` | count, one block scan per level and one add-back per level but the coarsest, scatter, reorder: 4 below 1,024 cells, 6 below 1024^2, 8 beyond (with a buffer clear and five copies) |
+//! | `extremes` | 2, then a 16-byte copy back |
+//!
+//! A step of a grid of 1,024 to 1024^2 cells is thus 13 dispatches in 7 submissions, 20 in 9
+//! with moving bodies.
+//!
+//! Buffers and bind groups are made once per state, pipelines once per backend. Fields are
+//! structure-of-arrays; vec3 fields are stored as vec4 (WGSL's array stride of vec3 is 16).
+//! Only u32 atomics are used: cell counts, and the extremes, whose non-negative floats order
+//! as their bits.
+
+mod device;
+mod grid;
+mod integrate;
+mod sph;
+
+pub use device::{adapters, NoAdapter};
+
+use super::{Backend, Extremes};
+use crate::params::SimParams;
+use crate::particles::{BoundaryParticles, FluidParticles};
+use anyhow::{bail, ensure};
+use device::Gpu;
+use glam::Vec3;
+use grid::{CellSort, Fields, GridShader};
+use integrate::{IntegrateShader, IntegrateStages};
+use sph::{SphShader, SphStages};
+use wgpu::Buffer;
+
+/// The wgpu backend: a device and the pipelines of every shader.
+pub struct WgpuBackend {
+    gpu: Gpu,
+    grid: GridShader,
+    sph: SphShader,
+    integrate: IntegrateShader,
+}
+
+impl WgpuBackend {
+    /// Opens the preferred adapter (`WGPU_BACKEND` restricts the APIs tried) and builds every
+    /// pipeline; fails with [`NoAdapter`] ("no wgpu adapter: ...") where there is none.
+    pub fn new() -> anyhow::Result<Self> {
+        Self::open(None)
+    }
+
+    /// As [`Self::new`], with at most `workgroups` workgroups along a dispatch's x: grids
+    /// that would exceed it go in rows, as grids beyond the adapter's limit (65,535 on most)
+    /// do. For tests, which reach that path with small scenes this way.
+    pub fn with_row_limit(workgroups: u32) -> anyhow::Result<Self> {
+        Self::open(Some(workgroups))
+    }
+
+    fn open(row_limit: Option<u32>) -> anyhow::Result<Self> {
+        let gpu = Gpu::new(row_limit)?;
+        Ok(Self {
+            grid: GridShader::new(&gpu)?,
+            sph: SphShader::new(&gpu)?,
+            integrate: IntegrateShader::new(&gpu)?,
+            gpu,
+        })
+    }
+}
+
+/// Fluid fields, `capacity` entries each.
+struct FluidBuffers {
+    pos: Buffer,
+    vel: Buffer,
+    acc: Buffer,
+    density: Buffer,
+    pressure: Buffer,
+}
+
+/// Boundary fields.
+struct BoundaryBuffers {
+    pos: Buffer,
+    vel: Buffer,
+    psi: Buffer,
+    pressure: Buffer,
+    body: Buffer,
+    local: Buffer,
+}
+
+/// Every buffer of a state.
+struct Buffers {
+    params: Buffer,
+    leapfrog: Buffer,
+    poses: Buffer,
+    extremes: Buffer,
+    extremes_readback: Buffer,
+    fluid: FluidBuffers,
+    boundary: BoundaryBuffers,
+    fluid_sort: CellSort,
+    boundary_sort: CellSort,
+}
+
+/// A run's state on the device, with its kernels bound to it.
+pub struct WgpuState {
+    buffers: Buffers,
+    sph: SphStages,
+    integrate: IntegrateStages,
+    n_fluid: u32,
+    n_boundary: u32,
+    capacity: usize,
+    bodies: usize,
+    grid_dims: [u32; 4],
+}
+
+fn vec4s(v: &[Vec3]) -> Vec<[f32; 4]> {
+    v.iter().map(|x| [x.x, x.y, x.z, 0.0]).collect()
+}
+
+fn vec3s(bytes: &[u8]) -> Vec<Vec3> {
+    bytemuck::pod_collect_to_vec::<u8, [f32; 4]>(bytes)
+        .iter()
+        .map(|v| Vec3::new(v[0], v[1], v[2]))
+        .collect()
+}
+
+impl WgpuBackend {
+    /// Writes `p` to the state's uniform, with the counts the state holds.
+    fn set_params(&self, s: &WgpuState, p: &SimParams) -> anyhow::Result<()> {
+        ensure!(
+            p.grid_dims == s.grid_dims,
+            "wgpu: the grid changed from {:?} to {:?} cells since the state was created",
+            s.grid_dims,
+            p.grid_dims
+        );
+        let p = SimParams {
+            n_fluid: s.n_fluid,
+            n_boundary: s.n_boundary,
+            ..*p
+        };
+        self.gpu.write(&s.buffers.params, 0, bytemuck::bytes_of(&p));
+        Ok(())
+    }
+
+    fn fluid_buffers(&self, fluid: &FluidParticles, capacity: usize) -> FluidBuffers {
+        let g = &self.gpu;
+        let n = capacity as u64;
+        let b = FluidBuffers {
+            pos: g.storage("pos", 16 * n),
+            vel: g.storage("vel", 16 * n),
+            acc: g.storage("acc", 16 * n),
+            density: g.storage("density", 4 * n),
+            pressure: g.storage("pressure", 4 * n),
+        };
+        g.write(&b.pos, 0, bytemuck::cast_slice(&vec4s(&fluid.position)));
+        g.write(&b.vel, 0, bytemuck::cast_slice(&vec4s(&fluid.velocity)));
+        g.write(&b.acc, 0, bytemuck::cast_slice(&vec4s(&fluid.acceleration)));
+        g.write(&b.density, 0, bytemuck::cast_slice(&fluid.density));
+        g.write(&b.pressure, 0, bytemuck::cast_slice(&fluid.pressure));
+        b
+    }
+
+    fn boundary_buffers(&self, boundary: &BoundaryParticles) -> BoundaryBuffers {
+        let g = &self.gpu;
+        let n = boundary.len() as u64;
+        let b = BoundaryBuffers {
+            pos: g.storage("b_pos", 16 * n),
+            vel: g.storage("b_vel", 16 * n),
+            psi: g.storage("b_psi", 4 * n),
+            pressure: g.storage("b_pressure", 4 * n),
+            body: g.storage("b_body", 4 * n),
+            local: g.storage("b_local", 16 * n),
+        };
+        g.write(&b.pos, 0, bytemuck::cast_slice(&vec4s(&boundary.position)));
+        g.write(&b.vel, 0, bytemuck::cast_slice(&vec4s(&boundary.velocity)));
+        g.write(&b.psi, 0, bytemuck::cast_slice(&boundary.psi));
+        g.write(&b.body, 0, bytemuck::cast_slice(&boundary.body));
+        g.write(&b.local, 0, bytemuck::cast_slice(&vec4s(&boundary.local)));
+        b
+    }
+}
+
+impl Backend for WgpuBackend {
+    type State = WgpuState;
+
+    fn name(&self) -> &'static str {
+        "wgpu"
+    }
+
+    fn device(&self) -> String {
+        self.gpu.describe()
+    }
+
+    fn create(
+        &self,
+        params: &SimParams,
+        fluid: &FluidParticles,
+        boundary: &BoundaryParticles,
+        capacity: usize,
+    ) -> anyhow::Result<WgpuState> {
+        let g = &self.gpu;
+        let capacity = capacity.max(fluid.len());
+        let cells = params.grid().cell_count();
+        let bodies = boundary.body.iter().copied().max().unwrap_or(0) as usize;
+        let fluid_buffers = self.fluid_buffers(fluid, capacity);
+        let boundary_buffers = self.boundary_buffers(boundary);
+        let params_buffer = g.uniform("params", std::mem::size_of::<SimParams>() as u64);
+        let f = &fluid_buffers;
+        let fluid_sort = self.grid.cell_sort(
+            g,
+            &params_buffer,
+            Fields {
+                vec4: [f.pos.clone(), f.vel.clone(), f.acc.clone()],
+                scalar: [f.density.clone(), f.pressure.clone()],
+            },
+            capacity,
+            cells,
+        )?;
+        let b = &boundary_buffers;
+        let boundary_sort = self.grid.cell_sort(
+            g,
+            &params_buffer,
+            Fields {
+                vec4: [b.pos.clone(), b.vel.clone(), b.local.clone()],
+                scalar: [b.psi.clone(), b.body.clone()],
+            },
+            boundary.len(),
+            cells,
+        )?;
+        let buffers = Buffers {
+            params: params_buffer,
+            leapfrog: g.uniform("leapfrog", 16),
+            poses: g.storage("poses", 32 * bodies as u64),
+            extremes: g.storage("extremes", 16),
+            extremes_readback: g.staging("extremes readback", 16),
+            fluid: fluid_buffers,
+            boundary: boundary_buffers,
+            fluid_sort,
+            boundary_sort,
+        };
+        let mut s = WgpuState {
+            sph: self.sph.bind(g, &buffers)?,
+            integrate: self.integrate.bind(g, &buffers)?,
+            buffers,
+            n_fluid: fluid.len() as u32,
+            n_boundary: boundary.len() as u32,
+            capacity,
+            bodies,
+            grid_dims: params.grid_dims,
+        };
+        self.sort_boundary(&mut s, params)?;
+        self.sort_fluid(&mut s, params)?;
+        Ok(s)
+    }
+
+    fn download_fluid(&self, s: &WgpuState) -> anyhow::Result<FluidParticles> {
+        let g = &self.gpu;
+        let f = &s.buffers.fluid;
+        let n = s.n_fluid as u64;
+        let sources = [
+            (&f.pos, 16 * n),
+            (&f.vel, 16 * n),
+            (&f.acc, 16 * n),
+            (&f.density, 4 * n),
+            (&f.pressure, 4 * n),
+        ];
+        let staging: Vec<Buffer> = sources
+            .iter()
+            .map(|&(_, size)| g.staging("download", size))
+            .collect();
+        let copies: Vec<_> = sources
+            .iter()
+            .zip(&staging)
+            .map(|(&(src, size), dst)| (src, dst, size))
+            .collect();
+        let bytes = g.read(g.encoder("download fluid"), &copies)?;
+        Ok(FluidParticles {
+            position: vec3s(&bytes[0]),
+            velocity: vec3s(&bytes[1]),
+            acceleration: vec3s(&bytes[2]),
+            density: bytemuck::pod_collect_to_vec(&bytes[3]),
+            pressure: bytemuck::pod_collect_to_vec(&bytes[4]),
+        })
+    }
+
+    fn download_boundary(&self, s: &WgpuState) -> anyhow::Result<BoundaryParticles> {
+        let g = &self.gpu;
+        let b = &s.buffers.boundary;
+        let n = s.n_boundary as u64;
+        let sources = [
+            (&b.pos, 16 * n),
+            (&b.vel, 16 * n),
+            (&b.psi, 4 * n),
+            (&b.body, 4 * n),
+            (&b.local, 16 * n),
+        ];
+        let staging: Vec<Buffer> = sources
+            .iter()
+            .map(|&(_, size)| g.staging("download", size))
+            .collect();
+        let copies: Vec<_> = sources
+            .iter()
+            .zip(&staging)
+            .map(|(&(src, size), dst)| (src, dst, size))
+            .collect();
+        let bytes = g.read(g.encoder("download boundary"), &copies)?;
+        Ok(BoundaryParticles {
+            position: vec3s(&bytes[0]),
+            velocity: vec3s(&bytes[1]),
+            psi: bytemuck::pod_collect_to_vec(&bytes[2]),
+            body: bytemuck::pod_collect_to_vec(&bytes[3]),
+            local: vec3s(&bytes[4]),
+        })
+    }
+
+    fn append_fluid(
+        &self,
+        s: &mut WgpuState,
+        _params: &SimParams,
+        new: &FluidParticles,
+    ) -> anyhow::Result<()> {
+        let (n, k) = (s.n_fluid as usize, new.len());
+        if n + k > s.capacity {
+            bail!(
+                "wgpu: {k} more fluid particles do not fit: {n} of {} in use",
+                s.capacity
+            );
+        }
+        let g = &self.gpu;
+        let f = &s.buffers.fluid;
+        let (v, x) = (16 * n as u64, 4 * n as u64);
+        g.write(&f.pos, v, bytemuck::cast_slice(&vec4s(&new.position)));
+        g.write(&f.vel, v, bytemuck::cast_slice(&vec4s(&new.velocity)));
+        g.write(&f.acc, v, bytemuck::cast_slice(&vec4s(&new.acceleration)));
+        g.write(&f.density, x, bytemuck::cast_slice(&new.density));
+        g.write(&f.pressure, x, bytemuck::cast_slice(&new.pressure));
+        s.n_fluid += k as u32;
+        Ok(())
+    }
+
+    fn move_bodies(
+        &self,
+        s: &mut WgpuState,
+        params: &SimParams,
+        poses: &[(Vec3, Vec3)],
+    ) -> anyhow::Result<()> {
+        ensure!(
+            poses.len() >= s.bodies,
+            "wgpu: {} body poses for {} moving bodies",
+            poses.len(),
+            s.bodies
+        );
+        let packed: Vec<[f32; 4]> = poses[..s.bodies]
+            .iter()
+            .flat_map(|(c, u)| [[c.x, c.y, c.z, 0.0], [u.x, u.y, u.z, 0.0]])
+            .collect();
+        self.gpu
+            .write(&s.buffers.poses, 0, bytemuck::cast_slice(&packed));
+        self.set_params(s, params)?;
+        self.gpu.dispatch(&s.integrate.move_bodies, s.n_boundary)
+    }
+
+    fn sort_fluid(&self, s: &mut WgpuState, params: &SimParams) -> anyhow::Result<()> {
+        self.set_params(s, params)?;
+        self.grid.sort(&self.gpu, &s.buffers.fluid_sort, s.n_fluid)
+    }
+
+    fn sort_boundary(&self, s: &mut WgpuState, params: &SimParams) -> anyhow::Result<()> {
+        self.set_params(s, params)?;
+        self.grid
+            .sort(&self.gpu, &s.buffers.boundary_sort, s.n_boundary)
+    }
+
+    fn density(&self, s: &mut WgpuState, params: &SimParams) -> anyhow::Result<()> {
+        self.set_params(s, params)?;
+        self.gpu.dispatch(&s.sph.density, s.n_fluid)
+    }
+
+    fn boundary_pressure(&self, s: &mut WgpuState, params: &SimParams) -> anyhow::Result<()> {
+        self.set_params(s, params)?;
+        self.gpu.dispatch(&s.sph.boundary_pressure, s.n_boundary)
+    }
+
+    fn forces(&self, s: &mut WgpuState, params: &SimParams) -> anyhow::Result<()> {
+        self.set_params(s, params)?;
+        self.gpu.dispatch(&s.sph.forces, s.n_fluid)
+    }
+
+    fn kick_drift(
+        &self,
+        s: &mut WgpuState,
+        params: &SimParams,
+        kick: f32,
+        drift: f32,
+        keep: f32,
+    ) -> anyhow::Result<()> {
+        self.set_params(s, params)?;
+        self.gpu.write(
+            &s.buffers.leapfrog,
+            0,
+            bytemuck::bytes_of(&[kick, drift, keep, 0.0]),
+        );
+        self.gpu.dispatch(&s.integrate.kick_drift, s.n_fluid)
+    }
+
+    fn extremes(&self, s: &WgpuState, params: &SimParams) -> anyhow::Result<Extremes> {
+        self.set_params(s, params)?;
+        s.integrate.extremes(&self.gpu, &s.buffers, s.n_fluid)
+    }
+
+    fn sync(&self) -> anyhow::Result<()> {
+        self.gpu.wait(None)
+    }
+}

@@ -1,0 +1,81 @@
+//! The SPH sums on the device (`shaders-wgsl/sph.wgsl`): density and pressure, wall
+//! pressures, forces.
+
+use super::device::{Bound, Gpu, Kernel};
+use super::Buffers;
+
+const SOURCE: &str = include_str!("../../../shaders-wgsl/sph.wgsl");
+
+/// The pipelines of `sph.wgsl`.
+pub(super) struct SphShader {
+    density: Kernel,
+    boundary_pressure: Kernel,
+    forces: Kernel,
+}
+
+/// The SPH kernels bound to one state's buffers.
+pub(super) struct SphStages {
+    pub density: Bound,
+    pub boundary_pressure: Bound,
+    pub forces: Bound,
+}
+
+impl SphShader {
+    pub fn new(gpu: &Gpu) -> anyhow::Result<Self> {
+        let m = gpu.module("sph.wgsl", SOURCE)?;
+        Ok(Self {
+            density: m.kernel(gpu, "density_pressure")?,
+            boundary_pressure: m.kernel(gpu, "boundary_pressure")?,
+            forces: m.kernel(gpu, "forces")?,
+        })
+    }
+
+    pub fn bind(&self, gpu: &Gpu, s: &Buffers) -> anyhow::Result<SphStages> {
+        let (f, b) = (&s.fluid, &s.boundary);
+        let (f_start, b_start) = (s.fluid_sort.start(), s.boundary_sort.start());
+        Ok(SphStages {
+            density: self.density.bind(
+                gpu,
+                &[
+                    (0, &s.params),
+                    (1, &f.pos),
+                    (3, f_start),
+                    (4, &b.pos),
+                    (6, &b.psi),
+                    (7, b_start),
+                    (8, &f.density),
+                    (9, &f.pressure),
+                ],
+            )?,
+            boundary_pressure: self.boundary_pressure.bind(
+                gpu,
+                &[
+                    (0, &s.params),
+                    (1, &f.pos),
+                    (3, f_start),
+                    (4, &b.pos),
+                    (10, &f.density),
+                    (11, &f.pressure),
+                    (12, &b.pressure),
+                ],
+            )?,
+            forces: self.forces.bind(
+                gpu,
+                &[
+                    (0, &s.params),
+                    (1, &f.pos),
+                    (2, &f.vel),
+                    (3, f_start),
+                    (4, &b.pos),
+                    (5, &b.vel),
+                    (6, &b.psi),
+                    (7, b_start),
+                    (10, &f.density),
+                    (11, &f.pressure),
+                    (13, &b.pressure),
+                    (14, &f.acc),
+                ],
+            )?,
+        })
+    }
+}
