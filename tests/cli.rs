@@ -434,12 +434,31 @@ fn steps_and_time_are_exclusive_and_one_is_required() {
 #[test]
 fn a_backend_this_build_lacks_is_refused_with_the_reason() {
     let (dir, _) = scene(DAM);
-    for backend in ["wgpu", "cuda"] {
+    let lacking: &[&str] = if cfg!(feature = "wgpu") {
+        &["cuda"]
+    } else {
+        &["wgpu", "cuda"]
+    };
+    for &backend in lacking {
         let o = wavesph(
             &["run", "scene.toml", "--steps", "1", "--backend", backend],
             dir.path(),
         );
         assert_refused(&o, &[backend]);
+    }
+}
+
+/// With the wgpu feature, `--backend wgpu` runs, or, on a machine without an adapter, says so.
+#[cfg(feature = "wgpu")]
+#[test]
+fn wgpu_runs_or_says_there_is_no_adapter() {
+    let (dir, _) = scene(DAM);
+    let o = wavesph(
+        &["run", "scene.toml", "--steps", "2", "--backend", "wgpu"],
+        dir.path(),
+    );
+    if !o.status.success() {
+        assert_refused(&o, &["wgpu", "no wgpu adapter"]);
     }
 }
 

@@ -5,6 +5,8 @@ use anyhow::bail;
 use wavesph::backend::cpu::CpuBackend;
 #[cfg(feature = "cuda")]
 use wavesph::backend::cuda::{CudaBackend, NoCudaDevice};
+#[cfg(feature = "wgpu")]
+use wavesph::backend::wgpu::WgpuBackend;
 use wavesph::backend::Backend;
 
 /// A backend named on the command line.
@@ -56,9 +58,12 @@ pub fn with_backend<J: OnBackend>(choice: BackendChoice, job: J) -> anyhow::Resu
         #[cfg(not(feature = "cuda"))]
         BackendChoice::Auto => job.run(CpuBackend),
         BackendChoice::Cpu => job.run(CpuBackend),
-        BackendChoice::Wgpu if cfg!(feature = "wgpu") => {
-            bail!("this build has no wgpu backend yet; use --backend cpu")
-        }
+        #[cfg(feature = "wgpu")]
+        BackendChoice::Wgpu => match WgpuBackend::new() {
+            Ok(wgpu) => job.run(wgpu),
+            Err(e) => bail!("the wgpu backend cannot start: {e:#}; use --backend cpu"),
+        },
+        #[cfg(not(feature = "wgpu"))]
         BackendChoice::Wgpu => bail!("built without the wgpu feature; use --backend cpu"),
         #[cfg(feature = "cuda")]
         BackendChoice::Cuda => match CudaBackend::new() {

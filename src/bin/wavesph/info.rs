@@ -40,5 +40,17 @@ pub fn info(out: &mut dyn Write) -> anyhow::Result<()> {
             Err(why) => writeln!(out, "  {:<5} unavailable: {why}", choice.name())?,
         }
     }
+    #[cfg(feature = "wgpu")]
+    {
+        let adapters = wavesph::backend::wgpu::adapters();
+        writeln!(
+            out,
+            "wgpu adapters:{}",
+            if adapters.is_empty() { " none" } else { "" }
+        )?;
+        for a in adapters {
+            writeln!(out, "  {} ({}, {:?})", a.name, a.backend, a.device_type)?;
+        }
+    }
     Ok(())
 }
