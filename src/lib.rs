@@ -17,6 +17,7 @@
 
 pub mod backend;
 pub mod io;
+pub mod mesh;
 pub mod params;
 pub mod particles;
 pub mod scene;

@@ -1,11 +1,13 @@
 //! The output folder of a run: `particles/NNNNNN.ply` (and `.vtk`) per frame, NNNNNN the frame
-//! number, frame 0 the initial state; `stats.jsonl`; `checkpoints/`. A fresh run refuses a
+//! number, frame 0 the initial state; `mesh/NNNNNN.ply` (and `.obj`), the liquid surface of
+//! the frame, with `--mesh`; `stats.jsonl`; `checkpoints/`. A fresh run refuses a
 //! folder that already holds a run; a resumed run keeps every frame up to its checkpoint's and
 //! replaces those after it, which the interrupted run wrote past its last checkpoint.
 
 use super::points::Points;
 use super::stats::StatsLog;
-use super::{checkpoint, ply, vtk};
+use super::{checkpoint, obj, ply, vtk};
+use crate::mesh::Mesh;
 use anyhow::{bail, Context};
 use std::path::{Path, PathBuf};
 
@@ -43,6 +45,21 @@ impl OutputDir {
     /// The VTK file of a frame.
     pub fn vtk(&self, frame: u64) -> PathBuf {
         self.particles().join(format!("{frame:06}.vtk"))
+    }
+
+    /// The folder of the surface meshes.
+    pub fn meshes(&self) -> PathBuf {
+        self.root.join("mesh")
+    }
+
+    /// The PLY surface mesh of a frame.
+    pub fn mesh_ply(&self, frame: u64) -> PathBuf {
+        self.meshes().join(format!("{frame:06}.ply"))
+    }
+
+    /// The OBJ surface mesh of a frame.
+    pub fn mesh_obj(&self, frame: u64) -> PathBuf {
+        self.meshes().join(format!("{frame:06}.obj"))
     }
 
     /// The statistics file.
@@ -96,7 +113,7 @@ impl OutputDir {
         self.create_folders()?;
         let stale: Vec<u64> = self.frames()?.into_iter().filter(|&f| f > last).collect();
         for &f in &stale {
-            for path in [self.ply(f), self.vtk(f)] {
+            for path in [self.ply(f), self.vtk(f), self.mesh_ply(f), self.mesh_obj(f)] {
                 match std::fs::remove_file(&path) {
                     Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
                         return Err(e).with_context(|| format!("cannot remove {}", path.display()))
@@ -119,6 +136,18 @@ impl OutputDir {
         ply::write_points(&self.ply(frame), points)?;
         if self.vtk {
             vtk::write_points(&self.vtk(frame), points)?;
+        }
+        Ok(())
+    }
+
+    /// Writes the surface mesh of one frame: the PLY file, and the OBJ file with `obj`.
+    pub fn write_mesh(&self, frame: u64, mesh: &Mesh, obj: bool) -> anyhow::Result<()> {
+        let dir = self.meshes();
+        std::fs::create_dir_all(&dir)
+            .with_context(|| format!("cannot create {}", dir.display()))?;
+        ply::write_mesh(&self.mesh_ply(frame), mesh)?;
+        if obj {
+            obj::write_mesh(&self.mesh_obj(frame), mesh)?;
         }
         Ok(())
     }
@@ -184,6 +213,28 @@ mod tests {
         assert_eq!(out.start_resumed(2).unwrap(), 2);
         assert_eq!(out.frames().unwrap(), [0, 1, 2]);
         assert_eq!(std::fs::read(out.ply(2)).unwrap(), before);
+    }
+
+    #[test]
+    fn meshes_go_to_the_mesh_folder_and_resuming_removes_the_stale_ones() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = OutputDir::new(dir.path(), false);
+        out.start_fresh().unwrap();
+        let mesh = Mesh {
+            vertices: vec![glam::Vec3::ZERO, glam::Vec3::X, glam::Vec3::Y],
+            normals: vec![glam::Vec3::Z; 3],
+            triangles: vec![[0, 1, 2]],
+        };
+        for f in 0..3 {
+            out.write_frame(f, &one_point()).unwrap();
+            out.write_mesh(f, &mesh, true).unwrap();
+        }
+        assert!(dir.path().join("mesh/000002.ply").is_file());
+        assert!(dir.path().join("mesh/000002.obj").is_file());
+        assert_eq!(ply::read_mesh(&out.mesh_ply(1)).unwrap(), mesh);
+        out.start_resumed(1).unwrap();
+        assert!(out.mesh_ply(1).is_file() && out.mesh_obj(1).is_file());
+        assert!(!out.mesh_ply(2).exists() && !out.mesh_obj(2).exists());
     }
 
     #[test]

@@ -10,7 +10,7 @@
 
 pub mod checkpoint;
 pub mod frames;
-pub mod mesh;
+pub mod obj;
 pub mod ply;
 pub mod points;
 pub mod stats;

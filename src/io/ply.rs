@@ -4,8 +4,8 @@
 //! vertex_indices`). The reader takes any binary little-endian file of scalar and list
 //! properties, so it also reads PLY files written by other tools.
 
-use super::mesh::Mesh;
 use super::points::Points;
+use crate::mesh::Mesh;
 use anyhow::{bail, Context};
 use glam::Vec3;
 use std::io::{self, Write};

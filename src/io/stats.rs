@@ -69,6 +69,13 @@ pub struct FrameStats {
     pub wall_s: f64,
     /// Mean milliseconds per stage over the steps since the previous frame.
     pub stage_ms: StageMs,
+    /// Milliseconds to extract this frame's surface mesh (surface field and marching cubes),
+    /// with `--mesh`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mesh_ms: Option<f64>,
+    /// Triangles of this frame's surface mesh, with `--mesh`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mesh_triangles: Option<usize>,
 }
 
 impl FrameStats {
@@ -90,6 +97,8 @@ impl FrameStats {
             max_speed: fluid.max_speed(),
             wall_s,
             stage_ms,
+            mesh_ms: None,
+            mesh_triangles: None,
         }
     }
 }

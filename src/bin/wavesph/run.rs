@@ -1,5 +1,6 @@
 //! `wavesph run`: frame 0, then a frame every K steps and a checkpoint every C frames, until a
 //! step count or a simulated time; `--resume DIR` continues from DIR's newest checkpoint.
+//! With `--mesh`, each frame's liquid surface (paper §3.5) goes to `DIR/mesh/NNNNNN.ply`.
 
 use crate::backends::{with_backend, BackendChoice, OnBackend};
 use anyhow::{bail, Context};
@@ -12,6 +13,7 @@ use wavesph::io::checkpoint::{self, Saved};
 use wavesph::io::frames::OutputDir;
 use wavesph::io::points::Points;
 use wavesph::io::stats::{FrameStats, StageClock, StatsLog};
+use wavesph::mesh::{SurfaceSpec, DEFAULT_CELL, DEFAULT_ISO};
 use wavesph::scene::Scene;
 use wavesph::sim::{RunError, Simulation};
 
@@ -46,6 +48,39 @@ pub struct RunArgs {
     /// Frames between checkpoints [default: the scene's output.checkpoint_every].
     #[arg(long, value_name = "K", value_parser = clap::value_parser!(u64).range(1..))]
     checkpoint_every: Option<u64>,
+    /// Also extract each frame's liquid surface (surface field of Eq. 12, marching cubes) to
+    /// DIR/mesh/NNNNNN.ply.
+    #[arg(long)]
+    mesh: bool,
+    /// The surface grid's node spacing, in particle spacings [default: 0.5].
+    #[arg(long, value_name = "F", requires = "mesh", value_parser = parse_mesh_cell)]
+    mesh_cell: Option<f32>,
+    /// The level of the surface field (1 inside bulk fluid, 0 in air) [default: 0.5].
+    #[arg(long, value_name = "F", requires = "mesh", value_parser = parse_iso)]
+    iso: Option<f32>,
+    /// Also write each surface mesh as OBJ.
+    #[arg(long, requires = "mesh")]
+    obj: bool,
+}
+
+fn parse_mesh_cell(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(f) if f.is_finite() && f >= 0.05 => Ok(f),
+        Ok(f) => Err(format!(
+            "{f} is not a grid spacing in particle spacings (at least 0.05)"
+        )),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
+fn parse_iso(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(f) if f > 0.0 && f < 1.0 => Ok(f),
+        Ok(f) => Err(format!(
+            "{f} is not a level between air (0) and bulk fluid (1)"
+        )),
+        Err(e) => Err(e.to_string()),
+    }
 }
 
 fn parse_time(s: &str) -> Result<f64, String> {
@@ -95,6 +130,11 @@ pub fn run(args: RunArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         dir: OutputDir::new(&folder, args.vtk),
         resume: args.resume.is_some(),
         target,
+        mesh: args.mesh.then_some(MeshArgs {
+            cell: args.mesh_cell.unwrap_or(DEFAULT_CELL),
+            iso: args.iso.unwrap_or(DEFAULT_ISO),
+            obj: args.obj,
+        }),
     };
     let summary = with_backend(args.backend, job)?;
     writeln!(out, "{summary}")?;
@@ -109,6 +149,22 @@ struct RunJob {
     target: Target,
     every: u64,
     checkpoint_every: u64,
+    mesh: Option<MeshArgs>,
+}
+
+/// What `--mesh`, `--mesh-cell`, `--iso` and `--obj` ask for.
+#[derive(Debug, Clone, Copy)]
+struct MeshArgs {
+    /// Node spacing in particle spacings.
+    cell: f32,
+    iso: f32,
+    obj: bool,
+}
+
+/// The surface extraction of a run's frames.
+struct Surface {
+    spec: SurfaceSpec,
+    obj: bool,
 }
 
 /// The frame and statistics writer of a run.
@@ -119,6 +175,7 @@ struct Writer<'a> {
     started: Instant,
     frame: u64,
     written: u64,
+    surface: Option<Surface>,
 }
 
 impl Writer<'_> {
@@ -126,8 +183,20 @@ impl Writer<'_> {
         let fluid = sim.fluid()?;
         self.dir
             .write_frame(self.frame, &Points::from_fluid(&fluid))?;
+        let mesh = match &self.surface {
+            Some(surface) => {
+                let started = Instant::now();
+                let mesh = surface.spec.fluid_surface(&fluid.position);
+                let ms = started.elapsed().as_secs_f64() * 1e3;
+                self.dir.write_mesh(self.frame, &mesh, surface.obj)?;
+                Some((ms, mesh.triangles.len()))
+            }
+            None => None,
+        };
         let wall = self.started.elapsed().as_secs_f64();
-        let stats = FrameStats::of(sim, &fluid, self.frame, wall, self.clock.take());
+        let mut stats = FrameStats::of(sim, &fluid, self.frame, wall, self.clock.take());
+        stats.mesh_ms = mesh.map(|(ms, _)| ms);
+        stats.mesh_triangles = mesh.map(|(_, n)| n);
         self.stats.write(&stats)?;
         self.written += 1;
         Ok(())
@@ -197,6 +266,14 @@ impl OnBackend for RunJob {
             started,
             frame,
             written: 0,
+            surface: self.mesh.map(|m| Surface {
+                spec: SurfaceSpec::for_run(
+                    sim.params(),
+                    m.cell * self.scene.particles.spacing,
+                    m.iso,
+                ),
+                obj: m.obj,
+            }),
         };
         if !self.resume {
             w.write(&sim)?;

@@ -1,0 +1,134 @@
+//! `wavesph run --mesh`: the surface mesh of every frame in DIR/mesh (PLY, and OBJ with
+//! `--obj`), its time and size in stats.jsonl, the same files from two runs, and the mesh
+//! options refused when they make no sense.
+
+use std::path::Path;
+use std::process::{Command, Output};
+use wavesph::io::ply;
+use wavesph::mesh::topology::is_consistently_oriented;
+
+/// A dam break of 15 x 15 x 6 particles in a closed box.
+const DAM: &str = r#"
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [0.4, 0.3, 0.06]
+
+[particles]
+spacing = 0.01
+
+[[fluid]]
+min = [0.0, 0.0, 0.0]
+max = [0.15, 0.15, 0.06]
+
+[[boundary]]
+type = "box"
+min = [0.0, 0.0, 0.0]
+max = [0.4, 0.3, 0.06]
+"#;
+
+fn wavesph(args: &[&str], cwd: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_wavesph"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("the wavesph binary runs")
+}
+
+fn assert_ok(o: &Output) {
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "wavesph failed:\n{err}");
+}
+
+#[test]
+fn run_with_mesh_writes_a_ply_and_obj_mesh_per_frame_and_times_it() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("dam.toml"), DAM).unwrap();
+    let run = |out: &str| {
+        let args = [
+            "run",
+            "dam.toml",
+            "--backend",
+            "cpu",
+            "--steps",
+            "20",
+            "--every",
+            "10",
+            "--out",
+            out,
+            "--mesh",
+            "--obj",
+        ];
+        assert_ok(&wavesph(&args, dir.path()));
+    };
+    run("a");
+    let a = dir.path().join("a");
+    for f in 0..3 {
+        let mesh = ply::read_mesh(&a.join(format!("mesh/{f:06}.ply"))).unwrap();
+        assert!(mesh.triangles.len() > 500, "frame {f}");
+        assert_eq!(mesh.normals.len(), mesh.vertices.len());
+        assert!(is_consistently_oriented(&mesh), "frame {f}");
+        let obj = std::fs::read_to_string(a.join(format!("mesh/{f:06}.obj"))).unwrap();
+        let faces = obj.lines().filter(|l| l.starts_with("f ")).count();
+        assert_eq!(faces, mesh.triangles.len(), "frame {f}");
+    }
+    let stats = std::fs::read_to_string(a.join("stats.jsonl")).unwrap();
+    for line in stats.lines() {
+        let v: serde_json::Value = serde_json::from_str(line).unwrap();
+        assert!(v["mesh_ms"].as_f64().is_some_and(|ms| ms > 0.0), "{line}");
+        assert!(
+            v["mesh_triangles"].as_u64().is_some_and(|n| n > 500),
+            "{line}"
+        );
+    }
+    run("b");
+    for f in ["000002.ply", "000002.obj"] {
+        let (x, y) = (a.join("mesh").join(f), dir.path().join("b/mesh").join(f));
+        assert!(
+            std::fs::read(x).unwrap() == std::fs::read(y).unwrap(),
+            "{f} differs"
+        );
+    }
+}
+
+#[test]
+fn run_without_mesh_writes_no_mesh_and_no_mesh_statistics() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("dam.toml"), DAM).unwrap();
+    let args = [
+        "run",
+        "dam.toml",
+        "--backend",
+        "cpu",
+        "--steps",
+        "10",
+        "--out",
+        "o",
+    ];
+    assert_ok(&wavesph(&args, dir.path()));
+    assert!(!dir.path().join("o/mesh").exists());
+    let stats = std::fs::read_to_string(dir.path().join("o/stats.jsonl")).unwrap();
+    assert!(!stats.contains("mesh_ms"), "{stats}");
+}
+
+#[test]
+fn mesh_options_without_mesh_or_out_of_range_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("dam.toml"), DAM).unwrap();
+    for (extra, needle) in [
+        (&["--obj"][..], "--mesh"),
+        (&["--mesh-cell", "0.5"][..], "--mesh"),
+        (
+            &["--mesh", "--iso", "1.5"][..],
+            "between air (0) and bulk fluid (1)",
+        ),
+        (&["--mesh", "--mesh-cell", "0"][..], "at least 0.05"),
+    ] {
+        let mut args = vec!["run", "dam.toml", "--steps", "1", "--out", "o"];
+        args.extend_from_slice(extra);
+        let o = wavesph(&args, dir.path());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{extra:?} accepted");
+        assert!(err.contains(needle), "{extra:?}: `{needle}` not in\n{err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}
