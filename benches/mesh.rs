@@ -1,0 +1,111 @@
+//! Surface extraction on the CPU (paper §3.5: the surface field of Eq. 12 for plain SPH
+//! particles, then marching cubes), against the paper's 15 ms for 80,000 triangles on a GTX 580.
+//!
+//! The frame is a valley flood frame: the file named by `WAVESPH_MESH_FRAME`, else the newest
+//! frame of `out/valley` (`wavesph run paper-scenes/valley.toml --steps 4200`), else the state
+//! after 300 CPU steps of paper-scenes/valley.toml, simulated here. A lattice ball of 38,673
+//! particles is timed as well. `cargo bench --bench mesh`.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use glam::Vec3;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+use wavesph::backend::cpu::CpuBackend;
+use wavesph::io::{frames::OutputDir, ply};
+use wavesph::mesh::marching_cubes::marching_cubes;
+use wavesph::mesh::surface_field::{particle_splats, surface_field, FieldGrid};
+use wavesph::mesh::{SurfaceSpec, DEFAULT_CELL, DEFAULT_ISO};
+use wavesph::scene::Scene;
+use wavesph::setup;
+use wavesph::sim::Simulation;
+
+/// The valley frame's particle positions and where they came from.
+fn valley_frame(scene: &Scene, root: &Path) -> (Vec<Vec3>, String) {
+    let file = std::env::var_os("WAVESPH_MESH_FRAME")
+        .map(PathBuf::from)
+        .or_else(|| {
+            let out = OutputDir::new(&root.join("out/valley"), false);
+            let newest = out.frames().ok()?.last().copied()?;
+            Some(out.ply(newest))
+        });
+    if let Some(file) = file {
+        let points = ply::read_points(&file).expect("the frame reads");
+        let [x, y, z] = ["x", "y", "z"].map(|c| points.column(c).expect("positions"));
+        let positions = (0..points.len())
+            .map(|i| Vec3::new(x[i], y[i], z[i]))
+            .collect();
+        return (positions, file.display().to_string());
+    }
+    let mut sim = Simulation::new(CpuBackend, scene.clone()).expect("the valley sets up");
+    for _ in 0..300 {
+        sim.step().expect("the step succeeds");
+    }
+    let fluid = sim.fluid().expect("the fluid downloads");
+    (fluid.position, "300 CPU steps".to_string())
+}
+
+fn lattice_ball(radius: f32, dp: f32) -> Vec<Vec3> {
+    let n = (radius / dp).ceil() as i32;
+    let mut out = Vec::new();
+    for k in -n..=n {
+        for j in -n..=n {
+            for i in -n..=n {
+                let p = Vec3::new(i as f32, j as f32, k as f32) * dp;
+                if p.length() < radius {
+                    out.push(p);
+                }
+            }
+        }
+    }
+    out
+}
+
+fn bench_surface(c: &mut Criterion, name: &str, spec: &SurfaceSpec, positions: &[Vec3]) {
+    let splats = particle_splats(positions, spec.support, spec.volume);
+    let field = surface_field(&splats, &spec.grid);
+    let mesh = marching_cubes(&field, spec.iso);
+    let [nx, ny, nz] = field.dims;
+    let what = format!(
+        "{name} ({} particles, {nx} x {ny} x {nz} nodes, {} triangles)",
+        positions.len(),
+        mesh.triangles.len()
+    );
+    c.bench_function(&format!("surface field/{what}"), |b| {
+        b.iter(|| surface_field(&splats, &spec.grid))
+    });
+    c.bench_function(&format!("marching cubes/{what}"), |b| {
+        b.iter(|| marching_cubes(&field, spec.iso))
+    });
+    c.bench_function(&format!("field + marching cubes/{what}"), |b| {
+        b.iter(|| spec.fluid_surface(positions))
+    });
+}
+
+fn mesh(c: &mut Criterion) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let scene = Scene::load(&root.join("paper-scenes/valley.toml")).expect("valley.toml loads");
+    let params = setup::build(&scene).expect("the valley sets up").params;
+    let dp = scene.particles.spacing;
+    let spec = SurfaceSpec::for_run(&params, DEFAULT_CELL * dp, DEFAULT_ISO);
+    let (positions, source) = valley_frame(&scene, root);
+    eprintln!("valley frame: {source}");
+    bench_surface(c, "valley frame", &spec, &positions);
+    let ball = SurfaceSpec {
+        grid: FieldGrid {
+            walls: None,
+            ..spec.grid
+        },
+        ..spec
+    };
+    bench_surface(c, "lattice ball", &ball, &lattice_ball(21.0 * dp, dp));
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default()
+        .sample_size(20)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(3));
+    targets = mesh
+}
+criterion_main!(benches);
