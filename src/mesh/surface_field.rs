@@ -33,9 +33,10 @@ pub struct Splat {
 
 /// An axis-aligned box whose faces are walls (the scene's domain). The grid is clipped to it,
 /// and each splat within a support of a face is mirrored across it, so that phi is even
-/// across every face (d phi / dn = 0): liquid lying against a wall stays inside the field up to
-/// the wall instead of ending half a spacing short of it, the level set meets the wall at a
-/// right angle, and the mesh is open along the wall.
+/// across every face (d phi / dn = 0). Liquid lying against a wall, whose outer particles sit
+/// half a spacing from it, then has phi near 1 on the wall instead of near the level 1/2
+/// (where the nodes on the wall would fall on either side of the level by chance), the level
+/// set meets the wall at a right angle, and the mesh is open along the wall.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct WallBox {
     /// Lower corner (m).
