@@ -1,5 +1,7 @@
 //! `wavesph bench`: W warm-up steps, then N profiled steps (the backend waits after every
-//! stage, so each stage is timed alone); reports medians per step and per stage.
+//! stage, so each stage is timed alone), reporting medians per step and per stage; then N
+//! more steps unprofiled, timed as one batch: the throughput a run gets, since GPU backends
+//! overlap stages when nobody waits between them.
 
 use crate::backends::{with_backend, BackendChoice, OnBackend};
 use std::io::Write;
@@ -42,6 +44,7 @@ struct Report {
     median_step_ms: f64,
     min_step_ms: f64,
     median_stage_ms: StageMs,
+    unprofiled_step_ms: f64,
 }
 
 struct Bench {
@@ -83,6 +86,13 @@ impl OnBackend for Bench {
                 v.push(t);
             }
         }
+        sim.set_profiling(false);
+        let t0 = Instant::now();
+        for _ in 0..self.steps {
+            sim.step()?;
+        }
+        sim.backend().sync()?;
+        let unprofiled_step_ms = t0.elapsed().as_secs_f64() * 1e3 / self.steps as f64;
         let p = sim.params();
         let mut stages = StageMs::default();
         for (m, v) in stages.0.iter_mut().zip(stage_ms) {
@@ -99,6 +109,7 @@ impl OnBackend for Bench {
             min_step_ms: step_ms.iter().copied().fold(f64::INFINITY, f64::min),
             median_step_ms: median(step_ms),
             median_stage_ms: stages,
+            unprofiled_step_ms,
         })
     }
 }
@@ -133,6 +144,11 @@ pub fn bench(args: BenchArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         out,
         "median ms per step: {:.3} (min {:.3})",
         r.median_step_ms, r.min_step_ms
+    )?;
+    writeln!(
+        out,
+        "unprofiled ms per step: {:.3} (mean of {} steps in one batch)",
+        r.unprofiled_step_ms, r.steps
     )?;
     for stage in Stage::ALL {
         writeln!(
