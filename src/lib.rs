@@ -6,7 +6,8 @@
 //!
 //! ```text
 //! scene.toml --Scene::load--> setup::build --Backend::create--> Simulation::step ...
-//!   step: kick+drift | bodies | emit | sort (grid) | density | forces | kick | reduce
+//!   step: kick+drift | bodies | emit | sort (grid) | density | forces
+//!         | wavelet energy | turbulence force | kick | reduce
 //! ```
 //!
 //! | feature | backend | needs |
@@ -24,3 +25,4 @@ pub mod scene;
 pub mod setup;
 pub mod sim;
 pub mod sph;
+pub mod turbulence;

@@ -1,8 +1,11 @@
-//! Parameters shared by every backend. [`SimParams`] is `#[repr(C)]` and `Pod`: the CUDA
-//! kernels (`kernels-cuda/common.cuh`) and WGSL shaders (`shaders-wgsl/common.wgsl`) declare
-//! the same struct, and their sizes are asserted on both sides.
+//! Parameters shared by every backend. [`SimParams`] and [`TurbulenceParams`] are
+//! `#[repr(C)]` and `Pod`: the CUDA kernels (`kernels-cuda/common.cuh`) and WGSL shaders
+//! (`shaders-wgsl/common.wgsl`) declare the same structs, and their sizes are asserted on both
+//! sides.
 
+use crate::scene::Scene;
 use crate::sph::grid::GridSpec;
+use crate::turbulence::band::Bands;
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 
@@ -61,5 +64,65 @@ impl SimParams {
     /// Gravity as a vector.
     pub fn gravity(&self) -> Vec3 {
         Vec3::from_slice(&self.gravity[..3])
+    }
+}
+
+/// The wavelet turbulence of a run (paper §3.2-3.3), apart from [`SimParams`] so that plain SPH
+/// kernels keep their 128-byte struct.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct TurbulenceParams {
+    /// A of Eq. 9 (s/m); 0 computes the wavelet energy only.
+    pub amplitude: f32,
+    /// The wavelet scale s of Eq. 6 (m).
+    pub scale: f32,
+    /// 1 / sqrt(s / h), the 1 / sqrt(s) of Eq. 6 with s in units of h.
+    pub norm: f32,
+    /// World width of a noise cell at octave 0 of Eq. 8 (m): the particle spacing.
+    pub base_cell: f32,
+    /// The coarsest octave of Eq. 8.
+    pub i_min: i32,
+    /// The finest octave of Eq. 8.
+    pub i_max: i32,
+    /// Cells per axis of the periodic noise tile.
+    pub tile_size: u32,
+    /// Seed of the noise tile.
+    pub seed: u32,
+}
+
+/// Size of [`TurbulenceParams`] in bytes; the kernels assert the same number.
+pub const TURBULENCE_PARAMS_SIZE: usize = 32;
+const _: () = assert!(std::mem::size_of::<TurbulenceParams>() == TURBULENCE_PARAMS_SIZE);
+
+impl TurbulenceParams {
+    /// The parameters of a validated scene's `[turbulence]` table, if it has one. The octaves
+    /// follow [`Bands::from_scales`] with the particle spacing as the particle diameter (the
+    /// finest cell) and as the cell of octave 0, and s as the coarsest cell. At any admissible
+    /// s (at most h / 3, so under two spacings at any support) that is the single octave whose
+    /// cell is one particle diameter; at the default s = h / 3 and support 2 its wavelengths,
+    /// 1.7 to 3.4 spacings, hold the wavelet's peak wavelength 4.44 s = 3 spacings.
+    pub fn from_scene(scene: &Scene) -> Option<Self> {
+        let t = scene.turbulence.as_ref()?;
+        let dp = scene.particles.spacing;
+        let s = t.scale * scene.support_radius();
+        let bands = Bands::from_scales(dp, s, dp);
+        Some(Self {
+            amplitude: t.amplitude,
+            scale: s,
+            norm: 1.0 / t.scale.sqrt(),
+            base_cell: dp,
+            i_min: bands.i_min,
+            i_max: bands.i_max,
+            tile_size: t.tile_size,
+            seed: t.seed,
+        })
+    }
+
+    /// The octaves of Eq. 8.
+    pub fn bands(&self) -> Bands {
+        Bands {
+            i_min: self.i_min,
+            i_max: self.i_max,
+        }
     }
 }

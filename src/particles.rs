@@ -17,6 +17,9 @@ pub struct FluidParticles {
     pub density: Vec<f32>,
     /// Pressures (Pa).
     pub pressure: Vec<f32>,
+    /// Wavelet energies e_i = 1/2 |u_hat_i|^2 at the scene's wavelet scale (Eq. 4, 6)
+    /// (m^2/s^2); zero when the scene has no `[turbulence]` table.
+    pub energy: Vec<f32>,
 }
 
 impl FluidParticles {
@@ -30,7 +33,8 @@ impl FluidParticles {
         self.position.is_empty()
     }
 
-    /// Particles at `position` with `velocity`, at rest density, no force yet.
+    /// Particles at `position` with `velocity`, at rest density, no force and no wavelet
+    /// energy yet.
     pub fn at_rest(position: Vec<Vec3>, velocity: Vec<Vec3>, rest_density: f32) -> Self {
         let n = position.len();
         Self {
@@ -39,6 +43,7 @@ impl FluidParticles {
             acceleration: vec![Vec3::ZERO; n],
             density: vec![rest_density; n],
             pressure: vec![0.0; n],
+            energy: vec![0.0; n],
         }
     }
 
@@ -49,6 +54,7 @@ impl FluidParticles {
         self.acceleration.extend_from_slice(&other.acceleration);
         self.density.extend_from_slice(&other.density);
         self.pressure.extend_from_slice(&other.pressure);
+        self.energy.extend_from_slice(&other.energy);
     }
 
     /// Total kinetic energy for particles of mass `m` (J).

@@ -44,6 +44,9 @@ pub struct Scene {
     /// What the run writes.
     #[serde(default)]
     pub output: Output,
+    /// Particle wavelet turbulence (paper §3.2-3.3); absent means plain SPH.
+    #[serde(default)]
+    pub turbulence: Option<Turbulence>,
     /// The folder relative paths in the scene (terrain images) are read from.
     #[serde(skip)]
     pub base_dir: PathBuf,
@@ -249,6 +252,35 @@ impl Default for Output {
     }
 }
 
+/// The `[turbulence]` table: the wavelet energy of every particle (Eq. 4-6) and, with a
+/// positive amplitude, the turbulence force of Eq. 9 from a wavelet noise tile (Eq. 8).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Turbulence {
+    /// A of Eq. 9 (s/m): each step adds the velocity A e_i y(x_i); 0 computes the energy (for
+    /// output) and adds no force.
+    pub amplitude: f32,
+    /// The wavelet scale s of Eq. 6 in units of the kernel support h, in (0, 1/3]: the wavelet
+    /// is cut at h, so s <= h / 3 keeps it whole; below 0.45 spacings / h it would analyse
+    /// wavelengths under two spacings, which the particles cannot carry.
+    pub scale: f32,
+    /// Cells per axis of the periodic noise tile (even, 8 to 256).
+    pub tile_size: u32,
+    /// Seed of the noise tile.
+    pub seed: u32,
+}
+
+impl Default for Turbulence {
+    fn default() -> Self {
+        Self {
+            amplitude: 0.0,
+            scale: crate::turbulence::wavelet::MAX_SCALE,
+            tile_size: 64,
+            seed: 0,
+        }
+    }
+}
+
 /// Bytes of memory one fluid particle needs on the host (state, sort buffers, output copy).
 pub const BYTES_PER_PARTICLE: u64 = 192;
 /// Bytes of memory one cell of the neighbour grid needs (cell start, counts).
@@ -378,6 +410,9 @@ impl Scene {
         for (i, b) in self.boundary.iter().enumerate() {
             self.validate_boundary(&v, &format!("boundary[{i}]"), b)?;
         }
+        if let Some(t) = &self.turbulence {
+            self.validate_turbulence(&v, t)?;
+        }
         v.positive_int("output.every", self.output.every)?;
         v.positive_int("output.checkpoint_every", self.output.checkpoint_every)?;
 
@@ -405,6 +440,45 @@ impl Scene {
             return Err(v.err(
                 "domain",
                 format!("the neighbour grid would have {cells:.3e} cells, more than 2^31"),
+            ));
+        }
+        Ok(())
+    }
+
+    fn validate_turbulence(&self, v: &Validator, t: &Turbulence) -> Result<(), SceneError> {
+        v.non_negative("turbulence.amplitude", t.amplitude)?;
+        v.positive("turbulence.scale", t.scale)?;
+        let max = crate::turbulence::wavelet::MAX_SCALE;
+        if t.scale > max * (1.0 + 1e-6) {
+            return Err(v.err(
+                "turbulence.scale",
+                format!(
+                    "{} h is above h / 3: the wavelet would reach past the kernel support, where the neighbour grid does not look",
+                    t.scale
+                ),
+            ));
+        }
+        let h = self.support_radius();
+        let wavelength = crate::turbulence::wavelet::peak_wavelength(t.scale * h);
+        let dp = self.particles.spacing;
+        if wavelength < 2.0 * dp {
+            return Err(v.err(
+                "turbulence.scale",
+                format!(
+                    "{} h analyses a wavelength of {wavelength:.3e} m, under two particle spacings ({:.3e} m), which the particles cannot carry; use at least {:.3}",
+                    t.scale,
+                    2.0 * dp,
+                    2.0 * dp / (crate::turbulence::wavelet::peak_wavelength(1.0) * h)
+                ),
+            ));
+        }
+        if !(8..=256).contains(&t.tile_size) || !t.tile_size.is_multiple_of(2) {
+            return Err(v.err(
+                "turbulence.tile_size",
+                format!(
+                    "{} cells: the noise tile needs an even size from 8 to 256",
+                    t.tile_size
+                ),
             ));
         }
         Ok(())
@@ -618,5 +692,82 @@ impl Validator<'_> {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TANK: &str = r#"
+        [domain]
+        min = [0.0, 0.0, 0.0]
+        max = [0.2, 0.2, 0.2]
+        [particles]
+        spacing = 0.02
+        [[fluid]]
+        min = [0.0, 0.0, 0.0]
+        max = [0.1, 0.1, 0.1]
+    "#;
+
+    fn check(table: &str) -> Result<Scene, SceneError> {
+        let scene = Scene::parse(&format!("{TANK}\n[turbulence]\n{table}"), "t.toml")?;
+        scene.validate("t.toml")?;
+        Ok(scene)
+    }
+
+    fn problem(table: &str) -> (String, String) {
+        let e = check(table).expect_err(table);
+        (e.key, e.problem)
+    }
+
+    #[test]
+    fn a_turbulence_table_takes_its_defaults() {
+        assert!(Scene::parse(TANK, "t.toml").unwrap().turbulence.is_none());
+        let t = check("").unwrap().turbulence.unwrap();
+        assert_eq!(t, Turbulence::default());
+        assert_eq!((t.amplitude, t.tile_size, t.seed), (0.0, 64, 0));
+        let t = check("amplitude = 0.5\nscale = 0.25\ntile_size = 32\nseed = 7")
+            .unwrap()
+            .turbulence
+            .unwrap();
+        assert_eq!(
+            (t.amplitude, t.scale, t.tile_size, t.seed),
+            (0.5, 0.25, 32, 7)
+        );
+    }
+
+    #[test]
+    fn bad_turbulence_values_name_their_key() {
+        let (key, why) = problem("amplitude = nan");
+        assert_eq!(key, "turbulence.amplitude");
+        assert!(why.contains("not a finite number"), "{why}");
+        let (key, why) = problem("amplitude = -1.0");
+        assert_eq!(key, "turbulence.amplitude");
+        assert!(why.contains("negative"), "{why}");
+        let (key, why) = problem("scale = 0.0");
+        assert_eq!(key, "turbulence.scale");
+        assert!(why.contains("positive"), "{why}");
+        let (key, why) = problem("scale = 0.5");
+        assert_eq!(key, "turbulence.scale");
+        assert!(why.contains("above h / 3"), "{why}");
+        let (key, why) = problem("scale = 0.2");
+        assert_eq!(key, "turbulence.scale");
+        assert!(why.contains("under two particle spacings"), "{why}");
+        for size in [7, 9, 6, 258] {
+            let (key, why) = problem(&format!("tile_size = {size}"));
+            assert_eq!(key, "turbulence.tile_size");
+            assert!(why.contains("even size from 8 to 256"), "{why}");
+        }
+        let e = Scene::parse(&format!("{TANK}\n[turbulence]\noctaves = 3"), "t.toml")
+            .expect_err("unknown key");
+        assert!(
+            e.problem.contains("unknown field `octaves`"),
+            "{}",
+            e.problem
+        );
+        let e = Scene::parse(&format!("{TANK}\n[turbulence]\nseed = -1"), "t.toml")
+            .expect_err("negative seed");
+        assert_eq!(e.key, "turbulence.seed");
     }
 }

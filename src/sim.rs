@@ -1,6 +1,6 @@
 //! The simulation driver: the one place the stage order of a time step is written.
 //!
-//! One step of length dt (paper §3, steps 1 and 4; leapfrog, kick-drift-kick):
+//! One step of length dt (paper §3, steps 1 to 4; leapfrog, kick-drift-kick):
 //!
 //! 1. kick and drift: v += a dt / 2, x += v dt (velocities damped while a scene settles)
 //! 2. move kinematic bodies to their pose at t + dt
@@ -8,14 +8,20 @@
 //! 4. sort fluid (and, when bodies moved, boundary) particles into the neighbour grid
 //! 5. density and pressure
 //! 6. forces: wall pressures, then pressure, viscosity, gravity, boundaries -> a
-//! 7. kick: v += a dt / 2
-//! 8. reduce to the extremes: stop on NaN or explosion, choose the next dt (CFL)
+//! 7. wavelet energy e_i (Eq. 4-6), when the scene has a `[turbulence]` table
+//! 8. turbulence force: a += A e_i y(x_i) / dt (Eq. 8-9), when its amplitude is positive
+//! 9. kick: v += a dt / 2
+//! 10. reduce to the extremes: stop on NaN or explosion, choose the next dt (CFL)
+//!
+//! Stages 7 and 8 are not called at all for a scene without turbulence, so that such a run is
+//! the plain SPH run bit for bit, on backends that do not implement them too.
 
 use crate::backend::{Backend, Extremes};
-use crate::params::SimParams;
+use crate::params::{SimParams, TurbulenceParams};
 use crate::particles::{BoundaryParticles, FluidParticles};
 use crate::scene::Scene;
 use crate::setup::{self, EmitterState, Motion};
+use crate::turbulence::noise::WaveletNoise;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
@@ -35,6 +41,10 @@ pub enum Stage {
     Density,
     /// Forces.
     Forces,
+    /// Wavelet energy.
+    WaveletEnergy,
+    /// Turbulence force.
+    TurbulenceForce,
     /// Second half kick.
     Kick,
     /// Reduction and time step.
@@ -43,13 +53,15 @@ pub enum Stage {
 
 impl Stage {
     /// All stages, in step order.
-    pub const ALL: [Stage; 8] = [
+    pub const ALL: [Stage; 10] = [
         Stage::KickDrift,
         Stage::Bodies,
         Stage::Emit,
         Stage::Sort,
         Stage::Density,
         Stage::Forces,
+        Stage::WaveletEnergy,
+        Stage::TurbulenceForce,
         Stage::Kick,
         Stage::Reduce,
     ];
@@ -63,6 +75,8 @@ impl Stage {
             Stage::Sort => "sort",
             Stage::Density => "density",
             Stage::Forces => "forces",
+            Stage::WaveletEnergy => "wavelet_energy",
+            Stage::TurbulenceForce => "turbulence_force",
             Stage::Kick => "kick",
             Stage::Reduce => "reduce",
         }
@@ -133,7 +147,8 @@ pub struct Checkpoint {
     pub boundary: BoundaryParticles,
     /// The emitters' progress.
     pub emitters: Vec<EmitterState>,
-    /// The parameters of the run (checked against the scene on resume).
+    /// The parameters of the run, [`SimParams`] then [`TurbulenceParams`] if any (checked
+    /// against the scene on resume).
     pub params_bytes: Vec<u8>,
 }
 
@@ -143,6 +158,7 @@ pub struct Simulation<B: Backend> {
     state: B::State,
     scene: Scene,
     params: SimParams,
+    turbulence: Option<TurbulenceParams>,
     bodies: Vec<Motion>,
     emitters: Vec<EmitterState>,
     capacity: usize,
@@ -156,14 +172,19 @@ pub struct Simulation<B: Backend> {
 }
 
 impl<B: Backend> Simulation<B> {
-    /// Sets up a validated scene on `backend` and evaluates the initial forces.
+    /// Sets up a validated scene on `backend` and evaluates the initial forces and wavelet
+    /// energy. The turbulence force needs a step's dt, so the first half kick goes without it.
     pub fn new(backend: B, scene: Scene) -> anyhow::Result<Self> {
         let setup = setup::build(&scene)?;
-        let state = backend.create(&setup.params, &setup.fluid, &setup.boundary, setup.capacity)?;
+        let turbulence = TurbulenceParams::from_scene(&scene);
+        let mut state =
+            backend.create(&setup.params, &setup.fluid, &setup.boundary, setup.capacity)?;
+        upload_noise(&backend, &mut state, turbulence.as_ref())?;
         let mut sim = Self {
             backend,
             state,
             params: setup.params,
+            turbulence,
             bodies: setup.bodies,
             emitters: vec![EmitterState::new(); scene.emitter.len()],
             scene,
@@ -184,6 +205,9 @@ impl<B: Backend> Simulation<B> {
         sim.backend.density(&mut sim.state, &sim.params)?;
         sim.backend.boundary_pressure(&mut sim.state, &sim.params)?;
         sim.backend.forces(&mut sim.state, &sim.params)?;
+        if let Some(t) = &sim.turbulence {
+            sim.backend.wavelet_energy(&mut sim.state, &sim.params, t)?;
+        }
         sim.extremes = sim.backend.extremes(&sim.state, &sim.params)?;
         sim.check()?;
         sim.dt = sim.next_dt();
@@ -195,17 +219,20 @@ impl<B: Backend> Simulation<B> {
         let setup = setup::build(&scene)?;
         let mut params = setup.params;
         params.n_fluid = ck.fluid.len() as u32;
-        if ck.params_bytes != bytemuck::bytes_of(&params) {
+        let turbulence = TurbulenceParams::from_scene(&scene);
+        if ck.params_bytes != params_bytes(&params, turbulence.as_ref()) {
             anyhow::bail!("the checkpoint was written by a run of different scene parameters; resume it with the scene it came from");
         }
         if ck.emitters.len() != scene.emitter.len() || ck.boundary.len() != setup.boundary.len() {
             anyhow::bail!("the checkpoint's emitters or boundaries do not match the scene");
         }
-        let state = backend.create(&params, &ck.fluid, &ck.boundary, setup.capacity)?;
+        let mut state = backend.create(&params, &ck.fluid, &ck.boundary, setup.capacity)?;
+        upload_noise(&backend, &mut state, turbulence.as_ref())?;
         let mut sim = Self {
             backend,
             state,
             params,
+            turbulence,
             bodies: setup.bodies,
             emitters: ck.emitters,
             scene,
@@ -281,6 +308,16 @@ impl<B: Backend> Simulation<B> {
         self.timed(Stage::Forces, |s| {
             s.backend.boundary_pressure(&mut s.state, &s.params)?;
             s.backend.forces(&mut s.state, &s.params)
+        })?;
+        self.timed(Stage::WaveletEnergy, |s| match &s.turbulence {
+            Some(t) => s.backend.wavelet_energy(&mut s.state, &s.params, t),
+            None => Ok(()),
+        })?;
+        self.timed(Stage::TurbulenceForce, |s| match &s.turbulence {
+            Some(t) if t.amplitude > 0.0 => {
+                s.backend.turbulence_force(&mut s.state, &s.params, t, dt)
+            }
+            _ => Ok(()),
         })?;
         self.timed(Stage::Kick, |s| {
             s.backend
@@ -363,7 +400,7 @@ impl<B: Backend> Simulation<B> {
             fluid: self.backend.download_fluid(&self.state)?,
             boundary: self.backend.download_boundary(&self.state)?,
             emitters: self.emitters.clone(),
-            params_bytes: bytemuck::bytes_of(&self.params).to_vec(),
+            params_bytes: params_bytes(&self.params, self.turbulence.as_ref()),
         })
     }
 
@@ -392,6 +429,11 @@ impl<B: Backend> Simulation<B> {
         &self.params
     }
 
+    /// The turbulence parameters, if the scene has a `[turbulence]` table.
+    pub fn turbulence(&self) -> Option<&TurbulenceParams> {
+        self.turbulence.as_ref()
+    }
+
     /// Simulated time (s).
     pub fn time(&self) -> f64 {
         self.time
@@ -415,5 +457,30 @@ impl<B: Backend> Simulation<B> {
     /// Milliseconds per stage of the last step.
     pub fn stage_times(&self) -> &StageTimes {
         &self.times
+    }
+}
+
+/// The bytes a checkpoint records of the run's parameters.
+fn params_bytes(params: &SimParams, turbulence: Option<&TurbulenceParams>) -> Vec<u8> {
+    let mut bytes = bytemuck::bytes_of(params).to_vec();
+    if let Some(t) = turbulence {
+        bytes.extend_from_slice(bytemuck::bytes_of(t));
+    }
+    bytes
+}
+
+/// Builds the noise tile of Eq. 8 (Cook & DeRose 2005) and uploads it, when the turbulence
+/// force is on.
+fn upload_noise<B: Backend>(
+    backend: &B,
+    state: &mut B::State,
+    turbulence: Option<&TurbulenceParams>,
+) -> anyhow::Result<()> {
+    match turbulence {
+        Some(t) if t.amplitude > 0.0 => {
+            let noise = WaveletNoise::new(t.tile_size as usize, t.seed as u64);
+            backend.set_noise(state, noise.tile(), t.tile_size)
+        }
+        _ => Ok(()),
     }
 }

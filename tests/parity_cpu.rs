@@ -30,3 +30,13 @@ fn kick_drift() {
 fn run() {
     parity::run_matches_cpu(CpuBackend);
 }
+
+#[test]
+fn wavelet_energy() {
+    parity::wavelet_energy_matches_cpu(&CpuBackend);
+}
+
+#[test]
+fn turbulence_force() {
+    parity::turbulence_force_matches_cpu(&CpuBackend);
+}

@@ -152,6 +152,7 @@ fn tagged_fluid(n: usize) -> FluidParticles {
         acceleration: position.iter().map(|&x| -x).collect(),
         density: (0..n).map(|i| i as f32).collect(),
         pressure: (0..n).map(|i| 0.5 * i as f32).collect(),
+        energy: vec![0.0; n],
         position,
     }
 }

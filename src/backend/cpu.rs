@@ -3,10 +3,13 @@
 //! over its neighbours in grid order, so results do not depend on the thread count.
 
 use super::{Backend, Extremes};
-use crate::params::SimParams;
+use crate::params::{SimParams, TurbulenceParams};
 use crate::particles::{BoundaryParticles, FluidParticles};
 use crate::sph::grid::{self, CellIndex};
 use crate::sph::{eos, forces, kernel};
+use crate::turbulence::band::turbulence_field_tile;
+use crate::turbulence::force;
+use crate::turbulence::wavelet::WaveletSum;
 use glam::{Vec3, Vec3A};
 use rayon::prelude::*;
 
@@ -22,6 +25,7 @@ pub struct CpuState {
     acc: Vec<Vec3A>,
     density: Vec<f32>,
     pressure: Vec<f32>,
+    energy: Vec<f32>,
     fluid_index: CellIndex,
     b_pos: Vec<Vec3A>,
     b_vel: Vec<Vec3A>,
@@ -32,6 +36,8 @@ pub struct CpuState {
     boundary_index: CellIndex,
     fluid_neighbours: NeighbourLists,
     boundary_neighbours: NeighbourLists,
+    noise: Vec<f32>,
+    noise_size: usize,
 }
 
 /// Neighbour lists found by the density pass and reused by the force pass of the same step,
@@ -136,6 +142,7 @@ impl Backend for CpuBackend {
             acc: to_a(&fluid.acceleration),
             density: fluid.density.clone(),
             pressure: fluid.pressure.clone(),
+            energy: fluid.energy.clone(),
             b_pos: to_a(&boundary.position),
             b_vel: to_a(&boundary.velocity),
             b_psi: boundary.psi.clone(),
@@ -159,6 +166,7 @@ impl Backend for CpuBackend {
             acceleration: from_a(&s.acc),
             density: s.density.clone(),
             pressure: s.pressure.clone(),
+            energy: s.energy.clone(),
         })
     }
 
@@ -184,6 +192,7 @@ impl Backend for CpuBackend {
             .extend(new.acceleration.iter().map(|&x| Vec3A::from(x)));
         s.density.extend_from_slice(&new.density);
         s.pressure.extend_from_slice(&new.pressure);
+        s.energy.extend_from_slice(&new.energy);
         Ok(())
     }
 
@@ -214,6 +223,7 @@ impl Backend for CpuBackend {
         grid::permute(&mut s.acc, &index.order);
         grid::permute(&mut s.density, &index.order);
         grid::permute(&mut s.pressure, &index.order);
+        grid::permute(&mut s.energy, &index.order);
         s.fluid_index = index;
         Ok(())
     }
@@ -341,6 +351,66 @@ impl Backend for CpuBackend {
             })
             .collect();
         s.acc = acc;
+        Ok(())
+    }
+
+    fn set_noise(&self, s: &mut CpuState, tile: &[f32], n: u32) -> anyhow::Result<()> {
+        let size = n as usize;
+        if tile.len() != size * size * size {
+            anyhow::bail!(
+                "a noise tile of size {n} has {} coefficients, not {}",
+                tile.len(),
+                size * size * size
+            );
+        }
+        s.noise = tile.to_vec();
+        s.noise_size = size;
+        Ok(())
+    }
+
+    fn wavelet_energy(
+        &self,
+        s: &mut CpuState,
+        p: &SimParams,
+        t: &TurbulenceParams,
+    ) -> anyhow::Result<()> {
+        let spec = p.grid();
+        let inv_scale = 1.0 / t.scale;
+        let (pos, vel, fi, lists) = (&s.pos, &s.vel, &s.fluid_index, &s.fluid_neighbours);
+        s.energy.par_iter_mut().enumerate().for_each(|(i, e)| {
+            let (x_i, u_i) = (pos[i], vel[i]);
+            let mut sum = WaveletSum::default();
+            lists.for_each(i, (&spec, fi, pos), x_i, p.h, |j, _, r| {
+                sum.add(vel[j] - u_i, r, inv_scale)
+            });
+            *e = sum.energy(t.norm);
+        });
+        Ok(())
+    }
+
+    fn turbulence_force(
+        &self,
+        s: &mut CpuState,
+        _p: &SimParams,
+        t: &TurbulenceParams,
+        dt: f32,
+    ) -> anyhow::Result<()> {
+        if s.noise_size != t.tile_size as usize {
+            anyhow::bail!(
+                "the turbulence force needs a noise tile of size {} (set_noise), the state holds {}",
+                t.tile_size,
+                s.noise_size
+            );
+        }
+        let (noise, n, bands) = (&s.noise, s.noise_size, t.bands());
+        s.acc
+            .par_iter_mut()
+            .zip(s.pos.par_iter())
+            .zip(s.energy.par_iter())
+            .for_each(|((a, &x), &e)| {
+                let y = turbulence_field_tile(noise, n, bands, t.base_cell, x.into());
+                *a += Vec3A::from(force::acceleration(t.amplitude, dt, e, y));
+            });
         Ok(())
     }
 

@@ -461,6 +461,7 @@ impl Backend for CudaBackend {
             position: from_float4(&pos),
             velocity: from_float4(&vel),
             acceleration: from_float4(&acc),
+            energy: vec![0.0; density.len()],
             density,
             pressure,
         })

@@ -14,7 +14,7 @@ pub mod cuda;
 #[cfg(feature = "wgpu")]
 pub mod wgpu;
 
-use crate::params::SimParams;
+use crate::params::{SimParams, TurbulenceParams};
 use crate::particles::{BoundaryParticles, FluidParticles};
 use glam::Vec3;
 
@@ -90,6 +90,50 @@ pub trait Backend {
     /// Acceleration: gravity, pressure and viscosity from fluid and boundary neighbours
     /// (paper Eq. 2).
     fn forces(&self, state: &mut Self::State, params: &SimParams) -> anyhow::Result<()>;
+
+    /// Uploads the periodic wavelet noise tile of Eq. 8 (`n`^3 coefficients, x fastest) that
+    /// [`Backend::turbulence_force`] evaluates; called once, before the first step, when the
+    /// turbulence amplitude is positive.
+    fn set_noise(&self, state: &mut Self::State, tile: &[f32], n: u32) -> anyhow::Result<()> {
+        let _ = (state, tile, n);
+        anyhow::bail!(
+            "the {} backend does not run wavelet turbulence yet; remove the scene's [turbulence] table or use --backend cpu",
+            self.name()
+        )
+    }
+
+    /// Particle wavelet energy e_i = 1/2 |u_hat_i|^2 (paper Eq. 4, 6) from the fluid
+    /// neighbours ([`crate::turbulence::wavelet`]); after [`Backend::forces`], whose
+    /// neighbours it may reuse.
+    fn wavelet_energy(
+        &self,
+        state: &mut Self::State,
+        params: &SimParams,
+        turbulence: &TurbulenceParams,
+    ) -> anyhow::Result<()> {
+        let _ = (state, params, turbulence);
+        anyhow::bail!(
+            "the {} backend does not run wavelet turbulence yet; remove the scene's [turbulence] table or use --backend cpu",
+            self.name()
+        )
+    }
+
+    /// Adds the turbulence acceleration A e_i y(x_i) / dt (paper Eq. 8-9,
+    /// [`crate::turbulence::force`]) to each fluid particle's acceleration, from the energy of
+    /// [`Backend::wavelet_energy`] and the tile of [`Backend::set_noise`].
+    fn turbulence_force(
+        &self,
+        state: &mut Self::State,
+        params: &SimParams,
+        turbulence: &TurbulenceParams,
+        dt: f32,
+    ) -> anyhow::Result<()> {
+        let _ = (state, params, turbulence, dt);
+        anyhow::bail!(
+            "the {} backend does not run wavelet turbulence yet; remove the scene's [turbulence] table or use --backend cpu",
+            self.name()
+        )
+    }
 
     /// Leapfrog update: v = (v + a * kick) * keep, then x += v * drift; `keep` < 1 only while
     /// a scene settles.

@@ -10,7 +10,8 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 const MAGIC: &[u8; 8] = b"WSPHCKPT";
-const VERSION: u32 = 1;
+/// 2: fluid particles carry their wavelet energy, and the parameters the turbulence's.
+const VERSION: u32 = 2;
 const HEADER: usize = 8 + 4 + 8 + 4;
 /// Checkpoints kept in the folder; the older one survives if the newer turns out damaged.
 pub const KEEP: usize = 2;

@@ -15,7 +15,7 @@ impl Points {
         Self::default()
     }
 
-    /// The fluid particles as columns `x y z vx vy vz density pressure`.
+    /// The fluid particles as columns `x y z vx vy vz density pressure energy`.
     pub fn from_fluid(f: &FluidParticles) -> Self {
         let mut p = Points::new();
         for (k, axis) in ["x", "y", "z"].into_iter().enumerate() {
@@ -26,6 +26,7 @@ impl Points {
         }
         p.push("density", f.density.clone());
         p.push("pressure", f.pressure.clone());
+        p.push("energy", f.energy.clone());
         p
     }
 
@@ -82,19 +83,21 @@ mod tests {
     use glam::Vec3;
 
     #[test]
-    fn fluid_particles_become_position_velocity_density_pressure_columns() {
+    fn fluid_particles_become_position_velocity_density_pressure_energy_columns() {
         let mut f = FluidParticles::at_rest(
             vec![Vec3::new(1.0, 2.0, 3.0), Vec3::new(4.0, 5.0, 6.0)],
             vec![Vec3::new(-1.0, -2.0, -3.0), Vec3::ZERO],
             1000.0,
         );
         f.pressure = vec![7.0, 8.0];
+        f.energy = vec![0.5, 0.25];
         let p = Points::from_fluid(&f);
         let names: Vec<_> = p.columns().map(|(n, _)| n).collect();
         assert_eq!(
             names,
-            ["x", "y", "z", "vx", "vy", "vz", "density", "pressure"]
+            ["x", "y", "z", "vx", "vy", "vz", "density", "pressure", "energy"]
         );
+        assert_eq!(p.column("energy"), Some(&[0.5, 0.25][..]));
         assert_eq!(p.len(), 2);
         assert_eq!(p.column("y"), Some(&[2.0, 5.0][..]));
         assert_eq!(p.column("vz"), Some(&[-3.0, 0.0][..]));

@@ -8,10 +8,11 @@
 use glam::Vec3;
 use wavesph::backend::cpu::CpuBackend;
 use wavesph::backend::Backend;
-use wavesph::params::SimParams;
+use wavesph::params::{SimParams, TurbulenceParams};
 use wavesph::particles::{BoundaryParticles, FluidParticles};
 use wavesph::scene::Scene;
 use wavesph::sim::Simulation;
+use wavesph::turbulence::noise::WaveletNoise;
 
 /// Relative tolerance for per-particle densities and pressures.
 pub const DENSITY_TOL: f32 = 1e-4;
@@ -20,6 +21,9 @@ pub const DENSITY_TOL: f32 = 1e-4;
 pub const FORCE_TOL: f32 = 1e-4;
 /// Relative tolerance for the kinetic energy of whole runs.
 pub const RUN_TOL: f64 = 0.01;
+/// Tolerance for wavelet energies, relative to the largest of the state (a ratio of two sums
+/// of ~30 terms, squared).
+pub const ENERGY_TOL: f32 = 1e-4;
 
 /// A small dam break with a moving ball: a few thousand particles, fast enough for lavapipe.
 pub fn small_scene() -> Scene {
@@ -84,14 +88,37 @@ pub enum Step {
     Density,
     /// Wall pressure and forces.
     Forces,
+    /// Wavelet energy (Eq. 4-6) with [`turbulence`].
+    WaveletEnergy,
+    /// Turbulence force (Eq. 8-9) with [`turbulence`] and a step of 1e-4 s.
+    TurbulenceForce,
+}
+
+/// The turbulence the suite runs: the default scale, a 16-cell tile, seed 5 and an amplitude
+/// of 0.5 s/m.
+pub fn turbulence() -> TurbulenceParams {
+    let mut scene = small_scene();
+    scene.turbulence = Some(wavesph::scene::Turbulence {
+        amplitude: 0.5,
+        tile_size: 16,
+        seed: 5,
+        ..Default::default()
+    });
+    scene.validate("parity.toml").unwrap();
+    TurbulenceParams::from_scene(&scene).unwrap()
 }
 
 /// Uploads the flowing state to `b` and applies `steps` in order.
 fn state_after<B: Backend>(b: &B, state: &Flowing, steps: &[Step]) -> B::State {
     let p = &state.params;
+    let t = turbulence();
     let mut s = b
         .create(p, &state.fluid, &state.boundary, state.capacity)
         .unwrap();
+    if steps.contains(&Step::TurbulenceForce) {
+        let noise = WaveletNoise::new(t.tile_size as usize, t.seed as u64);
+        b.set_noise(&mut s, noise.tile(), t.tile_size).unwrap();
+    }
     for st in steps {
         match st {
             Step::Sort => b.sort_fluid(&mut s, p).unwrap(),
@@ -100,6 +127,8 @@ fn state_after<B: Backend>(b: &B, state: &Flowing, steps: &[Step]) -> B::State {
                 b.boundary_pressure(&mut s, p).unwrap();
                 b.forces(&mut s, p).unwrap()
             }
+            Step::WaveletEnergy => b.wavelet_energy(&mut s, p, &t).unwrap(),
+            Step::TurbulenceForce => b.turbulence_force(&mut s, p, &t, 1e-4).unwrap(),
         }
     }
     s
@@ -229,6 +258,63 @@ pub fn kick_drift_matches_cpu<B: Backend>(b: &B) {
         .map(|(a, b)| (*a - *b).length())
         .fold(0.0, f32::max);
     assert!(worst < 1e-6, "positions differ by {worst} m");
+}
+
+/// Wavelet energies of every particle within [`ENERGY_TOL`] of the largest.
+pub fn wavelet_energy_matches_cpu<B: Backend>(b: &B) {
+    let state = flowing(40);
+    let steps = [Step::Sort, Step::Density, Step::Forces, Step::WaveletEnergy];
+    let cpu = after(&CpuBackend, &state, &steps);
+    let dev = after(b, &state, &steps);
+    let scale = cpu.energy.iter().cloned().fold(0.0, f32::max);
+    assert!(scale > 0.0, "the flowing state has wavelet energy");
+    for (i, j) in by_position(&cpu).into_iter().zip(by_position(&dev)) {
+        assert!(
+            (cpu.energy[i] - dev.energy[j]).abs() <= ENERGY_TOL * scale,
+            "energy {} vs {} (scale {scale})",
+            cpu.energy[i],
+            dev.energy[j]
+        );
+    }
+}
+
+/// Accelerations with the turbulence force added within [`FORCE_TOL`] of the largest.
+pub fn turbulence_force_matches_cpu<B: Backend>(b: &B) {
+    let state = flowing(40);
+    let steps = [
+        Step::Sort,
+        Step::Density,
+        Step::Forces,
+        Step::WaveletEnergy,
+        Step::TurbulenceForce,
+    ];
+    let cpu = after(&CpuBackend, &state, &steps);
+    let dev = after(b, &state, &steps);
+    let plain = after(&CpuBackend, &state, &steps[..4]);
+    let scale = cpu
+        .acceleration
+        .iter()
+        .map(|a| a.length())
+        .fold(0.0, f32::max);
+    let added = cpu
+        .acceleration
+        .iter()
+        .zip(&plain.acceleration)
+        .map(|(a, b)| (*a - *b).length())
+        .fold(0.0, f32::max);
+    assert!(
+        added > 10.0 * FORCE_TOL * scale,
+        "the turbulence force adds {added} m/s^2 (scale {scale})"
+    );
+    for (i, j) in by_position(&cpu).into_iter().zip(by_position(&dev)) {
+        let d = (cpu.acceleration[i] - dev.acceleration[j]).length();
+        assert!(
+            d <= FORCE_TOL * scale,
+            "acceleration {} vs {} (scale {scale})",
+            cpu.acceleration[i],
+            dev.acceleration[j]
+        );
+    }
 }
 
 /// 50-step runs from the same scene agree in kinetic energy within [`RUN_TOL`].

@@ -280,6 +280,7 @@ impl Backend for WgpuBackend {
             acceleration: vec3s(&bytes[2]),
             density: bytemuck::pod_collect_to_vec(&bytes[3]),
             pressure: bytemuck::pod_collect_to_vec(&bytes[4]),
+            energy: vec![0.0; n as usize],
         })
     }
 

@@ -153,7 +153,7 @@ pub fn bench(args: BenchArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     for stage in Stage::ALL {
         writeln!(
             out,
-            "  {:<10} {:.3}",
+            "  {:<16} {:.3}",
             stage.name(),
             r.median_stage_ms.0[stage as usize]
         )?;

@@ -7,6 +7,7 @@ mod bench;
 mod check;
 mod info;
 mod run;
+mod spectrum;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -29,6 +30,9 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Parse and validate a scene and print what a run would set up.
     Check(check::CheckArgs),
+    /// Wavelet energy from the particles against a background-grid reference (Fig. 1): PNG
+    /// slices of both and how well they agree.
+    Spectrum(spectrum::SpectrumArgs),
 }
 
 fn main() -> ExitCode {
@@ -39,6 +43,7 @@ fn main() -> ExitCode {
         Command::Info => info::info(&mut out),
         Command::Bench(args) => bench::bench(args, &mut out),
         Command::Check(args) => check::check(args, &mut out),
+        Command::Spectrum(args) => spectrum::spectrum(args, &mut out),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
