@@ -25,4 +25,5 @@ pub mod scene;
 pub mod setup;
 pub mod sim;
 pub mod sph;
+pub mod subparticles;
 pub mod turbulence;

@@ -3,11 +3,14 @@
 //!
 //! ```text
 //! particles --particle_splats--> [Splat] --surface_field--> ScalarGrid --marching_cubes--> Mesh
-//!             (Eq. 14, L_i <= 0)          (Eq. 12, z-planes)             (level iso)
+//!             (Eq. 14, L_i <= 0)    ^      (Eq. 12, z-planes)             (level iso)
+//! sub-particles --splats------------+
+//!             (subparticles::surface, Eq. 13-14)
 //! ```
 //!
 //! The field takes a list of splats (centre, kernel support, weight), so the higher levels of
-//! Eq. 14, whose vortex sub-particles carry smaller kernels, add their terms to the same list.
+//! Eq. 14, whose vortex sub-particles carry smaller kernels, add their terms to the same list
+//! ([`crate::subparticles::surface`]).
 
 pub mod grid_field;
 pub mod marching_cubes;
@@ -74,8 +77,18 @@ impl SurfaceSpec {
     /// The surface mesh of particles at `positions`: phi of Eq. 12 from their splats (Eq. 14,
     /// `L_i <= 0`), polygonised at `iso`.
     pub fn fluid_surface(&self, positions: &[Vec3]) -> Mesh {
-        let splats = surface_field::particle_splats(positions, self.support, self.volume);
-        let field = surface_field::surface_field(&splats, &self.grid);
+        self.mesh(&surface_field::particle_splats(
+            positions,
+            self.support,
+            self.volume,
+        ))
+    }
+
+    /// The surface mesh of any splats (those of vortex sub-particles,
+    /// [`crate::subparticles::surface::splats`], too): phi of Eq. 12 on the grid, polygonised
+    /// at `iso`.
+    pub fn mesh(&self, splats: &[surface_field::Splat]) -> Mesh {
+        let field = surface_field::surface_field(splats, &self.grid);
         marching_cubes::marching_cubes(&field, self.iso)
     }
 }
