@@ -4,7 +4,11 @@
 //! The frame is a valley flood frame: the file named by `WAVESPH_MESH_FRAME`, else the newest
 //! frame of `out/valley` (`wavesph run paper-scenes/valley.toml --steps 4200`), else the state
 //! after 300 CPU steps of paper-scenes/valley.toml, simulated here. A lattice ball of 38,673
-//! particles is timed as well. `cargo bench --bench mesh`.
+//! particles is timed as well. The valley frame is timed again with vortex sub-particles
+//! (§3.4-3.5, Eq. 13-14) at L_max = 3, every particle split to the finest level (the paper's
+//! Fig. 5(c), about 120 ms a step on the GPU with the meshing of the sub-particles), on the
+//! sub-particle surface's default grid of 0.25 spacings and on the plain surface's 0.5.
+//! `cargo bench --bench mesh`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use glam::Vec3;
@@ -18,6 +22,9 @@ use wavesph::mesh::{SurfaceSpec, DEFAULT_CELL, DEFAULT_ISO};
 use wavesph::scene::Scene;
 use wavesph::setup;
 use wavesph::sim::Simulation;
+use wavesph::subparticles::cascade::particle_radius;
+use wavesph::subparticles::surface::{default_cell, splats};
+use wavesph::subparticles::{Model, SubParticleParams, SubParticles};
 
 /// The valley frame's particle positions and where they came from.
 fn valley_frame(scene: &Scene, root: &Path) -> (Vec<Vec3>, String) {
@@ -81,6 +88,55 @@ fn bench_surface(c: &mut Criterion, name: &str, spec: &SurfaceSpec, positions: &
     });
 }
 
+/// The surface of `positions` split into `levels` levels of sub-particles, all of them at the
+/// finest level, on a grid of `cell` particle spacings: splats (Eq. 14), field, marching cubes.
+fn bench_subparticles(
+    c: &mut Criterion,
+    spec: &SurfaceSpec,
+    positions: &[Vec3],
+    dp: f32,
+    cell: f32,
+) {
+    let levels = 3;
+    let params = SubParticleParams {
+        levels,
+        model: Model::Paper as u32,
+        seed: 0,
+        e_cri: 1e-3,
+        r0: particle_radius(spec.volume),
+        support: spec.support,
+        volume: spec.volume,
+        viscosity: 0.0,
+    };
+    let mut sub = SubParticles::new(levels, positions.len(), 0, 0);
+    sub.energy.fill(1.0);
+    let spec = SurfaceSpec {
+        grid: FieldGrid {
+            cell: cell * dp,
+            ..spec.grid
+        },
+        ..*spec
+    };
+    let s = splats(positions, &sub, &params);
+    let field = surface_field(&s, &spec.grid);
+    let mesh = marching_cubes(&field, spec.iso);
+    let [nx, ny, nz] = field.dims;
+    let what = format!(
+        "valley frame, sub-particles L_max {levels}, grid {cell} dp ({} splats, {nx} x {ny} x {nz} nodes, {} triangles)",
+        s.len(),
+        mesh.triangles.len()
+    );
+    c.bench_function(&format!("splats/{what}"), |b| {
+        b.iter(|| splats(positions, &sub, &params))
+    });
+    c.bench_function(&format!("surface field/{what}"), |b| {
+        b.iter(|| surface_field(&s, &spec.grid))
+    });
+    c.bench_function(&format!("splats + field + marching cubes/{what}"), |b| {
+        b.iter(|| spec.mesh(&splats(positions, &sub, &params)))
+    });
+}
+
 fn mesh(c: &mut Criterion) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let scene = Scene::load(&root.join("paper-scenes/valley.toml")).expect("valley.toml loads");
@@ -90,6 +146,9 @@ fn mesh(c: &mut Criterion) {
     let (positions, source) = valley_frame(&scene, root);
     eprintln!("valley frame: {source}");
     bench_surface(c, "valley frame", &spec, &positions);
+    for cell in [default_cell(3), DEFAULT_CELL] {
+        bench_subparticles(c, &spec, &positions, dp, cell);
+    }
     let ball = SurfaceSpec {
         grid: FieldGrid {
             walls: None,
