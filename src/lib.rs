@@ -7,7 +7,8 @@
 //! ```text
 //! scene.toml --Scene::load--> setup::build --Backend::create--> Simulation::step ...
 //!   step: kick+drift | bodies | emit | sort (grid) | density | forces
-//!         | wavelet energy | turbulence force | kick | reduce
+//!         | wavelet energy | turbulence force | sub-particles | kick | reduce
+//! frames --mesh::SurfaceSpec (subparticles::surface splats when the scene has them)--> Mesh
 //! ```
 //!
 //! | feature | backend | needs |

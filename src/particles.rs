@@ -1,6 +1,7 @@
 //! Host copies of the particle state: what backends upload from and download to, what
 //! checkpoints hold and what output writers read. Structure of arrays.
 
+use crate::subparticles::SubParticles;
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
@@ -20,6 +21,9 @@ pub struct FluidParticles {
     /// Wavelet energies e_i = 1/2 |u_hat_i|^2 at the scene's wavelet scale (Eq. 4, 6)
     /// (m^2/s^2); zero when the scene has no `[turbulence]` table.
     pub energy: Vec<f32>,
+    /// The vortex sub-particles of each particle (paper §3.4): empty when the scene has no
+    /// `[subparticles]` table.
+    pub subparticles: SubParticles,
 }
 
 impl FluidParticles {
@@ -33,8 +37,8 @@ impl FluidParticles {
         self.position.is_empty()
     }
 
-    /// Particles at `position` with `velocity`, at rest density, no force and no wavelet
-    /// energy yet.
+    /// Particles at `position` with `velocity`, at rest density, no force, no wavelet energy and
+    /// no sub-particles yet.
     pub fn at_rest(position: Vec<Vec3>, velocity: Vec<Vec3>, rest_density: f32) -> Self {
         let n = position.len();
         Self {
@@ -44,6 +48,7 @@ impl FluidParticles {
             density: vec![rest_density; n],
             pressure: vec![0.0; n],
             energy: vec![0.0; n],
+            subparticles: SubParticles::default(),
         }
     }
 
@@ -55,6 +60,7 @@ impl FluidParticles {
         self.density.extend_from_slice(&other.density);
         self.pressure.extend_from_slice(&other.pressure);
         self.energy.extend_from_slice(&other.energy);
+        self.subparticles.extend(&other.subparticles);
     }
 
     /// Total kinetic energy for particles of mass `m` (J).

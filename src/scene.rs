@@ -47,6 +47,10 @@ pub struct Scene {
     /// Particle wavelet turbulence (paper §3.2-3.3); absent means plain SPH.
     #[serde(default)]
     pub turbulence: Option<Turbulence>,
+    /// Vortex sub-particles (paper §3.4-3.5) below every fluid particle, driven by the wavelet
+    /// energy of `[turbulence]`; absent means none.
+    #[serde(default)]
+    pub subparticles: Option<SubParticleTable>,
     /// The folder relative paths in the scene (terrain images) are read from.
     #[serde(skip)]
     pub base_dir: PathBuf,
@@ -281,7 +285,38 @@ impl Default for Turbulence {
     }
 }
 
-/// Bytes of memory one fluid particle needs on the host (state, sort buffers, output copy).
+/// The `[subparticles]` table: each fluid particle splits into pairs of vortex sub-particles,
+/// recursively, to `levels` levels; the pairs turn with the particle's wavelet energy cascaded
+/// down the levels (Eq. 10-11), and the surface mesh uses them where the energy exceeds `e_cri`
+/// (Eq. 13-14).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SubParticleTable {
+    /// L_max: the levels of splitting, 1 to 5 (2^L_max sub-particles per particle at the finest).
+    pub levels: u32,
+    /// e_cri of Eq. 13 (m^2/s^2): the surface splits a particle down to the level where its
+    /// cascaded energy falls to e_cri.
+    pub e_cri: f32,
+    /// `"paper"`: forward scattering only (a level keeps the most energy it was given);
+    /// `"dissipative"`: viscous decay at each level's scale and backward scattering.
+    pub model: crate::subparticles::Model,
+    /// Seed of the random directions and rotation axes.
+    pub seed: u32,
+}
+
+impl Default for SubParticleTable {
+    fn default() -> Self {
+        Self {
+            levels: 3,
+            e_cri: 1e-3,
+            model: crate::subparticles::Model::Paper,
+            seed: 0,
+        }
+    }
+}
+
+/// Bytes of memory one fluid particle needs on the host (state, sort buffers, output copy);
+/// sub-particles add three copies of their pairs (28 bytes each) and level energies.
 pub const BYTES_PER_PARTICLE: u64 = 192;
 /// Bytes of memory one cell of the neighbour grid needs (cell start, counts).
 pub const BYTES_PER_CELL: u64 = 12;
@@ -413,6 +448,9 @@ impl Scene {
         if let Some(t) = &self.turbulence {
             self.validate_turbulence(&v, t)?;
         }
+        if let Some(t) = &self.subparticles {
+            self.validate_subparticles(&v, t)?;
+        }
         v.positive_int("output.every", self.output.every)?;
         v.positive_int("output.checkpoint_every", self.output.checkpoint_every)?;
 
@@ -424,7 +462,12 @@ impl Scene {
                 "the scene has no fluid block and no emitter".into(),
             ));
         }
-        let need = capacity as f64 * BYTES_PER_PARTICLE as f64 + cells * BYTES_PER_CELL as f64;
+        let per_particle = BYTES_PER_PARTICLE
+            + self.subparticles.as_ref().map_or(0, |t| {
+                let pairs = crate::subparticles::hierarchy::pair_count(t.levels) as u64;
+                3 * (pairs * 28 + t.levels as u64 * 4)
+            });
+        let need = capacity as f64 * per_particle as f64 + cells * BYTES_PER_CELL as f64;
         let have = available_memory() as f64;
         if need > have {
             return Err(v.err(
@@ -479,6 +522,24 @@ impl Scene {
                     "{} cells: the noise tile needs an even size from 8 to 256",
                     t.tile_size
                 ),
+            ));
+        }
+        Ok(())
+    }
+
+    fn validate_subparticles(&self, v: &Validator, t: &SubParticleTable) -> Result<(), SceneError> {
+        let max = crate::subparticles::hierarchy::MAX_LEVELS;
+        if !(1..=max).contains(&t.levels) {
+            return Err(v.err(
+                "subparticles.levels",
+                format!("{} levels: a particle splits 1 to {max} times", t.levels),
+            ));
+        }
+        v.positive("subparticles.e_cri", t.e_cri)?;
+        if self.turbulence.is_none() {
+            return Err(v.err(
+                "subparticles",
+                "sub-particles are driven by the wavelet energy of a [turbulence] table, which the scene lacks (amplitude = 0 computes the energy without the force)".into(),
             ));
         }
         Ok(())
@@ -769,5 +830,47 @@ mod tests {
         let e = Scene::parse(&format!("{TANK}\n[turbulence]\nseed = -1"), "t.toml")
             .expect_err("negative seed");
         assert_eq!(e.key, "turbulence.seed");
+    }
+
+    fn check_sub(table: &str) -> Result<Scene, SceneError> {
+        let scene = Scene::parse(
+            &format!("{TANK}\n[turbulence]\n[subparticles]\n{table}"),
+            "t.toml",
+        )?;
+        scene.validate("t.toml")?;
+        Ok(scene)
+    }
+
+    #[test]
+    fn a_subparticles_table_takes_its_defaults() {
+        assert!(Scene::parse(TANK, "t.toml").unwrap().subparticles.is_none());
+        let t = check_sub("").unwrap().subparticles.unwrap();
+        assert_eq!(t, SubParticleTable::default());
+        assert_eq!((t.levels, t.model), (3, crate::subparticles::Model::Paper));
+        let t = check_sub("levels = 2\ne_cri = 0.01\nmodel = \"dissipative\"\nseed = 4")
+            .unwrap()
+            .subparticles
+            .unwrap();
+        assert_eq!(
+            (t.levels, t.e_cri, t.model, t.seed),
+            (2, 0.01, crate::subparticles::Model::Dissipative, 4)
+        );
+    }
+
+    #[test]
+    fn bad_subparticle_values_name_their_key() {
+        for levels in [0, 6] {
+            let e = check_sub(&format!("levels = {levels}")).expect_err("levels");
+            assert_eq!(e.key, "subparticles.levels");
+            assert!(e.problem.contains("1 to 5 times"), "{}", e.problem);
+        }
+        let e = check_sub("e_cri = 0.0").expect_err("e_cri");
+        assert_eq!(e.key, "subparticles.e_cri");
+        let e = check_sub("model = \"vortex\"").expect_err("model");
+        assert_eq!(e.key, "subparticles.model");
+        let scene = Scene::parse(&format!("{TANK}\n[subparticles]\n"), "t.toml").unwrap();
+        let e = scene.validate("t.toml").expect_err("no [turbulence]");
+        assert_eq!(e.key, "subparticles");
+        assert!(e.problem.contains("[turbulence]"), "{}", e.problem);
     }
 }

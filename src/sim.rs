@@ -10,17 +10,21 @@
 //! 6. forces: wall pressures, then pressure, viscosity, gravity, boundaries -> a
 //! 7. wavelet energy e_i (Eq. 4-6), when the scene has a `[turbulence]` table
 //! 8. turbulence force: a += A e_i y(x_i) / dt (Eq. 8-9), when its amplitude is positive
-//! 9. kick: v += a dt / 2
-//! 10. reduce to the extremes: stop on NaN or explosion, choose the next dt (CFL)
+//! 9. vortex sub-particles: level energies from e_i, pair rotations (§3.4, Eq. 10-11), when the
+//!    scene has a `[subparticles]` table
+//! 10. kick: v += a dt / 2
+//! 11. reduce to the extremes: stop on NaN or explosion, choose the next dt (CFL)
 //!
-//! Stages 7 and 8 are not called at all for a scene without turbulence, so that such a run is
-//! the plain SPH run bit for bit, on backends that do not implement them too.
+//! Stages 7 to 9 are not called at all for a scene without turbulence or sub-particles, so that
+//! such a run is the plain SPH run bit for bit, on backends that do not implement them too.
+//! Sub-particles only ride on their particles: they change neither the flow nor the time step.
 
 use crate::backend::{Backend, Extremes};
 use crate::params::{SimParams, TurbulenceParams};
 use crate::particles::{BoundaryParticles, FluidParticles};
 use crate::scene::Scene;
 use crate::setup::{self, EmitterState, Motion};
+use crate::subparticles::{SubParticleParams, SubParticles};
 use crate::turbulence::noise::WaveletNoise;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -45,6 +49,8 @@ pub enum Stage {
     WaveletEnergy,
     /// Turbulence force.
     TurbulenceForce,
+    /// Vortex sub-particles.
+    SubParticles,
     /// Second half kick.
     Kick,
     /// Reduction and time step.
@@ -53,7 +59,7 @@ pub enum Stage {
 
 impl Stage {
     /// All stages, in step order.
-    pub const ALL: [Stage; 10] = [
+    pub const ALL: [Stage; 11] = [
         Stage::KickDrift,
         Stage::Bodies,
         Stage::Emit,
@@ -62,6 +68,7 @@ impl Stage {
         Stage::Forces,
         Stage::WaveletEnergy,
         Stage::TurbulenceForce,
+        Stage::SubParticles,
         Stage::Kick,
         Stage::Reduce,
     ];
@@ -77,6 +84,7 @@ impl Stage {
             Stage::Forces => "forces",
             Stage::WaveletEnergy => "wavelet_energy",
             Stage::TurbulenceForce => "turbulence_force",
+            Stage::SubParticles => "subparticles",
             Stage::Kick => "kick",
             Stage::Reduce => "reduce",
         }
@@ -147,8 +155,8 @@ pub struct Checkpoint {
     pub boundary: BoundaryParticles,
     /// The emitters' progress.
     pub emitters: Vec<EmitterState>,
-    /// The parameters of the run, [`SimParams`] then [`TurbulenceParams`] if any (checked
-    /// against the scene on resume).
+    /// The parameters of the run, [`SimParams`] then [`TurbulenceParams`] and
+    /// [`SubParticleParams`] if any (checked against the scene on resume).
     pub params_bytes: Vec<u8>,
 }
 
@@ -159,6 +167,7 @@ pub struct Simulation<B: Backend> {
     scene: Scene,
     params: SimParams,
     turbulence: Option<TurbulenceParams>,
+    subparticles: Option<SubParticleParams>,
     bodies: Vec<Motion>,
     emitters: Vec<EmitterState>,
     capacity: usize,
@@ -174,17 +183,24 @@ pub struct Simulation<B: Backend> {
 impl<B: Backend> Simulation<B> {
     /// Sets up a validated scene on `backend` and evaluates the initial forces and wavelet
     /// energy. The turbulence force needs a step's dt, so the first half kick goes without it.
+    /// Sub-particles start in random directions, and their levels take their first energies
+    /// from the initial wavelet energy in a step of length zero.
     pub fn new(backend: B, scene: Scene) -> anyhow::Result<Self> {
         let setup = setup::build(&scene)?;
         let turbulence = TurbulenceParams::from_scene(&scene);
-        let mut state =
-            backend.create(&setup.params, &setup.fluid, &setup.boundary, setup.capacity)?;
+        let subparticles = SubParticleParams::from_scene(&scene, &setup.params);
+        let mut fluid = setup.fluid;
+        if let Some(p) = &subparticles {
+            fluid.subparticles = SubParticles::new(p.levels, fluid.len(), p.seed, 0);
+        }
+        let mut state = backend.create(&setup.params, &fluid, &setup.boundary, setup.capacity)?;
         upload_noise(&backend, &mut state, turbulence.as_ref())?;
         let mut sim = Self {
             backend,
             state,
             params: setup.params,
             turbulence,
+            subparticles,
             bodies: setup.bodies,
             emitters: vec![EmitterState::new(); scene.emitter.len()],
             scene,
@@ -208,6 +224,10 @@ impl<B: Backend> Simulation<B> {
         if let Some(t) = &sim.turbulence {
             sim.backend.wavelet_energy(&mut sim.state, &sim.params, t)?;
         }
+        if let Some(p) = &sim.subparticles {
+            sim.backend
+                .subparticles(&mut sim.state, &sim.params, p, 0.0)?;
+        }
         sim.extremes = sim.backend.extremes(&sim.state, &sim.params)?;
         sim.check()?;
         sim.dt = sim.next_dt();
@@ -220,8 +240,14 @@ impl<B: Backend> Simulation<B> {
         let mut params = setup.params;
         params.n_fluid = ck.fluid.len() as u32;
         let turbulence = TurbulenceParams::from_scene(&scene);
-        if ck.params_bytes != params_bytes(&params, turbulence.as_ref()) {
+        let subparticles = SubParticleParams::from_scene(&scene, &params);
+        if ck.params_bytes != params_bytes(&params, turbulence.as_ref(), subparticles.as_ref()) {
             anyhow::bail!("the checkpoint was written by a run of different scene parameters; resume it with the scene it came from");
+        }
+        let levels = subparticles.map_or(0, |p| p.levels);
+        let sub = &ck.fluid.subparticles;
+        if sub.levels != levels || (levels > 0 && sub.len() != ck.fluid.len()) {
+            anyhow::bail!("the checkpoint's sub-particles do not match the scene's");
         }
         if ck.emitters.len() != scene.emitter.len() || ck.boundary.len() != setup.boundary.len() {
             anyhow::bail!("the checkpoint's emitters or boundaries do not match the scene");
@@ -233,6 +259,7 @@ impl<B: Backend> Simulation<B> {
             state,
             params,
             turbulence,
+            subparticles,
             bodies: setup.bodies,
             emitters: ck.emitters,
             scene,
@@ -319,6 +346,10 @@ impl<B: Backend> Simulation<B> {
             }
             _ => Ok(()),
         })?;
+        self.timed(Stage::SubParticles, |s| match &s.subparticles {
+            Some(p) => s.backend.subparticles(&mut s.state, &s.params, p, dt),
+            None => Ok(()),
+        })?;
         self.timed(Stage::Kick, |s| {
             s.backend
                 .kick_drift(&mut s.state, &s.params, half, 0.0, keep)
@@ -348,6 +379,10 @@ impl<B: Backend> Simulation<B> {
             ));
         }
         if !new.is_empty() {
+            if let Some(p) = &self.subparticles {
+                let first = self.params.n_fluid as usize;
+                new.subparticles = SubParticles::new(p.levels, new.len(), p.seed, first);
+            }
             self.backend
                 .append_fluid(&mut self.state, &self.params, &new)?;
             self.params.n_fluid += new.len() as u32;
@@ -400,7 +435,11 @@ impl<B: Backend> Simulation<B> {
             fluid: self.backend.download_fluid(&self.state)?,
             boundary: self.backend.download_boundary(&self.state)?,
             emitters: self.emitters.clone(),
-            params_bytes: params_bytes(&self.params, self.turbulence.as_ref()),
+            params_bytes: params_bytes(
+                &self.params,
+                self.turbulence.as_ref(),
+                self.subparticles.as_ref(),
+            ),
         })
     }
 
@@ -427,6 +466,11 @@ impl<B: Backend> Simulation<B> {
     /// The current parameters.
     pub fn params(&self) -> &SimParams {
         &self.params
+    }
+
+    /// The vortex sub-particles, if the scene has a `[subparticles]` table.
+    pub fn subparticles(&self) -> Option<&SubParticleParams> {
+        self.subparticles.as_ref()
     }
 
     /// The turbulence parameters, if the scene has a `[turbulence]` table.
@@ -461,10 +505,17 @@ impl<B: Backend> Simulation<B> {
 }
 
 /// The bytes a checkpoint records of the run's parameters.
-fn params_bytes(params: &SimParams, turbulence: Option<&TurbulenceParams>) -> Vec<u8> {
+fn params_bytes(
+    params: &SimParams,
+    turbulence: Option<&TurbulenceParams>,
+    subparticles: Option<&SubParticleParams>,
+) -> Vec<u8> {
     let mut bytes = bytemuck::bytes_of(params).to_vec();
     if let Some(t) = turbulence {
         bytes.extend_from_slice(bytemuck::bytes_of(t));
+    }
+    if let Some(p) = subparticles {
+        bytes.extend_from_slice(bytemuck::bytes_of(p));
     }
     bytes
 }

@@ -132,3 +132,52 @@ fn mesh_options_without_mesh_or_out_of_range_are_refused() {
         assert!(!err.contains("panicked"), "{err}");
     }
 }
+
+/// With `[turbulence]` and `[subparticles]` tables, `--mesh` meshes the vortex sub-particles
+/// (Eq. 13-14) on the sub-particles' finer default grid: the particles of each frame are those of
+/// the run without sub-particles, with a `sub_energy` column more, and the surface differs.
+#[test]
+fn run_with_subparticles_meshes_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let turbulent = format!("{DAM}\n[turbulence]\n");
+    let split = format!("{turbulent}\n[subparticles]\ne_cri = 1e-5\n");
+    std::fs::write(dir.path().join("plain.toml"), &turbulent).unwrap();
+    std::fs::write(dir.path().join("split.toml"), &split).unwrap();
+    for name in ["plain", "split"] {
+        let scene = format!("{name}.toml");
+        let args = [
+            "run",
+            &scene,
+            "--backend",
+            "cpu",
+            "--steps",
+            "20",
+            "--every",
+            "10",
+            "--out",
+            name,
+            "--mesh",
+        ];
+        assert_ok(&wavesph(&args, dir.path()));
+    }
+    let read = |name: &str| {
+        let points = ply::read_points(&dir.path().join(format!("{name}/particles/000002.ply")));
+        let mesh = ply::read_mesh(&dir.path().join(format!("{name}/mesh/000002.ply")));
+        (points.unwrap(), mesh.unwrap())
+    };
+    let ((plain, plain_mesh), (split, split_mesh)) = (read("plain"), read("split"));
+    assert_eq!(plain.column("x"), split.column("x"));
+    assert!(plain.column("sub_energy").is_none());
+    let sub = split.column("sub_energy").expect("a sub_energy column");
+    assert!(
+        sub.iter().any(|&e| e > 1e-5),
+        "no sub-particle energy above e_cri"
+    );
+    assert!(is_consistently_oriented(&split_mesh));
+    assert!(
+        split_mesh.triangles.len() > 2 * plain_mesh.triangles.len(),
+        "{} triangles with sub-particles, {} without",
+        split_mesh.triangles.len(),
+        plain_mesh.triangles.len()
+    );
+}

@@ -2,15 +2,22 @@
 //! Eq. 12-14), as VALIDATION.md "Vortex sub-particles" and issue 4 specify them: the volumes of
 //! every level add up to the particle's, the energy falls by 2^(-5/3) a level, rotation keeps
 //! each sub-particle at its distance from its parent, a higher L_max refines the surface only
-//! where the energy is high, and the dissipative model's energy decays where the paper's stays.
+//! where the energy is high, and the dissipative model's energy decays where the paper's stays;
+//! in a run, sub-particles ride on their particles without changing the flow, and checkpoints
+//! keep them.
 
 use glam::Vec3;
 use std::f32::consts::PI;
+use wavesph::backend::cpu::CpuBackend;
+use wavesph::io::checkpoint::{self, Saved};
 use wavesph::mesh::marching_cubes::marching_cubes;
 use wavesph::mesh::surface_field::{surface_field, FieldGrid, WallBox};
 use wavesph::mesh::topology::{area, boundary_edges, is_consistently_oriented};
 use wavesph::mesh::{Mesh, DEFAULT_ISO};
+use wavesph::particles::FluidParticles;
+use wavesph::scene::Scene;
 use wavesph::setup::lattice_mass;
+use wavesph::sim::Simulation;
 use wavesph::subparticles::advance::advance;
 use wavesph::subparticles::cascade::{particle_radius, LEVEL_ENERGY_RATIO};
 use wavesph::subparticles::hierarchy::{pair_index, MAX_LEVELS};
@@ -277,4 +284,120 @@ fn a_higher_l_max_refines_the_surface_only_where_the_energy_is_high() {
         "{n3} triangles at L_max 3, {n1} at 1"
     );
     assert!(a3 < 0.9 * a1, "mean area {a3} at L_max 3, {a1} at 1");
+}
+
+/// A small dam break with a ball pushed through it and an inflow, its wavelet energy measured
+/// (`[turbulence]`, amplitude 0), with the `[subparticles]` table `table` if any.
+fn dam(table: Option<&str>) -> Scene {
+    let mut text = String::from(
+        r#"
+        [domain]
+        min = [0.0, 0.0, 0.0]
+        max = [0.6, 0.4, 0.12]
+        [particles]
+        spacing = 0.02
+        [solver]
+        boundary_viscosity = 0.1
+        max_particles = 1200
+        [[fluid]]
+        min = [0.0, 0.0, 0.0]
+        max = [0.2, 0.3, 0.12]
+        [[emitter]]
+        center = [0.5, 0.3, 0.06]
+        velocity = [0.0, -0.5, 0.0]
+        size = [0.06, 0.06]
+        max_count = 200
+        [[boundary]]
+        type = "box"
+        min = [0.0, 0.0, 0.0]
+        max = [0.6, 0.4, 0.12]
+        [[boundary]]
+        type = "moving-sphere"
+        center = [0.4, 0.08, 0.06]
+        radius = 0.05
+        velocity = [-0.2, 0.0, 0.0]
+        [turbulence]
+    "#,
+    );
+    if let Some(t) = table {
+        text += &format!("\n[subparticles]\n{t}\n");
+    }
+    let scene = Scene::parse(&text, "dam.toml").unwrap();
+    scene.validate("dam.toml").unwrap();
+    scene
+}
+
+fn run(scene: Scene, steps: usize) -> Simulation<CpuBackend> {
+    let mut sim = Simulation::new(CpuBackend, scene).unwrap();
+    for _ in 0..steps {
+        sim.step().unwrap();
+    }
+    sim
+}
+
+/// Sub-particles ride on their particles and never enter the neighbour search: the run with
+/// them is the run without them bit for bit, time step included. Every particle, the emitted
+/// ones too, carries its sub-particles through the neighbour sort: under the paper's model each
+/// level holds at least the cascade of its own particle's current energy.
+#[test]
+fn sub_particles_ride_on_the_flow_without_changing_it() {
+    let plain = run(dam(None), 80);
+    let split = run(dam(Some("levels = 3")), 80);
+    let (a, b) = (plain.fluid().unwrap(), split.fluid().unwrap());
+    assert!(a.subparticles.is_empty());
+    assert_eq!(
+        FluidParticles {
+            subparticles: Default::default(),
+            ..b.clone()
+        },
+        a
+    );
+    assert_eq!(plain.time().to_bits(), split.time().to_bits());
+    assert!(b.len() > 864, "the inflow added no particle");
+    assert_eq!(b.subparticles.len(), b.len());
+    for i in 0..b.len() {
+        for (l, &held) in b.subparticles.level_energies(i).iter().enumerate() {
+            let cascade = b.energy[i] * LEVEL_ENERGY_RATIO.powi(l as i32);
+            assert!(
+                held >= cascade,
+                "particle {i} level {l}: {held} < {cascade}"
+            );
+        }
+    }
+    assert!(b.energy.iter().any(|&e| e > 0.0));
+}
+
+/// A checkpoint keeps the sub-particle state: a run resumed from one continues exactly as the
+/// run that was not interrupted, under either model.
+#[test]
+fn a_resumed_run_continues_its_sub_particles_bit_for_bit() {
+    for model in ["paper", "dissipative"] {
+        let scene = dam(Some(&format!("model = \"{model}\"")));
+        let straight = run(scene.clone(), 40);
+        let half = run(scene.clone(), 20);
+        let saved = Saved {
+            frame: 1,
+            sim: half.checkpoint().unwrap(),
+        };
+        let bytes = checkpoint::to_bytes(&saved).unwrap();
+        let ck = checkpoint::from_bytes(&bytes).unwrap().sim;
+        let mut resumed = Simulation::resume(CpuBackend, scene, ck).unwrap();
+        for _ in 0..20 {
+            resumed.step().unwrap();
+        }
+        let (a, b) = (straight.fluid().unwrap(), resumed.fluid().unwrap());
+        assert!(!a.subparticles.is_empty());
+        assert_eq!(a, b, "{model}");
+    }
+}
+
+/// A checkpoint of a run without sub-particles, or of other levels, does not resume a scene
+/// with them.
+#[test]
+fn a_checkpoint_of_other_sub_particles_is_refused() {
+    let saved = run(dam(None), 2).checkpoint().unwrap();
+    let e = Simulation::resume(CpuBackend, dam(Some("levels = 2")), saved)
+        .err()
+        .expect("resumed with sub-particles from a run without");
+    assert!(e.to_string().contains("different scene parameters"), "{e}");
 }

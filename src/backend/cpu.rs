@@ -7,6 +7,7 @@ use crate::params::{SimParams, TurbulenceParams};
 use crate::particles::{BoundaryParticles, FluidParticles};
 use crate::sph::grid::{self, CellIndex};
 use crate::sph::{eos, forces, kernel};
+use crate::subparticles::{advance, SubParticleParams, SubParticles};
 use crate::turbulence::band::turbulence_field_tile;
 use crate::turbulence::force;
 use crate::turbulence::wavelet::WaveletSum;
@@ -26,6 +27,7 @@ pub struct CpuState {
     density: Vec<f32>,
     pressure: Vec<f32>,
     energy: Vec<f32>,
+    subparticles: SubParticles,
     fluid_index: CellIndex,
     b_pos: Vec<Vec3A>,
     b_vel: Vec<Vec3A>,
@@ -143,6 +145,7 @@ impl Backend for CpuBackend {
             density: fluid.density.clone(),
             pressure: fluid.pressure.clone(),
             energy: fluid.energy.clone(),
+            subparticles: fluid.subparticles.clone(),
             b_pos: to_a(&boundary.position),
             b_vel: to_a(&boundary.velocity),
             b_psi: boundary.psi.clone(),
@@ -167,6 +170,7 @@ impl Backend for CpuBackend {
             density: s.density.clone(),
             pressure: s.pressure.clone(),
             energy: s.energy.clone(),
+            subparticles: s.subparticles.clone(),
         })
     }
 
@@ -193,6 +197,7 @@ impl Backend for CpuBackend {
         s.density.extend_from_slice(&new.density);
         s.pressure.extend_from_slice(&new.pressure);
         s.energy.extend_from_slice(&new.energy);
+        s.subparticles.extend(&new.subparticles);
         Ok(())
     }
 
@@ -224,6 +229,7 @@ impl Backend for CpuBackend {
         grid::permute(&mut s.density, &index.order);
         grid::permute(&mut s.pressure, &index.order);
         grid::permute(&mut s.energy, &index.order);
+        s.subparticles.permute(&index.order);
         s.fluid_index = index;
         Ok(())
     }
@@ -411,6 +417,26 @@ impl Backend for CpuBackend {
                 let y = turbulence_field_tile(noise, n, bands, t.base_cell, x.into());
                 *a += Vec3A::from(force::acceleration(t.amplitude, dt, e, y));
             });
+        Ok(())
+    }
+
+    fn subparticles(
+        &self,
+        s: &mut CpuState,
+        _p: &SimParams,
+        sub: &SubParticleParams,
+        dt: f32,
+    ) -> anyhow::Result<()> {
+        if s.subparticles.levels != sub.levels || s.subparticles.len() != s.energy.len() {
+            anyhow::bail!(
+                "the state holds sub-particles of {} levels for {} of {} particles, the run asks for {} levels",
+                s.subparticles.levels,
+                s.subparticles.len(),
+                s.energy.len(),
+                sub.levels
+            );
+        }
+        advance::advance(&mut s.subparticles, &s.energy, sub, dt);
         Ok(())
     }
 

@@ -464,6 +464,7 @@ impl Backend for CudaBackend {
             energy: vec![0.0; density.len()],
             density,
             pressure,
+            subparticles: Default::default(),
         })
     }
 

@@ -16,6 +16,7 @@ pub mod wgpu;
 
 use crate::params::{SimParams, TurbulenceParams};
 use crate::particles::{BoundaryParticles, FluidParticles};
+use crate::subparticles::SubParticleParams;
 use glam::Vec3;
 
 /// Extremes of the fluid state, reduced on the backend after each step.
@@ -131,6 +132,24 @@ pub trait Backend {
         let _ = (state, params, turbulence, dt);
         anyhow::bail!(
             "the {} backend does not run wavelet turbulence yet; remove the scene's [turbulence] table or use --backend cpu",
+            self.name()
+        )
+    }
+
+    /// One step of length `dt` of the vortex sub-particles (paper §3.4, Eq. 10-11,
+    /// [`crate::subparticles::advance`]): each level's energy follows the particle's wavelet
+    /// energy of [`Backend::wavelet_energy`] under the run's model, and each pair turns about
+    /// its axis. Called only when the scene has a `[subparticles]` table.
+    fn subparticles(
+        &self,
+        state: &mut Self::State,
+        params: &SimParams,
+        subparticles: &SubParticleParams,
+        dt: f32,
+    ) -> anyhow::Result<()> {
+        let _ = (state, params, subparticles, dt);
+        anyhow::bail!(
+            "the {} backend does not run vortex sub-particles yet; remove the scene's [subparticles] table or use --backend cpu",
             self.name()
         )
     }

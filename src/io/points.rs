@@ -15,7 +15,9 @@ impl Points {
         Self::default()
     }
 
-    /// The fluid particles as columns `x y z vx vy vz density pressure energy`.
+    /// The fluid particles as columns `x y z vx vy vz density pressure energy`, and
+    /// `sub_energy` (sum_L E_L, [`crate::subparticles::SubParticles::scale_energy`]) when they
+    /// have vortex sub-particles.
     pub fn from_fluid(f: &FluidParticles) -> Self {
         let mut p = Points::new();
         for (k, axis) in ["x", "y", "z"].into_iter().enumerate() {
@@ -27,6 +29,13 @@ impl Points {
         p.push("density", f.density.clone());
         p.push("pressure", f.pressure.clone());
         p.push("energy", f.energy.clone());
+        let sub = &f.subparticles;
+        if !sub.is_empty() {
+            p.push(
+                "sub_energy",
+                (0..sub.len()).map(|i| sub.scale_energy(i)).collect(),
+            );
+        }
         p
     }
 
@@ -102,6 +111,17 @@ mod tests {
         assert_eq!(p.column("y"), Some(&[2.0, 5.0][..]));
         assert_eq!(p.column("vz"), Some(&[-3.0, 0.0][..]));
         assert_eq!(p.column("pressure"), Some(&[7.0, 8.0][..]));
+    }
+
+    /// Particles with sub-particles gain a column of their sub-particle-scale energy.
+    #[test]
+    fn sub_particles_add_their_scale_energy_column() {
+        let mut f = FluidParticles::at_rest(vec![Vec3::ZERO; 2], vec![Vec3::ZERO; 2], 1000.0);
+        f.subparticles = crate::subparticles::SubParticles::new(2, 2, 0, 0);
+        f.subparticles.energy = vec![0.5, 0.25, 0.0, 1.0];
+        let p = Points::from_fluid(&f);
+        assert_eq!(p.columns().last().map(|(n, _)| n), Some("sub_energy"));
+        assert_eq!(p.column("sub_energy"), Some(&[0.75, 1.0][..]));
     }
 
     #[test]

@@ -39,10 +39,10 @@ use serde::{Deserialize, Serialize};
 pub enum Model {
     /// The paper's: forward scattering only, a level keeps the most it was given.
     #[default]
-    Paper,
+    Paper = 0,
     /// Beyond the paper: viscous decay at the level's scale, and backward scattering towards
     /// the particle's current cascade.
-    Dissipative,
+    Dissipative = 1,
 }
 
 /// The vortex sub-particles of a run, as every backend's stage takes them. `#[repr(C)]` and
@@ -74,6 +74,32 @@ pub const SUB_PARTICLE_PARAMS_SIZE: usize = 32;
 const _: () = assert!(std::mem::size_of::<SubParticleParams>() == SUB_PARTICLE_PARAMS_SIZE);
 
 impl SubParticleParams {
+    /// The sub-particles of a validated scene's `[subparticles]` table, if it has one, for a run
+    /// of parameters `params`: r_0 the sphere of the particle's rest volume, the splats' support
+    /// the SPH kernel's, and the viscosity nu = alpha h c_0 / 10 of the fluid's artificial
+    /// viscosity ([`level_energy::kinematic_viscosity`]).
+    pub fn from_scene(
+        scene: &crate::scene::Scene,
+        params: &crate::params::SimParams,
+    ) -> Option<Self> {
+        let t = scene.subparticles.as_ref()?;
+        let volume = params.mass / params.rest_density;
+        Some(Self {
+            levels: t.levels,
+            model: t.model as u32,
+            seed: t.seed,
+            e_cri: t.e_cri,
+            r0: cascade::particle_radius(volume),
+            support: params.h,
+            volume,
+            viscosity: level_energy::kinematic_viscosity(
+                params.viscosity,
+                params.h,
+                params.sound_speed,
+            ),
+        })
+    }
+
     /// The model.
     pub fn model(&self) -> Model {
         match self.model {

@@ -6,6 +6,7 @@ use std::io::Write;
 use std::path::PathBuf;
 use wavesph::scene::Scene;
 use wavesph::setup;
+use wavesph::subparticles::SubParticleParams;
 
 /// Arguments of `wavesph check`.
 #[derive(clap::Args)]
@@ -44,6 +45,21 @@ pub fn check(args: CheckArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     )?;
     writeln!(out, "speed limit: {} m/s", s.speed_limit)?;
     writeln!(out, "grid: {nx} x {ny} x {nz} = {cells} cells")?;
+    if let Some(sub) = SubParticleParams::from_scene(&scene, p) {
+        let tree = sub.hierarchy();
+        writeln!(
+            out,
+            "sub-particles: {} levels ({} per particle at the finest, r_0 {:.4e} m, r_{} {:.4e} m), model {}, e_cri {:e} m^2/s^2, nu {:.3e} m^2/s",
+            sub.levels,
+            1u32 << sub.levels,
+            sub.r0,
+            sub.levels,
+            tree.radius(sub.levels),
+            format!("{:?}", sub.model()).to_lowercase(),
+            sub.e_cri,
+            sub.viscosity
+        )?;
+    }
     writeln!(
         out,
         "output: a frame every {} steps, a checkpoint every {} frames",

@@ -1,6 +1,7 @@
 //! `wavesph run`: frame 0, then a frame every K steps and a checkpoint every C frames, until a
 //! step count or a simulated time; `--resume DIR` continues from DIR's newest checkpoint.
-//! With `--mesh`, each frame's liquid surface (paper §3.5) goes to `DIR/mesh/NNNNNN.ply`.
+//! With `--mesh`, each frame's liquid surface (paper §3.5) goes to `DIR/mesh/NNNNNN.ply`, from
+//! the vortex sub-particles (Eq. 13-14) when the scene has them.
 
 use crate::backends::{with_backend, BackendChoice, OnBackend};
 use anyhow::{bail, Context};
@@ -13,9 +14,11 @@ use wavesph::io::checkpoint::{self, Saved};
 use wavesph::io::frames::OutputDir;
 use wavesph::io::points::Points;
 use wavesph::io::stats::{FrameStats, StageClock, StatsLog};
+use wavesph::mesh::surface_field::particle_splats;
 use wavesph::mesh::{SurfaceSpec, DEFAULT_CELL, DEFAULT_ISO};
 use wavesph::scene::Scene;
 use wavesph::sim::{RunError, Simulation};
+use wavesph::subparticles::surface::{default_cell, splats};
 
 /// Arguments of `wavesph run`.
 #[derive(clap::Args)]
@@ -49,10 +52,12 @@ pub struct RunArgs {
     #[arg(long, value_name = "K", value_parser = clap::value_parser!(u64).range(1..))]
     checkpoint_every: Option<u64>,
     /// Also extract each frame's liquid surface (surface field of Eq. 12, marching cubes) to
-    /// DIR/mesh/NNNNNN.ply.
+    /// DIR/mesh/NNNNNN.ply; with the scene's vortex sub-particles where the energy is high
+    /// (Eq. 13-14).
     #[arg(long)]
     mesh: bool,
-    /// The surface grid's node spacing, in particle spacings [default: 0.5].
+    /// The surface grid's node spacing, in particle spacings [default: 0.5; with sub-particles
+    /// of L_max levels 0.5 * 2^(-L_max/3), 0.25 at L_max = 3].
     #[arg(long, value_name = "F", requires = "mesh", value_parser = parse_mesh_cell)]
     mesh_cell: Option<f32>,
     /// The level of the surface field (1 inside bulk fluid, 0 in air) [default: 0.5].
@@ -121,6 +126,12 @@ pub fn run(args: RunArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         (None, Some(t)) => Target::Time(t),
         (None, None) => bail!("give --steps or --time"),
     };
+    let mesh_cell = args.mesh_cell.unwrap_or_else(|| {
+        scene
+            .subparticles
+            .as_ref()
+            .map_or(DEFAULT_CELL, |t| default_cell(t.levels))
+    });
     let job = RunJob {
         every: args.every.unwrap_or(scene.output.every),
         checkpoint_every: args
@@ -131,7 +142,7 @@ pub fn run(args: RunArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         resume: args.resume.is_some(),
         target,
         mesh: args.mesh.then_some(MeshArgs {
-            cell: args.mesh_cell.unwrap_or(DEFAULT_CELL),
+            cell: mesh_cell,
             iso: args.iso.unwrap_or(DEFAULT_ISO),
             obj: args.obj,
         }),
@@ -186,7 +197,12 @@ impl Writer<'_> {
         let mesh = match &self.surface {
             Some(surface) => {
                 let started = Instant::now();
-                let mesh = surface.spec.fluid_surface(&fluid.position);
+                let spec = &surface.spec;
+                let splats = match sim.subparticles() {
+                    Some(p) => splats(&fluid.position, &fluid.subparticles, p),
+                    None => particle_splats(&fluid.position, spec.support, spec.volume),
+                };
+                let mesh = spec.mesh(&splats);
                 let ms = started.elapsed().as_secs_f64() * 1e3;
                 self.dir.write_mesh(self.frame, &mesh, surface.obj)?;
                 Some((ms, mesh.triangles.len()))
