@@ -577,7 +577,8 @@ pub fn sample_sphere(c: Vec3, r: f32, dp: f32) -> Vec<Vec3> {
 }
 
 /// Points on a height field over `[min, max]` at spacing `dp`, with each column filled down to
-/// its lowest neighbour so that steep slopes have no holes.
+/// one spacing below its lowest neighbour, so that steep slopes have no holes and the surface
+/// is at least two layers thick (fast flows leak through a single layer of Akinci particles).
 pub fn sample_terrain(field: &HeightField, min: [f32; 2], max: [f32; 2], dp: f32) -> Vec<Vec3> {
     let nx = ((max[0] - min[0]) / dp).round().max(1.0) as usize;
     let nz = ((max[1] - min[1]) / dp).round().max(1.0) as usize;
@@ -608,7 +609,7 @@ pub fn sample_terrain(field: &HeightField, min: [f32; 2], max: [f32; 2], dp: f32
             let (x, z) = (min[0] + i as f32 * sx, min[1] + k as f32 * sz);
             out.push(Vec3::new(x, top - 0.5 * dp, z));
             let mut yy = top - 1.5 * dp;
-            while yy > low {
+            while yy > low - dp {
                 out.push(Vec3::new(x, yy, z));
                 yy -= dp;
             }
