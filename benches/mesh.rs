@@ -5,9 +5,11 @@
 //! frame of `out/valley` (`wavesph run paper-scenes/valley.toml --steps 4200`), else the state
 //! after 300 CPU steps of paper-scenes/valley.toml, simulated here. A lattice ball of 38,673
 //! particles is timed as well. The valley frame is timed again with vortex sub-particles
-//! (§3.4-3.5, Eq. 13-14) at L_max = 3, every particle split to the finest level (the paper's
-//! Fig. 5(c), about 120 ms a step on the GPU with the meshing of the sub-particles), on the
-//! sub-particle surface's default grid of 0.25 spacings and on the plain surface's 0.5.
+//! (§3.4-3.5, Eq. 13-14) at L_max = 3 (the paper's Fig. 5(c), about 120 ms a step on the GPU
+//! with the meshing of the sub-particles): every particle split to the finest level, on the
+//! sub-particle surface's default grid of 0.25 spacings and on the plain surface's 0.5, and, when
+//! the frame has a wavelet `energy` column (a run with `[turbulence]`), each particle split as
+//! far as its own energy takes it.
 //! `cargo bench --bench mesh`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -22,12 +24,13 @@ use wavesph::mesh::{SurfaceSpec, DEFAULT_CELL, DEFAULT_ISO};
 use wavesph::scene::Scene;
 use wavesph::setup;
 use wavesph::sim::Simulation;
-use wavesph::subparticles::cascade::particle_radius;
+use wavesph::subparticles::cascade::{cascade_energy, particle_radius};
 use wavesph::subparticles::surface::{default_cell, splats};
 use wavesph::subparticles::{Model, SubParticleParams, SubParticles};
 
-/// The valley frame's particle positions and where they came from.
-fn valley_frame(scene: &Scene, root: &Path) -> (Vec<Vec3>, String) {
+/// The valley frame's particle positions, their wavelet energies if the frame has them (a run
+/// with a `[turbulence]` table), and where they came from.
+fn valley_frame(scene: &Scene, root: &Path) -> (Vec<Vec3>, Option<Vec<f32>>, String) {
     let file = std::env::var_os("WAVESPH_MESH_FRAME")
         .map(PathBuf::from)
         .or_else(|| {
@@ -41,14 +44,18 @@ fn valley_frame(scene: &Scene, root: &Path) -> (Vec<Vec3>, String) {
         let positions = (0..points.len())
             .map(|i| Vec3::new(x[i], y[i], z[i]))
             .collect();
-        return (positions, file.display().to_string());
+        let energy = points
+            .column("energy")
+            .filter(|e| e.iter().any(|&e| e > 0.0))
+            .map(<[f32]>::to_vec);
+        return (positions, energy, file.display().to_string());
     }
     let mut sim = Simulation::new(CpuBackend, scene.clone()).expect("the valley sets up");
     for _ in 0..300 {
         sim.step().expect("the step succeeds");
     }
     let fluid = sim.fluid().expect("the fluid downloads");
-    (fluid.position, "300 CPU steps".to_string())
+    (fluid.position, None, "300 CPU steps".to_string())
 }
 
 fn lattice_ball(radius: f32, dp: f32) -> Vec<Vec3> {
@@ -88,12 +95,15 @@ fn bench_surface(c: &mut Criterion, name: &str, spec: &SurfaceSpec, positions: &
     });
 }
 
-/// The surface of `positions` split into `levels` levels of sub-particles, all of them at the
-/// finest level, on a grid of `cell` particle spacings: splats (Eq. 14), field, marching cubes.
+/// The surface of `positions` split into `levels` levels of sub-particles on a grid of `cell`
+/// particle spacings: splats (Eq. 14), field, marching cubes. With `energy`, each particle's
+/// levels hold the pure cascade of its wavelet energy (Eq. 10) and split down to
+/// e_cri = 1e-3 m^2/s^2 (Eq. 13); without, every particle is split to the finest level.
 fn bench_subparticles(
     c: &mut Criterion,
     spec: &SurfaceSpec,
     positions: &[Vec3],
+    energy: Option<&[f32]>,
     dp: f32,
     cell: f32,
 ) {
@@ -109,7 +119,20 @@ fn bench_subparticles(
         viscosity: 0.0,
     };
     let mut sub = SubParticles::new(levels, positions.len(), 0, 0);
-    sub.energy.fill(1.0);
+    match energy {
+        Some(e) => {
+            for (row, &e0) in sub.energy.chunks_mut(levels as usize).zip(e) {
+                for (l, held) in row.iter_mut().enumerate() {
+                    *held = cascade_energy(e0, l as u32);
+                }
+            }
+        }
+        None => sub.energy.fill(1.0),
+    }
+    let split = match energy {
+        Some(_) => "split by energy",
+        None => "all split",
+    };
     let spec = SurfaceSpec {
         grid: FieldGrid {
             cell: cell * dp,
@@ -121,8 +144,9 @@ fn bench_subparticles(
     let field = surface_field(&s, &spec.grid);
     let mesh = marching_cubes(&field, spec.iso);
     let [nx, ny, nz] = field.dims;
-    let what = format!(
-        "valley frame, sub-particles L_max {levels}, grid {cell} dp ({} splats, {nx} x {ny} x {nz} nodes, {} triangles)",
+    let what = format!("valley, sub-particles {split}, {cell} dp");
+    eprintln!(
+        "{what}: L_max {levels}, {} splats, {nx} x {ny} x {nz} nodes, {} triangles",
         s.len(),
         mesh.triangles.len()
     );
@@ -143,11 +167,14 @@ fn mesh(c: &mut Criterion) {
     let params = setup::build(&scene).expect("the valley sets up").params;
     let dp = scene.particles.spacing;
     let spec = SurfaceSpec::for_run(&params, DEFAULT_CELL * dp, DEFAULT_ISO);
-    let (positions, source) = valley_frame(&scene, root);
+    let (positions, energy, source) = valley_frame(&scene, root);
     eprintln!("valley frame: {source}");
     bench_surface(c, "valley frame", &spec, &positions);
     for cell in [default_cell(3), DEFAULT_CELL] {
-        bench_subparticles(c, &spec, &positions, dp, cell);
+        bench_subparticles(c, &spec, &positions, None, dp, cell);
+    }
+    if let Some(e) = &energy {
+        bench_subparticles(c, &spec, &positions, Some(e), dp, default_cell(3));
     }
     let ball = SurfaceSpec {
         grid: FieldGrid {
