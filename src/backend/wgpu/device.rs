@@ -254,6 +254,25 @@ impl Gpu {
         self.check()
     }
 
+    /// Copies whole buffers (`(buffer, bytes)`) to fresh staging buffers in one submission
+    /// and returns their bytes.
+    pub fn download(
+        &self,
+        label: &str,
+        sources: &[(&wgpu::Buffer, u64)],
+    ) -> anyhow::Result<Vec<Vec<u8>>> {
+        let staging: Vec<wgpu::Buffer> = sources
+            .iter()
+            .map(|&(_, size)| self.staging(label, size))
+            .collect();
+        let copies: Vec<_> = sources
+            .iter()
+            .zip(&staging)
+            .map(|(&(src, size), dst)| (src, dst, size))
+            .collect();
+        self.read(self.encoder(label), &copies)
+    }
+
     /// Submits `encoder` with copies of `size` bytes of each source into its staging buffer,
     /// waits, and returns the bytes.
     pub fn read(

@@ -264,16 +264,7 @@ impl Backend for WgpuBackend {
             (&f.density, 4 * n),
             (&f.pressure, 4 * n),
         ];
-        let staging: Vec<Buffer> = sources
-            .iter()
-            .map(|&(_, size)| g.staging("download", size))
-            .collect();
-        let copies: Vec<_> = sources
-            .iter()
-            .zip(&staging)
-            .map(|(&(src, size), dst)| (src, dst, size))
-            .collect();
-        let bytes = g.read(g.encoder("download fluid"), &copies)?;
+        let bytes = g.download("download fluid", &sources)?;
         Ok(FluidParticles {
             position: vec3s(&bytes[0]),
             velocity: vec3s(&bytes[1]),
@@ -296,16 +287,7 @@ impl Backend for WgpuBackend {
             (&b.body, 4 * n),
             (&b.local, 16 * n),
         ];
-        let staging: Vec<Buffer> = sources
-            .iter()
-            .map(|&(_, size)| g.staging("download", size))
-            .collect();
-        let copies: Vec<_> = sources
-            .iter()
-            .zip(&staging)
-            .map(|(&(src, size), dst)| (src, dst, size))
-            .collect();
-        let bytes = g.read(g.encoder("download boundary"), &copies)?;
+        let bytes = g.download("download boundary", &sources)?;
         Ok(BoundaryParticles {
             position: vec3s(&bytes[0]),
             velocity: vec3s(&bytes[1]),
