@@ -6,6 +6,7 @@
 use crate::scene::Scene;
 use crate::sph::grid::GridSpec;
 use crate::turbulence::band::Bands;
+pub use crate::turbulence::force::TurbulenceModel;
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 
@@ -72,7 +73,8 @@ impl SimParams {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
 pub struct TurbulenceParams {
-    /// A of Eq. 9 (s/m); 0 computes the wavelet energy only.
+    /// A of Eq. 9: s/m for [`TurbulenceModel::Paper`], a pure number for
+    /// [`TurbulenceModel::Synthesis`]; 0 computes the wavelet energy only.
     pub amplitude: f32,
     /// The wavelet scale s of Eq. 6 (m).
     pub scale: f32,
@@ -88,10 +90,14 @@ pub struct TurbulenceParams {
     pub tile_size: u32,
     /// Seed of the noise tile.
     pub seed: u32,
+    /// How the force of Eq. 9 acts: a [`TurbulenceModel`] as its number.
+    pub model: u32,
+    /// Pads the struct to 48 bytes, a multiple of 16 as uniform buffers want.
+    pub pad: [u32; 3],
 }
 
 /// Size of [`TurbulenceParams`] in bytes; the kernels assert the same number.
-pub const TURBULENCE_PARAMS_SIZE: usize = 32;
+pub const TURBULENCE_PARAMS_SIZE: usize = 48;
 const _: () = assert!(std::mem::size_of::<TurbulenceParams>() == TURBULENCE_PARAMS_SIZE);
 
 impl TurbulenceParams {
@@ -115,7 +121,17 @@ impl TurbulenceParams {
             i_max: bands.i_max,
             tile_size: t.tile_size,
             seed: t.seed,
+            model: t.model as u32,
+            pad: [0; 3],
         })
+    }
+
+    /// The model of the force, [`TurbulenceModel::Synthesis`] for any number but 0.
+    pub fn model(&self) -> TurbulenceModel {
+        match self.model {
+            0 => TurbulenceModel::Paper,
+            _ => TurbulenceModel::Synthesis,
+        }
     }
 
     /// The octaves of Eq. 8.

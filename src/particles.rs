@@ -21,6 +21,9 @@ pub struct FluidParticles {
     /// Wavelet energies e_i = 1/2 |u_hat_i|^2 at the scene's wavelet scale (Eq. 4, 6)
     /// (m^2/s^2); zero when the scene has no `[turbulence]` table.
     pub energy: Vec<f32>,
+    /// The velocity d_i the synthesis model of the turbulence force gave each particle at its
+    /// last step (m/s; [`crate::turbulence::force`]); zero otherwise.
+    pub turbulence: Vec<Vec3>,
     /// The vortex sub-particles of each particle (paper §3.4): empty when the scene has no
     /// `[subparticles]` table.
     pub subparticles: SubParticles,
@@ -48,6 +51,7 @@ impl FluidParticles {
             density: vec![rest_density; n],
             pressure: vec![0.0; n],
             energy: vec![0.0; n],
+            turbulence: vec![Vec3::ZERO; n],
             subparticles: SubParticles::default(),
         }
     }
@@ -60,6 +64,7 @@ impl FluidParticles {
         self.density.extend_from_slice(&other.density);
         self.pressure.extend_from_slice(&other.pressure);
         self.energy.extend_from_slice(&other.energy);
+        self.turbulence.extend_from_slice(&other.turbulence);
         self.subparticles.extend(&other.subparticles);
     }
 

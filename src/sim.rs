@@ -9,7 +9,8 @@
 //! 5. density and pressure
 //! 6. forces: wall pressures, then pressure, viscosity, gravity, boundaries -> a
 //! 7. wavelet energy e_i (Eq. 4-6), when the scene has a `[turbulence]` table
-//! 8. turbulence force: a += A e_i y(x_i) / dt (Eq. 8-9), when its amplitude is positive
+//! 8. turbulence force (Eq. 8-9; the paper's a += A e_i y(x_i) / dt or the synthesis model),
+//!    when its amplitude is positive
 //! 9. vortex sub-particles: level energies from e_i, pair rotations (§3.4, Eq. 10-11), when the
 //!    scene has a `[subparticles]` table
 //! 10. kick: v += a dt / 2

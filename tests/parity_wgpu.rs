@@ -153,6 +153,7 @@ fn tagged_fluid(n: usize) -> FluidParticles {
         density: (0..n).map(|i| i as f32).collect(),
         pressure: (0..n).map(|i| 0.5 * i as f32).collect(),
         energy: vec![0.0; n],
+        turbulence: vec![glam::Vec3::ZERO; n],
         subparticles: Default::default(),
         position,
     }

@@ -10,6 +10,7 @@ use wavesph::particles::FluidParticles;
 use wavesph::scene::{Scene, Turbulence};
 use wavesph::setup;
 use wavesph::sim::Simulation;
+use wavesph::turbulence::force::TurbulenceModel;
 use wavesph::turbulence::grid_reference::{pearson, VelocityGrid};
 use wavesph::turbulence::vorticity;
 
@@ -129,6 +130,7 @@ fn small(turbulence: Option<Turbulence>) -> Scene {
 fn turbulent(amplitude: f32, seed: u32) -> Option<Turbulence> {
     Some(Turbulence {
         amplitude,
+        model: TurbulenceModel::Paper,
         tile_size: 16,
         seed,
         ..Default::default()
@@ -143,10 +145,11 @@ fn run(scene: Scene, steps: usize) -> Simulation<CpuBackend> {
     sim
 }
 
-/// Everything but the wavelet energy.
+/// Everything but the wavelet energy and the synthesised velocity.
 fn without_energy(f: &FluidParticles) -> FluidParticles {
     FluidParticles {
         energy: Vec::new(),
+        turbulence: Vec::new(),
         ..f.clone()
     }
 }

@@ -3,7 +3,7 @@
 //! over its neighbours in grid order, so results do not depend on the thread count.
 
 use super::{Backend, Extremes};
-use crate::params::{SimParams, TurbulenceParams};
+use crate::params::{SimParams, TurbulenceModel, TurbulenceParams};
 use crate::particles::{BoundaryParticles, FluidParticles};
 use crate::sph::grid::{self, CellIndex};
 use crate::sph::{eos, forces, kernel};
@@ -27,6 +27,7 @@ pub struct CpuState {
     density: Vec<f32>,
     pressure: Vec<f32>,
     energy: Vec<f32>,
+    turbulence: Vec<Vec3A>,
     subparticles: SubParticles,
     fluid_index: CellIndex,
     b_pos: Vec<Vec3A>,
@@ -145,6 +146,7 @@ impl Backend for CpuBackend {
             density: fluid.density.clone(),
             pressure: fluid.pressure.clone(),
             energy: fluid.energy.clone(),
+            turbulence: to_a(&fluid.turbulence),
             subparticles: fluid.subparticles.clone(),
             b_pos: to_a(&boundary.position),
             b_vel: to_a(&boundary.velocity),
@@ -170,6 +172,7 @@ impl Backend for CpuBackend {
             density: s.density.clone(),
             pressure: s.pressure.clone(),
             energy: s.energy.clone(),
+            turbulence: from_a(&s.turbulence),
             subparticles: s.subparticles.clone(),
         })
     }
@@ -197,6 +200,8 @@ impl Backend for CpuBackend {
         s.density.extend_from_slice(&new.density);
         s.pressure.extend_from_slice(&new.pressure);
         s.energy.extend_from_slice(&new.energy);
+        s.turbulence
+            .extend(new.turbulence.iter().map(|&x| Vec3A::from(x)));
         s.subparticles.extend(&new.subparticles);
         Ok(())
     }
@@ -229,6 +234,7 @@ impl Backend for CpuBackend {
         grid::permute(&mut s.density, &index.order);
         grid::permute(&mut s.pressure, &index.order);
         grid::permute(&mut s.energy, &index.order);
+        grid::permute(&mut s.turbulence, &index.order);
         s.subparticles.permute(&index.order);
         s.fluid_index = index;
         Ok(())
@@ -383,11 +389,12 @@ impl Backend for CpuBackend {
         let spec = p.grid();
         let inv_scale = 1.0 / t.scale;
         let (pos, vel, fi, lists) = (&s.pos, &s.vel, &s.fluid_index, &s.fluid_neighbours);
+        let resolved = |j: usize| vel[j] - s.turbulence[j];
         s.energy.par_iter_mut().enumerate().for_each(|(i, e)| {
-            let (x_i, u_i) = (pos[i], vel[i]);
+            let (x_i, u_i) = (pos[i], resolved(i));
             let mut sum = WaveletSum::default();
             lists.for_each(i, (&spec, fi, pos), x_i, p.h, |j, _, r| {
-                sum.add(vel[j] - u_i, r, inv_scale)
+                sum.add(resolved(j) - u_i, r, inv_scale)
             });
             *e = sum.energy(t.norm);
         });
@@ -409,13 +416,22 @@ impl Backend for CpuBackend {
             );
         }
         let (noise, n, bands) = (&s.noise, s.noise_size, t.bands());
+        let model = t.model();
         s.acc
             .par_iter_mut()
-            .zip(s.pos.par_iter())
-            .zip(s.energy.par_iter())
-            .for_each(|((a, &x), &e)| {
+            .zip(s.turbulence.par_iter_mut())
+            .zip(s.pos.par_iter().zip(s.energy.par_iter()))
+            .for_each(|((a, d), (&x, &e))| {
                 let y = turbulence_field_tile(noise, n, bands, t.base_cell, x.into());
-                *a += Vec3A::from(force::acceleration(t.amplitude, dt, e, y));
+                *a += Vec3A::from(match model {
+                    TurbulenceModel::Paper => force::acceleration(t.amplitude, dt, e, y),
+                    TurbulenceModel::Synthesis => {
+                        let (a, carried) =
+                            force::synthesis_step(t.amplitude, e, y, (*d).into(), dt, t.base_cell);
+                        *d = carried.into();
+                        a
+                    }
+                });
             });
         Ok(())
     }

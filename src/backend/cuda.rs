@@ -462,6 +462,7 @@ impl Backend for CudaBackend {
             velocity: from_float4(&vel),
             acceleration: from_float4(&acc),
             energy: vec![0.0; density.len()],
+            turbulence: vec![glam::Vec3::ZERO; density.len()],
             density,
             pressure,
             subparticles: Default::default(),

@@ -105,7 +105,9 @@ pub trait Backend {
 
     /// Particle wavelet energy e_i = 1/2 |u_hat_i|^2 (paper Eq. 4, 6) from the fluid
     /// neighbours ([`crate::turbulence::wavelet`]); after [`Backend::forces`], whose
-    /// neighbours it may reuse.
+    /// neighbours it may reuse. It transforms the resolved velocity u_j - d_j, less the
+    /// velocity d_j the synthesis model of the turbulence force gave the particle (zero
+    /// otherwise), so that the synthesised motion does not feed its own amplitude.
     fn wavelet_energy(
         &self,
         state: &mut Self::State,
@@ -119,9 +121,11 @@ pub trait Backend {
         )
     }
 
-    /// Adds the turbulence acceleration A e_i y(x_i) / dt (paper Eq. 8-9,
-    /// [`crate::turbulence::force`]) to each fluid particle's acceleration, from the energy of
-    /// [`Backend::wavelet_energy`] and the tile of [`Backend::set_noise`].
+    /// Adds the turbulence acceleration of paper Eq. 8-9 ([`crate::turbulence::force`]) to each
+    /// fluid particle's acceleration, from the energy of [`Backend::wavelet_energy`] and the
+    /// tile of [`Backend::set_noise`]: A e_i y(x_i) / dt in the paper's model; in the synthesis
+    /// model (d_i' - d_i) / dt with d_i' = A |u_hat_i| y(x_i), storing d_i' as the particle's
+    /// synthesised velocity d_i.
     fn turbulence_force(
         &self,
         state: &mut Self::State,

@@ -12,7 +12,8 @@ use std::path::{Path, PathBuf};
 const MAGIC: &[u8; 8] = b"WSPHCKPT";
 /// 2: fluid particles carry their wavelet energy, and the parameters the turbulence's.
 /// 3: fluid particles carry their vortex sub-particles, and the parameters the sub-particles'.
-const VERSION: u32 = 3;
+/// 4: fluid particles carry the velocity the synthesis model of the turbulence gave them.
+const VERSION: u32 = 4;
 const HEADER: usize = 8 + 4 + 8 + 4;
 /// Checkpoints kept in the folder; the older one survives if the newer turns out damaged.
 pub const KEEP: usize = 2;

@@ -272,6 +272,7 @@ impl Backend for WgpuBackend {
             density: bytemuck::pod_collect_to_vec(&bytes[3]),
             pressure: bytemuck::pod_collect_to_vec(&bytes[4]),
             energy: vec![0.0; n as usize],
+            turbulence: vec![glam::Vec3::ZERO; n as usize],
             subparticles: Default::default(),
         })
     }

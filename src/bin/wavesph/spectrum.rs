@@ -28,7 +28,8 @@ pub struct SpectrumArgs {
     /// Run until this simulated time (s) instead of a number of steps.
     #[arg(long)]
     time: Option<f64>,
-    /// The turbulence amplitude A (s/m) in place of the scene's; 0 runs plain SPH.
+    /// The turbulence amplitude A in place of the scene's (a pure number, or s/m for model =
+    /// "paper"); 0 runs plain SPH.
     #[arg(long)]
     amplitude: Option<f32>,
     /// Node spacing of the background grid, in particle spacings.
@@ -149,11 +150,12 @@ pub fn spectrum(args: SpectrumArgs, out: &mut dyn Write) -> anyhow::Result<()> {
 
     writeln!(
         out,
-        "scene: {file}, {} fluid particles after {} steps (t = {:.4} s), turbulence amplitude {} s/m",
+        "scene: {file}, {} fluid particles after {} steps (t = {:.4} s), turbulence amplitude {} ({:?} model)",
         fluid.len(),
         sim.steps(),
         sim.time(),
-        t.amplitude
+        t.amplitude,
+        t.model()
     )?;
     writeln!(
         out,
