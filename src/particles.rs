@@ -21,8 +21,8 @@ pub struct FluidParticles {
     /// Wavelet energies e_i = 1/2 |u_hat_i|^2 at the scene's wavelet scale (Eq. 4, 6)
     /// (m^2/s^2); zero when the scene has no `[turbulence]` table.
     pub energy: Vec<f32>,
-    /// The velocity d_i the synthesis model of the turbulence force gave each particle at its
-    /// last step (m/s; [`crate::turbulence::force`]); zero otherwise.
+    /// The velocity d_i the synthesis model of the turbulence gives each particle beside its
+    /// SPH velocity, which it drifts with (m/s; [`crate::turbulence::force`]); zero otherwise.
     pub turbulence: Vec<Vec3>,
     /// The vortex sub-particles of each particle (paper §3.4): empty when the scene has no
     /// `[subparticles]` table.

@@ -261,13 +261,14 @@ impl Default for Output {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Turbulence {
-    /// A of Eq. 9: with `model = "synthesis"` a pure number, the synthesised velocity
-    /// A |u_hat_i| y(x_i) over the particle's; with `model = "paper"` in s/m, each step adding
+    /// A of Eq. 9: with `model = "synthesis"` a pure number, the ratio of the synthesised
+    /// velocity A |u_hat_i| y(x_i) to the resolved small-scale one; with `model = "paper"` in s/m, each step adding
     /// the velocity A e_i y(x_i). 0 computes the energy (for output) and adds no force.
     pub amplitude: f32,
-    /// `"synthesis"` (the default): the force replaces the velocity it gave each particle by
-    /// the newly synthesised one, so it never accumulates; `"paper"`: Eq. 9 literally, which
-    /// accumulates and runs away above small amplitudes ([`crate::turbulence::force`]).
+    /// `"synthesis"` (the default): each particle drifts with the synthesised velocity
+    /// A |u_hat_i| y(x_i) beside its SPH velocity, replaced every step, so it never
+    /// accumulates; `"paper"`: Eq. 9 literally, a force that accumulates and runs away above
+    /// small amplitudes ([`crate::turbulence::force`]).
     pub model: crate::turbulence::force::TurbulenceModel,
     /// The wavelet scale s of Eq. 6 in units of the kernel support h, in (0, 1/3]: the wavelet
     /// is cut at h, so s <= h / 3 keeps it whole; below 0.45 spacings / h it would analyse

@@ -389,12 +389,11 @@ impl Backend for CpuBackend {
         let spec = p.grid();
         let inv_scale = 1.0 / t.scale;
         let (pos, vel, fi, lists) = (&s.pos, &s.vel, &s.fluid_index, &s.fluid_neighbours);
-        let resolved = |j: usize| vel[j] - s.turbulence[j];
         s.energy.par_iter_mut().enumerate().for_each(|(i, e)| {
-            let (x_i, u_i) = (pos[i], resolved(i));
+            let (x_i, u_i) = (pos[i], vel[i]);
             let mut sum = WaveletSum::default();
             lists.for_each(i, (&spec, fi, pos), x_i, p.h, |j, _, r| {
-                sum.add(resolved(j) - u_i, r, inv_scale)
+                sum.add(vel[j] - u_i, r, inv_scale)
             });
             *e = sum.energy(t.norm);
         });
@@ -426,10 +425,8 @@ impl Backend for CpuBackend {
                 *a += Vec3A::from(match model {
                     TurbulenceModel::Paper => force::acceleration(t.amplitude, dt, e, y),
                     TurbulenceModel::Synthesis => {
-                        let (a, carried) =
-                            force::synthesis_step(t.amplitude, e, y, (*d).into(), dt, t.base_cell);
-                        *d = carried.into();
-                        a
+                        *d = force::synthesised_velocity(t.amplitude, e, y).into();
+                        Vec3::ZERO
                     }
                 });
             });
@@ -467,10 +464,10 @@ impl Backend for CpuBackend {
         s.pos
             .par_iter_mut()
             .zip(s.vel.par_iter_mut())
-            .zip(s.acc.par_iter())
-            .for_each(|((x, v), a)| {
+            .zip(s.acc.par_iter().zip(s.turbulence.par_iter()))
+            .for_each(|((x, v), (a, d))| {
                 *v = (*v + *a * kick) * keep;
-                *x += *v * drift;
+                *x += (*v + *d) * drift;
             });
         Ok(())
     }

@@ -105,9 +105,8 @@ pub trait Backend {
 
     /// Particle wavelet energy e_i = 1/2 |u_hat_i|^2 (paper Eq. 4, 6) from the fluid
     /// neighbours ([`crate::turbulence::wavelet`]); after [`Backend::forces`], whose
-    /// neighbours it may reuse. It transforms the resolved velocity u_j - d_j, less the
-    /// velocity d_j the synthesis model of the turbulence force gave the particle (zero
-    /// otherwise), so that the synthesised motion does not feed its own amplitude.
+    /// neighbours it may reuse. It transforms the SPH velocity u, not the synthesised velocity
+    /// d of the synthesis model.
     fn wavelet_energy(
         &self,
         state: &mut Self::State,
@@ -123,9 +122,9 @@ pub trait Backend {
 
     /// Adds the turbulence acceleration of paper Eq. 8-9 ([`crate::turbulence::force`]) to each
     /// fluid particle's acceleration, from the energy of [`Backend::wavelet_energy`] and the
-    /// tile of [`Backend::set_noise`]: A e_i y(x_i) / dt in the paper's model; in the synthesis
-    /// model (d_i' - d_i) / dt with d_i' = A |u_hat_i| y(x_i), storing d_i' as the particle's
-    /// synthesised velocity d_i.
+    /// tile of [`Backend::set_noise`]: A e_i y(x_i) / dt in the paper's model; the synthesis
+    /// model adds no acceleration but sets each particle's synthesised velocity
+    /// d_i = A |u_hat_i| y(x_i), which [`Backend::kick_drift`] moves it with.
     fn turbulence_force(
         &self,
         state: &mut Self::State,
@@ -158,8 +157,9 @@ pub trait Backend {
         )
     }
 
-    /// Leapfrog update: v = (v + a * kick) * keep, then x += v * drift; `keep` < 1 only while
-    /// a scene settles.
+    /// Leapfrog update: v = (v + a * kick) * keep, then x += (v + d) * drift, d the synthesised
+    /// velocity of [`Backend::turbulence_force`] (zero without it); `keep` < 1 only while a
+    /// scene settles.
     fn kick_drift(
         &self,
         state: &mut Self::State,

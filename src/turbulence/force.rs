@@ -31,29 +31,31 @@
 //! A = 0.02 s/m), and below it the force changes the mean vorticity and wavelet energy by a
 //! few percent at most.
 //!
-//! The synthesis model. Each particle carries the velocity d_i it was given by the turbulence,
-//! and each step replaces it by the newly synthesised one instead of adding to it:
+//! The synthesis model. Kim et al. never feed the synthesised velocity back: they analyse the
+//! coarse flow and add the detail on top. Here each particle is given the velocity
 //!
 //! ```text
-//! d_i' = A |u_hat_i| y(x_i),   a_i = (d_i' - d_i) / dt,   d_i <- d_i'.   (synthesis)
+//! d_i = A |u_hat_i| y(x_i)                                               (synthesis)
 //! ```
 //!
-//! Along a particle's path the impulses telescope: the velocity the force has added up to any
-//! time is the current d_i less whatever the fluid's own dynamics took from it, never more than
-//! A |u_hat_i| |y|, however many steps are taken; s <- (1 - f) s + (d' - d) settles at d, not
-//! at d / f. A particle at rest in still water gets no push once its d is in place, one moving
-//! through the noise pattern is driven at the rate it crosses it, which is where the paper's
-//! sub-particle-scale eddies belong (behind the ball, down the valley). The magnitude is the
+//! each step, beside its SPH velocity u_i rather than into it: the particle drifts with
+//! u_i + d_i, the SPH forces act on u_i and the wavelet analysis transforms u_i. The push is
+//! therefore never summed over steps (d_i is replaced, not added to), nothing the SPH
+//! viscosity does to u_i can make it grow, and the particle-scale detail of y, which particles
+//! two spacings apart cannot carry as SPH velocity (an SPH velocity field at that scale is
+//! what artificial viscosity removes first), survives as motion. The synthesised motion
+//! reaches the SPH flow only through the pressure its displacements cause. The magnitude is the
 //! wavelet coefficient's, |u_hat_i| = sqrt(2 e_i), rather than the energy: y's octaves already
 //! carry Kolmogorov's 2^(-5/6) per octave of velocity (Eq. 8), so A |u_hat| y continues the
-//! spectrum the particle resolves down the noise bands, and A is a pure number: the ratio of
-//! the synthesised to the resolved small-scale velocity. As in Kim et al., whose synthesis
-//! analyses the coarse flow and adds detail the analysis never sees, the wavelet energy is
-//! taken of the resolved velocity u_i - d_i ([`crate::backend::Backend::wavelet_energy`]): the
-//! finest octave of y varies from particle to particle, so a transform of u_i itself would
-//! read d_i back as small-scale energy, |u_hat|' = |u_hat| + G A |u_hat| with G ~ |y| ~ 4, and
-//! grow geometrically, step after step, once A > 1 / G (the moving ball blew up at A = 0.3).
-//! The synthesised motion reaches the resolved flow only through the SPH forces it causes.
+//! spectrum the particle resolves down the noise bands, and A is a pure number, the ratio of
+//! the synthesised to the resolved small-scale velocity.
+//!
+//! Two readings were tried first and rejected (the moving ball on the CPU): d_i added to u_i
+//! and replaced each step (the force m (d_i' - d_i) / dt) does not accumulate, but viscosity
+//! takes d_i out of u_i within a few steps, so with d_i steady the force stops and the flow
+//! loses what viscosity took: no more vorticity than plain SPH at A <= 0.2; analysing
+//! u_i - d_i instead, so that the synthesis does not read itself back, turned that loss into
+//! spurious energy, and the tank boiled at A = 1 (mean energy 2000 times the plain run's).
 
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
@@ -64,8 +66,8 @@ use serde::{Deserialize, Serialize};
 pub enum TurbulenceModel {
     /// Eq. 9 literally: every step adds the velocity A e_i y(x_i) (A in s/m).
     Paper = 0,
-    /// Every step replaces the velocity the turbulence gave the particle by
-    /// A |u_hat_i| y(x_i) (A a pure number).
+    /// Every step gives the particle the velocity A |u_hat_i| y(x_i) beside its SPH velocity,
+    /// which it drifts with (A a pure number).
     #[default]
     Synthesis = 1,
 }
@@ -85,26 +87,6 @@ pub fn synthesised_velocity(amplitude: f32, energy: f32, y: Vec3) -> Vec3 {
     y * (amplitude * (2.0 * energy.max(0.0)).sqrt())
 }
 
-/// One step of the synthesis model for a particle of wavelet energy `energy` (m^2/s^2) at
-/// turbulence function `y` carrying the synthesised velocity `carried` (m/s): the
-/// acceleration (m/s^2) that moves it towards A |u_hat| y at the eddies' turnover rate
-/// |u_hat| / `eddy` (`eddy` the size of the finest synthesised eddy, m), or within the step
-/// where that is faster, and the synthesised velocity the particle then carries.
-#[inline]
-pub fn synthesis_step(
-    amplitude: f32,
-    energy: f32,
-    y: Vec3,
-    carried: Vec3,
-    dt: f32,
-    eddy: f32,
-) -> (Vec3, Vec3) {
-    let target = synthesised_velocity(amplitude, energy, y);
-    let rate = ((2.0 * energy.max(0.0)).sqrt() / eddy).min(1.0 / dt);
-    let a = (target - carried) * rate;
-    (a, carried + a * dt)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -120,50 +102,6 @@ mod tests {
             assert!((dv - y * (a * e)).length() < 1e-6, "dt {dt}: {dv}");
         }
         assert_eq!(acceleration(0.0, 1e-3, e, y), Vec3::ZERO);
-    }
-
-    /// The synthesis model's impulses telescope: over any number of steps at a fixed energy
-    /// and noise the velocity added approaches A |u_hat| y and never passes it, where the
-    /// paper's grows with the step count; it gets there at the eddies' turnover rate.
-    #[test]
-    fn synthesis_adds_the_synthesised_velocity_once_however_many_steps() {
-        let y = Vec3::new(0.5, 1.0, -0.75);
-        let (a, e, dt, eddy): (f32, f32, f32, f32) = (0.5, 0.02, 1e-3, 0.02);
-        let target = y * (a * (2.0 * e).sqrt());
-        let turnover_steps = (eddy / (2.0 * e).sqrt() / dt).round() as i32;
-        let (mut v_synthesis, mut v_paper, mut carried) = (Vec3::ZERO, Vec3::ZERO, Vec3::ZERO);
-        for step in 1..=1000 {
-            let (acc, next) = synthesis_step(a, e, y, carried, dt, eddy);
-            v_synthesis += acc * dt;
-            carried = next;
-            assert!(v_synthesis.length() <= target.length() * (1.0 + 1e-5));
-            if step == turnover_steps {
-                let expected = 1.0 - (1.0 - 1.0 / turnover_steps as f32).powi(step);
-                assert!((v_synthesis.length() / target.length() - expected).abs() < 1e-4);
-            }
-            v_paper += acceleration(a, dt, e, y) * dt;
-        }
-        assert!(
-            (v_synthesis - target).length() < 1e-5,
-            "{v_synthesis} vs {target}"
-        );
-        assert_eq!(carried, v_synthesis);
-        assert!((v_paper - y * (a * e * 1000.0)).length() < 1e-3 * v_paper.length());
-    }
-
-    /// A step longer than the turnover time jumps to the synthesised velocity at once, and
-    /// a particle without wavelet energy keeps what it carries.
-    #[test]
-    fn synthesis_reaches_its_velocity_within_one_long_step_and_holds_without_energy() {
-        let y = Vec3::new(0.0, 2.0, 1.0);
-        let (acc, carried) = synthesis_step(1.0, 0.5, y, Vec3::ZERO, 1.0, 0.01);
-        assert_eq!(carried, synthesised_velocity(1.0, 0.5, y));
-        assert_eq!(acc, carried);
-        let held = Vec3::new(0.1, 0.0, 0.0);
-        assert_eq!(
-            synthesis_step(1.0, 0.0, y, held, 1e-3, 0.01),
-            (Vec3::ZERO, held)
-        );
     }
 
     /// The synthesised velocity scales with |u_hat| = sqrt(2 e): four times the energy, twice

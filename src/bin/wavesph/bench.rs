@@ -29,6 +29,9 @@ pub struct BenchArgs {
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
+    /// Plain SPH: leave out the scene's `[turbulence]` and `[subparticles]` tables.
+    #[arg(long)]
+    plain: bool,
 }
 
 /// What a benchmark measured.
@@ -116,7 +119,11 @@ impl OnBackend for Bench {
 
 /// Benchmarks a scene on a backend.
 pub fn bench(args: BenchArgs, out: &mut dyn Write) -> anyhow::Result<()> {
-    let scene = Scene::load(&args.scene)?;
+    let mut scene = Scene::load(&args.scene)?;
+    if args.plain {
+        scene.turbulence = None;
+        scene.subparticles = None;
+    }
     let job = Bench {
         name: args.scene.display().to_string(),
         scene,

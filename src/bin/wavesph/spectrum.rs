@@ -120,6 +120,16 @@ pub fn spectrum(args: SpectrumArgs, out: &mut dyn Write) -> anyhow::Result<()> {
             .filter_map(|(i, g)| g.map(|g| (i, g))),
     );
     let omega = vorticity::vorticity(&fluid, params);
+    let moving = wavesph::particles::FluidParticles {
+        velocity: fluid
+            .velocity
+            .iter()
+            .zip(&fluid.turbulence)
+            .map(|(&u, &d)| u + d)
+            .collect(),
+        ..fluid.clone()
+    };
+    let omega_moving = vorticity::vorticity(&moving, params);
 
     let lat = grid.lattice;
     let k = lat.dims[2] / 2;
@@ -191,8 +201,9 @@ pub fn spectrum(args: SpectrumArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     )?;
     writeln!(
         out,
-        "mean vorticity |omega|: {:.4e} 1/s",
-        vorticity::mean_magnitude(&omega)
+        "mean vorticity |omega|: {:.4e} 1/s of the SPH velocity u, {:.4e} 1/s of the particles' motion u + d",
+        vorticity::mean_magnitude(&omega),
+        vorticity::mean_magnitude(&omega_moving)
     )?;
     writeln!(
         out,
