@@ -303,7 +303,7 @@ fn motion(f: &FluidParticles) -> FluidParticles {
 
 /// The synthesis model adds small-scale motion without the paper's runaway: where Eq. 9
 /// taken literally at A = 0.5 s/m blows up within 240 steps, the synthesis at A = 0.5 runs
-/// them, and the particles' motion u + d turns faster than plain SPH's: mean |omega| 8.14 1/s
+/// them, and the particles' motion u + d turns faster than plain SPH's: mean |omega| 7.50 1/s
 /// against 5.92 (the test asks for 20% more). A particle without wavelet energy is given no
 /// synthesised velocity.
 #[test]

@@ -403,7 +403,7 @@ impl Backend for CpuBackend {
     fn turbulence_force(
         &self,
         s: &mut CpuState,
-        _p: &SimParams,
+        p: &SimParams,
         t: &TurbulenceParams,
         dt: f32,
     ) -> anyhow::Result<()> {
@@ -416,16 +416,23 @@ impl Backend for CpuBackend {
         }
         let (noise, n, bands) = (&s.noise, s.noise_size, t.bands());
         let model = t.model();
+        let spec = p.grid();
+        let walls = (&spec, &s.boundary_index, &s.b_pos[..]);
+        let wall_lists = &s.boundary_neighbours;
         s.acc
             .par_iter_mut()
             .zip(s.turbulence.par_iter_mut())
             .zip(s.pos.par_iter().zip(s.energy.par_iter()))
-            .for_each(|((a, d), (&x, &e))| {
+            .enumerate()
+            .for_each(|(i, ((a, d), (&x, &e)))| {
                 let y = turbulence_field_tile(noise, n, bands, t.base_cell, x.into());
                 *a += Vec3A::from(match model {
                     TurbulenceModel::Paper => force::acceleration(t.amplitude, dt, e, y),
                     TurbulenceModel::Synthesis => {
-                        *d = force::synthesised_velocity(t.amplitude, e, y).into();
+                        let mut wall = p.h;
+                        wall_lists.for_each(i, walls, x, p.h, |_, _, r| wall = wall.min(r));
+                        let ramp = force::wall_ramp(wall / p.h);
+                        *d = (force::synthesised_velocity(t.amplitude, e, y) * ramp).into();
                         Vec3::ZERO
                     }
                 });

@@ -87,6 +87,19 @@ pub fn synthesised_velocity(amplitude: f32, energy: f32, y: Vec3) -> Vec3 {
     y * (amplitude * (2.0 * energy.max(0.0)).sqrt())
 }
 
+/// Bridson et al. 2007's ramp, 15/8 r - 10/8 r^3 + 3/8 r^5 for r in [0, 1] and 1 beyond, of
+/// a particle's distance to the nearest boundary particle in units of the support h: the
+/// synthesised velocity fades to zero at walls over one support, so that it never drives a
+/// particle into a wall (where the noise alone would, with nothing in the SPH velocity for
+/// the wall's repulsion to act on). The ramp's slope vanishes at r = 1, so the fade starts
+/// smoothly.
+#[inline]
+pub fn wall_ramp(r: f32) -> f32 {
+    let r = r.clamp(0.0, 1.0);
+    let r2 = r * r;
+    r * (15.0 - r2 * (10.0 - 3.0 * r2)) / 8.0
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -102,6 +115,20 @@ mod tests {
             assert!((dv - y * (a * e)).length() < 1e-6, "dt {dt}: {dv}");
         }
         assert_eq!(acceleration(0.0, 1e-3, e, y), Vec3::ZERO);
+    }
+
+    /// The wall ramp is 0 at a wall, 1 from one support away, rises monotonically between
+    /// and starts with slope 15/8 and ends with slope 0.
+    #[test]
+    fn the_wall_ramp_fades_from_one_to_zero_over_a_support() {
+        assert_eq!(wall_ramp(0.0), 0.0);
+        assert!((wall_ramp(1.0) - 1.0).abs() < 1e-6);
+        assert_eq!(wall_ramp(2.5), 1.0);
+        let eps = 1e-3;
+        assert!((wall_ramp(eps) / eps - 15.0 / 8.0).abs() < 1e-3);
+        assert!((1.0 - wall_ramp(1.0 - eps)) / eps < 1e-2);
+        let samples: Vec<f32> = (0..=100).map(|k| wall_ramp(k as f32 / 100.0)).collect();
+        assert!(samples.windows(2).all(|w| w[1] > w[0]));
     }
 
     /// The synthesised velocity scales with |u_hat| = sqrt(2 e): four times the energy, twice
