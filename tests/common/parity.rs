@@ -12,6 +12,7 @@ use wavesph::params::{SimParams, TurbulenceParams};
 use wavesph::particles::{BoundaryParticles, FluidParticles};
 use wavesph::scene::Scene;
 use wavesph::sim::Simulation;
+use wavesph::turbulence::force::TurbulenceModel;
 use wavesph::turbulence::noise::WaveletNoise;
 
 /// Relative tolerance for per-particle densities and pressures.
@@ -90,16 +91,17 @@ pub enum Step {
     Forces,
     /// Wavelet energy (Eq. 4-6) with [`turbulence`].
     WaveletEnergy,
-    /// Turbulence force (Eq. 8-9) with [`turbulence`] and a step of 1e-4 s.
-    TurbulenceForce,
+    /// Turbulence (Eq. 8-9) in a model with [`turbulence`] and a step of 1e-4 s.
+    TurbulenceForce(TurbulenceModel),
 }
 
-/// The turbulence the suite runs: the default scale, a 16-cell tile, seed 5 and an amplitude
-/// of 0.5 s/m.
-pub fn turbulence() -> TurbulenceParams {
+/// The turbulence the suite runs in `model`: the default scale, a 16-cell tile, seed 5 and an
+/// amplitude of 0.5 (s/m in the paper's model).
+pub fn turbulence(model: TurbulenceModel) -> TurbulenceParams {
     let mut scene = small_scene();
     scene.turbulence = Some(wavesph::scene::Turbulence {
         amplitude: 0.5,
+        model,
         tile_size: 16,
         seed: 5,
         ..Default::default()
@@ -111,11 +113,15 @@ pub fn turbulence() -> TurbulenceParams {
 /// Uploads the flowing state to `b` and applies `steps` in order.
 fn state_after<B: Backend>(b: &B, state: &Flowing, steps: &[Step]) -> B::State {
     let p = &state.params;
-    let t = turbulence();
+    let model = steps.iter().find_map(|st| match st {
+        Step::TurbulenceForce(m) => Some(*m),
+        _ => None,
+    });
+    let t = turbulence(model.unwrap_or_default());
     let mut s = b
         .create(p, &state.fluid, &state.boundary, state.capacity)
         .unwrap();
-    if steps.contains(&Step::TurbulenceForce) {
+    if model.is_some() {
         let noise = WaveletNoise::new(t.tile_size as usize, t.seed as u64);
         b.set_noise(&mut s, noise.tile(), t.tile_size).unwrap();
     }
@@ -128,7 +134,7 @@ fn state_after<B: Backend>(b: &B, state: &Flowing, steps: &[Step]) -> B::State {
                 b.forces(&mut s, p).unwrap()
             }
             Step::WaveletEnergy => b.wavelet_energy(&mut s, p, &t).unwrap(),
-            Step::TurbulenceForce => b.turbulence_force(&mut s, p, &t, 1e-4).unwrap(),
+            Step::TurbulenceForce(_) => b.turbulence_force(&mut s, p, &t, 1e-4).unwrap(),
         }
     }
     s
@@ -278,30 +284,12 @@ pub fn wavelet_energy_matches_cpu<B: Backend>(b: &B) {
     }
 }
 
-/// Accelerations with the turbulence force added within [`FORCE_TOL`] of the largest.
+/// The paper's turbulence force: accelerations with the force added within [`FORCE_TOL`] of
+/// the largest.
 pub fn turbulence_force_matches_cpu<B: Backend>(b: &B) {
-    let state = flowing(40);
-    let steps = [
-        Step::Sort,
-        Step::Density,
-        Step::Forces,
-        Step::WaveletEnergy,
-        Step::TurbulenceForce,
-    ];
-    let cpu = after(&CpuBackend, &state, &steps);
-    let dev = after(b, &state, &steps);
-    let plain = after(&CpuBackend, &state, &steps[..4]);
-    let scale = cpu
-        .acceleration
-        .iter()
-        .map(|a| a.length())
-        .fold(0.0, f32::max);
-    let added = cpu
-        .acceleration
-        .iter()
-        .zip(&plain.acceleration)
-        .map(|(a, b)| (*a - *b).length())
-        .fold(0.0, f32::max);
+    let (cpu, dev, plain) = turbulence_after(b, TurbulenceModel::Paper);
+    let scale = largest(&cpu.acceleration);
+    let added = largest_difference(&cpu.acceleration, &plain.acceleration);
     assert!(
         added > 10.0 * FORCE_TOL * scale,
         "the turbulence force adds {added} m/s^2 (scale {scale})"
@@ -315,6 +303,58 @@ pub fn turbulence_force_matches_cpu<B: Backend>(b: &B) {
             dev.acceleration[j]
         );
     }
+}
+
+/// The synthesis model: the synthesised velocities within [`FORCE_TOL`] of the largest, and
+/// the accelerations untouched.
+pub fn turbulence_synthesis_matches_cpu<B: Backend>(b: &B) {
+    let (cpu, dev, plain) = turbulence_after(b, TurbulenceModel::Synthesis);
+    assert_eq!(cpu.acceleration, plain.acceleration);
+    let scale = largest(&cpu.turbulence);
+    assert!(scale > 0.0, "the synthesis gives no velocity");
+    for (i, j) in by_position(&cpu).into_iter().zip(by_position(&dev)) {
+        let d = (cpu.turbulence[i] - dev.turbulence[j]).length();
+        assert!(
+            d <= FORCE_TOL * scale,
+            "synthesised velocity {} vs {} (scale {scale})",
+            cpu.turbulence[i],
+            dev.turbulence[j]
+        );
+        let a = (cpu.acceleration[i] - dev.acceleration[j]).length();
+        assert!(a <= FORCE_TOL * largest(&cpu.acceleration));
+    }
+}
+
+/// The fluid after the turbulence stage in `model` on the CPU and on `b`, and on the CPU
+/// without it.
+fn turbulence_after<B: Backend>(
+    b: &B,
+    model: TurbulenceModel,
+) -> (FluidParticles, FluidParticles, FluidParticles) {
+    let state = flowing(40);
+    let steps = [
+        Step::Sort,
+        Step::Density,
+        Step::Forces,
+        Step::WaveletEnergy,
+        Step::TurbulenceForce(model),
+    ];
+    (
+        after(&CpuBackend, &state, &steps),
+        after(b, &state, &steps),
+        after(&CpuBackend, &state, &steps[..4]),
+    )
+}
+
+fn largest(v: &[Vec3]) -> f32 {
+    v.iter().map(|a| a.length()).fold(0.0, f32::max)
+}
+
+fn largest_difference(a: &[Vec3], b: &[Vec3]) -> f32 {
+    a.iter()
+        .zip(b)
+        .map(|(a, b)| (*a - *b).length())
+        .fold(0.0, f32::max)
 }
 
 /// 50-step runs from the same scene agree in kinetic energy within [`RUN_TOL`].
