@@ -20,6 +20,7 @@
 //! Sub-particles only ride on their particles: they change neither the flow nor the time step.
 
 use crate::backend::{Backend, Extremes};
+use crate::mesh::{Mesh, SurfaceSpec};
 use crate::params::{SimParams, TurbulenceParams};
 use crate::particles::{BoundaryParticles, FluidParticles};
 use crate::scene::Scene;
@@ -446,6 +447,12 @@ impl<B: Backend> Simulation<B> {
     /// Downloads the fluid particles.
     pub fn fluid(&self) -> anyhow::Result<FluidParticles> {
         self.backend.download_fluid(&self.state)
+    }
+
+    /// The liquid surface of the fluid as `spec` says, extracted by the backend
+    /// ([`Backend::fluid_surface`]).
+    pub fn fluid_surface(&self, spec: &SurfaceSpec) -> anyhow::Result<Mesh> {
+        self.backend.fluid_surface(&self.state, &self.params, spec)
     }
 
     /// Downloads the boundary particles.

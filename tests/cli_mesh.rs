@@ -90,6 +90,45 @@ fn run_with_mesh_writes_a_ply_and_obj_mesh_per_frame_and_times_it() {
     }
 }
 
+/// On the wgpu backend the surface is extracted on the device: frame 0, the same state as the
+/// CPU run's, has the CPU's triangle count within 1% (or the run says there is no adapter).
+#[cfg(feature = "wgpu")]
+#[test]
+fn run_with_mesh_on_wgpu_meshes_the_first_frame_as_the_cpu_does() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("dam.toml"), DAM).unwrap();
+    let run = |backend: &str| {
+        let args = [
+            "run",
+            "dam.toml",
+            "--backend",
+            backend,
+            "--steps",
+            "1",
+            "--out",
+            backend,
+            "--mesh",
+        ];
+        wavesph(&args, dir.path())
+    };
+    let gpu = run("wgpu");
+    if !gpu.status.success() {
+        let err = String::from_utf8_lossy(&gpu.stderr);
+        assert!(err.contains("no wgpu adapter"), "wgpu failed:\n{err}");
+        return;
+    }
+    assert_ok(&run("cpu"));
+    let first =
+        |backend: &str| ply::read_mesh(&dir.path().join(backend).join("mesh/000000.ply")).unwrap();
+    let (cpu, wgpu) = (first("cpu"), first("wgpu"));
+    let (c, g) = (cpu.triangles.len() as f64, wgpu.triangles.len() as f64);
+    assert!(
+        c > 500.0 && (c - g).abs() <= 0.01 * c,
+        "{c} vs {g} triangles"
+    );
+    assert!(is_consistently_oriented(&wgpu));
+}
+
 #[test]
 fn run_without_mesh_writes_no_mesh_and_no_mesh_statistics() {
     let dir = tempfile::tempdir().unwrap();

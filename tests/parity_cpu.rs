@@ -40,3 +40,8 @@ fn wavelet_energy() {
 fn turbulence_force() {
     parity::turbulence_force_matches_cpu(&CpuBackend);
 }
+
+#[test]
+fn surface() {
+    parity::surface_matches_cpu(&CpuBackend);
+}

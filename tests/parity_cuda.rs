@@ -56,3 +56,10 @@ fn run() {
         parity::run_matches_cpu(b);
     }
 }
+
+#[test]
+fn surface() {
+    if let Some(b) = cuda() {
+        parity::surface_matches_cpu(&b);
+    }
+}

@@ -72,7 +72,14 @@ fn run() {
     }
 }
 
-/// The suite's sort, forces and run with dispatches in rows of 7 workgroups, the path that
+#[test]
+fn surface() {
+    if let Some(b) = backend() {
+        parity::surface_matches_cpu(&b);
+    }
+}
+
+/// The suite's sort, forces, surface and run with dispatches in rows of 7 workgroups, the path that
 /// grids beyond the adapter's 65,535 workgroups per dimension take.
 #[test]
 fn rows_of_workgroups() {
@@ -81,6 +88,7 @@ fn rows_of_workgroups() {
     };
     parity::sort_matches_cpu(&b);
     parity::forces_match_cpu(&b);
+    parity::surface_matches_cpu(&b);
     parity::run_matches_cpu(b);
 }
 

@@ -1,10 +1,13 @@
 //! Every WGSL file validated by naga, as the wgpu backend loads it (`common.wgsl` in front of
-//! each stage family), and the layout of the shaders' `SimParams` checked against Rust's. No
-//! GPU needed.
+//! each stage family), and the layouts of the shaders' `SimParams` and `SurfaceParams` and the
+//! mesh tables' offsets checked against Rust's. No GPU needed.
 #![cfg(feature = "wgpu")]
 
 use std::mem::offset_of;
 use std::path::PathBuf;
+use wavesph::mesh::device::{
+    SurfaceParams, SURFACE_PARAMS_SIZE, TABLE_CORNERS, TABLE_EDGES, TABLE_TRIANGLES,
+};
 use wavesph::params::{SimParams, SIM_PARAMS_SIZE};
 use wgpu::naga;
 
@@ -48,22 +51,34 @@ fn every_shader_validates() {
     }
 }
 
-#[test]
-fn sim_params_layout_matches_rust() {
-    let module = validate("common.wgsl", &common());
-    let layout = module
+/// The members (name, offset) and the size of struct `name` as naga lays it out.
+fn struct_layout(module: &naga::Module, name: &str) -> (Vec<(String, usize)>, usize) {
+    module
         .types
         .iter()
         .find_map(|(_, ty)| match (&ty.name, &ty.inner) {
-            (Some(name), naga::TypeInner::Struct { members, span }) if name == "SimParams" => {
-                Some((members.clone(), *span))
-            }
+            (Some(n), naga::TypeInner::Struct { members, span }) if n == name => Some((
+                members
+                    .iter()
+                    .map(|m| (m.name.clone().unwrap(), m.offset as usize))
+                    .collect(),
+                *span as usize,
+            )),
             _ => None,
         })
-        .expect("common.wgsl declares struct SimParams");
-    let (members, size) = layout;
-    assert_eq!(size as usize, SIM_PARAMS_SIZE);
-    assert_eq!(size as usize, std::mem::size_of::<SimParams>());
+        .unwrap_or_else(|| panic!("the shader declares no struct {name}"))
+}
+
+fn named(rust: &[(&str, usize)]) -> Vec<(String, usize)> {
+    rust.iter().map(|&(n, o)| (n.to_string(), o)).collect()
+}
+
+#[test]
+fn sim_params_layout_matches_rust() {
+    let module = validate("common.wgsl", &common());
+    let (wgsl, size) = struct_layout(&module, "SimParams");
+    assert_eq!(size, SIM_PARAMS_SIZE);
+    assert_eq!(size, std::mem::size_of::<SimParams>());
     let rust = [
         ("grid_origin", offset_of!(SimParams, grid_origin)),
         ("grid_dims", offset_of!(SimParams, grid_dims)),
@@ -85,10 +100,69 @@ fn sim_params_layout_matches_rust() {
         ("n_boundary", offset_of!(SimParams, n_boundary)),
         ("pad", offset_of!(SimParams, pad)),
     ];
-    let wgsl: Vec<(String, usize)> = members
-        .iter()
-        .map(|m| (m.name.clone().unwrap(), m.offset as usize))
-        .collect();
-    let rust: Vec<(String, usize)> = rust.iter().map(|&(n, o)| (n.to_string(), o)).collect();
-    assert_eq!(wgsl, rust, "SimParams members (name, offset): WGSL vs Rust");
+    assert_eq!(
+        wgsl,
+        named(&rust),
+        "SimParams members (name, offset): WGSL vs Rust"
+    );
+}
+
+fn mesh_module() -> naga::Module {
+    let source = format!(
+        "{}\n{}",
+        common(),
+        std::fs::read_to_string(shader_dir().join("mesh.wgsl")).unwrap()
+    );
+    validate("mesh.wgsl", &source)
+}
+
+/// mesh.wgsl's `SurfaceParams` is Rust's, its Rust `pad: [u32; 3]` as three u32s.
+#[test]
+fn surface_params_layout_matches_rust() {
+    let (wgsl, size) = struct_layout(&mesh_module(), "SurfaceParams");
+    assert_eq!(size, SURFACE_PARAMS_SIZE);
+    assert_eq!(size, std::mem::size_of::<SurfaceParams>());
+    let pad = offset_of!(SurfaceParams, pad);
+    let rust = [
+        ("origin", offset_of!(SurfaceParams, origin)),
+        ("dims", offset_of!(SurfaceParams, dims)),
+        ("wall_min", offset_of!(SurfaceParams, wall_min)),
+        ("wall_max", offset_of!(SurfaceParams, wall_max)),
+        ("cell", offset_of!(SurfaceParams, cell)),
+        ("support", offset_of!(SurfaceParams, support)),
+        ("weight", offset_of!(SurfaceParams, weight)),
+        ("iso", offset_of!(SurfaceParams, iso)),
+        ("walls", offset_of!(SurfaceParams, walls)),
+        ("pad0", pad),
+        ("pad1", pad + 4),
+        ("pad2", pad + 8),
+    ];
+    assert_eq!(
+        wgsl,
+        named(&rust),
+        "SurfaceParams members (name, offset): WGSL vs Rust"
+    );
+}
+
+/// mesh.wgsl reads `marching_tables()` at the offsets Rust writes them.
+#[test]
+fn mesh_table_offsets_match_rust() {
+    let module = mesh_module();
+    let constant = |name: &str| {
+        module
+            .constants
+            .iter()
+            .find_map(|(_, c)| match module.global_expressions[c.init] {
+                naga::Expression::Literal(naga::Literal::U32(v))
+                    if c.name.as_deref() == Some(name) =>
+                {
+                    Some(v as usize)
+                }
+                _ => None,
+            })
+            .unwrap_or_else(|| panic!("mesh.wgsl declares no u32 constant {name}"))
+    };
+    assert_eq!(constant("TABLE_CORNERS"), TABLE_CORNERS);
+    assert_eq!(constant("TABLE_EDGES"), TABLE_EDGES);
+    assert_eq!(constant("TABLE_TRIANGLES"), TABLE_TRIANGLES);
 }

@@ -14,6 +14,7 @@ pub mod cuda;
 #[cfg(feature = "wgpu")]
 pub mod wgpu;
 
+use crate::mesh::{Mesh, SurfaceSpec};
 use crate::params::{SimParams, TurbulenceParams};
 use crate::particles::{BoundaryParticles, FluidParticles};
 use crate::subparticles::SubParticleParams;
@@ -164,6 +165,22 @@ pub trait Backend {
         drift: f32,
         keep: f32,
     ) -> anyhow::Result<()>;
+
+    /// The liquid surface of the fluid (paper §3.5: phi of Eq. 12 over the particles' splats,
+    /// polygonised by marching cubes) as [`SurfaceSpec::fluid_surface`] extracts it from the
+    /// downloaded positions, which is what this default does. The GPU backends extract it from
+    /// the resident state, whose fluid is sorted by cell after every step, and download only
+    /// the mesh ([`crate::mesh::device`]); they need `spec.support` to be at most the grid's
+    /// cell h.
+    fn fluid_surface(
+        &self,
+        state: &Self::State,
+        params: &SimParams,
+        spec: &SurfaceSpec,
+    ) -> anyhow::Result<Mesh> {
+        let _ = params;
+        Ok(spec.fluid_surface(&self.download_fluid(state)?.position))
+    }
 
     /// Reduces the fluid state to its extremes (one small download).
     fn extremes(&self, state: &Self::State, params: &SimParams) -> anyhow::Result<Extremes>;

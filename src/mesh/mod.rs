@@ -12,6 +12,7 @@
 //! Eq. 14, whose vortex sub-particles carry smaller kernels, add their terms to the same list
 //! ([`crate::subparticles::surface`]).
 
+pub mod device;
 pub mod grid_field;
 pub mod marching_cubes;
 pub mod surface_field;

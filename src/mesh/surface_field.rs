@@ -54,6 +54,40 @@ pub struct FieldGrid {
     pub walls: Option<WallBox>,
 }
 
+impl FieldGrid {
+    /// The lattice point nodes sit on: the walls' lower corner, or the origin without walls.
+    pub fn anchor(&self) -> Vec3 {
+        self.walls.map_or(Vec3::ZERO, |w| w.min)
+    }
+
+    /// The first node and the node counts of the grid over splats reaching the box
+    /// `[min, max]`: the nodes of the lattice `anchor + cell * (i, j, k)` from the last one at or
+    /// below `min` to the first one at or above `max`, clipped to the walls; `None` when fewer
+    /// than two nodes remain along an axis (no splats: `min` above `max`). The GPU backends
+    /// size their grids with it from the reduced particle bounds, as [`surface_field`] does
+    /// from the splats.
+    pub fn covering(&self, min: Vec3, max: Vec3) -> Option<(Vec3, [usize; 3])> {
+        let (anchor, cell) = (self.anchor(), self.cell);
+        if !(min.cmple(max).all()) {
+            return None;
+        }
+        let mut lo = ((min - anchor) / cell).floor();
+        let mut hi = ((max - anchor) / cell).ceil();
+        if let Some(w) = self.walls {
+            lo = lo.max(Vec3::ZERO);
+            hi = hi.min(((w.max - anchor) / cell + 1e-3).floor());
+        }
+        let n = hi - lo + 1.0;
+        if n.min_element() < 2.0 {
+            return None;
+        }
+        Some((
+            anchor + cell * lo,
+            [n.x as usize, n.y as usize, n.z as usize],
+        ))
+    }
+}
+
 /// Eq. 14 for `L_i <= 0`: one splat per SPH particle, of the SPH kernel's `support` h and
 /// weight the particle's rest `volume` m / rho_0.
 pub fn particle_splats(positions: &[Vec3], support: f32, volume: f32) -> Vec<Splat> {
@@ -86,11 +120,14 @@ pub fn surface_field(splats: &[Splat], grid: &FieldGrid) -> ScalarGrid {
         .filter(|s| s.centre.is_finite() && s.support.is_finite() && s.support > 0.0)
         .copied()
         .collect();
-    let anchor = grid.walls.map_or(Vec3::ZERO, |w| w.min);
-    let Some((lo, dims)) = node_range(&finite, anchor, cell, grid.walls) else {
-        return ScalarGrid::new(anchor, cell, [0, 0, 0]);
+    let (mut min, mut max) = (Vec3::INFINITY, Vec3::NEG_INFINITY);
+    for s in &finite {
+        min = min.min(s.centre - s.support);
+        max = max.max(s.centre + s.support);
+    }
+    let Some((origin, dims)) = grid.covering(min, max) else {
+        return ScalarGrid::new(grid.anchor(), cell, [0, 0, 0]);
     };
-    let origin = anchor + cell * lo;
     let splats = match grid.walls {
         Some(walls) => with_mirror_images(&finite, &walls),
         None => finite,
@@ -110,35 +147,6 @@ pub fn surface_field(splats: &[Splat], grid: &FieldGrid) -> ScalarGrid {
         });
     field.values = values;
     field
-}
-
-/// The lowest node (in cells from `anchor`) and the node counts of the grid for `splats`, or
-/// `None` when it would be empty.
-fn node_range(
-    splats: &[Splat],
-    anchor: Vec3,
-    cell: f32,
-    walls: Option<WallBox>,
-) -> Option<(Vec3, [usize; 3])> {
-    let (mut min, mut max) = (Vec3::INFINITY, Vec3::NEG_INFINITY);
-    for s in splats {
-        min = min.min(s.centre - s.support);
-        max = max.max(s.centre + s.support);
-    }
-    if splats.is_empty() {
-        return None;
-    }
-    let mut lo = ((min - anchor) / cell).floor();
-    let mut hi = ((max - anchor) / cell).ceil();
-    if let Some(w) = walls {
-        lo = lo.max(Vec3::ZERO);
-        hi = hi.min(((w.max - anchor) / cell + 1e-3).floor());
-    }
-    let n = hi - lo + 1.0;
-    if n.min_element() < 2.0 {
-        return None;
-    }
-    Some((lo, [n.x as usize, n.y as usize, n.z as usize]))
 }
 
 /// `splats` followed, splat by splat, by their images across the faces of `walls` that they

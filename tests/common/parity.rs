@@ -6,8 +6,12 @@
 //! matched by position (the sort only permutes; positions are copied bit for bit).
 
 use glam::Vec3;
+use rand::{Rng, SeedableRng};
 use wavesph::backend::cpu::CpuBackend;
 use wavesph::backend::Backend;
+use wavesph::mesh::surface_field::FieldGrid;
+use wavesph::mesh::topology::{enclosed_volume, is_closed, is_consistently_oriented};
+use wavesph::mesh::{Mesh, SurfaceSpec, DEFAULT_CELL, DEFAULT_ISO};
 use wavesph::params::{SimParams, TurbulenceParams};
 use wavesph::particles::{BoundaryParticles, FluidParticles};
 use wavesph::scene::Scene;
@@ -21,6 +25,11 @@ pub const DENSITY_TOL: f32 = 1e-4;
 pub const FORCE_TOL: f32 = 1e-4;
 /// Relative tolerance for the kinetic energy of whole runs.
 pub const RUN_TOL: f64 = 0.01;
+/// Relative tolerance for the triangle count of a surface mesh (nodes whose phi lies within
+/// rounding of the level may fall on the other side of it).
+pub const TRIANGLE_TOL: f64 = 0.01;
+/// Relative tolerance for the volume a surface mesh encloses.
+pub const VOLUME_TOL: f64 = 0.005;
 /// Tolerance for wavelet energies, relative to the largest of the state (a ratio of two sums
 /// of ~30 terms, squared).
 pub const ENERGY_TOL: f32 = 1e-4;
@@ -335,4 +344,122 @@ pub fn run_matches_cpu<B: Backend>(b: B) {
         "kinetic energy {kc} (cpu) vs {kd}"
     );
     assert_eq!(cpu.steps(), dev.steps());
+}
+
+/// A still state for the surface: a block of fluid in the corner of a walled box (its surface
+/// open along the walls) and a lattice ball of fluid in the air, every particle moved by up to
+/// a tenth of a spacing at random (so that phi of no node ties with the level by symmetry), and
+/// the particle spacing.
+pub fn block_and_ball() -> (Flowing, f32) {
+    let text = r#"
+        [domain]
+        min = [0.0, 0.0, 0.0]
+        max = [0.5, 0.4, 0.3]
+        [particles]
+        spacing = 0.02
+        [[fluid]]
+        min = [0.0, 0.0, 0.0]
+        max = [0.16, 0.24, 0.3]
+        [[boundary]]
+        type = "box"
+        min = [0.0, 0.0, 0.0]
+        max = [0.5, 0.4, 0.3]
+    "#;
+    let scene = Scene::parse(text, "surface.toml").unwrap();
+    scene.validate("surface.toml").unwrap();
+    let dp = scene.particles.spacing;
+    let setup = wavesph::setup::build(&scene).unwrap();
+    let mut fluid = setup.fluid;
+    let (centre, radius) = (Vec3::new(0.33, 0.2, 0.15), 0.08);
+    let n = (radius / dp) as i32;
+    let mut ball = Vec::new();
+    for k in -n..=n {
+        for j in -n..=n {
+            for i in -n..=n {
+                let x = Vec3::new(i as f32, j as f32, k as f32) * dp;
+                if x.length() <= radius {
+                    ball.push(centre + x);
+                }
+            }
+        }
+    }
+    let zero = vec![Vec3::ZERO; ball.len()];
+    fluid.extend(&FluidParticles {
+        velocity: zero.clone(),
+        acceleration: zero,
+        density: vec![setup.params.rest_density; ball.len()],
+        pressure: vec![0.0; ball.len()],
+        energy: vec![0.0; ball.len()],
+        subparticles: Default::default(),
+        position: ball,
+    });
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
+    for x in &mut fluid.position {
+        *x += (Vec3::new(rng.random(), rng.random(), rng.random()) - 0.5) * (0.1 * dp);
+    }
+    let params = SimParams {
+        n_fluid: fluid.len() as u32,
+        ..setup.params
+    };
+    let capacity = fluid.len();
+    let state = Flowing {
+        params,
+        fluid,
+        boundary: setup.boundary,
+        capacity,
+    };
+    (state, dp)
+}
+
+/// The mesh `b` extracts for `spec` from `state`, uploaded (and so sorted).
+pub fn surface_on<B: Backend>(b: &B, state: &Flowing, spec: &SurfaceSpec) -> Mesh {
+    let s = b
+        .create(&state.params, &state.fluid, &state.boundary, state.capacity)
+        .unwrap();
+    b.fluid_surface(&s, &state.params, spec).unwrap()
+}
+
+/// The liquid surface of [`block_and_ball`] against the walls of the box (open along them)
+/// and without walls (closed): the CPU's triangle count within [`TRIANGLE_TOL`], its enclosed
+/// volume within [`VOLUME_TOL`], closed and consistently oriented where the CPU's is, every
+/// index a vertex, unit normals.
+pub fn surface_matches_cpu<B: Backend>(b: &B) {
+    let (state, dp) = block_and_ball();
+    let walled = SurfaceSpec::for_run(&state.params, DEFAULT_CELL * dp, DEFAULT_ISO);
+    let open = SurfaceSpec {
+        grid: FieldGrid {
+            walls: None,
+            ..walled.grid
+        },
+        ..walled
+    };
+    for (spec, closed) in [(walled, false), (open, true)] {
+        let cpu = surface_on(&CpuBackend, &state, &spec);
+        let dev = surface_on(b, &state, &spec);
+        let (tc, td) = (cpu.triangles.len() as f64, dev.triangles.len() as f64);
+        let (vc, vd) = (enclosed_volume(&cpu) as f64, enclosed_volume(&dev) as f64);
+        println!(
+            "{} surface, walls {}: {tc} triangles, volume {vc:.6e} m^3 (cpu); {td}, {vd:.6e} ({})",
+            b.name(),
+            spec.grid.walls.is_some(),
+            b.name()
+        );
+        assert!(tc > 1000.0, "the CPU mesh has {tc} triangles");
+        assert!(
+            (tc - td).abs() <= TRIANGLE_TOL * tc,
+            "triangles {tc} vs {td}"
+        );
+        assert!(
+            (vc - vd).abs() <= VOLUME_TOL * vc.abs(),
+            "volume {vc} vs {vd}"
+        );
+        assert_eq!(is_closed(&cpu), closed);
+        assert_eq!(is_closed(&dev), closed, "{} mesh closed", b.name());
+        assert!(is_consistently_oriented(&cpu));
+        assert!(is_consistently_oriented(&dev), "{} mesh oriented", b.name());
+        assert_eq!(dev.normals.len(), dev.vertices.len());
+        let n = dev.vertices.len() as u32;
+        assert!(dev.triangles.iter().flatten().all(|&i| i < n));
+        assert!(dev.normals.iter().all(|v| (v.length() - 1.0).abs() < 1e-4));
+    }
 }

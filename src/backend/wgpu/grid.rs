@@ -33,8 +33,7 @@ pub(super) struct CellSort {
     fields: Fields,
     scratch: Fields,
     count: Bound,
-    /// Per level but the last: its length, its block scan and its add-back.
-    levels: Vec<(u32, Bound, Bound)>,
+    scan: BlockScan,
     scatter: Bound,
     reorder: Bound,
 }
@@ -71,28 +70,9 @@ impl GridShader {
             vec4: std::array::from_fn(|_| gpu.storage("sort scratch", 16 * n)),
             scalar: std::array::from_fn(|_| gpu.storage("sort scratch", 4 * n)),
         };
-        // Level 0 is the counts with one extra entry (the total); each next level holds the
-        // totals of the blocks of the one before, down to a single block's total. The scan
-        // kernels read each level's length from its binding, so the sizes are exact.
-        let mut len = cells as u32 + 1;
-        let mut lens = vec![len];
-        while len > 1 {
-            len = len.div_ceil(self.scan_block);
-            lens.push(len);
-        }
-        let buffers: Vec<Buffer> = lens
-            .iter()
-            .map(|&len| gpu.storage_u32s("cell scan", len))
-            .collect();
-        let levels = lens
-            .iter()
-            .zip(buffers.windows(2))
-            .map(|(&len, p)| {
-                let pair = [(6, &p[0]), (7, &p[1])];
-                Ok((len, self.scan.bind(gpu, &pair)?, self.add.bind(gpu, &pair)?))
-            })
-            .collect::<anyhow::Result<_>>()?;
-        let start = buffers[0].clone();
+        // The counts with one extra entry, which the scan turns into the total.
+        let start = gpu.storage_u32s("cell scan", cells as u32 + 1);
+        let scan = self.block_scan(gpu, &start, cells as u32 + 1)?;
         let (f, s) = (&fields, &scratch);
         Ok(CellSort {
             count: self.count.bind(
@@ -127,11 +107,37 @@ impl GridShader {
                     (19, &s.scalar[1]),
                 ],
             )?,
-            levels,
+            scan,
             set,
             start,
             fields,
             scratch,
+        })
+    }
+
+    /// The exclusive scan, in place, of `data`, which holds exactly `len` u32s (the kernels
+    /// take each level's length from its binding): level 0 is `data`, each next level holds the
+    /// totals of the blocks of the one before, down to a single block's total.
+    pub fn block_scan(&self, gpu: &Gpu, data: &Buffer, len: u32) -> anyhow::Result<BlockScan> {
+        let mut lens = vec![len];
+        let mut buffers = vec![data.clone()];
+        let mut n = len;
+        while n > 1 {
+            n = n.div_ceil(self.scan_block);
+            lens.push(n);
+            buffers.push(gpu.storage_u32s("block sums", n));
+        }
+        let levels = lens
+            .iter()
+            .zip(buffers.windows(2))
+            .map(|(&len, p)| {
+                let pair = [(6, &p[0]), (7, &p[1])];
+                Ok((len, self.scan.bind(gpu, &pair)?, self.add.bind(gpu, &pair)?))
+            })
+            .collect::<anyhow::Result<_>>()?;
+        Ok(BlockScan {
+            levels,
+            block: self.scan_block,
         })
     }
 
@@ -145,13 +151,7 @@ impl GridShader {
         {
             let mut pass = enc.begin_compute_pass(&Default::default());
             sort.count.threads(&mut pass, n);
-            for (len, scan, _) in &sort.levels {
-                scan.groups(&mut pass, len.div_ceil(self.scan_block));
-            }
-            // The coarsest scanned level is a single block, already final.
-            for (len, _, add) in sort.levels.iter().rev().skip(1) {
-                add.threads(&mut pass, *len);
-            }
+            sort.scan.encode(&mut pass);
             sort.scatter.threads(&mut pass, n);
             sort.reorder.threads(&mut pass, n);
         }
@@ -163,6 +163,29 @@ impl GridShader {
         }
         gpu.submit(enc)?;
         Ok(())
+    }
+}
+
+/// A multi-pass exclusive scan of one u32 buffer in place: each level's blocks scanned and
+/// their totals written to the next level, then each level's scanned totals added back to the
+/// level below. No workgroup waits on another, so it needs no forward-progress guarantee.
+pub(super) struct BlockScan {
+    /// Per level but the last: its length, its block scan and its add-back.
+    levels: Vec<(u32, Bound, Bound)>,
+    /// Elements one `scan_blocks` workgroup scans.
+    block: u32,
+}
+
+impl BlockScan {
+    /// Records the scan's dispatches in `pass`.
+    pub fn encode(&self, pass: &mut wgpu::ComputePass) {
+        for (len, scan, _) in &self.levels {
+            scan.groups(pass, len.div_ceil(self.block));
+        }
+        // The coarsest scanned level is a single block, already final.
+        for (len, _, add) in self.levels.iter().rev().skip(1) {
+            add.threads(pass, *len);
+        }
     }
 }
 

@@ -9,6 +9,7 @@
 //! | `kick_drift`, `move_bodies`, `density`, `boundary_pressure`, `forces` | 1 |
 //! | `sort_fluid`, `sort_boundary` | count, one block scan per level and one add-back per level but the coarsest, scatter, reorder: 4 below 1,024 cells, 6 below 1024^2, 8 beyond (with a buffer clear and five copies) |
 //! | `extremes` | 2, then a 16-byte copy back |
+//! | `fluid_surface` | bounds, then field, classify and two block scans, then the vertices and triangles, each with a read-back ([`crate::mesh::device`]) |
 //!
 //! A step of a grid of 1,024 to 1024^2 cells is thus 13 dispatches in 7 submissions, 20 in 9
 //! with moving bodies.
@@ -21,11 +22,13 @@
 mod device;
 mod grid;
 mod integrate;
+mod mesh;
 mod sph;
 
 pub use device::{adapters, NoAdapter};
 
 use super::{Backend, Extremes};
+use crate::mesh::{Mesh, SurfaceSpec};
 use crate::params::SimParams;
 use crate::particles::{BoundaryParticles, FluidParticles};
 use anyhow::{bail, ensure};
@@ -33,6 +36,7 @@ use device::Gpu;
 use glam::Vec3;
 use grid::{CellSort, Fields, GridShader};
 use integrate::{IntegrateShader, IntegrateStages};
+use mesh::MeshShader;
 use sph::{SphShader, SphStages};
 use wgpu::Buffer;
 
@@ -42,6 +46,7 @@ pub struct WgpuBackend {
     grid: GridShader,
     sph: SphShader,
     integrate: IntegrateShader,
+    mesh: MeshShader,
 }
 
 impl WgpuBackend {
@@ -64,6 +69,7 @@ impl WgpuBackend {
             grid: GridShader::new(&gpu)?,
             sph: SphShader::new(&gpu)?,
             integrate: IntegrateShader::new(&gpu)?,
+            mesh: MeshShader::new(&gpu)?,
             gpu,
         })
     }
@@ -385,6 +391,23 @@ impl Backend for WgpuBackend {
             bytemuck::bytes_of(&[kick, drift, keep, 0.0]),
         );
         self.gpu.dispatch(&s.integrate.kick_drift, s.n_fluid)
+    }
+
+    fn fluid_surface(
+        &self,
+        s: &WgpuState,
+        params: &SimParams,
+        spec: &SurfaceSpec,
+    ) -> anyhow::Result<Mesh> {
+        ensure!(
+            spec.support <= params.h,
+            "wgpu: the surface's kernel support {} exceeds the neighbour grid's cell {}",
+            spec.support,
+            params.h
+        );
+        self.set_params(s, params)?;
+        self.mesh
+            .fluid_surface(&self.gpu, &self.grid, &s.buffers, s.n_fluid, spec)
     }
 
     fn extremes(&self, s: &WgpuState, params: &SimParams) -> anyhow::Result<Extremes> {

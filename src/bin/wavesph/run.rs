@@ -1,7 +1,8 @@
 //! `wavesph run`: frame 0, then a frame every K steps and a checkpoint every C frames, until a
 //! step count or a simulated time; `--resume DIR` continues from DIR's newest checkpoint.
-//! With `--mesh`, each frame's liquid surface (paper §3.5) goes to `DIR/mesh/NNNNNN.ply`, from
-//! the vortex sub-particles (Eq. 13-14) when the scene has them.
+//! With `--mesh`, each frame's liquid surface (paper §3.5) goes to `DIR/mesh/NNNNNN.ply`:
+//! extracted by the backend (on the device for the GPU backends), or on the host from the
+//! vortex sub-particles (Eq. 13-14) when the scene has them.
 
 use crate::backends::{with_backend, BackendChoice, OnBackend};
 use anyhow::{bail, Context};
@@ -14,7 +15,6 @@ use wavesph::io::checkpoint::{self, Saved};
 use wavesph::io::frames::OutputDir;
 use wavesph::io::points::Points;
 use wavesph::io::stats::{FrameStats, StageClock, StatsLog};
-use wavesph::mesh::surface_field::particle_splats;
 use wavesph::mesh::{SurfaceSpec, DEFAULT_CELL, DEFAULT_ISO};
 use wavesph::scene::Scene;
 use wavesph::sim::{RunError, Simulation};
@@ -198,11 +198,10 @@ impl Writer<'_> {
             Some(surface) => {
                 let started = Instant::now();
                 let spec = &surface.spec;
-                let splats = match sim.subparticles() {
-                    Some(p) => splats(&fluid.position, &fluid.subparticles, p),
-                    None => particle_splats(&fluid.position, spec.support, spec.volume),
+                let mesh = match sim.subparticles() {
+                    Some(p) => spec.mesh(&splats(&fluid.position, &fluid.subparticles, p)),
+                    None => sim.fluid_surface(spec)?,
                 };
-                let mesh = spec.mesh(&splats);
                 let ms = started.elapsed().as_secs_f64() * 1e3;
                 self.dir.write_mesh(self.frame, &mesh, surface.obj)?;
                 Some((ms, mesh.triangles.len()))

@@ -1,0 +1,353 @@
+// mesh.wgsl: the liquid surface of paper §3.5 on the device (src/mesh/device.rs lists the
+// stages): the fluid's bounds, the surface field phi of Eq. 12 at the nodes of a grid
+// (src/mesh/surface_field.rs), and marching cubes over every node (src/mesh/marching_cubes.rs):
+// classify, then (after two block scans of grid.wgsl) emit vertices and triangles at their
+// scanned slots. One thread per particle or per node; no float atomics.
+
+// `SurfaceParams` of src/mesh/device.rs; both sides are 96 bytes, and tests/wgsl.rs checks
+// naga's layout against Rust's.
+struct SurfaceParams {
+    origin: vec4<f32>,
+    dims: vec4<u32>,
+    wall_min: vec4<f32>,
+    wall_max: vec4<f32>,
+    cell: f32,
+    support: f32,
+    weight: f32,
+    iso: f32,
+    walls: u32,
+    // Rust's `pad: [u32; 3]` (a vec3 would align to 16 bytes).
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
+}
+
+@group(0) @binding(1) var<storage, read> pos: array<vec4<f32>>;
+@group(0) @binding(2) var<storage, read> fluid_start: array<u32>;
+@group(0) @binding(3) var<uniform> surface: SurfaceParams;
+// The lowest corner's x, y, z, then the highest corner's, as ordered_bits.
+@group(0) @binding(4) var<storage, read_write> bounds: array<atomic<u32>>;
+@group(0) @binding(5) var<storage, read_write> phi_out: array<f32>;
+@group(0) @binding(6) var<storage, read> phi: array<f32>;
+// marching_tables() of src/mesh/device.rs.
+@group(0) @binding(7) var<storage, read> tables: array<u32>;
+// Per node: bits 0-2 its crossed +x, +y, +z edges, bits 8-15 the case of its cell.
+@group(0) @binding(8) var<storage, read_write> classes_out: array<u32>;
+@group(0) @binding(9) var<storage, read_write> vertex_counts: array<u32>;
+@group(0) @binding(10) var<storage, read_write> triangle_counts: array<u32>;
+@group(0) @binding(11) var<storage, read> classes: array<u32>;
+@group(0) @binding(12) var<storage, read> vertex_offsets: array<u32>;
+@group(0) @binding(13) var<storage, read> triangle_offsets: array<u32>;
+@group(0) @binding(14) var<storage, read_write> vertices_out: array<f32>;
+@group(0) @binding(15) var<storage, read_write> normals_out: array<f32>;
+@group(0) @binding(16) var<storage, read_write> triangles_out: array<u32>;
+
+// Offsets into `tables` (TABLE_CORNERS, TABLE_EDGES, TABLE_TRIANGLES of src/mesh/device.rs).
+const TABLE_CORNERS: u32 = 256u;
+const TABLE_EDGES: u32 = 264u;
+const TABLE_TRIANGLES: u32 = 276u;
+// EDGE_T_EPS of src/mesh/marching_cubes.rs.
+const EDGE_T_EPS: f32 = 1.0e-3;
+
+// ordered_bits of src/mesh/device.rs: u32 order is float order.
+fn ordered_bits(x: f32) -> u32 {
+    let bits = bitcast<u32>(x);
+    if (bits >> 31u) == 1u {
+        return ~bits;
+    }
+    return bits | 0x80000000u;
+}
+
+fn is_finite(x: f32) -> bool {
+    return (bitcast<u32>(x) & 0x7f800000u) != 0x7f800000u;
+}
+
+var<workgroup> group_bounds: array<atomic<u32>, 6>;
+
+// The lowest and highest finite fluid position: reduced in the workgroup, then one atomic per
+// workgroup and slot.
+@compute @workgroup_size(PARTICLE_WG)
+fn fluid_bounds(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    if lid < 6u {
+        atomicStore(&group_bounds[lid], select(0u, 0xffffffffu, lid < 3u));
+    }
+    workgroupBarrier();
+    let i = linear_index(wid, nwg, lid, PARTICLE_WG);
+    if i < params.n_fluid {
+        let p = pos[i].xyz;
+        if is_finite(p.x) && is_finite(p.y) && is_finite(p.z) {
+            for (var a = 0u; a < 3u; a++) {
+                atomicMin(&group_bounds[a], ordered_bits(p[a]));
+                atomicMax(&group_bounds[a + 3u], ordered_bits(p[a]));
+            }
+        }
+    }
+    workgroupBarrier();
+    if lid < 3u {
+        atomicMin(&bounds[lid], atomicLoad(&group_bounds[lid]));
+    } else if lid < 6u {
+        atomicMax(&bounds[lid], atomicLoad(&group_bounds[lid]));
+    }
+}
+
+fn node_coords(n: u32) -> vec3<u32> {
+    let d = surface.dims;
+    return vec3<u32>(n % d.x, (n / d.x) % d.y, n / (d.x * d.y));
+}
+
+fn node_position(c: vec3<u32>) -> vec3<f32> {
+    return surface.origin.xyz + surface.cell * vec3<f32>(c);
+}
+
+// A splat's kernel, weight * W(r, support) with r^2 = r2, written as src/mesh/surface_field.rs
+// `CubicSpline` writes it.
+fn splat_kernel(r2: f32) -> f32 {
+    let h = surface.support;
+    let scale = surface.weight * 8.0 / (PI * h * h * h);
+    let q = sqrt(r2) * (1.0 / h);
+    let a = max(1.0 - q, 0.0);
+    let b = max(0.5 - q, 0.0);
+    return scale * (2.0 * a * a * a - 8.0 * b * b * b);
+}
+
+// Along one axis, the splats a node sums: choice 0 the particles themselves, 1 their images
+// across the lower wall, 2 across the upper wall. mirrored() is the coordinate of the image
+// (or of the node's own reflection, around which the particles with images near it lie).
+fn mirrored(choice: u32, x: f32, lo: f32, hi: f32) -> f32 {
+    if choice == 1u {
+        return 2.0 * lo - x;
+    } else if choice == 2u {
+        return 2.0 * hi - x;
+    }
+    return x;
+}
+
+// Whether images of `choice` can reach a node at coordinate x: they lie beyond the wall.
+fn images_reach(choice: u32, x: f32, lo: f32, hi: f32) -> bool {
+    if choice == 1u {
+        return x - lo < surface.support;
+    } else if choice == 2u {
+        return hi - x < surface.support;
+    }
+    return true;
+}
+
+// Whether a particle at coordinate p has an image of `choice` (src/mesh/surface_field.rs
+// `with_mirror_images`: inside the walls and within a support of that wall).
+fn has_image(choice: u32, p: f32, lo: f32, hi: f32) -> bool {
+    if choice == 0u {
+        return true;
+    }
+    let inside = p >= lo && p <= hi;
+    if choice == 1u {
+        return inside && p - lo < surface.support;
+    }
+    return inside && hi - p < surface.support;
+}
+
+// phi of Eq. 12 at node x: the splats of the particles, and with walls those of their
+// mirror images, each gathered from the neighbour grid's cells around the node's reflection.
+@compute @workgroup_size(PARTICLE_WG)
+fn surface_field(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let n = linear_index(wid, nwg, lid, PARTICLE_WG);
+    if n >= surface.dims.w {
+        return;
+    }
+    let x = node_position(node_coords(n));
+    let lo = surface.wall_min.xyz;
+    let hi = surface.wall_max.xyz;
+    let s2 = surface.support * surface.support;
+    let choices = select(1u, 3u, surface.walls != 0u);
+    var sum = 0.0;
+    for (var cz = 0u; cz < choices; cz++) {
+        if !images_reach(cz, x.z, lo.z, hi.z) {
+            continue;
+        }
+        for (var cy = 0u; cy < choices; cy++) {
+            if !images_reach(cy, x.y, lo.y, hi.y) {
+                continue;
+            }
+            for (var cx = 0u; cx < choices; cx++) {
+                if !images_reach(cx, x.x, lo.x, hi.x) {
+                    continue;
+                }
+                let around = vec3<f32>(
+                    mirrored(cx, x.x, lo.x, hi.x),
+                    mirrored(cy, x.y, lo.y, hi.y),
+                    mirrored(cz, x.z, lo.z, hi.z),
+                );
+                let cells = neighbour_block(around);
+                for (var z = cells.lo.z; z <= cells.hi.z; z++) {
+                    for (var y = cells.lo.y; y <= cells.hi.y; y++) {
+                        let first = cell_key(vec3<i32>(cells.lo.x, y, z));
+                        let last = cell_key(vec3<i32>(cells.hi.x, y, z)) + 1u;
+                        for (var j = fluid_start[first]; j < fluid_start[last]; j++) {
+                            let p = pos[j].xyz;
+                            if has_image(cx, p.x, lo.x, hi.x) && has_image(cy, p.y, lo.y, hi.y)
+                                && has_image(cz, p.z, lo.z, hi.z) {
+                                let image = vec3<f32>(
+                                    mirrored(cx, p.x, lo.x, hi.x),
+                                    mirrored(cy, p.y, lo.y, hi.y),
+                                    mirrored(cz, p.z, lo.z, hi.z),
+                                );
+                                let d = x - image;
+                                let r2 = dot(d, d);
+                                if r2 < s2 {
+                                    sum += splat_kernel(r2);
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    phi_out[n] = sum;
+}
+
+// is_outside of src/mesh/marching_cubes.rs: strictly below the level.
+fn is_outside(v: f32) -> bool {
+    return v < surface.iso;
+}
+
+// The linear index step of each axis.
+fn axis_stride(axis: u32) -> u32 {
+    let d = surface.dims;
+    return select(select(d.x * d.y, d.x, axis == 1u), 1u, axis == 0u);
+}
+
+// Bits 0-2 of a node offset (the tables' encoding) as a linear index step.
+fn offset_stride(bits: u32) -> u32 {
+    return (bits & 1u) + ((bits >> 1u) & 1u) * axis_stride(1u) + ((bits >> 2u) & 1u) * axis_stride(2u);
+}
+
+// Per node: which of its +x, +y, +z edges join an inside and an outside node, and the case of
+// the cell it is the lowest corner of (0, no triangle, where it is on the grid's upper faces);
+// their vertex and triangle counts for the scans.
+@compute @workgroup_size(PARTICLE_WG)
+fn classify(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let n = linear_index(wid, nwg, lid, PARTICLE_WG);
+    if n >= surface.dims.w {
+        return;
+    }
+    let c = node_coords(n);
+    let d = surface.dims.xyz;
+    let here = is_outside(phi[n]);
+    var mask = 0u;
+    for (var axis = 0u; axis < 3u; axis++) {
+        if c[axis] + 1u < d[axis] && is_outside(phi[n + axis_stride(axis)]) != here {
+            mask |= 1u << axis;
+        }
+    }
+    var case_index = 0u;
+    if all(c + vec3<u32>(1u) < d) {
+        for (var corner = 0u; corner < 8u; corner++) {
+            if is_outside(phi[n + offset_stride(tables[TABLE_CORNERS + corner])]) {
+                case_index |= 1u << corner;
+            }
+        }
+    }
+    classes_out[n] = mask | (case_index << 8u);
+    vertex_counts[n] = countOneBits(mask);
+    triangle_counts[n] = tables[case_index];
+}
+
+// The field's gradient at node n of coordinates c by central differences, one-sided on the
+// grid's faces (src/mesh/grid_field.rs `ScalarGrid::gradient`).
+fn gradient(n: u32, c: vec3<u32>) -> vec3<f32> {
+    let d = surface.dims.xyz;
+    var g = vec3<f32>(0.0);
+    for (var axis = 0u; axis < 3u; axis++) {
+        let stride = axis_stride(axis);
+        let lo = select(c[axis], c[axis] - 1u, c[axis] > 0u);
+        let hi = min(c[axis] + 1u, d[axis] - 1u);
+        if hi > lo {
+            let base = n - c[axis] * stride;
+            let rise = phi[base + hi * stride] - phi[base + lo * stride];
+            g[axis] = rise / (f32(hi - lo) * surface.cell);
+        }
+    }
+    return g;
+}
+
+// The vertex of every crossed edge leaving a node, at the node's scanned slot, +x, +y, +z in
+// order (src/mesh/marching_cubes.rs `edge_vertex`).
+@compute @workgroup_size(PARTICLE_WG)
+fn emit_vertices(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let n = linear_index(wid, nwg, lid, PARTICLE_WG);
+    if n >= surface.dims.w {
+        return;
+    }
+    let mask = classes[n] & 7u;
+    if mask == 0u {
+        return;
+    }
+    let c = node_coords(n);
+    let va = phi[n];
+    let ga = gradient(n, c);
+    var slot = vertex_offsets[n];
+    for (var axis = 0u; axis < 3u; axis++) {
+        if (mask & (1u << axis)) == 0u {
+            continue;
+        }
+        let b = n + axis_stride(axis);
+        let vb = phi[b];
+        let t = clamp((surface.iso - va) / (vb - va), EDGE_T_EPS, 1.0 - EDGE_T_EPS);
+        var unit = vec3<f32>(0.0);
+        unit[axis] = 1.0;
+        var next = c;
+        next[axis] += 1u;
+        let position = node_position(c) + unit * (t * surface.cell);
+        let g = -mix(ga, gradient(b, next), t);
+        let len = length(g);
+        var normal = select(unit, -unit, is_outside(va));
+        if len > 0.0 && len < 3.0e38 {
+            normal = g * (1.0 / len);
+        }
+        for (var k = 0u; k < 3u; k++) {
+            vertices_out[3u * slot + k] = position[k];
+            normals_out[3u * slot + k] = normal[k];
+        }
+        slot += 1u;
+    }
+}
+
+// The triangles of every cell at the cell's scanned slot, in table order; each corner is the
+// vertex its node emitted on that edge (src/mesh/marching_cubes.rs `VertexLookup`).
+@compute @workgroup_size(PARTICLE_WG)
+fn emit_triangles(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let n = linear_index(wid, nwg, lid, PARTICLE_WG);
+    if n >= surface.dims.w {
+        return;
+    }
+    let case_index = classes[n] >> 8u;
+    let count = tables[case_index];
+    let first = triangle_offsets[n];
+    for (var e = 0u; e < 3u * count; e++) {
+        let edge = tables[TABLE_EDGES + tables[TABLE_TRIANGLES + 16u * case_index + e]];
+        let m = n + offset_stride(edge);
+        let axis = edge >> 3u;
+        let below = classes[m] & ((1u << axis) - 1u);
+        triangles_out[3u * first + e] = vertex_offsets[m] + countOneBits(below);
+    }
+}

@@ -1,0 +1,196 @@
+//! What the GPU backends share of the surface extraction (paper §3.5): the parameters of the
+//! node grid as the kernels read them, the marching-cubes tables flattened into one array, and
+//! the order-preserving float encoding their bounds reduction uses.
+//!
+//! The kernels (`shaders-wgsl/mesh.wgsl`, `kernels-cuda/mesh.cu`) compute the mesh that
+//! [`super::SurfaceSpec::fluid_surface`] computes on the host, in the same order:
+//!
+//! 1. bounds: the lowest and highest finite fluid position, reduced with u32 atomics on
+//!    [`ordered_bits`]; the host turns them into the node grid with
+//!    [`super::surface_field::FieldGrid::covering`], as the host path does from the splats;
+//! 2. field: phi of Eq. 12 at every node, gathered over the neighbour grid's cells around the
+//!    node (and around its mirror images across the walls it is near, for the mirrored splats
+//!    of [`super::surface_field::WallBox`]);
+//! 3. classify: for every node its crossed +x, +y, +z edges and the case of the cell it is the
+//!    lowest corner of, with their vertex and triangle counts;
+//! 4. two exclusive scans of the counts, giving every node's first vertex and first triangle;
+//! 5. emit: the vertices (position and outward normal) of every node's crossed edges, and the
+//!    triangles of every cell, at their scanned slots.
+//!
+//! The scans run over every node in linear order, x fastest, so that the vertices and
+//! triangles come out in the order of [`super::marching_cubes`].
+
+use super::surface_field::FieldGrid;
+use super::tables::{CASE_TRIANGLES, CORNER_OFFSETS, EDGE_AXIS, EDGE_ORIGIN, TRI_TABLE};
+use super::SurfaceSpec;
+use bytemuck::{Pod, Zeroable};
+use glam::Vec3;
+
+/// The node grid and the surface level as the mesh kernels read them.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct SurfaceParams {
+    /// Position of node (0, 0, 0) (w unused).
+    pub origin: [f32; 4],
+    /// Nodes per axis and their product.
+    pub dims: [u32; 4],
+    /// Lower corner of the walls (w unused).
+    pub wall_min: [f32; 4],
+    /// Upper corner of the walls (w unused).
+    pub wall_max: [f32; 4],
+    /// Node spacing (m).
+    pub cell: f32,
+    /// Kernel support of every splat, the SPH support h (m).
+    pub support: f32,
+    /// Weight of every splat, the particle's rest volume (m^3).
+    pub weight: f32,
+    /// The level of the surface.
+    pub iso: f32,
+    /// 1 when the splats are mirrored across the walls, 0 without walls.
+    pub walls: u32,
+    /// Padding to a 16-byte multiple.
+    pub pad: [u32; 3],
+}
+
+/// Size of [`SurfaceParams`] in bytes; the kernels assert the same number.
+pub const SURFACE_PARAMS_SIZE: usize = 96;
+const _: () = assert!(std::mem::size_of::<SurfaceParams>() == SURFACE_PARAMS_SIZE);
+
+impl SurfaceParams {
+    /// The kernels' parameters for `spec` over particles whose finite positions lie in
+    /// `[lowest, highest]`: the node grid of [`FieldGrid::covering`] the splats' reach, or
+    /// `None` when it has no cell (no particle, or all beyond the walls).
+    pub fn of(spec: &SurfaceSpec, lowest: Vec3, highest: Vec3) -> Option<Self> {
+        let FieldGrid { cell, walls } = spec.grid;
+        let (origin, dims) = spec
+            .grid
+            .covering(lowest - spec.support, highest + spec.support)?;
+        let dims = dims.map(|n| n as u32);
+        let (wall_min, wall_max) = walls.map_or((Vec3::ZERO, Vec3::ZERO), |w| (w.min, w.max));
+        Some(Self {
+            origin: origin.extend(0.0).to_array(),
+            dims: [dims[0], dims[1], dims[2], dims[0] * dims[1] * dims[2]],
+            wall_min: wall_min.extend(0.0).to_array(),
+            wall_max: wall_max.extend(0.0).to_array(),
+            cell,
+            support: spec.support,
+            weight: spec.volume,
+            iso: spec.iso,
+            walls: u32::from(walls.is_some()),
+            pad: [0; 3],
+        })
+    }
+
+    /// Number of nodes.
+    pub fn nodes(&self) -> u32 {
+        self.dims[3]
+    }
+}
+
+/// Where [`marching_tables`] puts each cube corner's node offset.
+pub const TABLE_CORNERS: usize = 256;
+/// Where [`marching_tables`] puts each cube edge's node offset and axis.
+pub const TABLE_EDGES: usize = TABLE_CORNERS + 8;
+/// Where [`marching_tables`] puts the triangle table.
+pub const TABLE_TRIANGLES: usize = TABLE_EDGES + 12;
+
+/// The marching-cubes tables of [`super::tables`] in one array for the kernels: the triangle
+/// count of each of the 256 cases ([`CASE_TRIANGLES`]); from [`TABLE_CORNERS`], the offset of
+/// each of the 8 cube corners from the cell's lowest node ([`CORNER_OFFSETS`]: bits 0-2 for x,
+/// y, z); from [`TABLE_EDGES`], for each of the 12 cube edges, the offset of the node it leaves
+/// ([`EDGE_ORIGIN`], bits 0-2) and its axis ([`EDGE_AXIS`], from bit 3); from
+/// [`TABLE_TRIANGLES`], the 16 edge entries of each case of [`TRI_TABLE`] (`u32::MAX` where the
+/// case's list ends).
+pub fn marching_tables() -> Vec<u32> {
+    let offset = |o: &[usize; 3]| (o[0] | o[1] << 1 | o[2] << 2) as u32;
+    let counts = CASE_TRIANGLES.iter().map(|&n| u32::from(n));
+    let corners = CORNER_OFFSETS.iter().map(offset);
+    let edges = EDGE_ORIGIN
+        .iter()
+        .zip(EDGE_AXIS)
+        .map(|(o, axis)| offset(o) | (axis as u32) << 3);
+    let triangles = TRI_TABLE
+        .iter()
+        .flatten()
+        .map(|&e| u32::try_from(e).unwrap_or(u32::MAX));
+    counts
+        .chain(corners)
+        .chain(edges)
+        .chain(triangles)
+        .collect()
+}
+
+/// An order-preserving encoding of a finite float as a u32 (`a < b` exactly when
+/// `ordered_bits(a) < ordered_bits(b)`), so that u32 atomics find minima and maxima: the sign
+/// bit is flipped for non-negative numbers, every bit for negative ones.
+pub fn ordered_bits(x: f32) -> u32 {
+    let bits = x.to_bits();
+    if bits >> 31 == 1 {
+        !bits
+    } else {
+        bits | 1 << 31
+    }
+}
+
+/// The float whose [`ordered_bits`] are `bits`.
+pub fn from_ordered_bits(bits: u32) -> f32 {
+    f32::from_bits(if bits >> 31 == 1 {
+        bits & !(1 << 31)
+    } else {
+        !bits
+    })
+}
+
+/// The initial value of the bounds reduction: the lowest corner's slots (0-2) at `u32::MAX`,
+/// the highest corner's (3-5) at 0, so that any finite position replaces both.
+pub const EMPTY_BOUNDS: [u32; 6] = [u32::MAX, u32::MAX, u32::MAX, 0, 0, 0];
+
+/// The lowest and highest corners of a reduced bounds array (x, y, z of the lowest corner,
+/// then of the highest, as [`ordered_bits`]), or `None` if no position was finite.
+pub fn decode_bounds(bounds: [u32; 6]) -> Option<(Vec3, Vec3)> {
+    if bounds == EMPTY_BOUNDS {
+        return None;
+    }
+    let corner = |b: &[u32]| Vec3::from_array([b[0], b[1], b[2]].map(from_ordered_bits));
+    Some((corner(&bounds[..3]), corner(&bounds[3..])))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ordered_bits_order_like_the_floats_and_invert() {
+        let xs = [-1e30, -2.5, -1e-30, -0.0, 0.0, 1e-30, 0.75, 3.0, 1e30];
+        for w in xs.windows(2) {
+            assert!(ordered_bits(w[0]) <= ordered_bits(w[1]), "{w:?}");
+        }
+        for x in xs {
+            assert_eq!(from_ordered_bits(ordered_bits(x)).to_bits(), x.to_bits());
+        }
+    }
+
+    #[test]
+    fn the_flattened_tables_hold_counts_edges_and_triangles() {
+        let t = marching_tables();
+        assert_eq!(t.len(), TABLE_TRIANGLES + 256 * 16);
+        for case in 0..256 {
+            let list = &t[TABLE_TRIANGLES + 16 * case..][..16];
+            let used = list.iter().take_while(|&&e| e != u32::MAX).count();
+            assert_eq!(used as u32, 3 * t[case], "case {case}");
+        }
+        // Corner 6 is the cell's highest node; edge 10 leaves node (1, 1, 0) along z.
+        assert_eq!(t[TABLE_CORNERS + 6], 0b111);
+        assert_eq!(t[TABLE_EDGES + 10], 0b10_011);
+    }
+
+    #[test]
+    fn empty_bounds_decode_to_none() {
+        assert_eq!(decode_bounds(EMPTY_BOUNDS), None);
+        let b = [-1.0, 2.0, 0.5, 3.0, 4.0, 0.5].map(ordered_bits);
+        assert_eq!(
+            decode_bounds(b),
+            Some((Vec3::new(-1.0, 2.0, 0.5), Vec3::new(3.0, 4.0, 0.5)))
+        );
+    }
+}
