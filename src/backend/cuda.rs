@@ -7,10 +7,17 @@
 //! counts, prefix sum, reorder), density with pressure, wall pressure, forces, kick and the
 //! extremes. Moving bodies add their placement and the boundary's sort.
 //!
+//! The liquid surface of [`Backend::fluid_surface`] is extracted on the device too
+//! (`kernels-cuda/mesh.cu`, [`crate::mesh::device`]), with three read-backs: bounds, totals, mesh.
+//!
 //! The counting sort ranks particles within a cell with atomics, so their order inside a cell
 //! (and with it the summation order) differs between runs; the cell ranges do not.
 
+mod mesh;
+
 use super::{Backend, Extremes};
+use crate::mesh::device::marching_tables;
+use crate::mesh::{Mesh, SurfaceSpec};
 use crate::params::SimParams;
 use crate::particles::{BoundaryParticles, FluidParticles};
 use anyhow::{anyhow, bail, Context as _};
@@ -22,7 +29,10 @@ use cust::module::Module;
 use cust::stream::{Stream, StreamFlags};
 use cust::sys;
 use glam::Vec3;
+use mesh::{MeshBuffers, MeshKernels};
+use std::cell::RefCell;
 use std::ffi::c_void;
+use std::ops::Range;
 use std::rc::Rc;
 
 mod ptx {
@@ -122,6 +132,9 @@ fn arg<T: DeviceCopy>(value: &T) -> *mut c_void {
 #[derive(Debug)]
 pub struct CudaBackend {
     kernels: Kernels,
+    mesh: MeshKernels,
+    /// `marching_tables()` of [`crate::mesh::device`], for the mesh kernels.
+    tables: DeviceBuffer<u32>,
     stream: Stream,
     _modules: Vec<Module>,
     device: String,
@@ -169,6 +182,8 @@ pub struct CudaState {
     ranks: DeviceBuffer<u32>,
     accumulator: DeviceBuffer<u32>,
     result: DeviceBuffer<ExtremesResult>,
+    /// The surface extraction's buffers, grown by [`Backend::fluid_surface`].
+    mesh: RefCell<MeshBuffers>,
     /// Declared last, so the buffers are freed before the context can be released.
     _context: Rc<Context>,
 }
@@ -238,6 +253,7 @@ impl CudaBackend {
         let sph = load("sph", ptx::SPH_PTX)?;
         let integrate = load("integrate", ptx::INTEGRATE_PTX)?;
         let extremes = load("extremes", ptx::EXTREMES_PTX)?;
+        let mesh = load("mesh", ptx::MESH_PTX)?;
         let kernels = Kernels {
             cell_count: Kernel::find(&grid, "cell_count")?,
             prefix_sum: Kernel::find(&grid, "prefix_sum")?,
@@ -252,8 +268,10 @@ impl CudaBackend {
         };
         Ok(Self {
             kernels,
+            mesh: MeshKernels::find(&mesh)?,
+            tables: DeviceBuffer::from_slice(&marching_tables())?,
             stream: Stream::new(StreamFlags::NON_BLOCKING, None)?,
-            _modules: vec![grid, sph, integrate, extremes],
+            _modules: vec![grid, sph, integrate, extremes, mesh],
             device,
             multiprocessors,
             context: Rc::new(context),
@@ -333,10 +351,19 @@ impl CudaBackend {
         buf: &DeviceBuffer<T>,
         len: usize,
     ) -> anyhow::Result<Vec<T>> {
-        let mut host = vec![T::default(); len];
-        if len > 0 {
+        self.download_range(buf, 0..len)
+    }
+
+    /// Enqueues a copy of `buf[range]` to the host; valid after the stream synchronizes.
+    fn download_range<T: DeviceCopy + Default>(
+        &self,
+        buf: &DeviceBuffer<T>,
+        range: Range<usize>,
+    ) -> anyhow::Result<Vec<T>> {
+        let mut host = vec![T::default(); range.len()];
+        if !range.is_empty() {
             // SAFETY: into pageable memory the copy completes before this returns.
-            unsafe { buf.index(..len).async_copy_to(&mut host[..], &self.stream) }
+            unsafe { buf.index(range).async_copy_to(&mut host[..], &self.stream) }
                 .context("downloading from the device")?;
         }
         Ok(host)
@@ -424,6 +451,7 @@ impl Backend for CudaBackend {
             ranks: alloc(capacity.max(nb))?,
             accumulator: alloc(ACCUMULATOR_EMPTY.len())?,
             result: alloc(1)?,
+            mesh: RefCell::new(MeshBuffers::new()?),
             _context: Rc::clone(&self.context),
         };
         self.upload(&s.fluid.pos, 0, &to_float4(&fluid.position))?;
@@ -754,6 +782,22 @@ impl Backend for CudaBackend {
             first_non_finite: (r.first_non_finite != u32::MAX).then_some(r.first_non_finite),
             fastest: r.fastest,
         })
+    }
+
+    fn fluid_surface(
+        &self,
+        s: &CudaState,
+        params: &SimParams,
+        spec: &SurfaceSpec,
+    ) -> anyhow::Result<Mesh> {
+        if spec.support > params.h {
+            bail!(
+                "cuda: the surface's kernel support {} exceeds the neighbour grid's cell {}",
+                spec.support,
+                params.h
+            );
+        }
+        self.surface(s, params, spec)
     }
 
     fn sync(&self) -> anyhow::Result<()> {

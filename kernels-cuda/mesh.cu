@@ -1,0 +1,411 @@
+// The liquid surface of paper §3.5 on the device (src/mesh/device.rs lists the stages), as
+// shaders-wgsl/mesh.wgsl computes it: the fluid's bounds, the surface field phi of Eq. 12 at the
+// nodes of a grid (src/mesh/surface_field.rs), and marching cubes over every node
+// (src/mesh/marching_cubes.rs): classify, two scans of the counts, emit vertices and
+// triangles at their scanned slots. One thread per particle or per node; no float atomics.
+#include "common.cuh"
+
+// `SurfaceParams` of src/mesh/device.rs (#[repr(C)]).
+struct SurfaceParams {
+    float4 origin;
+    uint4 dims;
+    float4 wall_min;
+    float4 wall_max;
+    float cell;
+    float support;
+    float weight;
+    float iso;
+    unsigned walls;
+    unsigned pad[3];
+};
+static_assert(sizeof(SurfaceParams) == 96, "SurfaceParams must match SURFACE_PARAMS_SIZE in src/mesh/device.rs");
+static_assert(offsetof(SurfaceParams, cell) == 64, "SurfaceParams layout differs from src/mesh/device.rs");
+static_assert(offsetof(SurfaceParams, walls) == 80, "SurfaceParams layout differs from src/mesh/device.rs");
+
+// Offsets into `marching_tables()` of src/mesh/device.rs.
+constexpr unsigned TABLE_CORNERS = 256;
+constexpr unsigned TABLE_EDGES = 264;
+constexpr unsigned TABLE_TRIANGLES = 276;
+// EDGE_T_EPS of src/mesh/marching_cubes.rs.
+constexpr float EDGE_T_EPS = 1.0e-3f;
+
+// ------------------------------------------------------------------------------ bounds
+
+// ordered_bits of src/mesh/device.rs: u32 order is float order.
+__device__ inline unsigned ordered_bits(float x) {
+    unsigned bits = __float_as_uint(x);
+    return (bits >> 31) ? ~bits : bits | 0x80000000u;
+}
+
+// The lowest (bounds[0..3]) and highest (bounds[3..6]) finite fluid position: reduced in each
+// warp, then one atomic per warp and slot. Every thread of a warp takes part in the reduction.
+extern "C" __global__ void fluid_bounds(unsigned n, const float4* __restrict__ pos,
+                                        unsigned* __restrict__ bounds) {
+    unsigned i = thread_index();
+    unsigned lo[3] = {0xffffffffu, 0xffffffffu, 0xffffffffu};
+    unsigned hi[3] = {0u, 0u, 0u};
+    if (i < n) {
+        float3 p = xyz(pos[i]);
+        if (is_finite(p)) {
+            lo[0] = hi[0] = ordered_bits(p.x);
+            lo[1] = hi[1] = ordered_bits(p.y);
+            lo[2] = hi[2] = ordered_bits(p.z);
+        }
+    }
+#pragma unroll
+    for (int a = 0; a < 3; ++a) {
+        lo[a] = __reduce_min_sync(0xffffffffu, lo[a]);
+        hi[a] = __reduce_max_sync(0xffffffffu, hi[a]);
+    }
+    if ((threadIdx.x & 31) == 0) {
+#pragma unroll
+        for (int a = 0; a < 3; ++a) {
+            atomicMin(&bounds[a], lo[a]);
+            atomicMax(&bounds[a + 3], hi[a]);
+        }
+    }
+}
+
+// ------------------------------------------------------------------------------- field
+
+__device__ inline uint3 node_coords(const SurfaceParams& s, unsigned n) {
+    return make_uint3(n % s.dims.x, (n / s.dims.x) % s.dims.y, n / (s.dims.x * s.dims.y));
+}
+
+__device__ inline float3 node_position(const SurfaceParams& s, uint3 c) {
+    return xyz(s.origin) + make_float3((float)c.x, (float)c.y, (float)c.z) * s.cell;
+}
+
+// A splat's kernel, weight * W(r, support) with r^2 = r2, written as src/mesh/surface_field.rs
+// `CubicSpline` writes it.
+__device__ inline float splat_kernel(const SurfaceParams& s, float r2) {
+    float h = s.support;
+    float scale = s.weight * 8.0f / (PI_F * h * h * h);
+    float q = sqrtf(r2) * (1.0f / h);
+    float a = fmaxf(1.0f - q, 0.0f);
+    float b = fmaxf(0.5f - q, 0.0f);
+    return scale * (2.0f * a * a * a - 8.0f * b * b * b);
+}
+
+// Along one axis, the splats a node sums: choice 0 the particles themselves, 1 their images
+// across the lower wall, 2 across the upper wall. mirrored() is the coordinate of the image
+// (or of the node's own reflection, around which the particles with images near it lie).
+__device__ inline float mirrored(unsigned choice, float x, float lo, float hi) {
+    return choice == 1 ? 2.0f * lo - x : choice == 2 ? 2.0f * hi - x : x;
+}
+
+// Whether images of `choice` can reach a node at coordinate x: they lie beyond the wall.
+__device__ inline bool images_reach(unsigned choice, float x, float lo, float hi, float support) {
+    return choice == 1 ? x - lo < support : choice == 2 ? hi - x < support : true;
+}
+
+// Whether a particle at coordinate p has an image of `choice` (src/mesh/surface_field.rs
+// `with_mirror_images`: inside the walls and within a support of that wall).
+__device__ inline bool has_image(unsigned choice, float p, float lo, float hi, float support) {
+    if (choice == 0) {
+        return true;
+    }
+    bool inside = p >= lo && p <= hi;
+    return inside && (choice == 1 ? p - lo < support : hi - p < support);
+}
+
+// phi of Eq. 12 at every node: the splats of the particles, and with walls those of their
+// mirror images, each gathered from the neighbour grid's cells around the node's reflection.
+extern "C" __global__ void surface_field(SimParams p, SurfaceParams s,
+                                         const float4* __restrict__ pos,
+                                         const unsigned* __restrict__ start,
+                                         float* __restrict__ phi) {
+    unsigned n = thread_index();
+    if (n >= s.dims.w) {
+        return;
+    }
+    float3 x = node_position(s, node_coords(s, n));
+    float3 lo = xyz(s.wall_min);
+    float3 hi = xyz(s.wall_max);
+    float h = s.support;
+    float s2 = h * h;
+    unsigned choices = s.walls ? 3 : 1;
+    float sum = 0.0f;
+    for (unsigned cz = 0; cz < choices; ++cz) {
+        if (!images_reach(cz, x.z, lo.z, hi.z, h)) {
+            continue;
+        }
+        for (unsigned cy = 0; cy < choices; ++cy) {
+            if (!images_reach(cy, x.y, lo.y, hi.y, h)) {
+                continue;
+            }
+            for (unsigned cx = 0; cx < choices; ++cx) {
+                if (!images_reach(cx, x.x, lo.x, hi.x, h)) {
+                    continue;
+                }
+                float3 around = make_float3(mirrored(cx, x.x, lo.x, hi.x),
+                                            mirrored(cy, x.y, lo.y, hi.y),
+                                            mirrored(cz, x.z, lo.z, hi.z));
+                int3 c = cell_coords(p, around);
+                int x0 = max(c.x - 1, 0);
+                int x1 = min(c.x + 1, (int)p.grid_dims.x - 1);
+                int y1 = min(c.y + 1, (int)p.grid_dims.y - 1);
+                int z1 = min(c.z + 1, (int)p.grid_dims.z - 1);
+                for (int z = max(c.z - 1, 0); z <= z1; ++z) {
+                    for (int y = max(c.y - 1, 0); y <= y1; ++y) {
+                        unsigned a = start[cell_key(p, x0, y, z)];
+                        unsigned b = start[cell_key(p, x1, y, z) + 1];
+                        for (unsigned j = a; j < b; ++j) {
+                            float3 q = xyz(pos[j]);
+                            if (has_image(cx, q.x, lo.x, hi.x, h) && has_image(cy, q.y, lo.y, hi.y, h) &&
+                                has_image(cz, q.z, lo.z, hi.z, h)) {
+                                float3 image = make_float3(mirrored(cx, q.x, lo.x, hi.x),
+                                                           mirrored(cy, q.y, lo.y, hi.y),
+                                                           mirrored(cz, q.z, lo.z, hi.z));
+                                float3 d = x - image;
+                                float r2 = dot(d, d);
+                                if (r2 < s2) {
+                                    sum += splat_kernel(s, r2);
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    phi[n] = sum;
+}
+
+// ---------------------------------------------------------------------------- classify
+
+// is_outside of src/mesh/marching_cubes.rs: strictly below the level.
+__device__ inline bool is_outside(const SurfaceParams& s, float v) { return v < s.iso; }
+
+__device__ inline unsigned component(uint3 v, unsigned axis) {
+    return axis == 0 ? v.x : axis == 1 ? v.y : v.z;
+}
+
+// The linear index step of each axis.
+__device__ inline unsigned axis_stride(const SurfaceParams& s, unsigned axis) {
+    return axis == 0 ? 1u : axis == 1 ? s.dims.x : s.dims.x * s.dims.y;
+}
+
+// Bits 0-2 of a node offset (the tables' encoding) as a linear index step.
+__device__ inline unsigned offset_stride(const SurfaceParams& s, unsigned bits) {
+    return (bits & 1u) + ((bits >> 1) & 1u) * s.dims.x + ((bits >> 2) & 1u) * s.dims.x * s.dims.y;
+}
+
+// Per node: bits 0-2 its +x, +y, +z edges that join an inside and an outside node, bits 8-15
+// the case of the cell it is the lowest corner of (0, no triangle, on the grid's upper faces);
+// their vertex and triangle counts for the scans, whose extra last entry is zeroed.
+extern "C" __global__ void classify(SurfaceParams s, const float* __restrict__ phi,
+                                    const unsigned* __restrict__ tables,
+                                    unsigned* __restrict__ classes,
+                                    unsigned* __restrict__ vertex_counts,
+                                    unsigned* __restrict__ triangle_counts) {
+    unsigned n = thread_index();
+    unsigned nodes = s.dims.w;
+    if (n >= nodes) {
+        return;
+    }
+    if (n == 0) {
+        vertex_counts[nodes] = 0;
+        triangle_counts[nodes] = 0;
+    }
+    uint3 c = node_coords(s, n);
+    uint3 d = make_uint3(s.dims.x, s.dims.y, s.dims.z);
+    bool here = is_outside(s, phi[n]);
+    unsigned mask = 0;
+    for (unsigned axis = 0; axis < 3; ++axis) {
+        if (component(c, axis) + 1 < component(d, axis) &&
+            is_outside(s, phi[n + axis_stride(s, axis)]) != here) {
+            mask |= 1u << axis;
+        }
+    }
+    unsigned case_index = 0;
+    if (c.x + 1 < d.x && c.y + 1 < d.y && c.z + 1 < d.z) {
+        for (unsigned corner = 0; corner < 8; ++corner) {
+            if (is_outside(s, phi[n + offset_stride(s, tables[TABLE_CORNERS + corner])])) {
+                case_index |= 1u << corner;
+            }
+        }
+    }
+    classes[n] = mask | (case_index << 8);
+    vertex_counts[n] = __popc(mask);
+    triangle_counts[n] = tables[case_index];
+}
+
+// -------------------------------------------------------------------------------- scan
+// A multi-block exclusive scan: each block scans one tile in place and writes the tile's
+// total, the totals are scanned by grid.cu's prefix_sum, and add_tile_offsets adds them back.
+// No block waits on another.
+
+constexpr unsigned TILE_THREADS = 256;
+constexpr unsigned TILE_ITEMS = 8;
+constexpr unsigned TILE = TILE_THREADS * TILE_ITEMS;
+
+// Shared-memory slot of tile element i, padded as grid.cu pads its tiles.
+__device__ constexpr unsigned tile_slot(unsigned i) { return i + (i >> 5); }
+
+// Exclusive scan of data[tile * TILE ..][.. TILE] in place (of the first n elements);
+// totals[tile] is the tile's sum.
+extern "C" __global__ void __launch_bounds__(TILE_THREADS)
+    scan_tiles(unsigned n, unsigned* __restrict__ data, unsigned* __restrict__ totals) {
+    __shared__ unsigned tile[tile_slot(TILE)];
+    __shared__ unsigned warp_total[TILE_THREADS / 32];
+    unsigned t = threadIdx.x;
+    unsigned lane = t & 31;
+    unsigned warp = t >> 5;
+    unsigned base = blockIdx.x * TILE;
+#pragma unroll
+    for (unsigned k = 0; k < TILE_ITEMS; ++k) {
+        unsigned i = base + k * TILE_THREADS + t;
+        tile[tile_slot(k * TILE_THREADS + t)] = i < n ? data[i] : 0;
+    }
+    __syncthreads();
+    unsigned run[TILE_ITEMS];
+    unsigned sum = 0;
+#pragma unroll
+    for (unsigned k = 0; k < TILE_ITEMS; ++k) {
+        run[k] = sum;
+        sum += tile[tile_slot(t * TILE_ITEMS + k)];
+    }
+    unsigned inclusive = sum;
+    for (unsigned d = 1; d < 32; d <<= 1) {
+        unsigned other = __shfl_up_sync(0xffffffffu, inclusive, d);
+        if (lane >= d) {
+            inclusive += other;
+        }
+    }
+    if (lane == 31) {
+        warp_total[warp] = inclusive;
+    }
+    __syncthreads();
+    if (warp == 0) {
+        unsigned w = lane < TILE_THREADS / 32 ? warp_total[lane] : 0;
+        for (unsigned d = 1; d < 32; d <<= 1) {
+            unsigned other = __shfl_up_sync(0xffffffffu, w, d);
+            if (lane >= d) {
+                w += other;
+            }
+        }
+        if (lane < TILE_THREADS / 32) {
+            warp_total[lane] = w;
+        }
+    }
+    __syncthreads();
+    unsigned exclusive = inclusive - sum + (warp > 0 ? warp_total[warp - 1] : 0);
+#pragma unroll
+    for (unsigned k = 0; k < TILE_ITEMS; ++k) {
+        tile[tile_slot(t * TILE_ITEMS + k)] = exclusive + run[k];
+    }
+    __syncthreads();
+#pragma unroll
+    for (unsigned k = 0; k < TILE_ITEMS; ++k) {
+        unsigned i = base + k * TILE_THREADS + t;
+        if (i < n) {
+            data[i] = tile[tile_slot(k * TILE_THREADS + t)];
+        }
+    }
+    if (t == 0) {
+        totals[blockIdx.x] = warp_total[TILE_THREADS / 32 - 1];
+    }
+}
+
+// data[i] += offsets[i / TILE]: the scanned tile totals turn the tiles' scans into one.
+extern "C" __global__ void add_tile_offsets(unsigned n, unsigned* __restrict__ data,
+                                            const unsigned* __restrict__ offsets) {
+    unsigned i = thread_index();
+    if (i < n) {
+        data[i] += offsets[i / TILE];
+    }
+}
+
+// -------------------------------------------------------------------------------- emit
+
+// The field's gradient at node n of coordinates c by central differences, one-sided on the
+// grid's faces (src/mesh/grid_field.rs `ScalarGrid::gradient`).
+__device__ inline float3 gradient(const SurfaceParams& s, const float* __restrict__ phi, unsigned n,
+                                  uint3 c) {
+    float g[3] = {0.0f, 0.0f, 0.0f};
+    uint3 d = make_uint3(s.dims.x, s.dims.y, s.dims.z);
+    for (unsigned axis = 0; axis < 3; ++axis) {
+        unsigned stride = axis_stride(s, axis);
+        unsigned at = component(c, axis);
+        unsigned lo = at > 0 ? at - 1 : at;
+        unsigned hi = min(at + 1, component(d, axis) - 1);
+        if (hi > lo) {
+            unsigned base = n - at * stride;
+            float rise = phi[base + hi * stride] - phi[base + lo * stride];
+            g[axis] = rise / ((float)(hi - lo) * s.cell);
+        }
+    }
+    return make_float3(g[0], g[1], g[2]);
+}
+
+// The vertex of every crossed edge leaving a node, at the node's scanned slot, +x, +y, +z in
+// order (src/mesh/marching_cubes.rs `edge_vertex`), as 3 floats each.
+extern "C" __global__ void emit_vertices(SurfaceParams s, const float* __restrict__ phi,
+                                         const unsigned* __restrict__ classes,
+                                         const unsigned* __restrict__ vertex_offsets,
+                                         float* __restrict__ vertices, float* __restrict__ normals) {
+    unsigned n = thread_index();
+    if (n >= s.dims.w) {
+        return;
+    }
+    unsigned mask = classes[n] & 7u;
+    if (mask == 0) {
+        return;
+    }
+    uint3 c = node_coords(s, n);
+    float va = phi[n];
+    float3 ga = gradient(s, phi, n, c);
+    float3 at = node_position(s, c);
+    unsigned slot = vertex_offsets[n];
+    for (unsigned axis = 0; axis < 3; ++axis) {
+        if ((mask & (1u << axis)) == 0) {
+            continue;
+        }
+        unsigned b = n + axis_stride(s, axis);
+        float vb = phi[b];
+        float t = fminf(fmaxf((s.iso - va) / (vb - va), EDGE_T_EPS), 1.0f - EDGE_T_EPS);
+        float3 unit = make_float3(axis == 0, axis == 1, axis == 2);
+        uint3 next = make_uint3(c.x + (axis == 0), c.y + (axis == 1), c.z + (axis == 2));
+        float3 position = at + unit * (t * s.cell);
+        float3 gb = gradient(s, phi, b, next);
+        // glam's lerp: a (1 - t) + b t.
+        float3 g = (ga * (1.0f - t) + gb * t) * -1.0f;
+        float len = length(g);
+        float3 normal = is_outside(s, va) ? unit * -1.0f : unit;
+        if (len > 0.0f && isfinite(len)) {
+            normal = g * (1.0f / len);
+        }
+        float* v = vertices + 3 * slot;
+        float* m = normals + 3 * slot;
+        v[0] = position.x;
+        v[1] = position.y;
+        v[2] = position.z;
+        m[0] = normal.x;
+        m[1] = normal.y;
+        m[2] = normal.z;
+        ++slot;
+    }
+}
+
+// The triangles of every cell at the cell's scanned slot, in table order; each corner is the
+// vertex its node emitted on that edge (src/mesh/marching_cubes.rs `VertexLookup`).
+extern "C" __global__ void emit_triangles(SurfaceParams s, const unsigned* __restrict__ tables,
+                                          const unsigned* __restrict__ classes,
+                                          const unsigned* __restrict__ vertex_offsets,
+                                          const unsigned* __restrict__ triangle_offsets,
+                                          unsigned* __restrict__ triangles) {
+    unsigned n = thread_index();
+    if (n >= s.dims.w) {
+        return;
+    }
+    unsigned case_index = classes[n] >> 8;
+    unsigned count = tables[case_index];
+    unsigned* out = triangles + 3 * triangle_offsets[n];
+    for (unsigned e = 0; e < 3 * count; ++e) {
+        unsigned edge = tables[TABLE_EDGES + tables[TABLE_TRIANGLES + 16 * case_index + e]];
+        unsigned m = n + offset_stride(s, edge);
+        unsigned axis = edge >> 3;
+        out[e] = vertex_offsets[m] + __popc(classes[m] & ((1u << axis) - 1u));
+    }
+}

@@ -1,0 +1,276 @@
+//! The liquid surface on the device (`kernels-cuda/mesh.cu`, stages in
+//! [`crate::mesh::device`]), enqueued on the backend's stream with three waits, each after a
+//! small read-back that sizes what follows: the fluid's bounds (24 bytes), the vertex and
+//! triangle totals (8 bytes), and the finished mesh. The buffers stay with the state between
+//! frames and grow when a frame needs more.
+
+use super::{
+    alloc, arg, CudaBackend, CudaState, Kernel, NEIGHBOUR_BLOCK, SCAN_THREADS, STREAM_BLOCK,
+};
+use crate::backend::Backend;
+use crate::mesh::device::{decode_bounds, SurfaceParams, EMPTY_BOUNDS};
+use crate::mesh::{Mesh, SurfaceSpec};
+use crate::params::SimParams;
+use cust::memory::{DeviceBuffer, DeviceCopy};
+use cust::module::Module;
+use glam::Vec3;
+
+// SAFETY: plain old data of the layout `kernels-cuda/mesh.cu` declares.
+unsafe impl DeviceCopy for SurfaceParams {}
+
+/// `TILE_THREADS` and `TILE` of `kernels-cuda/mesh.cu`: a `scan_tiles` block and the elements
+/// it scans.
+const TILE_THREADS: u32 = 256;
+const TILE: usize = 2048;
+
+/// The kernels of `kernels-cuda/mesh.cu`.
+#[derive(Debug)]
+pub(super) struct MeshKernels {
+    bounds: Kernel,
+    field: Kernel,
+    classify: Kernel,
+    scan_tiles: Kernel,
+    add_tile_offsets: Kernel,
+    vertices: Kernel,
+    triangles: Kernel,
+}
+
+impl MeshKernels {
+    pub fn find(module: &Module) -> anyhow::Result<Self> {
+        Ok(Self {
+            bounds: Kernel::find(module, "fluid_bounds")?,
+            field: Kernel::find(module, "surface_field")?,
+            classify: Kernel::find(module, "classify")?,
+            scan_tiles: Kernel::find(module, "scan_tiles")?,
+            add_tile_offsets: Kernel::find(module, "add_tile_offsets")?,
+            vertices: Kernel::find(module, "emit_vertices")?,
+            triangles: Kernel::find(module, "emit_triangles")?,
+        })
+    }
+}
+
+/// A state's buffers of the surface extraction.
+#[derive(Debug)]
+pub(super) struct MeshBuffers {
+    bounds: DeviceBuffer<u32>,
+    phi: DeviceBuffer<f32>,
+    classes: DeviceBuffer<u32>,
+    vertex_offsets: DeviceBuffer<u32>,
+    triangle_offsets: DeviceBuffer<u32>,
+    tile_totals: DeviceBuffer<u32>,
+    vertex_tiles: DeviceBuffer<u32>,
+    triangle_tiles: DeviceBuffer<u32>,
+    vertices: DeviceBuffer<f32>,
+    normals: DeviceBuffer<f32>,
+    triangles: DeviceBuffer<u32>,
+}
+
+impl MeshBuffers {
+    /// The bounds' six words; every other buffer empty until the first surface.
+    pub fn new() -> anyhow::Result<Self> {
+        Ok(Self {
+            bounds: alloc(EMPTY_BOUNDS.len())?,
+            phi: alloc(0)?,
+            classes: alloc(0)?,
+            vertex_offsets: alloc(0)?,
+            triangle_offsets: alloc(0)?,
+            tile_totals: alloc(0)?,
+            vertex_tiles: alloc(0)?,
+            triangle_tiles: alloc(0)?,
+            vertices: alloc(0)?,
+            normals: alloc(0)?,
+            triangles: alloc(0)?,
+        })
+    }
+}
+
+/// Makes `buf` hold at least `len` elements, with a quarter more room when it must grow.
+fn grow<T: DeviceCopy>(buf: &mut DeviceBuffer<T>, len: usize) -> anyhow::Result<()> {
+    if buf.len() < len {
+        *buf = alloc(len + len / 4)?;
+    }
+    Ok(())
+}
+
+impl CudaBackend {
+    /// The surface of a sorted state's fluid.
+    pub(super) fn surface(
+        &self,
+        s: &CudaState,
+        p: &SimParams,
+        spec: &SurfaceSpec,
+    ) -> anyhow::Result<Mesh> {
+        let k = &self.mesh;
+        let b = &mut *s.mesh.borrow_mut();
+        let n = s.n_fluid;
+        self.upload(&b.bounds, 0, &EMPTY_BOUNDS)?;
+        // SAFETY: matches `fluid_bounds` of kernels-cuda/mesh.cu over n_fluid; bounds holds 6.
+        unsafe {
+            self.launch(
+                k.bounds,
+                n,
+                STREAM_BLOCK,
+                &[
+                    arg(&(n as u32)),
+                    arg(&s.fluid.pos.as_device_ptr()),
+                    arg(&b.bounds.as_device_ptr()),
+                ],
+            )?;
+        }
+        let bounds = self.download(&b.bounds, EMPTY_BOUNDS.len())?;
+        self.sync()?;
+        let Some((lowest, highest)) = decode_bounds(bounds.try_into().expect("six words")) else {
+            return Ok(Mesh::default());
+        };
+        let Some(surface) = SurfaceParams::of(spec, lowest, highest) else {
+            return Ok(Mesh::default());
+        };
+        let nodes = surface.nodes() as usize;
+        let tiles = (nodes + 1).div_ceil(TILE);
+        grow(&mut b.phi, nodes)?;
+        grow(&mut b.classes, nodes)?;
+        grow(&mut b.vertex_offsets, nodes + 1)?;
+        grow(&mut b.triangle_offsets, nodes + 1)?;
+        grow(&mut b.tile_totals, tiles)?;
+        grow(&mut b.vertex_tiles, tiles + 1)?;
+        grow(&mut b.triangle_tiles, tiles + 1)?;
+        // SAFETY: match `surface_field` and `classify` of kernels-cuda/mesh.cu over the nodes;
+        // phi and classes hold `nodes`, the offsets `nodes + 1`, the tables marching_tables().
+        unsafe {
+            self.launch(
+                k.field,
+                nodes,
+                NEIGHBOUR_BLOCK,
+                &[
+                    arg(p),
+                    arg(&surface),
+                    arg(&s.fluid.pos.as_device_ptr()),
+                    arg(&s.fluid_start.as_device_ptr()),
+                    arg(&b.phi.as_device_ptr()),
+                ],
+            )?;
+            self.launch(
+                k.classify,
+                nodes,
+                STREAM_BLOCK,
+                &[
+                    arg(&surface),
+                    arg(&b.phi.as_device_ptr()),
+                    arg(&self.tables.as_device_ptr()),
+                    arg(&b.classes.as_device_ptr()),
+                    arg(&b.vertex_offsets.as_device_ptr()),
+                    arg(&b.triangle_offsets.as_device_ptr()),
+                ],
+            )?;
+        }
+        self.scan(
+            nodes + 1,
+            &b.vertex_offsets,
+            &b.tile_totals,
+            &b.vertex_tiles,
+        )?;
+        self.scan(
+            nodes + 1,
+            &b.triangle_offsets,
+            &b.tile_totals,
+            &b.triangle_tiles,
+        )?;
+        let vertex_count = self.download_range(&b.vertex_tiles, tiles..tiles + 1)?[0] as usize;
+        let triangle_count = self.download_range(&b.triangle_tiles, tiles..tiles + 1)?[0] as usize;
+        self.sync()?;
+        grow(&mut b.vertices, 3 * vertex_count)?;
+        grow(&mut b.normals, 3 * vertex_count)?;
+        grow(&mut b.triangles, 3 * triangle_count)?;
+        // SAFETY: match `emit_vertices` and `emit_triangles` of kernels-cuda/mesh.cu over the
+        // nodes; the outputs hold 3 words per vertex and per triangle of the scanned totals.
+        unsafe {
+            self.launch(
+                k.vertices,
+                nodes,
+                STREAM_BLOCK,
+                &[
+                    arg(&surface),
+                    arg(&b.phi.as_device_ptr()),
+                    arg(&b.classes.as_device_ptr()),
+                    arg(&b.vertex_offsets.as_device_ptr()),
+                    arg(&b.vertices.as_device_ptr()),
+                    arg(&b.normals.as_device_ptr()),
+                ],
+            )?;
+            self.launch(
+                k.triangles,
+                nodes,
+                STREAM_BLOCK,
+                &[
+                    arg(&surface),
+                    arg(&self.tables.as_device_ptr()),
+                    arg(&b.classes.as_device_ptr()),
+                    arg(&b.vertex_offsets.as_device_ptr()),
+                    arg(&b.triangle_offsets.as_device_ptr()),
+                    arg(&b.triangles.as_device_ptr()),
+                ],
+            )?;
+        }
+        let vertices = self.download(&b.vertices, 3 * vertex_count)?;
+        let normals = self.download(&b.normals, 3 * vertex_count)?;
+        let triangles = self.download(&b.triangles, 3 * triangle_count)?;
+        self.sync()?;
+        let vec3s = |v: &[f32]| -> Vec<Vec3> { v.chunks_exact(3).map(Vec3::from_slice).collect() };
+        Ok(Mesh {
+            vertices: vec3s(&vertices),
+            normals: vec3s(&normals),
+            triangles: triangles
+                .chunks_exact(3)
+                .map(|t| [t[0], t[1], t[2]])
+                .collect(),
+        })
+    }
+
+    /// Enqueues the exclusive scan of `data[..n]` in place: each tile scanned with its total in
+    /// `totals`, the totals scanned into `offsets` by grid.cu's `prefix_sum` (which leaves
+    /// `offsets[tiles]` the sum of all), the offsets added back.
+    fn scan(
+        &self,
+        n: usize,
+        data: &DeviceBuffer<u32>,
+        totals: &DeviceBuffer<u32>,
+        offsets: &DeviceBuffer<u32>,
+    ) -> anyhow::Result<()> {
+        let k = &self.mesh;
+        let (n32, tiles) = (n as u32, n.div_ceil(TILE) as u32);
+        // SAFETY: match kernels-cuda/mesh.cu and grid.cu; totals hold `tiles`, offsets
+        // `tiles + 1`.
+        unsafe {
+            self.launch_blocks(
+                k.scan_tiles,
+                tiles,
+                TILE_THREADS,
+                &[
+                    arg(&n32),
+                    arg(&data.as_device_ptr()),
+                    arg(&totals.as_device_ptr()),
+                ],
+            )?;
+            self.launch_blocks(
+                self.kernels.prefix_sum,
+                1,
+                SCAN_THREADS,
+                &[
+                    arg(&tiles),
+                    arg(&totals.as_device_ptr()),
+                    arg(&offsets.as_device_ptr()),
+                ],
+            )?;
+            self.launch(
+                k.add_tile_offsets,
+                n,
+                STREAM_BLOCK,
+                &[
+                    arg(&n32),
+                    arg(&data.as_device_ptr()),
+                    arg(&offsets.as_device_ptr()),
+                ],
+            )
+        }
+    }
+}
