@@ -10,17 +10,25 @@
 //! sub-particle surface's default grid of 0.25 spacings and on the plain surface's 0.5, and, when
 //! the frame has a wavelet `energy` column (a run with `[turbulence]`), each particle split as
 //! far as its own energy takes it.
-//! `cargo bench --bench mesh`.
+//! With the `wgpu` feature (the default) and with `cuda`, the valley frame's surface is timed
+//! on those backends too, where a device is found: `Backend::fluid_surface` on the frame
+//! uploaded once (bounds, field and marching cubes on the device, the mesh downloaded), in the
+//! `device surface/<backend>` group.
+//! `cargo bench --bench mesh`; the GPU groups alone:
+//! `cargo bench --bench mesh --features cuda -- "device surface"`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use glam::Vec3;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 use wavesph::backend::cpu::CpuBackend;
+use wavesph::backend::Backend;
 use wavesph::io::{frames::OutputDir, ply};
 use wavesph::mesh::marching_cubes::marching_cubes;
 use wavesph::mesh::surface_field::{particle_splats, surface_field, FieldGrid};
 use wavesph::mesh::{SurfaceSpec, DEFAULT_CELL, DEFAULT_ISO};
+use wavesph::params::SimParams;
+use wavesph::particles::FluidParticles;
 use wavesph::scene::Scene;
 use wavesph::setup;
 use wavesph::sim::Simulation;
@@ -161,15 +169,62 @@ fn bench_subparticles(
     });
 }
 
+/// The surface of `positions` extracted by `backend` from the state it uploads them to (with
+/// the scene's boundary), which sorts them once: what `wavesph run --mesh` pays per frame.
+fn bench_device<B: Backend>(
+    c: &mut Criterion,
+    backend: &B,
+    setup: &setup::Setup,
+    spec: &SurfaceSpec,
+    positions: &[Vec3],
+) {
+    let n = positions.len();
+    let fluid = FluidParticles::at_rest(
+        positions.to_vec(),
+        vec![Vec3::ZERO; n],
+        setup.params.rest_density,
+    );
+    let params = SimParams {
+        n_fluid: n as u32,
+        ..setup.params
+    };
+    let state = backend
+        .create(&params, &fluid, &setup.boundary, n)
+        .expect("the frame uploads");
+    let surface = || {
+        backend
+            .fluid_surface(&state, &params, spec)
+            .expect("the surface extracts")
+    };
+    let what = format!(
+        "valley frame ({n} particles, {} triangles)",
+        surface().triangles.len()
+    );
+    eprintln!("{}: {}", backend.name(), backend.device());
+    c.bench_function(&format!("device surface/{}/{what}", backend.name()), |b| {
+        b.iter(surface)
+    });
+}
+
 fn mesh(c: &mut Criterion) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let scene = Scene::load(&root.join("paper-scenes/valley.toml")).expect("valley.toml loads");
-    let params = setup::build(&scene).expect("the valley sets up").params;
+    let valley = setup::build(&scene).expect("the valley sets up");
     let dp = scene.particles.spacing;
-    let spec = SurfaceSpec::for_run(&params, DEFAULT_CELL * dp, DEFAULT_ISO);
+    let spec = SurfaceSpec::for_run(&valley.params, DEFAULT_CELL * dp, DEFAULT_ISO);
     let (positions, energy, source) = valley_frame(&scene, root);
     eprintln!("valley frame: {source}");
     bench_surface(c, "valley frame", &spec, &positions);
+    #[cfg(feature = "wgpu")]
+    match wavesph::backend::wgpu::WgpuBackend::new() {
+        Ok(b) => bench_device(c, &b, &valley, &spec, &positions),
+        Err(e) => eprintln!("no wgpu surface benchmark: {e:#}"),
+    }
+    #[cfg(feature = "cuda")]
+    match wavesph::backend::cuda::CudaBackend::new() {
+        Ok(b) => bench_device(c, &b, &valley, &spec, &positions),
+        Err(e) => eprintln!("no CUDA surface benchmark: {e:#}"),
+    }
     for cell in [default_cell(3), DEFAULT_CELL] {
         bench_subparticles(c, &spec, &positions, None, dp, cell);
     }

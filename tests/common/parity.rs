@@ -383,16 +383,12 @@ pub fn block_and_ball() -> (Flowing, f32) {
             }
         }
     }
-    let zero = vec![Vec3::ZERO; ball.len()];
-    fluid.extend(&FluidParticles {
-        velocity: zero.clone(),
-        acceleration: zero,
-        density: vec![setup.params.rest_density; ball.len()],
-        pressure: vec![0.0; ball.len()],
-        energy: vec![0.0; ball.len()],
-        subparticles: Default::default(),
-        position: ball,
-    });
+    let still = vec![Vec3::ZERO; ball.len()];
+    fluid.extend(&FluidParticles::at_rest(
+        ball,
+        still,
+        setup.params.rest_density,
+    ));
     let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
     for x in &mut fluid.position {
         *x += (Vec3::new(rng.random(), rng.random(), rng.random()) - 0.5) * (0.1 * dp);
