@@ -60,9 +60,9 @@ pub(super) struct MeshBuffers {
     tile_totals: DeviceBuffer<u32>,
     vertex_tiles: DeviceBuffer<u32>,
     triangle_tiles: DeviceBuffer<u32>,
-    vertices: DeviceBuffer<f32>,
-    normals: DeviceBuffer<f32>,
-    triangles: DeviceBuffer<u32>,
+    vertices: DeviceBuffer<[f32; 3]>,
+    normals: DeviceBuffer<[f32; 3]>,
+    triangles: DeviceBuffer<[u32; 3]>,
 }
 
 impl MeshBuffers {
@@ -178,11 +178,11 @@ impl CudaBackend {
         let vertex_count = self.download_range(&b.vertex_tiles, tiles..tiles + 1)?[0] as usize;
         let triangle_count = self.download_range(&b.triangle_tiles, tiles..tiles + 1)?[0] as usize;
         self.sync()?;
-        grow(&mut b.vertices, 3 * vertex_count)?;
-        grow(&mut b.normals, 3 * vertex_count)?;
-        grow(&mut b.triangles, 3 * triangle_count)?;
+        grow(&mut b.vertices, vertex_count)?;
+        grow(&mut b.normals, vertex_count)?;
+        grow(&mut b.triangles, triangle_count)?;
         // SAFETY: match `emit_vertices` and `emit_triangles` of kernels-cuda/mesh.cu over the
-        // nodes; the outputs hold 3 words per vertex and per triangle of the scanned totals.
+        // nodes; the outputs hold the scanned totals of vertices and triangles.
         unsafe {
             self.launch(
                 k.vertices,
@@ -211,18 +211,16 @@ impl CudaBackend {
                 ],
             )?;
         }
-        let vertices = self.download(&b.vertices, 3 * vertex_count)?;
-        let normals = self.download(&b.normals, 3 * vertex_count)?;
-        let triangles = self.download(&b.triangles, 3 * triangle_count)?;
+        let vertices = self.download(&b.vertices, vertex_count)?;
+        let normals = self.download(&b.normals, vertex_count)?;
+        let triangles = self.download(&b.triangles, triangle_count)?;
         self.sync()?;
-        let vec3s = |v: &[f32]| -> Vec<Vec3> { v.chunks_exact(3).map(Vec3::from_slice).collect() };
+        let vec3s =
+            |v: Vec<[f32; 3]>| -> Vec<Vec3> { v.into_iter().map(Vec3::from_array).collect() };
         Ok(Mesh {
-            vertices: vec3s(&vertices),
-            normals: vec3s(&normals),
-            triangles: triangles
-                .chunks_exact(3)
-                .map(|t| [t[0], t[1], t[2]])
-                .collect(),
+            vertices: vec3s(vertices),
+            normals: vec3s(normals),
+            triangles,
         })
     }
 
