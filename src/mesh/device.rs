@@ -59,17 +59,29 @@ const _: () = assert!(std::mem::size_of::<SurfaceParams>() == SURFACE_PARAMS_SIZ
 impl SurfaceParams {
     /// The kernels' parameters for `spec` over particles whose finite positions lie in
     /// `[lowest, highest]`: the node grid of [`FieldGrid::covering`] the splats' reach, or
-    /// `None` when it has no cell (no particle, or all beyond the walls).
-    pub fn of(spec: &SurfaceSpec, lowest: Vec3, highest: Vec3) -> Option<Self> {
+    /// `None` when it has no cell (no particle, or all beyond the walls). Fails for a grid of
+    /// more nodes than the kernels' u32 indices count.
+    pub fn of(spec: &SurfaceSpec, lowest: Vec3, highest: Vec3) -> anyhow::Result<Option<Self>> {
         let FieldGrid { cell, walls } = spec.grid;
-        let (origin, dims) = spec
+        let Some((origin, dims)) = spec
             .grid
-            .covering(lowest - spec.support, highest + spec.support)?;
+            .covering(lowest - spec.support, highest + spec.support)
+        else {
+            return Ok(None);
+        };
+        let nodes = dims
+            .iter()
+            .try_fold(1u32, |n, &d| n.checked_mul(u32::try_from(d).ok()?));
+        let Some(nodes) = nodes.filter(|&n| n < u32::MAX) else {
+            anyhow::bail!(
+                "the surface grid of {dims:?} nodes is too large for the GPU kernels; use a coarser --mesh-cell"
+            );
+        };
         let dims = dims.map(|n| n as u32);
         let (wall_min, wall_max) = walls.map_or((Vec3::ZERO, Vec3::ZERO), |w| (w.min, w.max));
-        Some(Self {
+        Ok(Some(Self {
             origin: origin.extend(0.0).to_array(),
-            dims: [dims[0], dims[1], dims[2], dims[0] * dims[1] * dims[2]],
+            dims: [dims[0], dims[1], dims[2], nodes],
             wall_min: wall_min.extend(0.0).to_array(),
             wall_max: wall_max.extend(0.0).to_array(),
             cell,
@@ -78,7 +90,7 @@ impl SurfaceParams {
             iso: spec.iso,
             walls: u32::from(walls.is_some()),
             pad: [0; 3],
-        })
+        }))
     }
 
     /// Number of nodes.
@@ -182,6 +194,40 @@ mod tests {
         // Corner 6 is the cell's highest node; edge 10 leaves node (1, 1, 0) along z.
         assert_eq!(t[TABLE_CORNERS + 6], 0b111);
         assert_eq!(t[TABLE_EDGES + 10], 0b10_011);
+    }
+
+    /// The grid covers the splats' reach, a support beyond the particle bounds, on the lattice
+    /// of the cell; none for no particles; an error beyond u32 node indices.
+    #[test]
+    fn surface_params_cover_the_reach_of_the_particles() {
+        let spec = SurfaceSpec {
+            support: 0.04,
+            volume: 8e-6,
+            grid: FieldGrid {
+                cell: 0.01,
+                walls: None,
+            },
+            iso: 0.5,
+        };
+        let (lo, hi) = (Vec3::splat(0.0025), Vec3::splat(0.0975));
+        let p = SurfaceParams::of(&spec, lo, hi).unwrap().unwrap();
+        assert_eq!(p.dims, [19, 19, 19, 19 * 19 * 19]);
+        assert!(
+            (Vec3::from_slice(&p.origin[..3]) + 0.04)
+                .abs()
+                .max_element()
+                < 1e-6
+        );
+        assert_eq!((p.walls, p.support, p.weight, p.iso), (0, 0.04, 8e-6, 0.5));
+        assert_eq!(SurfaceParams::of(&spec, hi + 1.0, lo).unwrap(), None);
+        let fine = SurfaceSpec {
+            grid: FieldGrid {
+                cell: 1e-4,
+                walls: None,
+            },
+            ..spec
+        };
+        assert!(SurfaceParams::of(&fine, lo, hi).is_err());
     }
 
     #[test]

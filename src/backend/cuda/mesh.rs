@@ -122,7 +122,7 @@ impl CudaBackend {
         let Some((lowest, highest)) = decode_bounds(bounds.try_into().expect("six words")) else {
             return Ok(Mesh::default());
         };
-        let Some(surface) = SurfaceParams::of(spec, lowest, highest) else {
+        let Some(surface) = SurfaceParams::of(spec, lowest, highest)? else {
             return Ok(Mesh::default());
         };
         let nodes = surface.nodes() as usize;

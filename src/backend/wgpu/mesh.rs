@@ -52,7 +52,7 @@ impl MeshShader {
         let Some((lowest, highest)) = self.bounds(gpu, s, n_fluid)? else {
             return Ok(Mesh::default());
         };
-        let Some(surface) = SurfaceParams::of(spec, lowest, highest) else {
+        let Some(surface) = SurfaceParams::of(spec, lowest, highest)? else {
             return Ok(Mesh::default());
         };
         let nodes = surface.nodes();
