@@ -10,6 +10,7 @@ use wavesph::particles::FluidParticles;
 use wavesph::scene::{Scene, Turbulence};
 use wavesph::setup;
 use wavesph::sim::Simulation;
+use wavesph::turbulence::force::TurbulenceModel;
 use wavesph::turbulence::grid_reference::{pearson, VelocityGrid};
 use wavesph::turbulence::vorticity;
 
@@ -129,6 +130,7 @@ fn small(turbulence: Option<Turbulence>) -> Scene {
 fn turbulent(amplitude: f32, seed: u32) -> Option<Turbulence> {
     Some(Turbulence {
         amplitude,
+        model: TurbulenceModel::Paper,
         tile_size: 16,
         seed,
         ..Default::default()
@@ -143,10 +145,11 @@ fn run(scene: Scene, steps: usize) -> Simulation<CpuBackend> {
     sim
 }
 
-/// Everything but the wavelet energy.
+/// Everything but the wavelet energy and the synthesised velocity.
 fn without_energy(f: &FluidParticles) -> FluidParticles {
     FluidParticles {
         energy: Vec::new(),
+        turbulence: Vec::new(),
         ..f.clone()
     }
 }
@@ -273,4 +276,52 @@ fn spectrum_writes_both_slices_and_prints_the_agreement() {
         (particles.width(), particles.height())
     );
     assert!(grid.width() >= 256);
+}
+
+fn synthesis(amplitude: f32) -> Option<Turbulence> {
+    Some(Turbulence {
+        amplitude,
+        model: TurbulenceModel::Synthesis,
+        tile_size: 16,
+        seed: 3,
+        ..Default::default()
+    })
+}
+
+/// The particles' motion u + d: the SPH velocity and the synthesised velocity beside it.
+fn motion(f: &FluidParticles) -> FluidParticles {
+    FluidParticles {
+        velocity: f
+            .velocity
+            .iter()
+            .zip(&f.turbulence)
+            .map(|(&u, &d)| u + d)
+            .collect(),
+        ..f.clone()
+    }
+}
+
+/// The synthesis model adds small-scale motion without the paper's runaway: where Eq. 9
+/// taken literally at A = 0.5 s/m blows up within 240 steps, the synthesis at A = 0.5 runs
+/// them, and the particles' motion u + d turns faster than plain SPH's: mean |omega| 8.14 1/s
+/// against 5.92 (the test asks for 20% more). A particle without wavelet energy is given no
+/// synthesised velocity.
+#[test]
+fn the_synthesis_adds_vorticity_where_the_paper_force_runs_away() {
+    let steps = 240;
+    let mut paper = Simulation::new(CpuBackend, small(turbulent(0.5, 3))).unwrap();
+    let blown = (0..steps).find_map(|_| paper.step().err());
+    assert!(blown.is_some(), "the literal Eq. 9 ran {steps} steps");
+    let plain = run(small(None), steps);
+    let synthesised = run(small(synthesis(0.5)), steps).fluid().unwrap();
+    let p = *plain.params();
+    let mean = |f: &FluidParticles| vorticity::mean_magnitude(&vorticity::vorticity(f, &p));
+    let (turbulent, still) = (mean(&motion(&synthesised)), mean(&plain.fluid().unwrap()));
+    println!(
+        "mean |omega| of u + d: {turbulent:.4} 1/s with the synthesis, {still:.4} 1/s without"
+    );
+    assert!(turbulent > 1.2 * still, "{turbulent} vs {still}");
+    for (e, d) in synthesised.energy.iter().zip(&synthesised.turbulence) {
+        assert!(*e > 0.0 || *d == Vec3::ZERO);
+    }
 }

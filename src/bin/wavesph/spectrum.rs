@@ -28,7 +28,8 @@ pub struct SpectrumArgs {
     /// Run until this simulated time (s) instead of a number of steps.
     #[arg(long)]
     time: Option<f64>,
-    /// The turbulence amplitude A (s/m) in place of the scene's; 0 runs plain SPH.
+    /// The turbulence amplitude A in place of the scene's (a pure number, or s/m for model =
+    /// "paper"); 0 runs plain SPH.
     #[arg(long)]
     amplitude: Option<f32>,
     /// Node spacing of the background grid, in particle spacings.
@@ -119,6 +120,16 @@ pub fn spectrum(args: SpectrumArgs, out: &mut dyn Write) -> anyhow::Result<()> {
             .filter_map(|(i, g)| g.map(|g| (i, g))),
     );
     let omega = vorticity::vorticity(&fluid, params);
+    let moving = wavesph::particles::FluidParticles {
+        velocity: fluid
+            .velocity
+            .iter()
+            .zip(&fluid.turbulence)
+            .map(|(&u, &d)| u + d)
+            .collect(),
+        ..fluid.clone()
+    };
+    let omega_moving = vorticity::vorticity(&moving, params);
 
     let lat = grid.lattice;
     let k = lat.dims[2] / 2;
@@ -149,11 +160,12 @@ pub fn spectrum(args: SpectrumArgs, out: &mut dyn Write) -> anyhow::Result<()> {
 
     writeln!(
         out,
-        "scene: {file}, {} fluid particles after {} steps (t = {:.4} s), turbulence amplitude {} s/m",
+        "scene: {file}, {} fluid particles after {} steps (t = {:.4} s), turbulence amplitude {} ({:?} model)",
         fluid.len(),
         sim.steps(),
         sim.time(),
-        t.amplitude
+        t.amplitude,
+        t.model()
     )?;
     writeln!(
         out,
@@ -189,8 +201,9 @@ pub fn spectrum(args: SpectrumArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     )?;
     writeln!(
         out,
-        "mean vorticity |omega|: {:.4e} 1/s",
-        vorticity::mean_magnitude(&omega)
+        "mean vorticity |omega|: {:.4e} 1/s of the SPH velocity u, {:.4e} 1/s of the particles' motion u + d",
+        vorticity::mean_magnitude(&omega),
+        vorticity::mean_magnitude(&omega_moving)
     )?;
     writeln!(
         out,
