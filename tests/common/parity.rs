@@ -418,7 +418,8 @@ pub fn surface_on<B: Backend>(b: &B, state: &Flowing, spec: &SurfaceSpec) -> Mes
 /// The liquid surface of [`block_and_ball`] against the walls of the box (open along them)
 /// and without walls (closed): the CPU's triangle count within [`TRIANGLE_TOL`], its enclosed
 /// volume within [`VOLUME_TOL`], closed and consistently oriented where the CPU's is, every
-/// index a vertex, unit normals.
+/// index a vertex, unit normals; where no node fell on the other side of the level (the same
+/// triangles), the same vertices and normals up to rounding.
 pub fn surface_matches_cpu<B: Backend>(b: &B) {
     let (state, dp) = block_and_ball();
     let walled = SurfaceSpec::for_run(&state.params, DEFAULT_CELL * dp, DEFAULT_ISO);
@@ -457,5 +458,19 @@ pub fn surface_matches_cpu<B: Backend>(b: &B) {
         let n = dev.vertices.len() as u32;
         assert!(dev.triangles.iter().flatten().all(|&i| i < n));
         assert!(dev.normals.iter().all(|v| (v.length() - 1.0).abs() < 1e-4));
+        if dev.triangles == cpu.triangles {
+            let apart = |a: &[Vec3], b: &[Vec3]| {
+                a.iter()
+                    .zip(b)
+                    .map(|(x, y)| (*x - *y).length())
+                    .fold(0.0, f32::max)
+            };
+            let (dx, dn) = (
+                apart(&cpu.vertices, &dev.vertices),
+                apart(&cpu.normals, &dev.normals),
+            );
+            println!("same triangles; vertices within {dx:e} m, normals within {dn:e}");
+            assert!(dx < 0.01 * spec.grid.cell && dn < 0.01, "{dx} m, {dn}");
+        }
     }
 }
