@@ -45,3 +45,8 @@ fn turbulence_force() {
 fn turbulence_synthesis() {
     parity::turbulence_synthesis_matches_cpu(&CpuBackend);
 }
+
+#[test]
+fn surface() {
+    parity::surface_matches_cpu(&CpuBackend);
+}
