@@ -3,7 +3,8 @@
 // the CPU backend is the reference they are tested against (tests/parity_wgpu.rs).
 
 // The fields of src/params.rs in the same order; both sides are 128 bytes, and tests/wgsl.rs
-// checks naga's layout of this struct against Rust's, member by member.
+// checks naga's layout of this struct (and of TurbulenceParams) against Rust's, member by
+// member.
 struct SimParams {
     grid_origin: vec4<f32>,
     grid_dims: vec4<u32>,
@@ -21,6 +22,23 @@ struct SimParams {
     n_fluid: u32,
     n_boundary: u32,
     pad: vec2<u32>,
+}
+
+// `TurbulenceParams` of src/params.rs, 48 bytes on both sides (checked by tests/wgsl.rs too);
+// its [u32; 3] padding as three scalars, since a uniform's arrays need a 16-byte stride.
+struct TurbulenceParams {
+    amplitude: f32,
+    scale: f32,
+    norm: f32,
+    base_cell: f32,
+    i_min: i32,
+    i_max: i32,
+    tile_size: u32,
+    seed: u32,
+    model: u32,
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
 }
 
 @group(0) @binding(0) var<uniform> params: SimParams;

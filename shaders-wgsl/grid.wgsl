@@ -30,7 +30,9 @@ struct ParticleSet {
 @group(0) @binding(9) var<storage, read_write> order: array<u32>;
 // The fields to reorder, moved as raw bits so that the sort copies them exactly: three vec4
 // fields and two scalar fields per set (fluid: position, velocity, acceleration, density,
-// pressure; boundary: position, velocity, local offset, psi, body).
+// pressure; boundary: position, velocity, local offset, psi, body), and for the fluid one
+// more of each (synthesised velocity, wavelet energy), moved by `reorder_extra` so that no
+// kernel binds more storage buffers than the SPH forces.
 @group(0) @binding(10) var<storage, read> src_v0: array<vec4<u32>>;
 @group(0) @binding(11) var<storage, read> src_v1: array<vec4<u32>>;
 @group(0) @binding(12) var<storage, read> src_v2: array<vec4<u32>>;
@@ -41,6 +43,10 @@ struct ParticleSet {
 @group(0) @binding(17) var<storage, read_write> dst_v2: array<vec4<u32>>;
 @group(0) @binding(18) var<storage, read_write> dst_s0: array<u32>;
 @group(0) @binding(19) var<storage, read_write> dst_s1: array<u32>;
+@group(0) @binding(20) var<storage, read> src_v3: array<vec4<u32>>;
+@group(0) @binding(21) var<storage, read> src_s2: array<u32>;
+@group(0) @binding(22) var<storage, read_write> dst_v3: array<vec4<u32>>;
+@group(0) @binding(23) var<storage, read_write> dst_s2: array<u32>;
 
 const SCAN_WG: u32 = 256u;
 const SCAN_PER_THREAD: u32 = 4u;
@@ -151,4 +157,20 @@ fn reorder(
     dst_v2[k] = src_v2[i];
     dst_s0[k] = src_s0[i];
     dst_s1[k] = src_s1[i];
+}
+
+// dst[k] = src[order[k]] for the fluid's fourth vec4 and third scalar field.
+@compute @workgroup_size(PARTICLE_WG)
+fn reorder_extra(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let k = linear_index(wid, nwg, lid, PARTICLE_WG);
+    if k >= particle_set.n {
+        return;
+    }
+    let i = order[k];
+    dst_v3[k] = src_v3[i];
+    dst_s2[k] = src_s2[i];
 }

@@ -5,6 +5,7 @@ mod common;
 
 use common::parity;
 use wavesph::backend::cpu::CpuBackend;
+use wavesph::params::TurbulenceModel;
 
 #[test]
 fn sort() {
@@ -37,6 +38,21 @@ fn wavelet_energy() {
 }
 
 #[test]
-fn turbulence_force() {
-    parity::turbulence_force_matches_cpu(&CpuBackend);
+fn turbulence_force_paper() {
+    parity::turbulence_force_matches_cpu(&CpuBackend, TurbulenceModel::Paper);
+}
+
+#[test]
+fn turbulence_force_synthesis() {
+    parity::turbulence_force_matches_cpu(&CpuBackend, TurbulenceModel::Synthesis);
+}
+
+#[test]
+fn turbulent_run_paper() {
+    parity::turbulent_run_matches_cpu(CpuBackend, TurbulenceModel::Paper);
+}
+
+#[test]
+fn turbulent_run_synthesis() {
+    parity::turbulent_run_matches_cpu(CpuBackend, TurbulenceModel::Synthesis);
 }

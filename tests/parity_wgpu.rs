@@ -12,7 +12,7 @@ use rand::{Rng, SeedableRng};
 use wavesph::backend::cpu::CpuBackend;
 use wavesph::backend::wgpu::{NoAdapter, WgpuBackend};
 use wavesph::backend::{Backend, Extremes};
-use wavesph::params::SimParams;
+use wavesph::params::{SimParams, TurbulenceModel};
 use wavesph::particles::{BoundaryParticles, FluidParticles};
 use wavesph::sph::grid::GridSpec;
 
@@ -69,6 +69,41 @@ fn kick_drift() {
 fn run() {
     if let Some(b) = backend() {
         parity::run_matches_cpu(b);
+    }
+}
+
+#[test]
+fn wavelet_energy() {
+    if let Some(b) = backend() {
+        parity::wavelet_energy_matches_cpu(&b);
+    }
+}
+
+#[test]
+fn turbulence_force_paper() {
+    if let Some(b) = backend() {
+        parity::turbulence_force_matches_cpu(&b, TurbulenceModel::Paper);
+    }
+}
+
+#[test]
+fn turbulence_force_synthesis() {
+    if let Some(b) = backend() {
+        parity::turbulence_force_matches_cpu(&b, TurbulenceModel::Synthesis);
+    }
+}
+
+#[test]
+fn turbulent_run_paper() {
+    if let Some(b) = backend() {
+        parity::turbulent_run_matches_cpu(b, TurbulenceModel::Paper);
+    }
+}
+
+#[test]
+fn turbulent_run_synthesis() {
+    if let Some(b) = backend() {
+        parity::turbulent_run_matches_cpu(b, TurbulenceModel::Synthesis);
     }
 }
 
@@ -152,8 +187,8 @@ fn tagged_fluid(n: usize) -> FluidParticles {
         acceleration: position.iter().map(|&x| -x).collect(),
         density: (0..n).map(|i| i as f32).collect(),
         pressure: (0..n).map(|i| 0.5 * i as f32).collect(),
-        energy: vec![0.0; n],
-        turbulence: vec![glam::Vec3::ZERO; n],
+        energy: (0..n).map(|i| 0.25 * i as f32).collect(),
+        turbulence: position.iter().map(|&x| x - Vec3::ONE).collect(),
         subparticles: Default::default(),
         position,
     }
@@ -211,6 +246,8 @@ fn sort_on_a_large_grid() {
         assert_eq!(f.velocity[k], fluid.velocity[i]);
         assert_eq!(f.acceleration[k], fluid.acceleration[i]);
         assert_eq!(f.pressure[k], fluid.pressure[i]);
+        assert_eq!(f.energy[k], fluid.energy[i]);
+        assert_eq!(f.turbulence[k], fluid.turbulence[i]);
     }
     assert_eq!(f.len(), fluid.len());
     assert_eq!(bd.len(), boundary.len());

@@ -1,11 +1,11 @@
 //! Every WGSL file validated by naga, as the wgpu backend loads it (`common.wgsl` in front of
-//! each stage family), and the layout of the shaders' `SimParams` checked against Rust's. No
-//! GPU needed.
+//! each stage family), and the layouts of the shaders' `SimParams` and `TurbulenceParams`
+//! checked against Rust's. No GPU needed.
 #![cfg(feature = "wgpu")]
 
 use std::mem::offset_of;
 use std::path::PathBuf;
-use wavesph::params::{SimParams, SIM_PARAMS_SIZE};
+use wavesph::params::{SimParams, TurbulenceParams, SIM_PARAMS_SIZE, TURBULENCE_PARAMS_SIZE};
 use wgpu::naga;
 
 fn shader_dir() -> PathBuf {
@@ -48,23 +48,37 @@ fn every_shader_validates() {
     }
 }
 
-#[test]
-fn sim_params_layout_matches_rust() {
+/// The members (name, offset) and size of the struct `name` that `common.wgsl` declares, as
+/// naga lays it out.
+fn wgsl_layout(name: &str) -> (Vec<(String, usize)>, usize) {
     let module = validate("common.wgsl", &common());
-    let layout = module
+    let (members, size) = module
         .types
         .iter()
         .find_map(|(_, ty)| match (&ty.name, &ty.inner) {
-            (Some(name), naga::TypeInner::Struct { members, span }) if name == "SimParams" => {
+            (Some(n), naga::TypeInner::Struct { members, span }) if n == name => {
                 Some((members.clone(), *span))
             }
             _ => None,
         })
-        .expect("common.wgsl declares struct SimParams");
-    let (members, size) = layout;
-    assert_eq!(size as usize, SIM_PARAMS_SIZE);
-    assert_eq!(size as usize, std::mem::size_of::<SimParams>());
-    let rust = [
+        .unwrap_or_else(|| panic!("common.wgsl declares no struct {name}"));
+    let members = members
+        .iter()
+        .map(|m| (m.name.clone().unwrap(), m.offset as usize))
+        .collect();
+    (members, size as usize)
+}
+
+fn named(members: &[(&str, usize)]) -> Vec<(String, usize)> {
+    members.iter().map(|&(n, o)| (n.to_string(), o)).collect()
+}
+
+#[test]
+fn sim_params_layout_matches_rust() {
+    let (wgsl, size) = wgsl_layout("SimParams");
+    assert_eq!(size, SIM_PARAMS_SIZE);
+    assert_eq!(size, std::mem::size_of::<SimParams>());
+    let rust = named(&[
         ("grid_origin", offset_of!(SimParams, grid_origin)),
         ("grid_dims", offset_of!(SimParams, grid_dims)),
         ("gravity", offset_of!(SimParams, gravity)),
@@ -84,11 +98,34 @@ fn sim_params_layout_matches_rust() {
         ("n_fluid", offset_of!(SimParams, n_fluid)),
         ("n_boundary", offset_of!(SimParams, n_boundary)),
         ("pad", offset_of!(SimParams, pad)),
-    ];
-    let wgsl: Vec<(String, usize)> = members
-        .iter()
-        .map(|m| (m.name.clone().unwrap(), m.offset as usize))
-        .collect();
-    let rust: Vec<(String, usize)> = rust.iter().map(|&(n, o)| (n.to_string(), o)).collect();
+    ]);
     assert_eq!(wgsl, rust, "SimParams members (name, offset): WGSL vs Rust");
+}
+
+/// WGSL spells the [u32; 3] padding as three scalars `pad0..pad2` (arrays in a uniform need
+/// a 16-byte stride).
+#[test]
+fn turbulence_params_layout_matches_rust() {
+    let (wgsl, size) = wgsl_layout("TurbulenceParams");
+    assert_eq!(size, TURBULENCE_PARAMS_SIZE);
+    assert_eq!(size, std::mem::size_of::<TurbulenceParams>());
+    let pad = offset_of!(TurbulenceParams, pad);
+    let rust = named(&[
+        ("amplitude", offset_of!(TurbulenceParams, amplitude)),
+        ("scale", offset_of!(TurbulenceParams, scale)),
+        ("norm", offset_of!(TurbulenceParams, norm)),
+        ("base_cell", offset_of!(TurbulenceParams, base_cell)),
+        ("i_min", offset_of!(TurbulenceParams, i_min)),
+        ("i_max", offset_of!(TurbulenceParams, i_max)),
+        ("tile_size", offset_of!(TurbulenceParams, tile_size)),
+        ("seed", offset_of!(TurbulenceParams, seed)),
+        ("model", offset_of!(TurbulenceParams, model)),
+        ("pad0", pad),
+        ("pad1", pad + 4),
+        ("pad2", pad + 8),
+    ]);
+    assert_eq!(
+        wgsl, rust,
+        "TurbulenceParams members (name, offset): WGSL vs Rust"
+    );
 }

@@ -8,7 +8,7 @@
 use glam::Vec3;
 use wavesph::backend::cpu::CpuBackend;
 use wavesph::backend::Backend;
-use wavesph::params::{SimParams, TurbulenceParams};
+use wavesph::params::{SimParams, TurbulenceModel, TurbulenceParams};
 use wavesph::particles::{BoundaryParticles, FluidParticles};
 use wavesph::scene::Scene;
 use wavesph::sim::Simulation;
@@ -24,6 +24,8 @@ pub const RUN_TOL: f64 = 0.01;
 /// Tolerance for wavelet energies, relative to the largest of the state (a ratio of two sums
 /// of ~30 terms, squared).
 pub const ENERGY_TOL: f32 = 1e-4;
+/// Tolerance for synthesised velocities d_i, relative to the largest of the state.
+pub const SYNTHESIS_TOL: f32 = 1e-4;
 
 /// A small dam break with a moving ball: a few thousand particles, fast enough for lavapipe.
 pub fn small_scene() -> Scene {
@@ -65,9 +67,40 @@ pub struct Flowing {
     pub capacity: usize,
 }
 
+/// The small scene with the suite's `[turbulence]` table in `model`: the default scale, a
+/// 16-cell tile, seed 5 and an amplitude of 0.5 (s/m in the paper's model, a pure number in
+/// the synthesis model).
+pub fn turbulent_scene(model: TurbulenceModel) -> Scene {
+    let mut scene = small_scene();
+    scene.turbulence = Some(wavesph::scene::Turbulence {
+        amplitude: 0.5,
+        tile_size: 16,
+        seed: 5,
+        model,
+        ..Default::default()
+    });
+    scene.validate("parity.toml").unwrap();
+    scene
+}
+
+/// The turbulence of [`turbulent_scene`].
+pub fn turbulence(model: TurbulenceModel) -> TurbulenceParams {
+    TurbulenceParams::from_scene(&turbulent_scene(model)).unwrap()
+}
+
 /// The small scene after `steps` CPU steps.
 pub fn flowing(steps: usize) -> Flowing {
-    let mut sim = Simulation::new(CpuBackend, small_scene()).unwrap();
+    flowing_from(small_scene(), steps)
+}
+
+/// The small scene with synthesis turbulence after `steps` CPU steps: its particles carry
+/// wavelet energies and synthesised velocities d_i.
+pub fn flowing_turbulent(steps: usize) -> Flowing {
+    flowing_from(turbulent_scene(TurbulenceModel::Synthesis), steps)
+}
+
+fn flowing_from(scene: Scene, steps: usize) -> Flowing {
+    let mut sim = Simulation::new(CpuBackend, scene).unwrap();
     for _ in 0..steps {
         sim.step().unwrap();
     }
@@ -90,36 +123,25 @@ pub enum Step {
     Forces,
     /// Wavelet energy (Eq. 4-6) with [`turbulence`].
     WaveletEnergy,
-    /// Turbulence force (Eq. 8-9) with [`turbulence`] and a step of 1e-4 s.
-    TurbulenceForce,
-}
-
-/// The turbulence the suite runs: the default scale, a 16-cell tile, seed 5 and an amplitude
-/// of 0.5 s/m.
-pub fn turbulence() -> TurbulenceParams {
-    let mut scene = small_scene();
-    scene.turbulence = Some(wavesph::scene::Turbulence {
-        amplitude: 0.5,
-        tile_size: 16,
-        seed: 5,
-        ..Default::default()
-    });
-    scene.validate("parity.toml").unwrap();
-    TurbulenceParams::from_scene(&scene).unwrap()
+    /// Turbulence force (Eq. 8-9) with [`turbulence`] of the model and a step of 1e-4 s.
+    TurbulenceForce(TurbulenceModel),
 }
 
 /// Uploads the flowing state to `b` and applies `steps` in order.
 fn state_after<B: Backend>(b: &B, state: &Flowing, steps: &[Step]) -> B::State {
     let p = &state.params;
-    let t = turbulence();
     let mut s = b
         .create(p, &state.fluid, &state.boundary, state.capacity)
         .unwrap();
-    if steps.contains(&Step::TurbulenceForce) {
+    if steps
+        .iter()
+        .any(|st| matches!(st, Step::TurbulenceForce(_)))
+    {
+        let t = turbulence(TurbulenceModel::default());
         let noise = WaveletNoise::new(t.tile_size as usize, t.seed as u64);
         b.set_noise(&mut s, noise.tile(), t.tile_size).unwrap();
     }
-    for st in steps {
+    for &st in steps {
         match st {
             Step::Sort => b.sort_fluid(&mut s, p).unwrap(),
             Step::Density => b.density(&mut s, p).unwrap(),
@@ -127,8 +149,13 @@ fn state_after<B: Backend>(b: &B, state: &Flowing, steps: &[Step]) -> B::State {
                 b.boundary_pressure(&mut s, p).unwrap();
                 b.forces(&mut s, p).unwrap()
             }
-            Step::WaveletEnergy => b.wavelet_energy(&mut s, p, &t).unwrap(),
-            Step::TurbulenceForce => b.turbulence_force(&mut s, p, &t, 1e-4).unwrap(),
+            Step::WaveletEnergy => {
+                let t = turbulence(TurbulenceModel::default());
+                b.wavelet_energy(&mut s, p, &t).unwrap()
+            }
+            Step::TurbulenceForce(model) => b
+                .turbulence_force(&mut s, p, &turbulence(model), 1e-4)
+                .unwrap(),
         }
     }
     s
@@ -260,42 +287,57 @@ pub fn kick_drift_matches_cpu<B: Backend>(b: &B) {
     assert!(worst < 1e-6, "positions differ by {worst} m");
 }
 
-/// Wavelet energies of every particle within [`ENERGY_TOL`] of the largest.
+/// The largest length of `v`.
+fn largest(v: &[Vec3]) -> f32 {
+    v.iter().map(|x| x.length()).fold(0.0, f32::max)
+}
+
+/// Wavelet energies of every particle within [`ENERGY_TOL`] of the largest, from a state whose
+/// particles carry synthesised velocities, which the transform must leave out (u - d).
 pub fn wavelet_energy_matches_cpu<B: Backend>(b: &B) {
-    let state = flowing(40);
+    let state = flowing_turbulent(40);
+    assert!(
+        largest(&state.fluid.turbulence) > 0.0,
+        "the flowing state carries synthesised velocities"
+    );
     let steps = [Step::Sort, Step::Density, Step::Forces, Step::WaveletEnergy];
     let cpu = after(&CpuBackend, &state, &steps);
     let dev = after(b, &state, &steps);
     let scale = cpu.energy.iter().cloned().fold(0.0, f32::max);
     assert!(scale > 0.0, "the flowing state has wavelet energy");
+    let mut worst = 0.0f32;
     for (i, j) in by_position(&cpu).into_iter().zip(by_position(&dev)) {
+        let d = (cpu.energy[i] - dev.energy[j]).abs();
+        worst = worst.max(d / scale);
         assert!(
-            (cpu.energy[i] - dev.energy[j]).abs() <= ENERGY_TOL * scale,
+            d <= ENERGY_TOL * scale,
             "energy {} vs {} (scale {scale})",
             cpu.energy[i],
             dev.energy[j]
         );
     }
+    println!(
+        "{}: wavelet energy within {worst:e} of the largest",
+        b.name()
+    );
 }
 
-/// Accelerations with the turbulence force added within [`FORCE_TOL`] of the largest.
-pub fn turbulence_force_matches_cpu<B: Backend>(b: &B) {
-    let state = flowing(40);
+/// Accelerations with the turbulence force of `model` added within [`FORCE_TOL`] of the
+/// largest, and the synthesised velocities d_i the particles then carry within
+/// [`SYNTHESIS_TOL`] of the largest (the paper's model leaves them as they were).
+pub fn turbulence_force_matches_cpu<B: Backend>(b: &B, model: TurbulenceModel) {
+    let state = flowing_turbulent(40);
     let steps = [
         Step::Sort,
         Step::Density,
         Step::Forces,
         Step::WaveletEnergy,
-        Step::TurbulenceForce,
+        Step::TurbulenceForce(model),
     ];
     let cpu = after(&CpuBackend, &state, &steps);
     let dev = after(b, &state, &steps);
     let plain = after(&CpuBackend, &state, &steps[..4]);
-    let scale = cpu
-        .acceleration
-        .iter()
-        .map(|a| a.length())
-        .fold(0.0, f32::max);
+    let scale = largest(&cpu.acceleration);
     let added = cpu
         .acceleration
         .iter()
@@ -306,15 +348,35 @@ pub fn turbulence_force_matches_cpu<B: Backend>(b: &B) {
         added > 10.0 * FORCE_TOL * scale,
         "the turbulence force adds {added} m/s^2 (scale {scale})"
     );
+    if model == TurbulenceModel::Paper {
+        assert_eq!(cpu.turbulence, plain.turbulence);
+    }
+    let d_scale = largest(&cpu.turbulence);
+    assert!(d_scale > 0.0, "the particles carry synthesised velocities");
+    let (mut worst_a, mut worst_d) = (0.0f32, 0.0f32);
     for (i, j) in by_position(&cpu).into_iter().zip(by_position(&dev)) {
-        let d = (cpu.acceleration[i] - dev.acceleration[j]).length();
+        let da = (cpu.acceleration[i] - dev.acceleration[j]).length();
+        let dd = (cpu.turbulence[i] - dev.turbulence[j]).length();
+        worst_a = worst_a.max(da / scale);
+        worst_d = worst_d.max(dd / d_scale);
         assert!(
-            d <= FORCE_TOL * scale,
+            da <= FORCE_TOL * scale,
             "acceleration {} vs {} (scale {scale})",
             cpu.acceleration[i],
             dev.acceleration[j]
         );
+        assert!(
+            dd <= SYNTHESIS_TOL * d_scale,
+            "synthesised velocity {} vs {} (scale {d_scale})",
+            cpu.turbulence[i],
+            dev.turbulence[j]
+        );
     }
+    println!(
+        "{} ({model:?}): accelerations within {worst_a:e} of the largest, synthesised \
+         velocities within {worst_d:e}",
+        b.name()
+    );
 }
 
 /// 50-step runs from the same scene agree in kinetic energy within [`RUN_TOL`].
@@ -333,6 +395,37 @@ pub fn run_matches_cpu<B: Backend>(b: B) {
     assert!(
         (kc - kd).abs() <= RUN_TOL * kc,
         "kinetic energy {kc} (cpu) vs {kd}"
+    );
+    assert_eq!(cpu.steps(), dev.steps());
+}
+
+/// 50-step runs of the scene with turbulence in `model` agree in kinetic energy and in mean
+/// wavelet energy within [`RUN_TOL`].
+pub fn turbulent_run_matches_cpu<B: Backend>(b: B, model: TurbulenceModel) {
+    let mut cpu = Simulation::new(CpuBackend, turbulent_scene(model)).unwrap();
+    let mut dev = Simulation::new(b, turbulent_scene(model)).unwrap();
+    for _ in 0..50 {
+        cpu.step().unwrap();
+        dev.step().unwrap();
+    }
+    let m = cpu.params().mass;
+    let (fc, fd) = (cpu.fluid().unwrap(), dev.fluid().unwrap());
+    let (kc, kd) = (fc.kinetic_energy(m), fd.kinetic_energy(m));
+    let mean =
+        |f: &FluidParticles| f.energy.iter().map(|&e| e as f64).sum::<f64>() / f.len() as f64;
+    let (ec, ed) = (mean(&fc), mean(&fd));
+    println!(
+        "{} ({model:?}): kinetic energy {kc} (cpu) vs {kd}, mean wavelet energy {ec} vs {ed}",
+        dev.backend().name()
+    );
+    assert!(ec > 0.0, "the run has wavelet energy");
+    assert!(
+        (kc - kd).abs() <= RUN_TOL * kc,
+        "kinetic energy {kc} (cpu) vs {kd}"
+    );
+    assert!(
+        (ec - ed).abs() <= RUN_TOL * ec,
+        "mean wavelet energy {ec} (cpu) vs {ed}"
     );
     assert_eq!(cpu.steps(), dev.steps());
 }

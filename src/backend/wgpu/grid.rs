@@ -7,11 +7,12 @@ use wgpu::Buffer;
 const SOURCE: &str = include_str!("../../../shaders-wgsl/grid.wgsl");
 
 /// The fields of one particle set in the order `reorder` moves them: three of vec4 and two
-/// of 4-byte scalars.
+/// of 4-byte scalars, and the pair `reorder_extra` moves (one of each), if the set has it.
 #[derive(Clone)]
 pub(super) struct Fields {
     pub vec4: [Buffer; 3],
     pub scalar: [Buffer; 2],
+    pub extra: Option<[Buffer; 2]>,
 }
 
 /// The pipelines of `grid.wgsl`.
@@ -21,6 +22,7 @@ pub(super) struct GridShader {
     add: Kernel,
     scatter: Kernel,
     reorder: Kernel,
+    reorder_extra: Kernel,
     /// Elements one `scan_blocks` workgroup scans.
     scan_block: u32,
 }
@@ -37,6 +39,7 @@ pub(super) struct CellSort {
     levels: Vec<(u32, Bound, Bound)>,
     scatter: Bound,
     reorder: Bound,
+    reorder_extra: Option<Bound>,
 }
 
 impl GridShader {
@@ -48,6 +51,7 @@ impl GridShader {
             add: m.kernel(gpu, "add_block_offsets")?,
             scatter: m.kernel(gpu, "scatter")?,
             reorder: m.kernel(gpu, "reorder")?,
+            reorder_extra: m.kernel(gpu, "reorder_extra")?,
             scan_block: m.constant("SCAN_BLOCK")?,
         })
     }
@@ -70,6 +74,12 @@ impl GridShader {
         let scratch = Fields {
             vec4: std::array::from_fn(|_| gpu.storage("sort scratch", 16 * n)),
             scalar: std::array::from_fn(|_| gpu.storage("sort scratch", 4 * n)),
+            extra: fields.extra.as_ref().map(|_| {
+                [
+                    gpu.storage("sort scratch", 16 * n),
+                    gpu.storage("sort scratch", 4 * n),
+                ]
+            }),
         };
         // Level 0 is the counts with one extra entry (the total); each next level holds the
         // totals of the blocks of the one before, down to a single block's total. The scan
@@ -94,6 +104,20 @@ impl GridShader {
             .collect::<anyhow::Result<_>>()?;
         let start = buffers[0].clone();
         let (f, s) = (&fields, &scratch);
+        let reorder_extra = match (&f.extra, &s.extra) {
+            (Some([fv, fs]), Some([sv, ss])) => Some(self.reorder_extra.bind(
+                gpu,
+                &[
+                    (1, &set),
+                    (9, &order),
+                    (20, fv),
+                    (21, fs),
+                    (22, sv),
+                    (23, ss),
+                ],
+            )?),
+            _ => None,
+        };
         Ok(CellSort {
             count: self.count.bind(
                 gpu,
@@ -127,6 +151,7 @@ impl GridShader {
                     (19, &s.scalar[1]),
                 ],
             )?,
+            reorder_extra,
             levels,
             set,
             start,
@@ -154,12 +179,19 @@ impl GridShader {
             }
             sort.scatter.threads(&mut pass, n);
             sort.reorder.threads(&mut pass, n);
+            if let Some(extra) = &sort.reorder_extra {
+                extra.threads(&mut pass, n);
+            }
         }
         for (src, dst) in sort.scratch.vec4.iter().zip(&sort.fields.vec4) {
             enc.copy_buffer_to_buffer(src, 0, dst, 0, 16 * n as u64);
         }
         for (src, dst) in sort.scratch.scalar.iter().zip(&sort.fields.scalar) {
             enc.copy_buffer_to_buffer(src, 0, dst, 0, 4 * n as u64);
+        }
+        if let (Some([sv, ss]), Some([fv, fs])) = (&sort.scratch.extra, &sort.fields.extra) {
+            enc.copy_buffer_to_buffer(sv, 0, fv, 0, 16 * n as u64);
+            enc.copy_buffer_to_buffer(ss, 0, fs, 0, 4 * n as u64);
         }
         gpu.submit(enc)?;
         Ok(())

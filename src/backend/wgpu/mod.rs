@@ -7,11 +7,13 @@
 //! | stage | dispatches |
 //! |---|---|
 //! | `kick_drift`, `move_bodies`, `density`, `boundary_pressure`, `forces` | 1 |
-//! | `sort_fluid`, `sort_boundary` | count, one block scan per level and one add-back per level but the coarsest, scatter, reorder: 4 below 1,024 cells, 6 below 1024^2, 8 beyond (with a buffer clear and five copies) |
+//! | `wavelet_energy`, `turbulence_force` | 1 |
+//! | `sort_boundary` | count, one block scan per level and one add-back per level but the coarsest, scatter, reorder: 4 below 1,024 cells, 6 below 1024^2, 8 beyond (with a buffer clear and five copies) |
+//! | `sort_fluid` | as `sort_boundary`, and a second reorder for the synthesised velocity and the wavelet energy (seven copies) |
 //! | `extremes` | 2, then a 16-byte copy back |
 //!
-//! A step of a grid of 1,024 to 1024^2 cells is thus 13 dispatches in 7 submissions, 20 in 9
-//! with moving bodies.
+//! A step of a grid of 1,024 to 1024^2 cells is thus 14 dispatches in 7 submissions, 21 in 9
+//! with moving bodies, and 2 dispatches in 2 submissions more with wavelet turbulence.
 //!
 //! Buffers and bind groups are made once per state, pipelines once per backend. Fields are
 //! structure-of-arrays; vec3 fields are stored as vec4 (WGSL's array stride of vec3 is 16).
@@ -22,11 +24,12 @@ mod device;
 mod grid;
 mod integrate;
 mod sph;
+mod turbulence;
 
 pub use device::{adapters, NoAdapter};
 
 use super::{Backend, Extremes};
-use crate::params::SimParams;
+use crate::params::{SimParams, TurbulenceParams};
 use crate::particles::{BoundaryParticles, FluidParticles};
 use anyhow::{bail, ensure};
 use device::Gpu;
@@ -34,6 +37,7 @@ use glam::Vec3;
 use grid::{CellSort, Fields, GridShader};
 use integrate::{IntegrateShader, IntegrateStages};
 use sph::{SphShader, SphStages};
+use turbulence::{TurbulenceShader, TurbulenceStages};
 use wgpu::Buffer;
 
 /// The wgpu backend: a device and the pipelines of every shader.
@@ -42,6 +46,7 @@ pub struct WgpuBackend {
     grid: GridShader,
     sph: SphShader,
     integrate: IntegrateShader,
+    turbulence: TurbulenceShader,
 }
 
 impl WgpuBackend {
@@ -64,6 +69,7 @@ impl WgpuBackend {
             grid: GridShader::new(&gpu)?,
             sph: SphShader::new(&gpu)?,
             integrate: IntegrateShader::new(&gpu)?,
+            turbulence: TurbulenceShader::new(&gpu)?,
             gpu,
         })
     }
@@ -76,6 +82,10 @@ struct FluidBuffers {
     acc: Buffer,
     density: Buffer,
     pressure: Buffer,
+    /// The wavelet energy e_i (Eq. 4).
+    energy: Buffer,
+    /// The synthesised velocity d_i of the synthesis model.
+    turbulence: Buffer,
 }
 
 /// Boundary fields.
@@ -91,6 +101,9 @@ struct BoundaryBuffers {
 /// Every buffer of a state.
 struct Buffers {
     params: Buffer,
+    turbulence_params: Buffer,
+    /// The turbulence force's dt (x).
+    turbulence_step: Buffer,
     leapfrog: Buffer,
     poses: Buffer,
     extremes: Buffer,
@@ -106,6 +119,7 @@ pub struct WgpuState {
     buffers: Buffers,
     sph: SphStages,
     integrate: IntegrateStages,
+    turbulence: TurbulenceStages,
     n_fluid: u32,
     n_boundary: u32,
     capacity: usize,
@@ -151,12 +165,20 @@ impl WgpuBackend {
             acc: g.storage("acc", 16 * n),
             density: g.storage("density", 4 * n),
             pressure: g.storage("pressure", 4 * n),
+            energy: g.storage("energy", 4 * n),
+            turbulence: g.storage("turbulence", 16 * n),
         };
         g.write(&b.pos, 0, bytemuck::cast_slice(&vec4s(&fluid.position)));
         g.write(&b.vel, 0, bytemuck::cast_slice(&vec4s(&fluid.velocity)));
         g.write(&b.acc, 0, bytemuck::cast_slice(&vec4s(&fluid.acceleration)));
         g.write(&b.density, 0, bytemuck::cast_slice(&fluid.density));
         g.write(&b.pressure, 0, bytemuck::cast_slice(&fluid.pressure));
+        g.write(&b.energy, 0, bytemuck::cast_slice(&fluid.energy));
+        g.write(
+            &b.turbulence,
+            0,
+            bytemuck::cast_slice(&vec4s(&fluid.turbulence)),
+        );
         b
     }
 
@@ -212,6 +234,7 @@ impl Backend for WgpuBackend {
             Fields {
                 vec4: [f.pos.clone(), f.vel.clone(), f.acc.clone()],
                 scalar: [f.density.clone(), f.pressure.clone()],
+                extra: Some([f.turbulence.clone(), f.energy.clone()]),
             },
             capacity,
             cells,
@@ -223,12 +246,18 @@ impl Backend for WgpuBackend {
             Fields {
                 vec4: [b.pos.clone(), b.vel.clone(), b.local.clone()],
                 scalar: [b.psi.clone(), b.body.clone()],
+                extra: None,
             },
             boundary.len(),
             cells,
         )?;
         let buffers = Buffers {
             params: params_buffer,
+            turbulence_params: g.uniform(
+                "turbulence params",
+                std::mem::size_of::<TurbulenceParams>() as u64,
+            ),
+            turbulence_step: g.uniform("turbulence step", 16),
             leapfrog: g.uniform("leapfrog", 16),
             poses: g.storage("poses", 32 * bodies as u64),
             extremes: g.storage("extremes", 16),
@@ -241,6 +270,7 @@ impl Backend for WgpuBackend {
         let mut s = WgpuState {
             sph: self.sph.bind(g, &buffers)?,
             integrate: self.integrate.bind(g, &buffers)?,
+            turbulence: self.turbulence.bind(g, &buffers)?,
             buffers,
             n_fluid: fluid.len() as u32,
             n_boundary: boundary.len() as u32,
@@ -263,6 +293,8 @@ impl Backend for WgpuBackend {
             (&f.acc, 16 * n),
             (&f.density, 4 * n),
             (&f.pressure, 4 * n),
+            (&f.energy, 4 * n),
+            (&f.turbulence, 16 * n),
         ];
         let bytes = g.download("download fluid", &sources)?;
         Ok(FluidParticles {
@@ -271,8 +303,8 @@ impl Backend for WgpuBackend {
             acceleration: vec3s(&bytes[2]),
             density: bytemuck::pod_collect_to_vec(&bytes[3]),
             pressure: bytemuck::pod_collect_to_vec(&bytes[4]),
-            energy: vec![0.0; n as usize],
-            turbulence: vec![glam::Vec3::ZERO; n as usize],
+            energy: bytemuck::pod_collect_to_vec(&bytes[5]),
+            turbulence: vec3s(&bytes[6]),
             subparticles: Default::default(),
         })
     }
@@ -319,6 +351,12 @@ impl Backend for WgpuBackend {
         g.write(&f.acc, v, bytemuck::cast_slice(&vec4s(&new.acceleration)));
         g.write(&f.density, x, bytemuck::cast_slice(&new.density));
         g.write(&f.pressure, x, bytemuck::cast_slice(&new.pressure));
+        g.write(&f.energy, x, bytemuck::cast_slice(&new.energy));
+        g.write(
+            &f.turbulence,
+            v,
+            bytemuck::cast_slice(&vec4s(&new.turbulence)),
+        );
         s.n_fluid += k as u32;
         Ok(())
     }
@@ -369,6 +407,48 @@ impl Backend for WgpuBackend {
     fn forces(&self, s: &mut WgpuState, params: &SimParams) -> anyhow::Result<()> {
         self.set_params(s, params)?;
         self.gpu.dispatch(&s.sph.forces, s.n_fluid)
+    }
+
+    fn set_noise(&self, s: &mut WgpuState, tile: &[f32], n: u32) -> anyhow::Result<()> {
+        self.turbulence
+            .set_noise(&self.gpu, &s.buffers, &mut s.turbulence, tile, n)
+    }
+
+    fn wavelet_energy(
+        &self,
+        s: &mut WgpuState,
+        params: &SimParams,
+        turbulence: &TurbulenceParams,
+    ) -> anyhow::Result<()> {
+        self.set_params(s, params)?;
+        self.gpu.write(
+            &s.buffers.turbulence_params,
+            0,
+            bytemuck::bytes_of(turbulence),
+        );
+        self.gpu.dispatch(&s.turbulence.wavelet_energy, s.n_fluid)
+    }
+
+    fn turbulence_force(
+        &self,
+        s: &mut WgpuState,
+        params: &SimParams,
+        turbulence: &TurbulenceParams,
+        dt: f32,
+    ) -> anyhow::Result<()> {
+        let force = s.turbulence.force(turbulence.tile_size)?;
+        self.set_params(s, params)?;
+        self.gpu.write(
+            &s.buffers.turbulence_params,
+            0,
+            bytemuck::bytes_of(turbulence),
+        );
+        self.gpu.write(
+            &s.buffers.turbulence_step,
+            0,
+            bytemuck::bytes_of(&[dt, 0.0, 0.0, 0.0]),
+        );
+        self.gpu.dispatch(force, s.n_fluid)
     }
 
     fn kick_drift(

@@ -1,0 +1,231 @@
+// turbulence.wgsl: particle wavelet turbulence (Fujisawa et al. §3.2-3.3), one thread per fluid
+// particle: the wavelet energy of Eq. 4-6 over the neighbours in sorted order, and the
+// turbulence force of Eq. 8-9 from a periodic wavelet noise tile. The scalar functions mirror
+// src/turbulence/{wavelet,noise,curl,band,force}.rs line by line; the CPU backend is the
+// reference they are tested against (tests/parity_wgpu.rs).
+
+@group(0) @binding(1) var<uniform> turbulence: TurbulenceParams;
+// dt of the step the force is added in (x; yzw unused).
+@group(0) @binding(2) var<uniform> force_step: vec4<f32>;
+@group(0) @binding(3) var<storage, read> pos: array<vec4<f32>>;
+@group(0) @binding(4) var<storage, read> vel: array<vec4<f32>>;
+@group(0) @binding(5) var<storage, read> fluid_start: array<u32>;
+// The synthesised velocity d_i of each particle (xyz).
+@group(0) @binding(6) var<storage, read> carried: array<vec4<f32>>;
+@group(0) @binding(7) var<storage, read_write> energy_out: array<f32>;
+@group(0) @binding(8) var<storage, read> energy: array<f32>;
+// The n^3 coefficients of the noise tile, x fastest.
+@group(0) @binding(9) var<storage, read> tile: array<f32>;
+@group(0) @binding(10) var<storage, read_write> acc: array<vec4<f32>>;
+@group(0) @binding(11) var<storage, read_write> carried_out: array<vec4<f32>>;
+
+// ------------------------------------------------------- src/turbulence/wavelet.rs
+
+// The 3D Mexican hat psi(q) = (3 - q^2) exp(-q^2 / 2) at q^2 (`mexican_hat`).
+fn mexican_hat(q2: f32) -> f32 {
+    return (3.0 - q2) * exp(-0.5 * q2);
+}
+
+// The running sums of Eq. 6: sum_j (u_j - u_i) psi_j and Psi_sum = sum_j |psi_j| (`WaveletSum`).
+struct WaveletSum {
+    weighted: vec3<f32>,
+    total: f32,
+}
+
+// Adds neighbour j at distance r with velocity difference du = u_j - u_i (`WaveletSum::add`).
+fn wavelet_add(sum: ptr<function, WaveletSum>, du: vec3<f32>, r: f32, inv_scale: f32) {
+    let q = r * inv_scale;
+    let psi = mexican_hat(q * q);
+    (*sum).weighted += du * psi;
+    (*sum).total += abs(psi);
+}
+
+// u_hat_i of Eq. 6; norm = 1 / sqrt(s / h) (`WaveletSum::transform`).
+fn wavelet_transform(sum: WaveletSum, norm: f32) -> vec3<f32> {
+    if sum.total > 0.0 {
+        return sum.weighted * (norm / sum.total);
+    }
+    return vec3<f32>(0.0);
+}
+
+// e_i = 1/2 |u_hat_i|^2 (Eq. 4) (`WaveletSum::energy`).
+fn wavelet_energy_of(sum: WaveletSum, norm: f32) -> f32 {
+    let u_hat = wavelet_transform(sum, norm);
+    return 0.5 * dot(u_hat, u_hat);
+}
+
+// --------------------------------------------------------- src/turbulence/noise.rs
+
+// Quadratic B-spline weights and derivatives of the nodes b, b + 1, b + 2 at offset t
+// (`bspline_weights`).
+struct Spline {
+    nodes: vec3<i32>,
+    w: vec3<f32>,
+    dw: vec3<f32>,
+}
+
+// The three periodic nodes touching x (tile cells) along one axis of a tile of size n, their
+// weights and derivatives (`bspline_nodes`, then `bspline_weights`).
+fn bspline(x: f32, n: i32) -> Spline {
+    let shifted = x - 0.5;
+    let base = floor(shifted);
+    let b = i32(base);
+    let nodes = ((vec3<i32>(b) + vec3<i32>(0, 1, 2)) % n + vec3<i32>(n)) % n;
+    let t = shifted - base;
+    let s = 1.0 - t;
+    return Spline(nodes, vec3<f32>(0.5 * s * s, 0.5 + t * s, 0.5 * t * t), vec3<f32>(-s, s - t, t));
+}
+
+// The analytic gradient dN/dp (per tile cell) of the noise of a tile of size n (`eval_tile_grad`).
+fn eval_tile_grad(n: u32, p: vec3<f32>) -> vec3<f32> {
+    let m = i32(n);
+    let sx = bspline(p.x, m);
+    let sy = bspline(p.y, m);
+    let sz = bspline(p.z, m);
+    var grad = vec3<f32>(0.0);
+    for (var c = 0; c < 3; c++) {
+        for (var b = 0; b < 3; b++) {
+            let row = n * (u32(sy.nodes[b]) + n * u32(sz.nodes[c]));
+            for (var a = 0; a < 3; a++) {
+                let coefficient = tile[row + u32(sx.nodes[a])];
+                grad += vec3<f32>(
+                    sx.dw[a] * sy.w[b] * sz.w[c],
+                    sx.w[a] * sy.dw[b] * sz.w[c],
+                    sx.w[a] * sy.w[b] * sz.dw[c],
+                ) * coefficient;
+            }
+        }
+    }
+    return grad;
+}
+
+// ---------------------------------------------------------- src/turbulence/curl.rs
+
+// `CHANNEL_OFFSETS`: the potential's second and third channels, in tile sizes.
+const CHANNEL_OFFSET_Y: vec3<f32> = vec3<f32>(0.5, 0.25, 0.75);
+const CHANNEL_OFFSET_Z: vec3<f32> = vec3<f32>(0.25, 0.75, 0.5);
+
+// w = curl psi from the analytic gradients of the three channels (`potential_tile`,
+// `curl_tile`).
+fn curl_tile(n: u32, p: vec3<f32>) -> vec3<f32> {
+    let size = f32(n);
+    let gx = eval_tile_grad(n, p);
+    let gy = eval_tile_grad(n, p + size * CHANNEL_OFFSET_Y);
+    let gz = eval_tile_grad(n, p + size * CHANNEL_OFFSET_Z);
+    return vec3<f32>(gz.y - gy.z, gx.z - gz.x, gy.x - gx.y);
+}
+
+// ---------------------------------------------------------- src/turbulence/band.rs
+
+// 2^(-5/6 (i - i_min)), the amplitude of octave i in Eq. 8 (`band_weight`).
+fn band_weight(i: i32, i_min: i32) -> f32 {
+    return exp2(-5.0 / 6.0 * f32(i - i_min));
+}
+
+// y(x) = sum_{i = i_min}^{i_max} w(2^i x / base_cell) band_weight(i, i_min) (Eq. 8,
+// `turbulence_field_tile`).
+fn turbulence_field_tile(x: vec3<f32>) -> vec3<f32> {
+    let q = x / turbulence.base_cell;
+    var y = vec3<f32>(0.0);
+    for (var i = turbulence.i_min; i <= turbulence.i_max; i++) {
+        y += curl_tile(turbulence.tile_size, q * ldexp(1.0, i)) * band_weight(i, turbulence.i_min);
+    }
+    return y;
+}
+
+// --------------------------------------------------------- src/turbulence/force.rs
+
+// A e_i y(x_i) / dt, the paper's acceleration of Eq. 9 (`acceleration`).
+fn paper_acceleration(amplitude: f32, dt: f32, e: f32, y: vec3<f32>) -> vec3<f32> {
+    return y * (amplitude * e / dt);
+}
+
+// A |u_hat_i| y(x_i) with |u_hat_i| = sqrt(2 e_i) (`synthesised_velocity`).
+fn synthesised_velocity(amplitude: f32, e: f32, y: vec3<f32>) -> vec3<f32> {
+    return y * (amplitude * sqrt(2.0 * max(e, 0.0)));
+}
+
+// One step of the synthesis model: the acceleration and the synthesised velocity the
+// particle then carries (`synthesis_step`).
+struct SynthesisStep {
+    a: vec3<f32>,
+    carried: vec3<f32>,
+}
+
+fn synthesis_step(
+    amplitude: f32,
+    e: f32,
+    y: vec3<f32>,
+    d: vec3<f32>,
+    dt: f32,
+    eddy: f32,
+) -> SynthesisStep {
+    let target_velocity = synthesised_velocity(amplitude, e, y);
+    let rate = min(sqrt(2.0 * max(e, 0.0)) / eddy, 1.0 / dt);
+    let a = (target_velocity - d) * rate;
+    return SynthesisStep(a, d + a * dt);
+}
+
+// ---------------------------------------------------------------------- kernels
+
+// e_i = 1/2 |u_hat_i|^2 (Eq. 4, 6) over the fluid neighbours, of the resolved velocity u - d
+// (src/backend/cpu.rs `wavelet_energy`).
+@compute @workgroup_size(PARTICLE_WG)
+fn wavelet_energy(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let i = linear_index(wid, nwg, lid, PARTICLE_WG);
+    if i >= params.n_fluid {
+        return;
+    }
+    let h2 = params.h * params.h;
+    let inv_scale = 1.0 / turbulence.scale;
+    let x_i = pos[i].xyz;
+    let u_i = vel[i].xyz - carried[i].xyz;
+    let cells = neighbour_block(x_i);
+    var sum = WaveletSum(vec3<f32>(0.0), 0.0);
+    for (var z = cells.lo.z; z <= cells.hi.z; z++) {
+        for (var y = cells.lo.y; y <= cells.hi.y; y++) {
+            let first = cell_key(vec3<i32>(cells.lo.x, y, z));
+            let last = cell_key(vec3<i32>(cells.hi.x, y, z)) + 1u;
+            for (var j = fluid_start[first]; j < fluid_start[last]; j++) {
+                let d = x_i - pos[j].xyz;
+                let r2 = dot(d, d);
+                if r2 < h2 {
+                    wavelet_add(&sum, vel[j].xyz - carried[j].xyz - u_i, sqrt(r2), inv_scale);
+                }
+            }
+        }
+    }
+    energy_out[i] = wavelet_energy_of(sum, turbulence.norm);
+}
+
+// a_i += A e_i y(x_i) / dt (model 0, the paper's), or the synthesis model's step towards
+// A |u_hat_i| y(x_i), storing the new d_i (src/backend/cpu.rs `turbulence_force`).
+@compute @workgroup_size(PARTICLE_WG)
+fn turbulence_force(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let i = linear_index(wid, nwg, lid, PARTICLE_WG);
+    if i >= params.n_fluid {
+        return;
+    }
+    let dt = force_step.x;
+    let e = energy[i];
+    let y = turbulence_field_tile(pos[i].xyz);
+    var a = acc[i].xyz;
+    if turbulence.model == 0u {
+        a += paper_acceleration(turbulence.amplitude, dt, e, y);
+    } else {
+        let synthesis = synthesis_step(
+            turbulence.amplitude, e, y, carried_out[i].xyz, dt, turbulence.base_cell,
+        );
+        a += synthesis.a;
+        carried_out[i] = vec4<f32>(synthesis.carried, 0.0);
+    }
+    acc[i] = vec4<f32>(a, 0.0);
+}
