@@ -1,4 +1,4 @@
-// Shared by every kernel file: the parameter struct of src/params.rs and the scalar SPH
+// Shared by every kernel file: the parameter structs of src/params.rs and the scalar SPH
 // math of src/sph/{kernel,eos,forces,grid}.rs, written line by line as the Rust reference
 // writes it, so that the CUDA backend and the CPU backend compute the same sums.
 #pragma once
@@ -27,6 +27,24 @@ struct SimParams {
 static_assert(sizeof(SimParams) == 128, "SimParams must match SIM_PARAMS_SIZE in src/params.rs");
 static_assert(offsetof(SimParams, h) == 80, "SimParams layout differs from src/params.rs");
 static_assert(offsetof(SimParams, n_fluid) == 112, "SimParams layout differs from src/params.rs");
+
+// `TurbulenceParams` of src/params.rs (#[repr(C)]).
+struct TurbulenceParams {
+    float amplitude;
+    float scale;
+    float norm;
+    float base_cell;
+    int i_min;
+    int i_max;
+    unsigned tile_size;
+    unsigned seed;
+    unsigned model;
+    unsigned pad[3];
+};
+static_assert(sizeof(TurbulenceParams) == 48,
+              "TurbulenceParams must match TURBULENCE_PARAMS_SIZE in src/params.rs");
+static_assert(offsetof(TurbulenceParams, i_min) == 16, "TurbulenceParams layout differs from src/params.rs");
+static_assert(offsetof(TurbulenceParams, model) == 32, "TurbulenceParams layout differs from src/params.rs");
 
 // std::f32::consts::PI.
 constexpr float PI_F = 3.14159265358979323846f;

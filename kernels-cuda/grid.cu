@@ -107,10 +107,15 @@ extern "C" __global__ void reorder_fluid(unsigned n, const unsigned* __restrict_
                                          const float4* __restrict__ pos, const float4* __restrict__ vel,
                                          const float4* __restrict__ acc,
                                          const float* __restrict__ density,
-                                         const float* __restrict__ pressure, float4* __restrict__ pos_out,
-                                         float4* __restrict__ vel_out, float4* __restrict__ acc_out,
+                                         const float* __restrict__ pressure,
+                                         const float* __restrict__ energy,
+                                         const float4* __restrict__ carried,
+                                         float4* __restrict__ pos_out, float4* __restrict__ vel_out,
+                                         float4* __restrict__ acc_out,
                                          float* __restrict__ density_out,
-                                         float* __restrict__ pressure_out) {
+                                         float* __restrict__ pressure_out,
+                                         float* __restrict__ energy_out,
+                                         float4* __restrict__ carried_out) {
     unsigned i = thread_index();
     if (i >= n) {
         return;
@@ -121,6 +126,8 @@ extern "C" __global__ void reorder_fluid(unsigned n, const unsigned* __restrict_
     acc_out[to] = acc[i];
     density_out[to] = density[i];
     pressure_out[to] = pressure[i];
+    energy_out[to] = energy[i];
+    carried_out[to] = carried[i];
 }
 
 // Moves boundary particle i to start[key] + rank, every field with it.

@@ -6,6 +6,7 @@ mod common;
 
 use common::parity;
 use wavesph::backend::cuda::{CudaBackend, NoCudaDevice};
+use wavesph::params::TurbulenceModel;
 
 /// The backend, or `None` (with a message) when there is no CUDA device; any other failure
 /// to start it fails the test.
@@ -54,5 +55,40 @@ fn kick_drift() {
 fn run() {
     if let Some(b) = cuda() {
         parity::run_matches_cpu(b);
+    }
+}
+
+#[test]
+fn wavelet_energy() {
+    if let Some(b) = cuda() {
+        parity::wavelet_energy_matches_cpu(&b);
+    }
+}
+
+#[test]
+fn turbulence_force_paper() {
+    if let Some(b) = cuda() {
+        parity::turbulence_force_matches_cpu(&b, TurbulenceModel::Paper);
+    }
+}
+
+#[test]
+fn turbulence_force_synthesis() {
+    if let Some(b) = cuda() {
+        parity::turbulence_force_matches_cpu(&b, TurbulenceModel::Synthesis);
+    }
+}
+
+#[test]
+fn turbulent_run_paper() {
+    if let Some(b) = cuda() {
+        parity::turbulent_run_matches_cpu(b, TurbulenceModel::Paper);
+    }
+}
+
+#[test]
+fn turbulent_run_synthesis() {
+    if let Some(b) = cuda() {
+        parity::turbulent_run_matches_cpu(b, TurbulenceModel::Synthesis);
     }
 }

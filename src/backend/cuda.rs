@@ -5,13 +5,14 @@
 //!
 //! A step without moving bodies is 9 launches: kick-drift, the counting sort (cell keys and
 //! counts, prefix sum, reorder), density with pressure, wall pressure, forces, kick and the
-//! extremes. Moving bodies add their placement and the boundary's sort.
+//! extremes. Moving bodies add their placement and the boundary's sort, wavelet turbulence
+//! the wavelet energy and the turbulence force (`kernels-cuda/turbulence.cu`).
 //!
 //! The counting sort ranks particles within a cell with atomics, so their order inside a cell
 //! (and with it the summation order) differs between runs; the cell ranges do not.
 
 use super::{Backend, Extremes};
-use crate::params::SimParams;
+use crate::params::{SimParams, TurbulenceParams};
 use crate::particles::{BoundaryParticles, FluidParticles};
 use anyhow::{anyhow, bail, Context as _};
 use cust::context::Context;
@@ -34,8 +35,9 @@ mod ptx {
 #[error("no CUDA device: {0}")]
 pub struct NoCudaDevice(pub CudaError);
 
-// SAFETY: plain old data of the layout `kernels-cuda/common.cuh` declares.
+// SAFETY: plain old data of the layouts `kernels-cuda/common.cuh` declares.
 unsafe impl DeviceCopy for SimParams {}
+unsafe impl DeviceCopy for TurbulenceParams {}
 
 /// The identity of `ExtremesAccumulator` in `kernels-cuda/extremes.cu`, as words: `fastest`
 /// (u64, low word first) packs speed 0 over index 0, no acceleration, every particle finite,
@@ -110,6 +112,8 @@ struct Kernels {
     kick_drift: Kernel,
     move_bodies: Kernel,
     extremes: Kernel,
+    wavelet_energy: Kernel,
+    turbulence_force: Kernel,
 }
 
 /// A pointer to one kernel argument, for `cuLaunchKernel`; it must outlive the launch call
@@ -137,6 +141,10 @@ struct FluidBuffers {
     acc: DeviceBuffer<[f32; 4]>,
     density: DeviceBuffer<f32>,
     pressure: DeviceBuffer<f32>,
+    /// The wavelet energy e_i (Eq. 4).
+    energy: DeviceBuffer<f32>,
+    /// The synthesised velocity d_i of the synthesis model.
+    turbulence: DeviceBuffer<[f32; 4]>,
 }
 
 /// Boundary fields, one buffer each.
@@ -169,6 +177,8 @@ pub struct CudaState {
     ranks: DeviceBuffer<u32>,
     accumulator: DeviceBuffer<u32>,
     result: DeviceBuffer<ExtremesResult>,
+    /// The noise tile of Eq. 8 and its size, once uploaded.
+    noise: Option<(u32, DeviceBuffer<f32>)>,
     /// Declared last, so the buffers are freed before the context can be released.
     _context: Rc<Context>,
 }
@@ -186,6 +196,8 @@ impl FluidBuffers {
             acc: alloc(capacity)?,
             density: alloc(capacity)?,
             pressure: alloc(capacity)?,
+            energy: alloc(capacity)?,
+            turbulence: alloc(capacity)?,
         })
     }
 }
@@ -238,6 +250,7 @@ impl CudaBackend {
         let sph = load("sph", ptx::SPH_PTX)?;
         let integrate = load("integrate", ptx::INTEGRATE_PTX)?;
         let extremes = load("extremes", ptx::EXTREMES_PTX)?;
+        let turbulence = load("turbulence", ptx::TURBULENCE_PTX)?;
         let kernels = Kernels {
             cell_count: Kernel::find(&grid, "cell_count")?,
             prefix_sum: Kernel::find(&grid, "prefix_sum")?,
@@ -249,11 +262,13 @@ impl CudaBackend {
             kick_drift: Kernel::find(&integrate, "kick_drift")?,
             move_bodies: Kernel::find(&integrate, "move_bodies")?,
             extremes: Kernel::find(&extremes, "extremes")?,
+            wavelet_energy: Kernel::find(&turbulence, "wavelet_energy")?,
+            turbulence_force: Kernel::find(&turbulence, "turbulence_force")?,
         };
         Ok(Self {
             kernels,
             stream: Stream::new(StreamFlags::NON_BLOCKING, None)?,
-            _modules: vec![grid, sph, integrate, extremes],
+            _modules: vec![grid, sph, integrate, extremes, turbulence],
             device,
             multiprocessors,
             context: Rc::new(context),
@@ -424,6 +439,7 @@ impl Backend for CudaBackend {
             ranks: alloc(capacity.max(nb))?,
             accumulator: alloc(ACCUMULATOR_EMPTY.len())?,
             result: alloc(1)?,
+            noise: None,
             _context: Rc::clone(&self.context),
         };
         self.upload(&s.fluid.pos, 0, &to_float4(&fluid.position))?;
@@ -431,6 +447,8 @@ impl Backend for CudaBackend {
         self.upload(&s.fluid.acc, 0, &to_float4(&fluid.acceleration))?;
         self.upload(&s.fluid.density, 0, &fluid.density)?;
         self.upload(&s.fluid.pressure, 0, &fluid.pressure)?;
+        self.upload(&s.fluid.energy, 0, &fluid.energy)?;
+        self.upload(&s.fluid.turbulence, 0, &to_float4(&fluid.turbulence))?;
         self.upload(&s.boundary.pos, 0, &to_float4(&boundary.position))?;
         self.upload(&s.boundary.vel, 0, &to_float4(&boundary.velocity))?;
         self.upload(&s.boundary.psi, 0, &boundary.psi)?;
@@ -456,13 +474,17 @@ impl Backend for CudaBackend {
             self.download(&f.density, n)?,
             self.download(&f.pressure, n)?,
         );
+        let (energy, turbulence) = (
+            self.download(&f.energy, n)?,
+            self.download(&f.turbulence, n)?,
+        );
         self.sync()?;
         Ok(FluidParticles {
             position: from_float4(&pos),
             velocity: from_float4(&vel),
             acceleration: from_float4(&acc),
-            energy: vec![0.0; density.len()],
-            turbulence: vec![glam::Vec3::ZERO; density.len()],
+            energy,
+            turbulence: from_float4(&turbulence),
             density,
             pressure,
             subparticles: Default::default(),
@@ -506,6 +528,8 @@ impl Backend for CudaBackend {
         self.upload(&s.fluid.acc, at, &to_float4(&new.acceleration))?;
         self.upload(&s.fluid.density, at, &new.density)?;
         self.upload(&s.fluid.pressure, at, &new.pressure)?;
+        self.upload(&s.fluid.energy, at, &new.energy)?;
+        self.upload(&s.fluid.turbulence, at, &to_float4(&new.turbulence))?;
         s.n_fluid += k;
         Ok(())
     }
@@ -570,11 +594,15 @@ impl Backend for CudaBackend {
                     arg(&from.acc.as_device_ptr()),
                     arg(&from.density.as_device_ptr()),
                     arg(&from.pressure.as_device_ptr()),
+                    arg(&from.energy.as_device_ptr()),
+                    arg(&from.turbulence.as_device_ptr()),
                     arg(&to.pos.as_device_ptr()),
                     arg(&to.vel.as_device_ptr()),
                     arg(&to.acc.as_device_ptr()),
                     arg(&to.density.as_device_ptr()),
                     arg(&to.pressure.as_device_ptr()),
+                    arg(&to.energy.as_device_ptr()),
+                    arg(&to.turbulence.as_device_ptr()),
                 ],
             )?;
         }
@@ -684,6 +712,87 @@ impl Backend for CudaBackend {
                     arg(&s.b_pressure.as_device_ptr()),
                     arg(&s.boundary_start.as_device_ptr()),
                     arg(&f.acc.as_device_ptr()),
+                ],
+            )
+        }
+    }
+
+    fn set_noise(&self, s: &mut CudaState, tile: &[f32], n: u32) -> anyhow::Result<()> {
+        let size = n as usize;
+        if tile.len() != size * size * size {
+            bail!(
+                "a noise tile of size {n} has {} coefficients, not {}",
+                tile.len(),
+                size * size * size
+            );
+        }
+        let buffer = alloc(tile.len())?;
+        self.upload(&buffer, 0, tile)?;
+        s.noise = Some((n, buffer));
+        Ok(())
+    }
+
+    fn wavelet_energy(
+        &self,
+        s: &mut CudaState,
+        p: &SimParams,
+        t: &TurbulenceParams,
+    ) -> anyhow::Result<()> {
+        let n = s.n_fluid;
+        let f = &s.fluid;
+        // SAFETY: matches `wavelet_energy` of kernels-cuda/turbulence.cu over n_fluid.
+        unsafe {
+            self.launch(
+                self.kernels.wavelet_energy,
+                n,
+                NEIGHBOUR_BLOCK,
+                &[
+                    arg(p),
+                    arg(t),
+                    arg(&(n as u32)),
+                    arg(&f.pos.as_device_ptr()),
+                    arg(&f.vel.as_device_ptr()),
+                    arg(&f.turbulence.as_device_ptr()),
+                    arg(&s.fluid_start.as_device_ptr()),
+                    arg(&f.energy.as_device_ptr()),
+                ],
+            )
+        }
+    }
+
+    fn turbulence_force(
+        &self,
+        s: &mut CudaState,
+        _p: &SimParams,
+        t: &TurbulenceParams,
+        dt: f32,
+    ) -> anyhow::Result<()> {
+        let tile = match &s.noise {
+            Some((size, tile)) if *size == t.tile_size => tile,
+            held => bail!(
+                "the turbulence force needs a noise tile of size {} (set_noise), the state holds {}",
+                t.tile_size,
+                held.as_ref().map_or(0, |(size, _)| *size)
+            ),
+        };
+        let n = s.n_fluid;
+        let f = &s.fluid;
+        // SAFETY: matches `turbulence_force` of kernels-cuda/turbulence.cu over n_fluid; the
+        // tile holds tile_size^3 coefficients.
+        unsafe {
+            self.launch(
+                self.kernels.turbulence_force,
+                n,
+                NEIGHBOUR_BLOCK,
+                &[
+                    arg(t),
+                    arg(&(n as u32)),
+                    arg(&dt),
+                    arg(&tile.as_device_ptr()),
+                    arg(&f.pos.as_device_ptr()),
+                    arg(&f.energy.as_device_ptr()),
+                    arg(&f.acc.as_device_ptr()),
+                    arg(&f.turbulence.as_device_ptr()),
                 ],
             )
         }

@@ -95,13 +95,7 @@ pub trait Backend {
     /// Uploads the periodic wavelet noise tile of Eq. 8 (`n`^3 coefficients, x fastest) that
     /// [`Backend::turbulence_force`] evaluates; called once, before the first step, when the
     /// turbulence amplitude is positive.
-    fn set_noise(&self, state: &mut Self::State, tile: &[f32], n: u32) -> anyhow::Result<()> {
-        let _ = (state, tile, n);
-        anyhow::bail!(
-            "the {} backend does not run wavelet turbulence yet; remove the scene's [turbulence] table or use --backend cpu",
-            self.name()
-        )
-    }
+    fn set_noise(&self, state: &mut Self::State, tile: &[f32], n: u32) -> anyhow::Result<()>;
 
     /// Particle wavelet energy e_i = 1/2 |u_hat_i|^2 (paper Eq. 4, 6) from the fluid
     /// neighbours ([`crate::turbulence::wavelet`]); after [`Backend::forces`], whose
@@ -113,13 +107,7 @@ pub trait Backend {
         state: &mut Self::State,
         params: &SimParams,
         turbulence: &TurbulenceParams,
-    ) -> anyhow::Result<()> {
-        let _ = (state, params, turbulence);
-        anyhow::bail!(
-            "the {} backend does not run wavelet turbulence yet; remove the scene's [turbulence] table or use --backend cpu",
-            self.name()
-        )
-    }
+    ) -> anyhow::Result<()>;
 
     /// Adds the turbulence acceleration of paper Eq. 8-9 ([`crate::turbulence::force`]) to each
     /// fluid particle's acceleration, from the energy of [`Backend::wavelet_energy`] and the
@@ -132,13 +120,7 @@ pub trait Backend {
         params: &SimParams,
         turbulence: &TurbulenceParams,
         dt: f32,
-    ) -> anyhow::Result<()> {
-        let _ = (state, params, turbulence, dt);
-        anyhow::bail!(
-            "the {} backend does not run wavelet turbulence yet; remove the scene's [turbulence] table or use --backend cpu",
-            self.name()
-        )
-    }
+    ) -> anyhow::Result<()>;
 
     /// One step of length `dt` of the vortex sub-particles (paper §3.4, Eq. 10-11,
     /// [`crate::subparticles::advance`]): each level's energy follows the particle's wavelet

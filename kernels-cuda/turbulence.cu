@@ -1,0 +1,49 @@
+// Particle wavelet turbulence (Fujisawa et al. §3.2-3.3): the wavelet energy of Eq. 4-6 and the
+// turbulence force of Eq. 8-9, one thread per fluid particle, as src/backend/cpu.rs loops them.
+#include "turbulence.cuh"
+
+// e_i = 1/2 |u_hat_i|^2 (Eq. 4, 6) over the fluid neighbours, of the resolved velocity u - d
+// (d the synthesised velocity of the synthesis model).
+extern "C" __global__ void wavelet_energy(SimParams p, TurbulenceParams t, unsigned n,
+                                          const float4* __restrict__ pos,
+                                          const float4* __restrict__ vel,
+                                          const float4* __restrict__ carried,
+                                          const unsigned* __restrict__ fluid_start,
+                                          float* __restrict__ energy) {
+    unsigned i = thread_index();
+    if (i >= n) {
+        return;
+    }
+    float inv_scale = 1.0f / t.scale;
+    float3 x_i = xyz(pos[i]);
+    float3 u_i = xyz(vel[i]) - xyz(carried[i]);
+    WaveletSum sum;
+    for_each_neighbour(p, fluid_start, pos, x_i, [&](unsigned j, float3, float r) {
+        sum.add(xyz(vel[j]) - xyz(carried[j]) - u_i, r, inv_scale);
+    });
+    energy[i] = sum.energy(t.norm);
+}
+
+// a_i += A e_i y(x_i) / dt (model 0, the paper's), or the synthesis model's step towards
+// A |u_hat_i| y(x_i), storing the new d_i (any other model).
+extern "C" __global__ void turbulence_force(TurbulenceParams t, unsigned n, float dt,
+                                            const float* __restrict__ tile,
+                                            const float4* __restrict__ pos,
+                                            const float* __restrict__ energy,
+                                            float4* __restrict__ acc, float4* __restrict__ carried) {
+    unsigned i = thread_index();
+    if (i >= n) {
+        return;
+    }
+    float e = energy[i];
+    float3 y = turbulence_field_tile(tile, t, xyz(pos[i]));
+    float3 a = xyz(acc[i]);
+    if (t.model == 0) {
+        a += paper_acceleration(t.amplitude, dt, e, y);
+    } else {
+        float3 d = xyz(carried[i]);
+        a += synthesis_step(t.amplitude, e, y, d, dt, t.base_cell);
+        carried[i] = with_w0(d);
+    }
+    acc[i] = with_w0(a);
+}
