@@ -136,15 +136,3 @@ __device__ inline float3 paper_acceleration(float amplitude, float dt, float ene
 __device__ inline float3 synthesised_velocity(float amplitude, float energy, float3 y) {
     return y * (amplitude * sqrtf(2.0f * fmaxf(energy, 0.0f)));
 }
-
-// One step of the synthesis model (`synthesis_step`): returns the acceleration towards
-// A |u_hat_i| y(x_i) at the rate min(|u_hat_i| / eddy, 1 / dt) and leaves the synthesised
-// velocity the particle then carries in `carried`.
-__device__ inline float3 synthesis_step(float amplitude, float energy, float3 y, float3& carried,
-                                        float dt, float eddy) {
-    float3 target = synthesised_velocity(amplitude, energy, y);
-    float rate = fminf(sqrtf(2.0f * fmaxf(energy, 0.0f)) / eddy, 1.0f / dt);
-    float3 a = (target - carried) * rate;
-    carried = carried + a * dt;
-    return a;
-}

@@ -23,6 +23,8 @@ struct Leapfrog {
 // non-negative, and non-negative floats order as their bit patterns, so u32 atomics take
 // their maximum exactly and in any order.
 @group(0) @binding(10) var<storage, read_write> extremes: array<atomic<u32>, 4>;
+// The synthesised velocity d of the turbulence's synthesis model (zero without it).
+@group(0) @binding(11) var<storage, read> synthesised: array<vec4<f32>>;
 
 const NONE: u32 = 0xffffffffu;
 const EXPONENT: u32 = 0x7f800000u;
@@ -43,7 +45,7 @@ fn kick_drift(
     }
     let v = (vel[i].xyz + acc[i].xyz * leapfrog.kick) * leapfrog.keep;
     vel[i] = vec4<f32>(v, 0.0);
-    pos[i] = vec4<f32>(pos[i].xyz + v * leapfrog.drift, 0.0);
+    pos[i] = vec4<f32>(pos[i].xyz + (v + synthesised[i].xyz) * leapfrog.drift, 0.0);
 }
 
 // Places moving bodies' particles at centre + local with the body's velocity; static

@@ -10,14 +10,13 @@
 @group(0) @binding(3) var<storage, read> pos: array<vec4<f32>>;
 @group(0) @binding(4) var<storage, read> vel: array<vec4<f32>>;
 @group(0) @binding(5) var<storage, read> fluid_start: array<u32>;
-// The synthesised velocity d_i of each particle (xyz).
-@group(0) @binding(6) var<storage, read> carried: array<vec4<f32>>;
-@group(0) @binding(7) var<storage, read_write> energy_out: array<f32>;
-@group(0) @binding(8) var<storage, read> energy: array<f32>;
+@group(0) @binding(6) var<storage, read_write> energy_out: array<f32>;
+@group(0) @binding(7) var<storage, read> energy: array<f32>;
 // The n^3 coefficients of the noise tile, x fastest.
-@group(0) @binding(9) var<storage, read> tile: array<f32>;
-@group(0) @binding(10) var<storage, read_write> acc: array<vec4<f32>>;
-@group(0) @binding(11) var<storage, read_write> carried_out: array<vec4<f32>>;
+@group(0) @binding(8) var<storage, read> tile: array<f32>;
+@group(0) @binding(9) var<storage, read_write> acc: array<vec4<f32>>;
+// The synthesised velocity d_i of each particle (xyz).
+@group(0) @binding(10) var<storage, read_write> synthesised: array<vec4<f32>>;
 
 // ------------------------------------------------------- src/turbulence/wavelet.rs
 
@@ -145,30 +144,9 @@ fn synthesised_velocity(amplitude: f32, e: f32, y: vec3<f32>) -> vec3<f32> {
     return y * (amplitude * sqrt(2.0 * max(e, 0.0)));
 }
 
-// One step of the synthesis model: the acceleration and the synthesised velocity the
-// particle then carries (`synthesis_step`).
-struct SynthesisStep {
-    a: vec3<f32>,
-    carried: vec3<f32>,
-}
-
-fn synthesis_step(
-    amplitude: f32,
-    e: f32,
-    y: vec3<f32>,
-    d: vec3<f32>,
-    dt: f32,
-    eddy: f32,
-) -> SynthesisStep {
-    let target_velocity = synthesised_velocity(amplitude, e, y);
-    let rate = min(sqrt(2.0 * max(e, 0.0)) / eddy, 1.0 / dt);
-    let a = (target_velocity - d) * rate;
-    return SynthesisStep(a, d + a * dt);
-}
-
 // ---------------------------------------------------------------------- kernels
 
-// e_i = 1/2 |u_hat_i|^2 (Eq. 4, 6) over the fluid neighbours, of the resolved velocity u - d
+// e_i = 1/2 |u_hat_i|^2 (Eq. 4, 6) of the SPH velocity over the fluid neighbours
 // (src/backend/cpu.rs `wavelet_energy`).
 @compute @workgroup_size(PARTICLE_WG)
 fn wavelet_energy(
@@ -183,7 +161,7 @@ fn wavelet_energy(
     let h2 = params.h * params.h;
     let inv_scale = 1.0 / turbulence.scale;
     let x_i = pos[i].xyz;
-    let u_i = vel[i].xyz - carried[i].xyz;
+    let u_i = vel[i].xyz;
     let cells = neighbour_block(x_i);
     var sum = WaveletSum(vec3<f32>(0.0), 0.0);
     for (var z = cells.lo.z; z <= cells.hi.z; z++) {
@@ -194,7 +172,7 @@ fn wavelet_energy(
                 let d = x_i - pos[j].xyz;
                 let r2 = dot(d, d);
                 if r2 < h2 {
-                    wavelet_add(&sum, vel[j].xyz - carried[j].xyz - u_i, sqrt(r2), inv_scale);
+                    wavelet_add(&sum, vel[j].xyz - u_i, sqrt(r2), inv_scale);
                 }
             }
         }
@@ -202,8 +180,9 @@ fn wavelet_energy(
     energy_out[i] = wavelet_energy_of(sum, turbulence.norm);
 }
 
-// a_i += A e_i y(x_i) / dt (model 0, the paper's), or the synthesis model's step towards
-// A |u_hat_i| y(x_i), storing the new d_i (src/backend/cpu.rs `turbulence_force`).
+// a_i += A e_i y(x_i) / dt (model 0, the paper's), or, in the synthesis model, the synthesised
+// velocity d_i = A |u_hat_i| y(x_i) that kick_drift moves the particle with
+// (src/backend/cpu.rs `turbulence_force`).
 @compute @workgroup_size(PARTICLE_WG)
 fn turbulence_force(
     @builtin(workgroup_id) wid: vec3<u32>,
@@ -214,18 +193,12 @@ fn turbulence_force(
     if i >= params.n_fluid {
         return;
     }
-    let dt = force_step.x;
     let e = energy[i];
     let y = turbulence_field_tile(pos[i].xyz);
-    var a = acc[i].xyz;
     if turbulence.model == 0u {
-        a += paper_acceleration(turbulence.amplitude, dt, e, y);
+        let a = acc[i].xyz + paper_acceleration(turbulence.amplitude, force_step.x, e, y);
+        acc[i] = vec4<f32>(a, 0.0);
     } else {
-        let synthesis = synthesis_step(
-            turbulence.amplitude, e, y, carried_out[i].xyz, dt, turbulence.base_cell,
-        );
-        a += synthesis.a;
-        carried_out[i] = vec4<f32>(synthesis.carried, 0.0);
+        synthesised[i] = vec4<f32>(synthesised_velocity(turbulence.amplitude, e, y), 0.0);
     }
-    acc[i] = vec4<f32>(a, 0.0);
 }

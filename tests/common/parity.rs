@@ -264,7 +264,7 @@ pub fn forces_match_cpu<B: Backend>(b: &B) {
 fn kicked<B: Backend>(b: &B, state: &Flowing) -> Vec<Vec3> {
     let mut s = state_after(b, state, &[Step::Sort, Step::Density, Step::Forces]);
     let before = b.download_fluid(&s).unwrap();
-    b.kick_drift(&mut s, &state.params, 1e-4, 2e-4, 1.0)
+    b.kick_drift(&mut s, &state.params, 1e-4, DRIFT, 1.0)
         .unwrap();
     b.sync().unwrap();
     let moved = b.download_fluid(&s).unwrap();
@@ -274,17 +274,28 @@ fn kicked<B: Backend>(b: &B, state: &Flowing) -> Vec<Vec3> {
         .collect()
 }
 
+/// The drift of the suite's leapfrog update (s).
+const DRIFT: f32 = 2e-4;
+
 /// The leapfrog update: positions agree to 1 um (the accelerations' differences move them
-/// by far less in one step of 2e-4 s).
+/// by far less in one step of 2e-4 s), also in a state whose particles drift with synthesised
+/// velocities d_i that move them further than that.
 pub fn kick_drift_matches_cpu<B: Backend>(b: &B) {
-    let state = flowing(40);
-    let (cpu_pos, dev_pos) = (kicked(&CpuBackend, &state), kicked(b, &state));
-    let worst = cpu_pos
-        .iter()
-        .zip(&dev_pos)
-        .map(|(a, b)| (*a - *b).length())
-        .fold(0.0, f32::max);
-    assert!(worst < 1e-6, "positions differ by {worst} m");
+    let turbulent = flowing_turbulent(40);
+    let d = largest(&turbulent.fluid.turbulence);
+    assert!(
+        d * DRIFT > 10.0 * 1e-6,
+        "the synthesised velocities (at most {d} m/s) move the particles by less than 10 um"
+    );
+    for state in [flowing(40), turbulent] {
+        let (cpu_pos, dev_pos) = (kicked(&CpuBackend, &state), kicked(b, &state));
+        let worst = cpu_pos
+            .iter()
+            .zip(&dev_pos)
+            .map(|(a, b)| (*a - *b).length())
+            .fold(0.0, f32::max);
+        assert!(worst < 1e-6, "positions differ by {worst} m");
+    }
 }
 
 /// The largest length of `v`.
@@ -293,7 +304,8 @@ fn largest(v: &[Vec3]) -> f32 {
 }
 
 /// Wavelet energies of every particle within [`ENERGY_TOL`] of the largest, from a state whose
-/// particles carry synthesised velocities, which the transform must leave out (u - d).
+/// particles carry synthesised velocities, which the transform must leave out (it takes the
+/// SPH velocity u).
 pub fn wavelet_energy_matches_cpu<B: Backend>(b: &B) {
     let state = flowing_turbulent(40);
     assert!(
@@ -322,9 +334,17 @@ pub fn wavelet_energy_matches_cpu<B: Backend>(b: &B) {
     );
 }
 
-/// Accelerations with the turbulence force of `model` added within [`FORCE_TOL`] of the
-/// largest, and the synthesised velocities d_i the particles then carry within
-/// [`SYNTHESIS_TOL`] of the largest (the paper's model leaves them as they were).
+/// The largest of |a_k - b_k|.
+fn largest_difference(a: &[Vec3], b: &[Vec3]) -> f32 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (*x - *y).length())
+        .fold(0.0, f32::max)
+}
+
+/// The turbulence stage of `model` within [`FORCE_TOL`] of the largest acceleration and
+/// [`SYNTHESIS_TOL`] of the largest synthesised velocity d_i: the paper's model adds to the
+/// accelerations and leaves d_i, the synthesis model sets d_i and leaves the accelerations.
 pub fn turbulence_force_matches_cpu<B: Backend>(b: &B, model: TurbulenceModel) {
     let state = flowing_turbulent(40);
     let steps = [
@@ -337,31 +357,34 @@ pub fn turbulence_force_matches_cpu<B: Backend>(b: &B, model: TurbulenceModel) {
     let cpu = after(&CpuBackend, &state, &steps);
     let dev = after(b, &state, &steps);
     let plain = after(&CpuBackend, &state, &steps[..4]);
-    let scale = largest(&cpu.acceleration);
-    let added = cpu
-        .acceleration
-        .iter()
-        .zip(&plain.acceleration)
-        .map(|(a, b)| (*a - *b).length())
-        .fold(0.0, f32::max);
-    assert!(
-        added > 10.0 * FORCE_TOL * scale,
-        "the turbulence force adds {added} m/s^2 (scale {scale})"
-    );
-    if model == TurbulenceModel::Paper {
-        assert_eq!(cpu.turbulence, plain.turbulence);
+    let (a_scale, d_scale) = (largest(&cpu.acceleration), largest(&cpu.turbulence));
+    let added = largest_difference(&cpu.acceleration, &plain.acceleration);
+    let replaced = largest_difference(&cpu.turbulence, &plain.turbulence);
+    match model {
+        TurbulenceModel::Paper => {
+            assert!(
+                added > 10.0 * FORCE_TOL * a_scale,
+                "the turbulence force adds {added} m/s^2 (scale {a_scale})"
+            );
+            assert_eq!(replaced, 0.0);
+        }
+        TurbulenceModel::Synthesis => {
+            assert_eq!(added, 0.0);
+            assert!(
+                replaced > 10.0 * SYNTHESIS_TOL * d_scale,
+                "the synthesis changes d_i by {replaced} m/s (scale {d_scale})"
+            );
+        }
     }
-    let d_scale = largest(&cpu.turbulence);
-    assert!(d_scale > 0.0, "the particles carry synthesised velocities");
     let (mut worst_a, mut worst_d) = (0.0f32, 0.0f32);
     for (i, j) in by_position(&cpu).into_iter().zip(by_position(&dev)) {
         let da = (cpu.acceleration[i] - dev.acceleration[j]).length();
         let dd = (cpu.turbulence[i] - dev.turbulence[j]).length();
-        worst_a = worst_a.max(da / scale);
+        worst_a = worst_a.max(da / a_scale);
         worst_d = worst_d.max(dd / d_scale);
         assert!(
-            da <= FORCE_TOL * scale,
-            "acceleration {} vs {} (scale {scale})",
+            da <= FORCE_TOL * a_scale,
+            "acceleration {} vs {} (scale {a_scale})",
             cpu.acceleration[i],
             dev.acceleration[j]
         );

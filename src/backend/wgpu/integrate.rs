@@ -48,6 +48,7 @@ impl IntegrateShader {
                     (2, &f.pos),
                     (3, &f.vel),
                     (4, &f.acc),
+                    (11, &f.turbulence),
                 ],
             )?,
             move_bodies: self.move_bodies.bind(
