@@ -1,17 +1,19 @@
 // Time integration: the leapfrog update of the fluid and the kinematic bodies' placement.
 #include "common.cuh"
 
-// v = (v + a kick) keep, then x += v drift.
+// v = (v + a kick) keep, then x += (v + d) drift, d the synthesised velocity of the
+// turbulence's synthesis model (zero without it).
 extern "C" __global__ void kick_drift(unsigned n, float4* __restrict__ pos, float4* __restrict__ vel,
-                                      const float4* __restrict__ acc, float kick, float drift,
-                                      float keep) {
+                                      const float4* __restrict__ acc,
+                                      const float4* __restrict__ synthesised, float kick,
+                                      float drift, float keep) {
     unsigned i = thread_index();
     if (i >= n) {
         return;
     }
     float3 v = (xyz(vel[i]) + xyz(acc[i]) * kick) * keep;
     vel[i] = with_w0(v);
-    pos[i] = with_w0(xyz(pos[i]) + v * drift);
+    pos[i] = with_w0(xyz(pos[i]) + (v + xyz(synthesised[i])) * drift);
 }
 
 // The poses of up to BODY_POSES moving bodies, passed by value with the launch.

@@ -1,6 +1,6 @@
 //! Every WGSL file validated by naga, as the wgpu backend loads it (`common.wgsl` in front of
-//! each stage family), and the layouts of the shaders' `SimParams` and `SurfaceParams` and the
-//! mesh tables' offsets checked against Rust's. No GPU needed.
+//! each stage family), and the layouts of the shaders' `SimParams`, `TurbulenceParams` and
+//! `SurfaceParams` and the mesh tables' offsets checked against Rust's. No GPU needed.
 #![cfg(feature = "wgpu")]
 
 use std::mem::offset_of;
@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use wavesph::mesh::device::{
     SurfaceParams, SURFACE_PARAMS_SIZE, TABLE_CORNERS, TABLE_EDGES, TABLE_TRIANGLES,
 };
-use wavesph::params::{SimParams, SIM_PARAMS_SIZE};
+use wavesph::params::{SimParams, TurbulenceParams, SIM_PARAMS_SIZE, TURBULENCE_PARAMS_SIZE};
 use wgpu::naga;
 
 fn shader_dir() -> PathBuf {
@@ -165,4 +165,34 @@ fn mesh_table_offsets_match_rust() {
     assert_eq!(constant("TABLE_CORNERS"), TABLE_CORNERS);
     assert_eq!(constant("TABLE_EDGES"), TABLE_EDGES);
     assert_eq!(constant("TABLE_TRIANGLES"), TABLE_TRIANGLES);
+}
+
+/// common.wgsl's `TurbulenceParams` is Rust's, its Rust `pad: [u32; 3]` as three u32s
+/// `pad0..pad2` (arrays in a uniform need a 16-byte stride).
+#[test]
+fn turbulence_params_layout_matches_rust() {
+    let module = validate("common.wgsl", &common());
+    let (wgsl, size) = struct_layout(&module, "TurbulenceParams");
+    assert_eq!(size, TURBULENCE_PARAMS_SIZE);
+    assert_eq!(size, std::mem::size_of::<TurbulenceParams>());
+    let pad = offset_of!(TurbulenceParams, pad);
+    let rust = [
+        ("amplitude", offset_of!(TurbulenceParams, amplitude)),
+        ("scale", offset_of!(TurbulenceParams, scale)),
+        ("norm", offset_of!(TurbulenceParams, norm)),
+        ("base_cell", offset_of!(TurbulenceParams, base_cell)),
+        ("i_min", offset_of!(TurbulenceParams, i_min)),
+        ("i_max", offset_of!(TurbulenceParams, i_max)),
+        ("tile_size", offset_of!(TurbulenceParams, tile_size)),
+        ("seed", offset_of!(TurbulenceParams, seed)),
+        ("model", offset_of!(TurbulenceParams, model)),
+        ("pad0", pad),
+        ("pad1", pad + 4),
+        ("pad2", pad + 8),
+    ];
+    assert_eq!(
+        wgsl,
+        named(&rust),
+        "TurbulenceParams members (name, offset): WGSL vs Rust"
+    );
 }

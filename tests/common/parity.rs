@@ -12,11 +12,10 @@ use wavesph::backend::Backend;
 use wavesph::mesh::surface_field::FieldGrid;
 use wavesph::mesh::topology::{enclosed_volume, is_closed, is_consistently_oriented};
 use wavesph::mesh::{Mesh, SurfaceSpec, DEFAULT_CELL, DEFAULT_ISO};
-use wavesph::params::{SimParams, TurbulenceParams};
+use wavesph::params::{SimParams, TurbulenceModel, TurbulenceParams};
 use wavesph::particles::{BoundaryParticles, FluidParticles};
 use wavesph::scene::Scene;
 use wavesph::sim::Simulation;
-use wavesph::turbulence::force::TurbulenceModel;
 use wavesph::turbulence::noise::WaveletNoise;
 
 /// Relative tolerance for per-particle densities and pressures.
@@ -34,6 +33,8 @@ pub const VOLUME_TOL: f64 = 0.005;
 /// Tolerance for wavelet energies, relative to the largest of the state (a ratio of two sums
 /// of ~30 terms, squared).
 pub const ENERGY_TOL: f32 = 1e-4;
+/// Tolerance for synthesised velocities d_i, relative to the largest of the state.
+pub const SYNTHESIS_TOL: f32 = 1e-4;
 
 /// A small dam break with a moving ball: a few thousand particles, fast enough for lavapipe.
 pub fn small_scene() -> Scene {
@@ -75,9 +76,40 @@ pub struct Flowing {
     pub capacity: usize,
 }
 
+/// The small scene with the suite's `[turbulence]` table in `model`: the default scale, a
+/// 16-cell tile, seed 5 and an amplitude of 0.5 (s/m in the paper's model, a pure number in
+/// the synthesis model).
+pub fn turbulent_scene(model: TurbulenceModel) -> Scene {
+    let mut scene = small_scene();
+    scene.turbulence = Some(wavesph::scene::Turbulence {
+        amplitude: 0.5,
+        tile_size: 16,
+        seed: 5,
+        model,
+        ..Default::default()
+    });
+    scene.validate("parity.toml").unwrap();
+    scene
+}
+
+/// The turbulence of [`turbulent_scene`].
+pub fn turbulence(model: TurbulenceModel) -> TurbulenceParams {
+    TurbulenceParams::from_scene(&turbulent_scene(model)).unwrap()
+}
+
 /// The small scene after `steps` CPU steps.
 pub fn flowing(steps: usize) -> Flowing {
-    let mut sim = Simulation::new(CpuBackend, small_scene()).unwrap();
+    flowing_from(small_scene(), steps)
+}
+
+/// The small scene with synthesis turbulence after `steps` CPU steps: its particles carry
+/// wavelet energies and synthesised velocities d_i.
+pub fn flowing_turbulent(steps: usize) -> Flowing {
+    flowing_from(turbulent_scene(TurbulenceModel::Synthesis), steps)
+}
+
+fn flowing_from(scene: Scene, steps: usize) -> Flowing {
+    let mut sim = Simulation::new(CpuBackend, scene).unwrap();
     for _ in 0..steps {
         sim.step().unwrap();
     }
@@ -100,41 +132,25 @@ pub enum Step {
     Forces,
     /// Wavelet energy (Eq. 4-6) with [`turbulence`].
     WaveletEnergy,
-    /// Turbulence (Eq. 8-9) in a model with [`turbulence`] and a step of 1e-4 s.
+    /// Turbulence force (Eq. 8-9) with [`turbulence`] of the model and a step of 1e-4 s.
     TurbulenceForce(TurbulenceModel),
-}
-
-/// The turbulence the suite runs in `model`: the default scale, a 16-cell tile, seed 5 and an
-/// amplitude of 0.5 (s/m in the paper's model).
-pub fn turbulence(model: TurbulenceModel) -> TurbulenceParams {
-    let mut scene = small_scene();
-    scene.turbulence = Some(wavesph::scene::Turbulence {
-        amplitude: 0.5,
-        model,
-        tile_size: 16,
-        seed: 5,
-        ..Default::default()
-    });
-    scene.validate("parity.toml").unwrap();
-    TurbulenceParams::from_scene(&scene).unwrap()
 }
 
 /// Uploads the flowing state to `b` and applies `steps` in order.
 fn state_after<B: Backend>(b: &B, state: &Flowing, steps: &[Step]) -> B::State {
     let p = &state.params;
-    let model = steps.iter().find_map(|st| match st {
-        Step::TurbulenceForce(m) => Some(*m),
-        _ => None,
-    });
-    let t = turbulence(model.unwrap_or_default());
     let mut s = b
         .create(p, &state.fluid, &state.boundary, state.capacity)
         .unwrap();
-    if model.is_some() {
+    if steps
+        .iter()
+        .any(|st| matches!(st, Step::TurbulenceForce(_)))
+    {
+        let t = turbulence(TurbulenceModel::default());
         let noise = WaveletNoise::new(t.tile_size as usize, t.seed as u64);
         b.set_noise(&mut s, noise.tile(), t.tile_size).unwrap();
     }
-    for st in steps {
+    for &st in steps {
         match st {
             Step::Sort => b.sort_fluid(&mut s, p).unwrap(),
             Step::Density => b.density(&mut s, p).unwrap(),
@@ -142,8 +158,13 @@ fn state_after<B: Backend>(b: &B, state: &Flowing, steps: &[Step]) -> B::State {
                 b.boundary_pressure(&mut s, p).unwrap();
                 b.forces(&mut s, p).unwrap()
             }
-            Step::WaveletEnergy => b.wavelet_energy(&mut s, p, &t).unwrap(),
-            Step::TurbulenceForce(_) => b.turbulence_force(&mut s, p, &t, 1e-4).unwrap(),
+            Step::WaveletEnergy => {
+                let t = turbulence(TurbulenceModel::default());
+                b.wavelet_energy(&mut s, p, &t).unwrap()
+            }
+            Step::TurbulenceForce(model) => b
+                .turbulence_force(&mut s, p, &turbulence(model), 1e-4)
+                .unwrap(),
         }
     }
     s
@@ -252,7 +273,7 @@ pub fn forces_match_cpu<B: Backend>(b: &B) {
 fn kicked<B: Backend>(b: &B, state: &Flowing) -> Vec<Vec3> {
     let mut s = state_after(b, state, &[Step::Sort, Step::Density, Step::Forces]);
     let before = b.download_fluid(&s).unwrap();
-    b.kick_drift(&mut s, &state.params, 1e-4, 2e-4, 1.0)
+    b.kick_drift(&mut s, &state.params, 1e-4, DRIFT, 1.0)
         .unwrap();
     b.sync().unwrap();
     let moved = b.download_fluid(&s).unwrap();
@@ -262,85 +283,79 @@ fn kicked<B: Backend>(b: &B, state: &Flowing) -> Vec<Vec3> {
         .collect()
 }
 
+/// The drift of the suite's leapfrog update (s).
+const DRIFT: f32 = 2e-4;
+
 /// The leapfrog update: positions agree to 1 um (the accelerations' differences move them
-/// by far less in one step of 2e-4 s).
+/// by far less in one step of 2e-4 s), also in a state whose particles drift with synthesised
+/// velocities d_i that move them further than that.
 pub fn kick_drift_matches_cpu<B: Backend>(b: &B) {
-    let state = flowing(40);
-    let (cpu_pos, dev_pos) = (kicked(&CpuBackend, &state), kicked(b, &state));
-    let worst = cpu_pos
-        .iter()
-        .zip(&dev_pos)
-        .map(|(a, b)| (*a - *b).length())
-        .fold(0.0, f32::max);
-    assert!(worst < 1e-6, "positions differ by {worst} m");
+    let turbulent = flowing_turbulent(40);
+    let d = largest(&turbulent.fluid.turbulence);
+    assert!(
+        d * DRIFT > 10.0 * 1e-6,
+        "the synthesised velocities (at most {d} m/s) move the particles by less than 10 um"
+    );
+    for state in [flowing(40), turbulent] {
+        let (cpu_pos, dev_pos) = (kicked(&CpuBackend, &state), kicked(b, &state));
+        let worst = cpu_pos
+            .iter()
+            .zip(&dev_pos)
+            .map(|(a, b)| (*a - *b).length())
+            .fold(0.0, f32::max);
+        assert!(worst < 1e-6, "positions differ by {worst} m");
+    }
 }
 
-/// Wavelet energies of every particle within [`ENERGY_TOL`] of the largest.
+/// The largest length of `v`.
+fn largest(v: &[Vec3]) -> f32 {
+    v.iter().map(|x| x.length()).fold(0.0, f32::max)
+}
+
+/// Wavelet energies of every particle within [`ENERGY_TOL`] of the largest, from a state whose
+/// particles carry synthesised velocities, which the transform must leave out (it takes the
+/// SPH velocity u).
 pub fn wavelet_energy_matches_cpu<B: Backend>(b: &B) {
-    let state = flowing(40);
+    let state = flowing_turbulent(40);
+    assert!(
+        largest(&state.fluid.turbulence) > 0.0,
+        "the flowing state carries synthesised velocities"
+    );
     let steps = [Step::Sort, Step::Density, Step::Forces, Step::WaveletEnergy];
     let cpu = after(&CpuBackend, &state, &steps);
     let dev = after(b, &state, &steps);
     let scale = cpu.energy.iter().cloned().fold(0.0, f32::max);
     assert!(scale > 0.0, "the flowing state has wavelet energy");
+    let mut worst = 0.0f32;
     for (i, j) in by_position(&cpu).into_iter().zip(by_position(&dev)) {
+        let d = (cpu.energy[i] - dev.energy[j]).abs();
+        worst = worst.max(d / scale);
         assert!(
-            (cpu.energy[i] - dev.energy[j]).abs() <= ENERGY_TOL * scale,
+            d <= ENERGY_TOL * scale,
             "energy {} vs {} (scale {scale})",
             cpu.energy[i],
             dev.energy[j]
         );
     }
-}
-
-/// The paper's turbulence force: accelerations with the force added within [`FORCE_TOL`] of
-/// the largest.
-pub fn turbulence_force_matches_cpu<B: Backend>(b: &B) {
-    let (cpu, dev, plain) = turbulence_after(b, TurbulenceModel::Paper);
-    let scale = largest(&cpu.acceleration);
-    let added = largest_difference(&cpu.acceleration, &plain.acceleration);
-    assert!(
-        added > 10.0 * FORCE_TOL * scale,
-        "the turbulence force adds {added} m/s^2 (scale {scale})"
+    println!(
+        "{}: wavelet energy within {worst:e} of the largest",
+        b.name()
     );
-    for (i, j) in by_position(&cpu).into_iter().zip(by_position(&dev)) {
-        let d = (cpu.acceleration[i] - dev.acceleration[j]).length();
-        assert!(
-            d <= FORCE_TOL * scale,
-            "acceleration {} vs {} (scale {scale})",
-            cpu.acceleration[i],
-            dev.acceleration[j]
-        );
-    }
 }
 
-/// The synthesis model: the synthesised velocities within [`FORCE_TOL`] of the largest, and
-/// the accelerations untouched.
-pub fn turbulence_synthesis_matches_cpu<B: Backend>(b: &B) {
-    let (cpu, dev, plain) = turbulence_after(b, TurbulenceModel::Synthesis);
-    assert_eq!(cpu.acceleration, plain.acceleration);
-    let scale = largest(&cpu.turbulence);
-    assert!(scale > 0.0, "the synthesis gives no velocity");
-    for (i, j) in by_position(&cpu).into_iter().zip(by_position(&dev)) {
-        let d = (cpu.turbulence[i] - dev.turbulence[j]).length();
-        assert!(
-            d <= FORCE_TOL * scale,
-            "synthesised velocity {} vs {} (scale {scale})",
-            cpu.turbulence[i],
-            dev.turbulence[j]
-        );
-        let a = (cpu.acceleration[i] - dev.acceleration[j]).length();
-        assert!(a <= FORCE_TOL * largest(&cpu.acceleration));
-    }
+/// The largest of |a_k - b_k|.
+fn largest_difference(a: &[Vec3], b: &[Vec3]) -> f32 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (*x - *y).length())
+        .fold(0.0, f32::max)
 }
 
-/// The fluid after the turbulence stage in `model` on the CPU and on `b`, and on the CPU
-/// without it.
-fn turbulence_after<B: Backend>(
-    b: &B,
-    model: TurbulenceModel,
-) -> (FluidParticles, FluidParticles, FluidParticles) {
-    let state = flowing(40);
+/// The turbulence stage of `model` within [`FORCE_TOL`] of the largest acceleration and
+/// [`SYNTHESIS_TOL`] of the largest synthesised velocity d_i: the paper's model adds to the
+/// accelerations and leaves d_i, the synthesis model sets d_i and leaves the accelerations.
+pub fn turbulence_force_matches_cpu<B: Backend>(b: &B, model: TurbulenceModel) {
+    let state = flowing_turbulent(40);
     let steps = [
         Step::Sort,
         Step::Density,
@@ -348,22 +363,52 @@ fn turbulence_after<B: Backend>(
         Step::WaveletEnergy,
         Step::TurbulenceForce(model),
     ];
-    (
-        after(&CpuBackend, &state, &steps),
-        after(b, &state, &steps),
-        after(&CpuBackend, &state, &steps[..4]),
-    )
-}
-
-fn largest(v: &[Vec3]) -> f32 {
-    v.iter().map(|a| a.length()).fold(0.0, f32::max)
-}
-
-fn largest_difference(a: &[Vec3], b: &[Vec3]) -> f32 {
-    a.iter()
-        .zip(b)
-        .map(|(a, b)| (*a - *b).length())
-        .fold(0.0, f32::max)
+    let cpu = after(&CpuBackend, &state, &steps);
+    let dev = after(b, &state, &steps);
+    let plain = after(&CpuBackend, &state, &steps[..4]);
+    let (a_scale, d_scale) = (largest(&cpu.acceleration), largest(&cpu.turbulence));
+    let added = largest_difference(&cpu.acceleration, &plain.acceleration);
+    let replaced = largest_difference(&cpu.turbulence, &plain.turbulence);
+    match model {
+        TurbulenceModel::Paper => {
+            assert!(
+                added > 10.0 * FORCE_TOL * a_scale,
+                "the turbulence force adds {added} m/s^2 (scale {a_scale})"
+            );
+            assert_eq!(replaced, 0.0);
+        }
+        TurbulenceModel::Synthesis => {
+            assert_eq!(added, 0.0);
+            assert!(
+                replaced > 10.0 * SYNTHESIS_TOL * d_scale,
+                "the synthesis changes d_i by {replaced} m/s (scale {d_scale})"
+            );
+        }
+    }
+    let (mut worst_a, mut worst_d) = (0.0f32, 0.0f32);
+    for (i, j) in by_position(&cpu).into_iter().zip(by_position(&dev)) {
+        let da = (cpu.acceleration[i] - dev.acceleration[j]).length();
+        let dd = (cpu.turbulence[i] - dev.turbulence[j]).length();
+        worst_a = worst_a.max(da / a_scale);
+        worst_d = worst_d.max(dd / d_scale);
+        assert!(
+            da <= FORCE_TOL * a_scale,
+            "acceleration {} vs {} (scale {a_scale})",
+            cpu.acceleration[i],
+            dev.acceleration[j]
+        );
+        assert!(
+            dd <= SYNTHESIS_TOL * d_scale,
+            "synthesised velocity {} vs {} (scale {d_scale})",
+            cpu.turbulence[i],
+            dev.turbulence[j]
+        );
+    }
+    println!(
+        "{} ({model:?}): accelerations within {worst_a:e} of the largest, synthesised \
+         velocities within {worst_d:e}",
+        b.name()
+    );
 }
 
 /// 50-step runs from the same scene agree in kinetic energy within [`RUN_TOL`].
@@ -382,6 +427,37 @@ pub fn run_matches_cpu<B: Backend>(b: B) {
     assert!(
         (kc - kd).abs() <= RUN_TOL * kc,
         "kinetic energy {kc} (cpu) vs {kd}"
+    );
+    assert_eq!(cpu.steps(), dev.steps());
+}
+
+/// 50-step runs of the scene with turbulence in `model` agree in kinetic energy and in mean
+/// wavelet energy within [`RUN_TOL`].
+pub fn turbulent_run_matches_cpu<B: Backend>(b: B, model: TurbulenceModel) {
+    let mut cpu = Simulation::new(CpuBackend, turbulent_scene(model)).unwrap();
+    let mut dev = Simulation::new(b, turbulent_scene(model)).unwrap();
+    for _ in 0..50 {
+        cpu.step().unwrap();
+        dev.step().unwrap();
+    }
+    let m = cpu.params().mass;
+    let (fc, fd) = (cpu.fluid().unwrap(), dev.fluid().unwrap());
+    let (kc, kd) = (fc.kinetic_energy(m), fd.kinetic_energy(m));
+    let mean =
+        |f: &FluidParticles| f.energy.iter().map(|&e| e as f64).sum::<f64>() / f.len() as f64;
+    let (ec, ed) = (mean(&fc), mean(&fd));
+    println!(
+        "{} ({model:?}): kinetic energy {kc} (cpu) vs {kd}, mean wavelet energy {ec} vs {ed}",
+        dev.backend().name()
+    );
+    assert!(ec > 0.0, "the run has wavelet energy");
+    assert!(
+        (kc - kd).abs() <= RUN_TOL * kc,
+        "kinetic energy {kc} (cpu) vs {kd}"
+    );
+    assert!(
+        (ec - ed).abs() <= RUN_TOL * ec,
+        "mean wavelet energy {ec} (cpu) vs {ed}"
     );
     assert_eq!(cpu.steps(), dev.steps());
 }
