@@ -492,6 +492,36 @@ fn info_lists_the_cpu_backend_and_the_version() {
 }
 
 #[test]
+fn bench_resume_starts_from_the_newest_checkpoint_and_refuses_a_folder_without_one() {
+    let (dir, _) = scene(DAM);
+    assert_ok(&wavesph(
+        &["run", "scene.toml", "--steps", "20", "--out", "o"],
+        dir.path(),
+    ));
+    let bench = |folder: &str| {
+        wavesph(
+            &[
+                "bench",
+                "scene.toml",
+                "--steps",
+                "2",
+                "--warmup",
+                "1",
+                "--json",
+                "--resume",
+                folder,
+            ],
+            dir.path(),
+        )
+    };
+    let o = bench("o");
+    assert_ok(&o);
+    let r: serde_json::Value = serde_json::from_str(stdout(&o).trim()).unwrap();
+    assert_eq!(r["start_step"], 20, "{r}");
+    assert_refused(&bench("missing"), &["holds no checkpoint"]);
+}
+
+#[test]
 fn bench_json_reports_median_step_and_stage_times() {
     let (dir, _) = scene(DAM);
     let o = wavesph(

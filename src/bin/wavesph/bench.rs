@@ -1,16 +1,20 @@
 //! `wavesph bench`: W warm-up steps, then N profiled steps (the backend waits after every
 //! stage, so each stage is timed alone), reporting medians per step and per stage; then N
 //! more steps unprofiled, timed as one batch: the throughput a run gets, since GPU backends
-//! overlap stages when nobody waits between them.
+//! overlap stages when nobody waits between them. `--resume DIR` starts from the newest
+//! checkpoint of a run's folder, so that a scene is measured in the state it reaches later
+//! (the valley's emitter needs ~1500 steps to fill it to its 40,000 particles).
 
 use crate::backends::{with_backend, BackendChoice, OnBackend};
+use anyhow::Context;
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 use wavesph::backend::Backend;
+use wavesph::io::checkpoint;
 use wavesph::io::stats::StageMs;
 use wavesph::scene::Scene;
-use wavesph::sim::{Simulation, Stage};
+use wavesph::sim::{Checkpoint, Simulation, Stage};
 
 /// Arguments of `wavesph bench`.
 #[derive(clap::Args)]
@@ -29,6 +33,10 @@ pub struct BenchArgs {
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
+    /// Start from the newest checkpoint of the run folder DIR (written by `wavesph run` of
+    /// the same scene) instead of t = 0.
+    #[arg(long, value_name = "DIR")]
+    resume: Option<PathBuf>,
 }
 
 /// What a benchmark measured.
@@ -39,6 +47,8 @@ struct Report {
     device: String,
     fluid_particles: u32,
     boundary_particles: u32,
+    /// The step the warm-up starts from: 0, or the checkpoint's.
+    start_step: u64,
     warmup: u64,
     steps: u64,
     median_step_ms: f64,
@@ -49,6 +59,7 @@ struct Report {
 
 struct Bench {
     scene: Scene,
+    start: Option<Checkpoint>,
     name: String,
     warmup: u64,
     steps: u64,
@@ -70,7 +81,11 @@ impl OnBackend for Bench {
     type Output = Report;
 
     fn run<B: Backend>(self, backend: B) -> anyhow::Result<Report> {
-        let mut sim = Simulation::new(backend, self.scene)?;
+        let mut sim = match self.start {
+            Some(ck) => Simulation::resume(backend, self.scene, ck)?,
+            None => Simulation::new(backend, self.scene)?,
+        };
+        let start_step = sim.steps();
         sim.set_profiling(true);
         for _ in 0..self.warmup {
             sim.step()?;
@@ -104,6 +119,7 @@ impl OnBackend for Bench {
             device: sim.backend().device(),
             fluid_particles: p.n_fluid,
             boundary_particles: p.n_boundary,
+            start_step,
             warmup: self.warmup,
             steps: self.steps,
             min_step_ms: step_ms.iter().copied().fold(f64::INFINITY, f64::min),
@@ -114,12 +130,24 @@ impl OnBackend for Bench {
     }
 }
 
+/// The state of the newest checkpoint in the run folder `dir`.
+fn newest_checkpoint(dir: &Path) -> anyhow::Result<Checkpoint> {
+    let folder = checkpoint::folder(dir);
+    let path = checkpoint::latest(&folder)?
+        .with_context(|| format!("{} holds no checkpoint", folder.display()))?;
+    Ok(checkpoint::load(&path)
+        .with_context(|| format!("cannot start from {}", path.display()))?
+        .sim)
+}
+
 /// Benchmarks a scene on a backend.
 pub fn bench(args: BenchArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     let scene = Scene::load(&args.scene)?;
+    let start = args.resume.as_deref().map(newest_checkpoint).transpose()?;
     let job = Bench {
         name: args.scene.display().to_string(),
         scene,
+        start,
         warmup: args.warmup,
         steps: args.steps,
     };
@@ -137,8 +165,8 @@ pub fn bench(args: BenchArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     )?;
     writeln!(
         out,
-        "steps: {} measured after {} warm-up",
-        r.steps, r.warmup
+        "steps: {} measured after {} warm-up, from step {}",
+        r.steps, r.warmup, r.start_step
     )?;
     writeln!(
         out,
