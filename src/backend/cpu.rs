@@ -1,12 +1,17 @@
 //! The CPU backend: every stage as a rayon loop over particles. It is the reference the GPU
-//! backends are tested against, so it is written for clarity first; each particle's sums run
-//! over its neighbours in grid order, so results do not depend on the thread count.
+//! backends are tested against; each particle's sums run over its neighbours in grid order,
+//! so results do not depend on the thread count. The density, wall pressure and force loops
+//! find neighbours with [`search`] and evaluate the kernel and the pair forces with
+//! [`crate::sph::batch`], a few neighbours at a time in vector registers; both give the
+//! sums of a plain loop over [`crate::sph::kernel`] and [`forces`] to the bit.
 
 use super::{Backend, Extremes};
 use crate::params::{SimParams, TurbulenceParams};
 use crate::particles::{BoundaryParticles, FluidParticles};
+use crate::sph::batch::{KernelBatch, Neighbour, PairForces, PairParams};
 use crate::sph::grid::{self, CellIndex};
-use crate::sph::{eos, forces, kernel};
+use crate::sph::search::{self, AxisPositions};
+use crate::sph::{eos, forces};
 use crate::subparticles::{advance, SubParticleParams, SubParticles};
 use crate::turbulence::band::turbulence_field_tile;
 use crate::turbulence::force;
@@ -26,16 +31,24 @@ pub struct CpuState {
     acc: Vec<Vec3A>,
     density: Vec<f32>,
     pressure: Vec<f32>,
+    /// p / rho^2, the pressure term of the pair forces, once per particle.
+    p_rho2: Vec<f32>,
     energy: Vec<f32>,
     subparticles: SubParticles,
     fluid_index: CellIndex,
+    /// `pos` by axis for the neighbour search, refreshed by the density pass.
+    fluid_axes: AxisPositions,
     b_pos: Vec<Vec3A>,
     b_vel: Vec<Vec3A>,
     b_psi: Vec<f32>,
     b_pressure: Vec<f32>,
+    /// p_b / rho_0^2, once per boundary particle.
+    b_p_rho2: Vec<f32>,
     b_body: Vec<u32>,
     b_local: Vec<Vec3A>,
     boundary_index: CellIndex,
+    /// `b_pos` by axis, refreshed whenever `b_pos` changes.
+    boundary_axes: AxisPositions,
     fluid_neighbours: NeighbourLists,
     boundary_neighbours: NeighbourLists,
     noise: Vec<f32>,
@@ -218,6 +231,7 @@ impl Backend for CpuBackend {
                     *v = u.into();
                 }
             });
+        s.boundary_axes.fill(&s.b_pos);
         Ok(())
     }
 
@@ -242,17 +256,20 @@ impl Backend for CpuBackend {
         grid::permute(&mut s.b_body, &index.order);
         grid::permute(&mut s.b_local, &index.order);
         s.boundary_index = index;
+        s.boundary_axes.fill(&s.b_pos);
         Ok(())
     }
 
     fn density(&self, s: &mut CpuState, p: &SimParams) -> anyhow::Result<()> {
         let spec = p.grid();
         let h = p.h;
-        let (pos, fi, bpos, bi, bpsi) = (
+        s.fluid_axes.fill(&s.pos);
+        let (pos, fi, fax, bi, bax, bpsi) = (
             &s.pos,
             &s.fluid_index,
-            &s.b_pos,
+            &s.fluid_axes,
             &s.boundary_index,
+            &s.boundary_axes,
             &s.b_psi,
         );
         s.fluid_neighbours.resize(pos.len());
@@ -266,36 +283,55 @@ impl Backend for CpuBackend {
             .for_each(|(i, (((rho, pr), mut fluid_row), mut wall_row))| {
                 let x_i = pos[i];
                 let mut fluid = 0.0;
-                grid::for_each_neighbour(&spec, fi, pos, x_i, h, |j, _, r| {
+                let mut sum_fluid = |_, w| fluid += w;
+                let mut batch = KernelBatch::new(h);
+                search::for_each_neighbour(&spec, fi, fax, x_i, h, |j, r2| {
                     fluid_row.push(j);
-                    fluid += kernel::w(r, h)
+                    batch.add(j, r2, &mut sum_fluid)
                 });
+                batch.finish(&mut sum_fluid);
                 let mut wall = 0.0;
-                grid::for_each_neighbour(&spec, bi, bpos, x_i, h, |b, _, r| {
+                let mut sum_wall = |b, w| wall += bpsi[b] * w;
+                let mut batch = KernelBatch::new(h);
+                search::for_each_neighbour(&spec, bi, bax, x_i, h, |b, r2| {
                     wall_row.push(b);
-                    wall += bpsi[b] * kernel::w(r, h)
+                    batch.add(b, r2, &mut sum_wall)
                 });
+                batch.finish(&mut sum_wall);
                 *rho = p.mass * fluid + wall;
                 *pr = eos::pressure(*rho, p.rest_density, p.stiffness, p.gamma);
             });
         Ok(())
     }
 
+    /// Needs the density pass of the same step (its fluid positions by axis).
     fn boundary_pressure(&self, s: &mut CpuState, p: &SimParams) -> anyhow::Result<()> {
         let spec = p.grid();
         let (h, g) = (p.h, Vec3A::from(p.gravity()));
-        let (pos, fi, rho, pr, bpos) = (&s.pos, &s.fluid_index, &s.density, &s.pressure, &s.b_pos);
+        let (pos, fi, fax, rho, pr, bpos) = (
+            &s.pos,
+            &s.fluid_index,
+            &s.fluid_axes,
+            &s.density,
+            &s.pressure,
+            &s.b_pos,
+        );
         s.b_pressure
             .par_iter_mut()
             .enumerate()
             .for_each(|(b, out)| {
+                let x_b = bpos[b];
                 let (mut sum_pw, mut sum_rho_rw, mut sum_w) = (0.0, Vec3A::ZERO, 0.0);
-                grid::for_each_neighbour(&spec, fi, pos, bpos[b], h, |f, d, r| {
-                    let w = kernel::w(r, h);
+                let mut sum = |f: usize, w: f32| {
                     sum_pw += pr[f] * w;
-                    sum_rho_rw += d * (rho[f] * w);
+                    sum_rho_rw += (x_b - pos[f]) * (rho[f] * w);
                     sum_w += w;
+                };
+                let mut batch = KernelBatch::new(h);
+                search::for_each_neighbour(&spec, fi, fax, x_b, h, |f, r2| {
+                    batch.add(f, r2, &mut sum)
                 });
+                batch.finish(&mut sum);
                 *out = forces::wall_pressure(sum_pw, sum_rho_rw, sum_w, g);
             });
         Ok(())
@@ -303,60 +339,72 @@ impl Backend for CpuBackend {
 
     fn forces(&self, s: &mut CpuState, p: &SimParams) -> anyhow::Result<()> {
         let spec = p.grid();
-        let h = p.h;
         let g = Vec3A::from(p.gravity());
-        let s_ref = &*s;
-        let acc: Vec<Vec3A> = (0..s.pos.len())
-            .into_par_iter()
-            .map(|i| {
-                let (x_i, v_i, rho_i) = (s_ref.pos[i], s_ref.vel[i], s_ref.density[i]);
-                let pi_rho2 = s_ref.pressure[i] / (rho_i * rho_i);
-                let mut a = g;
-                s_ref.fluid_neighbours.for_each(
-                    i,
-                    (&spec, &s_ref.fluid_index, &s_ref.pos),
-                    x_i,
-                    h,
-                    |j, d, r| {
-                        if j != i {
-                            let rho_j = s_ref.density[j];
-                            let pj_rho2 = s_ref.pressure[j] / (rho_j * rho_j);
-                            let visc = forces::artificial_viscosity(
-                                v_i - s_ref.vel[j],
-                                d,
-                                rho_i,
-                                rho_j,
-                                h,
-                                p.viscosity,
-                                p.sound_speed,
-                            );
-                            a += forces::fluid_pair(p.mass, pi_rho2, pj_rho2, visc, d, r, h);
-                        }
-                    },
-                );
-                s_ref.boundary_neighbours.for_each(
-                    i,
-                    (&spec, &s_ref.boundary_index, &s_ref.b_pos),
-                    x_i,
-                    h,
-                    |b, d, r| {
-                        let visc = forces::artificial_viscosity(
-                            v_i - s_ref.b_vel[b],
-                            d,
-                            rho_i,
-                            p.rest_density,
-                            h,
-                            p.boundary_viscosity,
-                            p.sound_speed,
-                        );
-                        let pb_rho2 = s_ref.b_pressure[b] / (p.rest_density * p.rest_density);
-                        a += forces::boundary_pair(s_ref.b_psi[b], pi_rho2, pb_rho2, visc, d, r, h);
-                    },
-                );
-                a
-            })
-            .collect();
-        s.acc = acc;
+        let rho0_2 = p.rest_density * p.rest_density;
+        s.p_rho2.clear();
+        s.p_rho2.extend(
+            s.pressure
+                .iter()
+                .zip(&s.density)
+                .map(|(&pr, &rho)| pr / (rho * rho)),
+        );
+        s.b_p_rho2.clear();
+        s.b_p_rho2
+            .extend(s.b_pressure.iter().map(|&pr| pr / rho0_2));
+        s.acc.resize(s.pos.len(), Vec3A::ZERO);
+        let CpuState {
+            pos,
+            vel,
+            acc,
+            density,
+            p_rho2,
+            fluid_index,
+            b_pos,
+            b_vel,
+            b_psi,
+            b_p_rho2,
+            boundary_index,
+            fluid_neighbours,
+            boundary_neighbours,
+            ..
+        } = s;
+        acc.par_iter_mut().enumerate().for_each(|(i, a)| {
+            let (x_i, v_i) = (pos[i], vel[i]);
+            let fluid = PairParams {
+                h: p.h,
+                rho_i: density[i],
+                pi_rho2: p_rho2[i],
+                alpha: p.viscosity,
+                c0: p.sound_speed,
+            };
+            let mut sum = PairForces::new(fluid, g);
+            fluid_neighbours.for_each(i, (&spec, fluid_index, pos), x_i, p.h, |j, d, _| {
+                if j != i {
+                    sum.add(Neighbour {
+                        d,
+                        v: v_i - vel[j],
+                        rho: density[j],
+                        p_rho2: p_rho2[j],
+                        scale: p.mass,
+                    });
+                }
+            });
+            let wall = PairParams {
+                alpha: p.boundary_viscosity,
+                ..fluid
+            };
+            let mut sum = PairForces::new(wall, sum.total());
+            boundary_neighbours.for_each(i, (&spec, boundary_index, b_pos), x_i, p.h, |b, d, _| {
+                sum.add(Neighbour {
+                    d,
+                    v: v_i - b_vel[b],
+                    rho: p.rest_density,
+                    p_rho2: b_p_rho2[b],
+                    scale: b_psi[b],
+                });
+            });
+            *a = sum.total();
+        });
         Ok(())
     }
 

@@ -1,0 +1,301 @@
+//! The kernel values and the pair forces of one particle's neighbours, evaluated [`LANES`] neighbours at a
+//! time from data gathered by axis in `wide`'s vectors, so that the square roots and quotients
+//! of the kernel and of the viscosity run as vector instructions, and the choices between
+//! kernel pieces as masks rather than branches that go either way from one neighbour to the
+//! next. Each lane computes exactly the float operations of [`kernel::w`], [`kernel::grad_w`], [`forces::artificial_viscosity`] and
+//! [`forces::fluid_pair`] / [`forces::boundary_pair`], and the lanes are summed one after the
+//! other in neighbour order, so the sums are those of a plain loop over these functions, to
+//! the bit.
+//!
+//! [`kernel::w`]: super::kernel::w
+//! [`kernel::grad_w`]: super::kernel::grad_w
+//!
+//! [`forces::artificial_viscosity`]: super::forces::artificial_viscosity
+//! [`forces::fluid_pair`]: super::forces::fluid_pair
+//! [`forces::boundary_pair`]: super::forces::boundary_pair
+
+use glam::Vec3A;
+use std::f32::consts::PI;
+use wide::{f32x8, CmpGe, CmpGt, CmpLe};
+
+/// Neighbours evaluated together.
+pub const LANES: usize = 8;
+
+/// Neighbours waiting for their kernel value W(r, h), given by index and squared distance:
+/// [`Self::add`] hands `f(j, W_j)` on, a batch at a time, in the order they were added.
+#[derive(Debug, Clone)]
+pub struct KernelBatch {
+    h: f32,
+    r2: [f32; LANES],
+    j: [u32; LANES],
+    n: usize,
+}
+
+impl KernelBatch {
+    /// An empty batch for the support `h`.
+    pub fn new(h: f32) -> Self {
+        Self {
+            h,
+            r2: [0.0; LANES],
+            j: [0; LANES],
+            n: 0,
+        }
+    }
+
+    /// Adds neighbour `j` at squared distance `r2`; calls `f` for the batch when it is full.
+    #[inline]
+    pub fn add(&mut self, j: usize, r2: f32, f: &mut impl FnMut(usize, f32)) {
+        self.r2[self.n] = r2;
+        self.j[self.n] = j as u32;
+        self.n += 1;
+        if self.n == LANES {
+            self.flush(f);
+        }
+    }
+
+    /// Calls `f` for the neighbours still waiting.
+    #[inline]
+    pub fn finish(mut self, f: &mut impl FnMut(usize, f32)) {
+        self.flush(f);
+    }
+
+    /// kernel::w on every lane, then `f` for the filled lanes in order.
+    #[inline]
+    fn flush(&mut self, f: &mut impl FnMut(usize, f32)) {
+        let h = self.h;
+        let k = f32x8::splat(8.0 / (PI * h * h * h));
+        let one = f32x8::splat(1.0);
+        let q = f32x8::from(self.r2).sqrt() / f32x8::splat(h);
+        let rest = one - q;
+        let inner = k * (f32x8::splat(6.0) * (q * q * q - q * q) + one);
+        let outer = k * f32x8::splat(2.0) * rest * rest * rest;
+        let w = q.cmp_le(f32x8::splat(0.5)).blend(inner, outer);
+        let w = q.cmp_le(one).blend(w, f32x8::ZERO).to_array();
+        for l in 0..self.n {
+            f(self.j[l] as usize, w[l]);
+        }
+        self.n = 0;
+    }
+}
+
+/// What the pair forces on particle i share across its neighbours.
+#[derive(Debug, Clone, Copy)]
+pub struct PairParams {
+    /// Support radius.
+    pub h: f32,
+    /// Density of particle i.
+    pub rho_i: f32,
+    /// p_i / rho_i^2.
+    pub pi_rho2: f32,
+    /// The artificial viscosity's alpha.
+    pub alpha: f32,
+    /// Speed of sound.
+    pub c0: f32,
+}
+
+/// One neighbour's part of a pair force.
+#[derive(Debug, Clone, Copy)]
+pub struct Neighbour {
+    /// x_i - x_j.
+    pub d: Vec3A,
+    /// v_i - v_j.
+    pub v: Vec3A,
+    /// rho_j (rho_0 for a boundary particle).
+    pub rho: f32,
+    /// p_j / rho_j^2 (p_b / rho_0^2 for a boundary particle).
+    pub p_rho2: f32,
+    /// The mass m of a fluid neighbour, Psi_b of a boundary particle.
+    pub scale: f32,
+}
+
+/// The acceleration of particle i summed over neighbours in the order they are added:
+/// -scale_j (p_i / rho_i^2 + p_j / rho_j^2 + Pi_ij) grad W_ij each.
+#[derive(Debug, Clone)]
+pub struct PairForces {
+    p: PairParams,
+    d: [[f32; LANES]; 3],
+    v: [[f32; LANES]; 3],
+    rho: [f32; LANES],
+    p_rho2: [f32; LANES],
+    scale: [f32; LANES],
+    n: usize,
+    acc: Vec3A,
+}
+
+impl PairForces {
+    /// A sum that starts at `acc`.
+    pub fn new(p: PairParams, acc: Vec3A) -> Self {
+        Self {
+            p,
+            d: [[0.0; LANES]; 3],
+            v: [[0.0; LANES]; 3],
+            rho: [1.0; LANES],
+            p_rho2: [0.0; LANES],
+            scale: [0.0; LANES],
+            n: 0,
+            acc,
+        }
+    }
+
+    /// Adds neighbour `j`'s pair force.
+    #[inline]
+    pub fn add(&mut self, j: Neighbour) {
+        let l = self.n;
+        for axis in 0..3 {
+            self.d[axis][l] = j.d[axis];
+            self.v[axis][l] = j.v[axis];
+        }
+        self.rho[l] = j.rho;
+        self.p_rho2[l] = j.p_rho2;
+        self.scale[l] = j.scale;
+        self.n += 1;
+        if self.n == LANES {
+            self.flush();
+        }
+    }
+
+    /// The pair force on every lane, then the sum of the filled lanes in order.
+    #[inline]
+    fn flush(&mut self) {
+        let PairParams {
+            h,
+            rho_i,
+            pi_rho2,
+            alpha,
+            c0,
+        } = self.p;
+        let [dx, dy, dz] = self.d.map(f32x8::from);
+        let [vx, vy, vz] = self.v.map(f32x8::from);
+        let splat = f32x8::splat;
+        // forces::artificial_viscosity
+        let vd = vx * dx + vy * dy + vz * dz;
+        let r2 = dx * dx + dy * dy + dz * dz;
+        let nu = splat(2.0 * alpha * h * c0) / (splat(rho_i) + f32x8::from(self.rho));
+        let pi = -nu * vd / (r2 + splat(0.01 * h * h));
+        let visc = vd.cmp_ge(f32x8::ZERO).blend(f32x8::ZERO, pi);
+        // kernel::grad_w
+        let r = r2.sqrt();
+        let q = r / splat(h);
+        let k = splat(48.0 / (PI * h * h * h));
+        let f = splat(1.0) - q;
+        let inner = k * q * (splat(3.0) * q - splat(2.0));
+        let outer = splat(-(48.0 / (PI * h * h * h))) * f * f;
+        let s = q.cmp_le(splat(0.5)).blend(inner, outer);
+        let zero = r.cmp_le(splat(1.0e-9 * h)) | q.cmp_gt(splat(1.0));
+        let rh = r * splat(h);
+        // forces::fluid_pair and forces::boundary_pair
+        let m = -f32x8::from(self.scale) * (splat(pi_rho2) + f32x8::from(self.p_rho2) + visc);
+        let [ax, ay, az] =
+            [dx, dy, dz].map(|d| (zero.blend(f32x8::ZERO, d / rh * s) * m).to_array());
+        for l in 0..self.n {
+            self.acc += Vec3A::new(ax[l], ay[l], az[l]);
+        }
+        self.n = 0;
+    }
+
+    /// The sum.
+    #[inline]
+    pub fn total(mut self) -> Vec3A {
+        self.flush();
+        self.acc
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sph::{forces, kernel};
+    use rand::{Rng, SeedableRng};
+
+    fn random_vec(rng: &mut impl Rng, scale: f32) -> Vec3A {
+        Vec3A::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        ) * scale
+    }
+
+    /// The batched kernel values equal kernel::w to the bit and come in the order added, for
+    /// fewer and more neighbours than a batch, with the kernel's edge cases: r = 0, q = 1/2,
+    /// r = h, r > h.
+    #[test]
+    fn kernel_batch_equals_kernel_w_bit_for_bit_in_order() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
+        let h = 0.04;
+        for n in [0, 1, 7, 8, 9, 30, 64, 100] {
+            let mut r2: Vec<f32> = (0..n)
+                .map(|_| (rng.random_range(0.0..1.05f32) * h).powi(2))
+                .collect();
+            r2.extend([0.0, (0.5 * h) * (0.5 * h), h * h]);
+            let mut seen = Vec::new();
+            let mut record = |j: usize, w: f32| seen.push((j, w.to_bits()));
+            let mut batch = KernelBatch::new(h);
+            for (j, &r2) in r2.iter().enumerate() {
+                batch.add(j, r2, &mut record);
+            }
+            batch.finish(&mut record);
+            let plain: Vec<_> = r2
+                .iter()
+                .enumerate()
+                .map(|(j, r2)| (j, kernel::w(r2.sqrt(), h).to_bits()))
+                .collect();
+            assert_eq!(seen, plain, "{n} neighbours");
+        }
+    }
+
+    /// The batched pair forces equal the plain loop over forces::fluid_pair and
+    /// forces::boundary_pair to the bit, approaching and separating, with coincident
+    /// particles (r = 0) and neighbours at and beyond the support.
+    #[test]
+    fn pair_forces_equal_the_plain_loop_bit_for_bit() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+        let h = 0.04;
+        let (alpha, c0, m) = (0.05, 30.0, 0.008);
+        for n in [1, 8, 13, 40] {
+            let p = PairParams {
+                h,
+                rho_i: rng.random_range(900.0..1100.0),
+                pi_rho2: rng.random_range(0.0..0.02),
+                alpha,
+                c0,
+            };
+            let start = random_vec(&mut rng, 10.0);
+            let mut batch = PairForces::new(p, start);
+            let mut plain = start;
+            for k in 0..n {
+                let d = match k % 10 {
+                    0 => Vec3A::ZERO,
+                    1 => Vec3A::X * h,
+                    2 => Vec3A::Y * (0.5 * h),
+                    _ => random_vec(&mut rng, h),
+                };
+                let j = Neighbour {
+                    d,
+                    v: random_vec(&mut rng, 2.0),
+                    rho: rng.random_range(900.0..1100.0),
+                    p_rho2: rng.random_range(0.0..0.02),
+                    scale: if k % 2 == 0 {
+                        m
+                    } else {
+                        rng.random_range(0.001..0.01)
+                    },
+                };
+                batch.add(j);
+                let visc = forces::artificial_viscosity(j.v, j.d, p.rho_i, j.rho, h, alpha, c0);
+                plain += if k % 2 == 0 {
+                    forces::fluid_pair(j.scale, p.pi_rho2, j.p_rho2, visc, d, d.length(), h)
+                } else {
+                    forces::boundary_pair(j.scale, p.pi_rho2, j.p_rho2, visc, d, d.length(), h)
+                };
+            }
+            let batch = batch.total();
+            for axis in 0..3 {
+                assert_eq!(
+                    batch[axis].to_bits(),
+                    plain[axis].to_bits(),
+                    "{n} neighbours: {batch} vs {plain}"
+                );
+            }
+        }
+    }
+}

@@ -1,0 +1,215 @@
+//! The neighbour search of the CPU backend's hot loops. It finds the neighbours that
+//! [`grid::for_each_neighbour`] finds, in the same order (ascending sorted index: the nine
+//! rows of cells are visited in key order), so sums over them are the same to the bit; it
+//! only tests fewer candidates, and tests them faster:
+//!
+//! - a cell is skipped when its box lies at least `h` from the particle (the particle's
+//!   offset inside its own cell tells how far each neighbouring cell is): each row of three
+//!   cells along x loses the end cells out of reach, or is dropped whole, leaving about 21
+//!   of the 27 cells for a particle in bulk fluid;
+//! - the candidates of a row are tested [`LANES`] at a time from positions stored by axis,
+//!   in `wide`'s vectors: the distance test runs as vector instructions and yields a bit
+//!   mask of the neighbours, rather than a branch per candidate that goes either way (about
+//!   one candidate in six is a neighbour).
+
+use super::grid::{CellIndex, GridSpec};
+use glam::Vec3A;
+use wide::{f32x8, CmpLt};
+
+/// Candidates tested together.
+pub const LANES: usize = 8;
+
+/// Sorted positions stored by axis, followed by [`LANES`] points at infinity, so that the
+/// last group of a range can be read whole; the lanes past the range are masked off.
+#[derive(Debug, Clone, Default)]
+pub struct AxisPositions {
+    x: Vec<f32>,
+    y: Vec<f32>,
+    z: Vec<f32>,
+}
+
+impl AxisPositions {
+    /// Copies `sorted` by axis, reusing the buffers.
+    pub fn fill(&mut self, sorted: &[Vec3A]) {
+        let far = std::iter::repeat_n(f32::INFINITY, LANES);
+        for (axis, out) in [&mut self.x, &mut self.y, &mut self.z]
+            .into_iter()
+            .enumerate()
+        {
+            out.clear();
+            out.extend(sorted.iter().map(|p| p[axis]));
+            out.extend(far.clone());
+        }
+    }
+}
+
+/// Slack on `h` when a cell is skipped, relative to `h` and to the size of the coordinates:
+/// far above the rounding of cell bounds and coordinates, so that a skipped cell never holds
+/// a particle that the distance test would take.
+const SLACK_H: f32 = 1e-3;
+const SLACK_COORD: f32 = 1e-5;
+
+/// Calls `f(j, |x_i - x_j|^2)` for every particle `j` of the sorted set within distance `h`
+/// of `x_i` (strictly less than `h`, itself included if it is in the set), in ascending `j`:
+/// the set and order of [`grid::for_each_neighbour`], with the same squared distances.
+#[inline]
+pub fn for_each_neighbour(
+    spec: &GridSpec,
+    index: &CellIndex,
+    axes: &AxisPositions,
+    x_i: Vec3A,
+    h: f32,
+    mut f: impl FnMut(usize, f32),
+) {
+    let c = spec.coords(x_i);
+    let origin = Vec3A::from(spec.origin);
+    let corner = origin + Vec3A::new(c[0] as f32, c[1] as f32, c[2] as f32) * spec.cell;
+    // Distances from x_i to the cells below and above its own along each axis: lower bounds
+    // on the distance to their particles, also for the border cells that hold the particles
+    // outside the domain (those lie farther out).
+    let below = (x_i - corner).max(Vec3A::ZERO);
+    let above = (corner + spec.cell - x_i).max(Vec3A::ZERO);
+    let gap2 = |axis: usize| [below[axis].powi(2), 0.0, above[axis].powi(2)];
+    let (gx, gy, gz) = (gap2(0), gap2(1), gap2(2));
+    let extent = x_i.abs().max(origin.abs()).max_element()
+        + spec.cell * spec.dims.iter().copied().max().unwrap_or(0) as f32;
+    let reach2 = (h * (1.0 + SLACK_H) + extent * SLACK_COORD).powi(2);
+    let h2 = h * h;
+    let last = |axis: usize| spec.dims[axis] as i32 - 1;
+    for dz in -1..=1 {
+        let z = c[2] + dz;
+        let gz = gz[(dz + 1) as usize];
+        if z < 0 || z > last(2) || gz >= reach2 {
+            continue;
+        }
+        for dy in -1..=1 {
+            let y = c[1] + dy;
+            let gyz = gz + gy[(dy + 1) as usize];
+            if y < 0 || y > last(1) || gyz >= reach2 {
+                continue;
+            }
+            let x0 = if c[0] > 0 && gyz + gx[0] < reach2 {
+                c[0] - 1
+            } else {
+                c[0]
+            };
+            let x1 = if c[0] < last(0) && gyz + gx[2] < reach2 {
+                c[0] + 1
+            } else {
+                c[0]
+            };
+            let a = index.start[spec.key([x0, y, z]) as usize] as usize;
+            let b = index.start[spec.key([x1, y, z]) as usize + 1] as usize;
+            scan(axes, a..b, x_i, h2, &mut f);
+        }
+    }
+}
+
+/// Tests the candidates `range`, [`LANES`] at a time, and calls `f` for those closer than
+/// `sqrt(h2)`. The squared distance is summed as glam's `length_squared` sums it,
+/// (dx^2 + dy^2) + dz^2, so that it is the same float.
+#[inline(always)]
+fn scan(
+    axes: &AxisPositions,
+    range: std::ops::Range<usize>,
+    x_i: Vec3A,
+    h2: f32,
+    f: &mut impl FnMut(usize, f32),
+) {
+    let splat = f32x8::splat;
+    let (xi, yi, zi) = (splat(x_i.x), splat(x_i.y), splat(x_i.z));
+    let h2 = splat(h2);
+    let mut k = range.start;
+    while k < range.end {
+        let group = |v: &[f32]| -> f32x8 {
+            let lanes: [f32; LANES] = v[k..k + LANES].try_into().unwrap();
+            f32x8::from(lanes)
+        };
+        let (dx, dy, dz) = (
+            xi - group(&axes.x),
+            yi - group(&axes.y),
+            zi - group(&axes.z),
+        );
+        let r2 = dx * dx + dy * dy + dz * dz;
+        let mut mask = r2.cmp_lt(h2).move_mask() as u32;
+        let left = range.end - k;
+        if left < LANES {
+            mask &= (1 << left) - 1;
+        }
+        let r2 = r2.to_array();
+        while mask != 0 {
+            let l = mask.trailing_zeros() as usize;
+            f(k + l, r2[l]);
+            mask &= mask - 1;
+        }
+        k += LANES;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sph::grid::{self, counting_sort, permute};
+    use glam::Vec3;
+    use rand::{Rng, SeedableRng};
+
+    /// Random points, some outside the grid's box (they fall in its border cells), and some
+    /// on cell faces and at exactly `h` from each other, where rounding decides.
+    fn points(spec: &GridSpec, n: usize, seed: u64) -> Vec<Vec3A> {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+        let [nx, ny, nz] = spec.dims.map(|d| d as f32);
+        let size = spec.cell * Vec3::new(nx, ny, nz);
+        let lo = spec.origin - 0.1 * size;
+        let mut pts: Vec<Vec3A> = (0..n)
+            .map(|_| {
+                let t = Vec3::new(rng.random(), rng.random(), rng.random());
+                Vec3A::from(lo + 1.2 * size * t)
+            })
+            .collect();
+        for k in 0..n / 10 {
+            let cell = Vec3::new(
+                rng.random_range(0..spec.dims[0]) as f32,
+                rng.random_range(0..spec.dims[1]) as f32,
+                rng.random_range(0..spec.dims[2]) as f32,
+            );
+            let on_face = Vec3A::from(spec.origin + spec.cell * cell);
+            pts.push(on_face);
+            pts.push(on_face + Vec3A::X * spec.cell);
+            if k % 2 == 0 {
+                pts.push(on_face + Vec3A::new(0.6, 0.8, 0.0) * spec.cell);
+            }
+        }
+        pts
+    }
+
+    /// The same neighbours in the same order, with the same squared distances, as the grid's
+    /// plain search, and the same set as a brute-force O(N^2) search.
+    #[test]
+    fn same_neighbours_in_the_same_order_as_the_plain_grid_search() {
+        for (seed, origin, h) in [
+            (1, Vec3::ZERO, 0.1),
+            (2, Vec3::new(-3.0, 0.5, 10.0), 0.04),
+            (3, Vec3::new(100.0, -50.0, 0.0), 0.25),
+        ] {
+            let spec = GridSpec::covering(origin, origin + Vec3::new(1.0, 0.5, 0.7), h);
+            let mut pts = points(&spec, 2500, seed);
+            let index = counting_sort(&spec, &pts);
+            permute(&mut pts, &index.order);
+            let mut axes = AxisPositions::default();
+            axes.fill(&pts);
+            for &x_i in &pts {
+                let mut fast = Vec::new();
+                for_each_neighbour(&spec, &index, &axes, x_i, h, |j, r2| fast.push((j, r2)));
+                let mut plain = Vec::new();
+                grid::for_each_neighbour(&spec, &index, &pts, x_i, h, |j, d, _| {
+                    plain.push((j, d.length_squared()))
+                });
+                assert_eq!(fast, plain, "neighbours of {x_i} (seed {seed})");
+                let brute = (0..pts.len())
+                    .filter(|&j| (x_i - pts[j]).length_squared() < h * h)
+                    .count();
+                assert_eq!(fast.len(), brute, "neighbours of {x_i} (seed {seed})");
+            }
+        }
+    }
+}
