@@ -70,21 +70,28 @@ const LIST_STRIDE: usize = 64;
 /// The count of a particle whose list overflowed.
 const OVERFLOW: u32 = u32::MAX;
 
-/// One particle's list while the density pass fills it.
+/// One particle's list while the density pass fills it; its count is written by
+/// [`ListRow::finish`], so that the running count stays in a register.
 struct ListRow<'a> {
     count: &'a mut u32,
     index: &'a mut [u32],
+    n: usize,
 }
 
 impl ListRow<'_> {
     fn push(&mut self, j: usize) {
-        let c = *self.count as usize;
-        if c < LIST_STRIDE {
-            self.index[c] = j as u32;
-            *self.count += 1;
-        } else {
-            *self.count = OVERFLOW;
+        if let Some(slot) = self.index.get_mut(self.n) {
+            *slot = j as u32;
         }
+        self.n += 1;
+    }
+
+    fn finish(self) {
+        *self.count = if self.n <= LIST_STRIDE {
+            self.n as u32
+        } else {
+            OVERFLOW
+        };
     }
 }
 
@@ -99,7 +106,7 @@ impl NeighbourLists {
         self.count
             .par_iter_mut()
             .zip(self.index.par_chunks_mut(LIST_STRIDE))
-            .map(|(count, index)| ListRow { count, index })
+            .map(|(count, index)| ListRow { count, index, n: 0 })
     }
 
     /// Calls `f(j, x_i - x_j, r)` for the listed neighbours of `i`, or for those the grid
@@ -290,6 +297,7 @@ impl Backend for CpuBackend {
                     batch.add(j, r2, &mut sum_fluid)
                 });
                 batch.finish(&mut sum_fluid);
+                fluid_row.finish();
                 let mut wall = 0.0;
                 let mut sum_wall = |b, w| wall += bpsi[b] * w;
                 let mut batch = KernelBatch::new(h);
@@ -298,6 +306,7 @@ impl Backend for CpuBackend {
                     batch.add(b, r2, &mut sum_wall)
                 });
                 batch.finish(&mut sum_wall);
+                wall_row.finish();
                 *rho = p.mass * fluid + wall;
                 *pr = eos::pressure(*rho, p.rest_density, p.stiffness, p.gamma);
             });

@@ -1,5 +1,5 @@
-//! The kernel values and the pair forces of one particle's neighbours, evaluated [`LANES`] neighbours at a
-//! time from data gathered by axis in `wide`'s vectors, so that the square roots and quotients
+//! The kernel values and the pair forces of one particle's neighbours, evaluated [`LANES`]
+//! neighbours at a time from data gathered by axis in `wide`'s vectors, so that the square roots and quotients
 //! of the kernel and of the viscosity run as vector instructions, and the choices between
 //! kernel pieces as masks rather than branches that go either way from one neighbour to the
 //! next. Each lane computes exactly the float operations of [`kernel::w`], [`kernel::grad_w`], [`forces::artificial_viscosity`] and
@@ -21,13 +21,25 @@ use wide::{f32x8, CmpGe, CmpGt, CmpLe};
 /// Neighbours evaluated together.
 pub const LANES: usize = 8;
 
+/// Neighbours gathered before they are evaluated: several vectors' worth, so that the vector
+/// loads of a batch mostly read stores that have long completed (a load right after the
+/// scalar stores it reads waits for them).
+const BATCH: usize = 4 * LANES;
+
+/// Lanes `start..start + LANES` of a gathered array, as a vector.
+#[inline(always)]
+fn lanes(v: &[f32; BATCH], start: usize) -> f32x8 {
+    let chunk: [f32; LANES] = v[start..start + LANES].try_into().unwrap();
+    f32x8::from(chunk)
+}
+
 /// Neighbours waiting for their kernel value W(r, h), given by index and squared distance:
 /// [`Self::add`] hands `f(j, W_j)` on, a batch at a time, in the order they were added.
 #[derive(Debug, Clone)]
 pub struct KernelBatch {
     h: f32,
-    r2: [f32; LANES],
-    j: [u32; LANES],
+    r2: [f32; BATCH],
+    j: [u32; BATCH],
     n: usize,
 }
 
@@ -36,8 +48,8 @@ impl KernelBatch {
     pub fn new(h: f32) -> Self {
         Self {
             h,
-            r2: [0.0; LANES],
-            j: [0; LANES],
+            r2: [0.0; BATCH],
+            j: [0; BATCH],
             n: 0,
         }
     }
@@ -48,7 +60,7 @@ impl KernelBatch {
         self.r2[self.n] = r2;
         self.j[self.n] = j as u32;
         self.n += 1;
-        if self.n == LANES {
+        if self.n == BATCH {
             self.flush(f);
         }
     }
@@ -65,14 +77,16 @@ impl KernelBatch {
         let h = self.h;
         let k = f32x8::splat(8.0 / (PI * h * h * h));
         let one = f32x8::splat(1.0);
-        let q = f32x8::from(self.r2).sqrt() / f32x8::splat(h);
-        let rest = one - q;
-        let inner = k * (f32x8::splat(6.0) * (q * q * q - q * q) + one);
-        let outer = k * f32x8::splat(2.0) * rest * rest * rest;
-        let w = q.cmp_le(f32x8::splat(0.5)).blend(inner, outer);
-        let w = q.cmp_le(one).blend(w, f32x8::ZERO).to_array();
-        for l in 0..self.n {
-            f(self.j[l] as usize, w[l]);
+        for start in (0..self.n).step_by(LANES) {
+            let q = lanes(&self.r2, start).sqrt() / f32x8::splat(h);
+            let rest = one - q;
+            let inner = k * (f32x8::splat(6.0) * (q * q * q - q * q) + one);
+            let outer = k * f32x8::splat(2.0) * rest * rest * rest;
+            let w = q.cmp_le(f32x8::splat(0.5)).blend(inner, outer);
+            let w = q.cmp_le(one).blend(w, f32x8::ZERO).to_array();
+            for (l, &w) in w.iter().enumerate().take(self.n - start) {
+                f(self.j[start + l] as usize, w);
+            }
         }
         self.n = 0;
     }
@@ -113,11 +127,11 @@ pub struct Neighbour {
 #[derive(Debug, Clone)]
 pub struct PairForces {
     p: PairParams,
-    d: [[f32; LANES]; 3],
-    v: [[f32; LANES]; 3],
-    rho: [f32; LANES],
-    p_rho2: [f32; LANES],
-    scale: [f32; LANES],
+    d: [[f32; BATCH]; 3],
+    v: [[f32; BATCH]; 3],
+    rho: [f32; BATCH],
+    p_rho2: [f32; BATCH],
+    scale: [f32; BATCH],
     n: usize,
     acc: Vec3A,
 }
@@ -127,11 +141,11 @@ impl PairForces {
     pub fn new(p: PairParams, acc: Vec3A) -> Self {
         Self {
             p,
-            d: [[0.0; LANES]; 3],
-            v: [[0.0; LANES]; 3],
-            rho: [1.0; LANES],
-            p_rho2: [0.0; LANES],
-            scale: [0.0; LANES],
+            d: [[0.0; BATCH]; 3],
+            v: [[0.0; BATCH]; 3],
+            rho: [1.0; BATCH],
+            p_rho2: [0.0; BATCH],
+            scale: [0.0; BATCH],
             n: 0,
             acc,
         }
@@ -149,7 +163,7 @@ impl PairForces {
         self.p_rho2[l] = j.p_rho2;
         self.scale[l] = j.scale;
         self.n += 1;
-        if self.n == LANES {
+        if self.n == BATCH {
             self.flush();
         }
     }
@@ -157,6 +171,18 @@ impl PairForces {
     /// The pair force on every lane, then the sum of the filled lanes in order.
     #[inline]
     fn flush(&mut self) {
+        for start in (0..self.n).step_by(LANES) {
+            let [ax, ay, az] = self.pair_forces(start);
+            for l in 0..LANES.min(self.n - start) {
+                self.acc += Vec3A::new(ax[l], ay[l], az[l]);
+            }
+        }
+        self.n = 0;
+    }
+
+    /// The pair forces of lanes `start..start + LANES`, by axis.
+    #[inline(always)]
+    fn pair_forces(&self, start: usize) -> [[f32; LANES]; 3] {
         let PairParams {
             h,
             rho_i,
@@ -164,13 +190,13 @@ impl PairForces {
             alpha,
             c0,
         } = self.p;
-        let [dx, dy, dz] = self.d.map(f32x8::from);
-        let [vx, vy, vz] = self.v.map(f32x8::from);
+        let [dx, dy, dz] = [0, 1, 2].map(|axis| lanes(&self.d[axis], start));
+        let [vx, vy, vz] = [0, 1, 2].map(|axis| lanes(&self.v[axis], start));
         let splat = f32x8::splat;
         // forces::artificial_viscosity
         let vd = vx * dx + vy * dy + vz * dz;
         let r2 = dx * dx + dy * dy + dz * dz;
-        let nu = splat(2.0 * alpha * h * c0) / (splat(rho_i) + f32x8::from(self.rho));
+        let nu = splat(2.0 * alpha * h * c0) / (splat(rho_i) + lanes(&self.rho, start));
         let pi = -nu * vd / (r2 + splat(0.01 * h * h));
         let visc = vd.cmp_ge(f32x8::ZERO).blend(f32x8::ZERO, pi);
         // kernel::grad_w
@@ -184,13 +210,8 @@ impl PairForces {
         let zero = r.cmp_le(splat(1.0e-9 * h)) | q.cmp_gt(splat(1.0));
         let rh = r * splat(h);
         // forces::fluid_pair and forces::boundary_pair
-        let m = -f32x8::from(self.scale) * (splat(pi_rho2) + f32x8::from(self.p_rho2) + visc);
-        let [ax, ay, az] =
-            [dx, dy, dz].map(|d| (zero.blend(f32x8::ZERO, d / rh * s) * m).to_array());
-        for l in 0..self.n {
-            self.acc += Vec3A::new(ax[l], ay[l], az[l]);
-        }
-        self.n = 0;
+        let m = -lanes(&self.scale, start) * (splat(pi_rho2) + lanes(&self.p_rho2, start) + visc);
+        [dx, dy, dz].map(|d| (zero.blend(f32x8::ZERO, d / rh * s) * m).to_array())
     }
 
     /// The sum.
