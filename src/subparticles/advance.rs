@@ -48,12 +48,7 @@ pub fn advance(sub: &mut SubParticles, e0: &[f32], params: &SubParticleParams, d
                     turned[k] += angle;
                     if turned[k] >= rotation::TURN_PER_AXIS {
                         turned[k] %= rotation::TURN_PER_AXIS;
-                        let bits = c[k].to_array().map(f32::to_bits);
-                        let mut rng = rotation::generator(
-                            params.seed,
-                            &[bits[0], bits[1], bits[2], k as u32],
-                        );
-                        a[k] = rotation::random_axis(c[k], &mut rng);
+                        a[k] = rotation::redrawn_axis(c[k], params.seed, k as u32);
                     } else {
                         a[k] = rotation::perpendicular_part(a[k], c[k]);
                     }
