@@ -6,6 +6,7 @@ mod common;
 use common::parity;
 use wavesph::backend::cpu::CpuBackend;
 use wavesph::params::TurbulenceModel;
+use wavesph::subparticles::Model;
 
 #[test]
 fn sort() {
@@ -60,4 +61,14 @@ fn turbulent_run_synthesis() {
 #[test]
 fn surface() {
     parity::surface_matches_cpu(&CpuBackend);
+}
+
+#[test]
+fn subparticles_paper() {
+    parity::subparticles_match_cpu(&CpuBackend, Model::Paper);
+}
+
+#[test]
+fn subparticles_dissipative() {
+    parity::subparticles_match_cpu(&CpuBackend, Model::Dissipative);
 }

@@ -15,6 +15,7 @@ use wavesph::backend::{Backend, Extremes};
 use wavesph::params::{SimParams, TurbulenceModel};
 use wavesph::particles::{BoundaryParticles, FluidParticles};
 use wavesph::sph::grid::GridSpec;
+use wavesph::subparticles::Model;
 
 /// The backend, or `None` after printing that there is no adapter.
 fn started(opened: anyhow::Result<WgpuBackend>) -> Option<WgpuBackend> {
@@ -270,5 +271,19 @@ fn sort_on_a_large_grid() {
         assert_eq!(bd.velocity[k], boundary.velocity[i]);
         assert_eq!(bd.local[k], boundary.local[i]);
         assert_eq!(bd.psi[k], boundary.psi[i]);
+    }
+}
+
+#[test]
+fn subparticles_paper() {
+    if let Some(b) = backend() {
+        parity::subparticles_match_cpu(&b, Model::Paper);
+    }
+}
+
+#[test]
+fn subparticles_dissipative() {
+    if let Some(b) = backend() {
+        parity::subparticles_match_cpu(&b, Model::Dissipative);
     }
 }

@@ -1,6 +1,7 @@
 //! Every WGSL file validated by naga, as the wgpu backend loads it (`common.wgsl` in front of
-//! each stage family), and the layouts of the shaders' `SimParams`, `TurbulenceParams` and
-//! `SurfaceParams` and the mesh tables' offsets checked against Rust's. No GPU needed.
+//! each stage family), and the layouts of the shaders' `SimParams`, `TurbulenceParams`,
+//! `SurfaceParams` and `SubParticleParams` and the mesh tables' offsets checked against Rust's.
+//! No GPU needed.
 #![cfg(feature = "wgpu")]
 
 use std::mem::offset_of;
@@ -9,6 +10,7 @@ use wavesph::mesh::device::{
     SurfaceParams, SURFACE_PARAMS_SIZE, TABLE_CORNERS, TABLE_EDGES, TABLE_TRIANGLES,
 };
 use wavesph::params::{SimParams, TurbulenceParams, SIM_PARAMS_SIZE, TURBULENCE_PARAMS_SIZE};
+use wavesph::subparticles::{SubParticleParams, SUB_PARTICLE_PARAMS_SIZE};
 use wgpu::naga;
 
 fn shader_dir() -> PathBuf {
@@ -194,5 +196,34 @@ fn turbulence_params_layout_matches_rust() {
         wgsl,
         named(&rust),
         "TurbulenceParams members (name, offset): WGSL vs Rust"
+    );
+}
+
+/// subparticles.wgsl's `SubParticleParams` is Rust's.
+#[test]
+fn sub_particle_params_layout_matches_rust() {
+    let source = format!(
+        "{}\n{}",
+        common(),
+        std::fs::read_to_string(shader_dir().join("subparticles.wgsl")).unwrap()
+    );
+    let module = validate("subparticles.wgsl", &source);
+    let (wgsl, size) = struct_layout(&module, "SubParticleParams");
+    assert_eq!(size, SUB_PARTICLE_PARAMS_SIZE);
+    assert_eq!(size, std::mem::size_of::<SubParticleParams>());
+    let rust = [
+        ("levels", offset_of!(SubParticleParams, levels)),
+        ("model", offset_of!(SubParticleParams, model)),
+        ("seed", offset_of!(SubParticleParams, seed)),
+        ("e_cri", offset_of!(SubParticleParams, e_cri)),
+        ("r0", offset_of!(SubParticleParams, r0)),
+        ("support", offset_of!(SubParticleParams, support)),
+        ("volume", offset_of!(SubParticleParams, volume)),
+        ("viscosity", offset_of!(SubParticleParams, viscosity)),
+    ];
+    assert_eq!(
+        wgsl,
+        named(&rust),
+        "SubParticleParams members (name, offset): WGSL vs Rust"
     );
 }

@@ -4,7 +4,7 @@
 //! turns about its axis by the angle of Eq. 10-11, and a pair that has turned a radian since
 //! its axis was drawn draws a new one ([`super::rotation`]).
 
-use super::hierarchy::{pair_index, Hierarchy};
+use super::hierarchy::{pair_index, Hierarchy, MAX_LEVELS};
 use super::state::SubParticles;
 use super::{cascade, level_energy, rotation, Model, SubParticleParams};
 use rayon::prelude::*;
@@ -55,4 +55,25 @@ pub fn advance(sub: &mut SubParticles, e0: &[f32], params: &SubParticleParams, d
                 }
             }
         });
+}
+
+/// The per-level constants of the backends' kernels for a step of length `dt`: for level L,
+/// the child radius r_{L+1}, the cascade factor (2^(-5/3))^L of
+/// [`cascade::cascade_energy`] and `dt`, computed here as [`advance`] computes them, so that
+/// only the kernels' own arithmetic can differ from it.
+pub fn level_table(params: &SubParticleParams, dt: f32) -> [[f32; 4]; MAX_LEVELS as usize] {
+    let tree = Hierarchy::new(params.r0, params.levels);
+    std::array::from_fn(|l| {
+        let level = l as u32;
+        if level < params.levels {
+            [
+                tree.radius(level + 1),
+                cascade::cascade_energy(1.0, level),
+                dt,
+                0.0,
+            ]
+        } else {
+            [0.0; 4]
+        }
+    })
 }

@@ -16,6 +16,9 @@ use wavesph::params::{SimParams, TurbulenceModel, TurbulenceParams};
 use wavesph::particles::{BoundaryParticles, FluidParticles};
 use wavesph::scene::Scene;
 use wavesph::sim::Simulation;
+use wavesph::subparticles::cascade::{cascade_energy, pair_speed, particle_radius, radius};
+use wavesph::subparticles::level_energy::kinematic_viscosity;
+use wavesph::subparticles::{Model, SubParticleParams, SubParticles};
 use wavesph::turbulence::noise::WaveletNoise;
 
 /// Relative tolerance for per-particle densities and pressures.
@@ -35,6 +38,20 @@ pub const VOLUME_TOL: f64 = 0.005;
 pub const ENERGY_TOL: f32 = 1e-4;
 /// Tolerance for synthesised velocities d_i, relative to the largest of the state.
 pub const SYNTHESIS_TOL: f32 = 1e-4;
+
+/// Tolerance for sub-particle directions c^{L,j}, axes a^{L,j} (unit vectors) and turned
+/// angles (rad) after [`SUB_STEPS`] steps: sin, cos and the square roots of the rotations
+/// round differently on each backend.
+pub const SUB_DIRECTION_TOL: f32 = 1e-5;
+/// Relative tolerance for sub-particle level energies (the dissipative model's exp).
+pub const SUB_ENERGY_TOL: f32 = 1e-5;
+/// The fraction of pairs that may be redrawn otherwise than on the CPU after [`SUB_STEPS`]
+/// steps: those whose turned angle lies within rounding of a full turn, or whose direction lies
+/// within rounding of a face of a redraw cell (`rotation::REDRAW_CELL`), draw another axis
+/// and from then on follow another path.
+pub const SUB_REDRAW_TOL: f64 = 0.005;
+/// Steps of the sub-particle parity test.
+pub const SUB_STEPS: usize = 20;
 
 /// A small dam break with a moving ball: a few thousand particles, fast enough for lavapipe.
 pub fn small_scene() -> Scene {
@@ -589,4 +606,154 @@ pub fn surface_matches_cpu<B: Backend>(b: &B) {
             assert!(dx < 0.01 * spec.grid.cell && dn < 0.01, "{dx} m, {dn}");
         }
     }
+}
+
+/// The sub-particles of [`sub_particle_state`]: four levels in `model`.
+fn sub_particle_params(params: &SimParams, model: Model) -> SubParticleParams {
+    let volume = params.mass / params.rest_density;
+    SubParticleParams {
+        levels: 4,
+        model: model as u32,
+        seed: 3,
+        e_cri: 0.0,
+        r0: particle_radius(volume),
+        support: params.h,
+        volume,
+        viscosity: kinematic_viscosity(params.viscosity, params.h, params.sound_speed),
+    }
+}
+
+/// The flowing turbulent state with sub-particles whose pairs have turned a random part of a
+/// radian already and whose levels hold between half and twice their cascade value (so that
+/// the dissipative model both gains and hands back energy), and a step in which the most energetic particle's level-0 pair turns 0.2 rad
+/// in the paper's model, so that many pairs draw new axes within [`SUB_STEPS`] steps.
+fn sub_particle_state(model: Model) -> (Flowing, SubParticleParams, f32) {
+    let mut state = flowing_turbulent(40);
+    let sub = sub_particle_params(&state.params, model);
+    let mut particles = SubParticles::new(sub.levels, state.fluid.len(), sub.seed, 0);
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(9);
+    for t in &mut particles.turned {
+        *t = rng.random_range(0.0..1.0);
+    }
+    let levels = sub.levels as usize;
+    for (i, e) in particles.energy.iter_mut().enumerate() {
+        let level = (i % levels) as u32;
+        *e = cascade_energy(state.fluid.energy[i / levels], level) * rng.random_range(0.5..2.0);
+    }
+    state.fluid.subparticles = particles;
+    let e_max = state.fluid.energy.iter().cloned().fold(0.0, f32::max);
+    let dt = 0.2 * radius(sub.r0, 1) / pair_speed(e_max);
+    (state, sub, dt)
+}
+
+/// The first `k` particles of `f` and the rest.
+fn split_fluid(f: &FluidParticles, k: usize) -> (FluidParticles, FluidParticles) {
+    let pairs = f.subparticles.pairs();
+    let levels = f.subparticles.levels as usize;
+    let part = |r: std::ops::Range<usize>| FluidParticles {
+        position: f.position[r.clone()].to_vec(),
+        velocity: f.velocity[r.clone()].to_vec(),
+        acceleration: f.acceleration[r.clone()].to_vec(),
+        density: f.density[r.clone()].to_vec(),
+        pressure: f.pressure[r.clone()].to_vec(),
+        energy: f.energy[r.clone()].to_vec(),
+        turbulence: f.turbulence[r.clone()].to_vec(),
+        subparticles: SubParticles {
+            levels: f.subparticles.levels,
+            direction: f.subparticles.direction[r.start * pairs..r.end * pairs].to_vec(),
+            axis: f.subparticles.axis[r.start * pairs..r.end * pairs].to_vec(),
+            turned: f.subparticles.turned[r.start * pairs..r.end * pairs].to_vec(),
+            energy: f.subparticles.energy[r.start * levels..r.end * levels].to_vec(),
+        },
+    };
+    (part(0..k), part(k..f.len()))
+}
+
+/// Uploads all but the last 16 particles of `state`, appends those, and runs [`SUB_STEPS`]
+/// sub-particle steps of length `dt`, each followed by a sort of the fluid.
+fn sub_particles_after<B: Backend>(
+    b: &B,
+    state: &Flowing,
+    sub: &SubParticleParams,
+    dt: f32,
+) -> FluidParticles {
+    let (head, tail) = split_fluid(&state.fluid, state.fluid.len() - 16);
+    let mut p = state.params;
+    p.n_fluid = head.len() as u32;
+    let mut s = b
+        .create(&p, &head, &state.boundary, state.capacity)
+        .unwrap();
+    b.append_fluid(&mut s, &p, &tail).unwrap();
+    p.n_fluid = state.fluid.len() as u32;
+    for _ in 0..SUB_STEPS {
+        b.subparticles(&mut s, &p, sub, dt).unwrap();
+        b.sort_fluid(&mut s, &p).unwrap();
+    }
+    b.sync().unwrap();
+    b.download_fluid(&s).unwrap()
+}
+
+/// [`SUB_STEPS`] steps of the vortex sub-particles (Eq. 10-11) in `model`, with an append and
+/// a sort of the fluid between them: every level energy within [`SUB_ENERGY_TOL`], and the
+/// directions, axes and turned angles of all but [`SUB_REDRAW_TOL`] of the pairs within
+/// [`SUB_DIRECTION_TOL`], with a tenth of the pairs redrawn in the paper's model and a
+/// hundredth in the dissipative one.
+pub fn subparticles_match_cpu<B: Backend>(b: &B, model: Model) {
+    let (state, sub, dt) = sub_particle_state(model);
+    let cpu = sub_particles_after(&CpuBackend, &state, &sub, dt);
+    let dev = sub_particles_after(b, &state, &sub, dt);
+    assert_eq!(dev.subparticles.levels, sub.levels);
+    assert_eq!(dev.subparticles.len(), dev.len());
+    let (c, d, start) = (
+        &cpu.subparticles,
+        &dev.subparticles,
+        &state.fluid.subparticles,
+    );
+    let (pairs, levels) = (c.pairs(), c.levels as usize);
+    let (mut redrawn, mut differing, mut worst_c, mut worst_e) = (0usize, 0usize, 0.0f32, 0.0f32);
+    let matched = by_position(&cpu)
+        .into_iter()
+        .zip(by_position(&dev))
+        .zip(by_position(&state.fluid));
+    for ((i, j), s) in matched {
+        for l in 0..levels {
+            let (ec, ed) = (c.energy[i * levels + l], d.energy[j * levels + l]);
+            worst_e = worst_e.max((ec - ed).abs() / ec.abs().max(f32::MIN_POSITIVE));
+            assert!(
+                close(ec, ed, SUB_ENERGY_TOL, 1e-30),
+                "level {l} energy {ec} vs {ed}"
+            );
+        }
+        for k in 0..pairs {
+            let (pc, pd) = (i * pairs + k, j * pairs + k);
+            redrawn += (c.turned[pc] < start.turned[s * pairs + k]) as usize;
+            let dc = (c.direction[pc] - d.direction[pd]).length();
+            let da = (c.axis[pc] - d.axis[pd]).length();
+            let dt = (c.turned[pc] - d.turned[pd]).abs();
+            if dc.max(da).max(dt) > SUB_DIRECTION_TOL {
+                differing += 1;
+            } else {
+                worst_c = worst_c.max(dc.max(da));
+            }
+        }
+    }
+    let total = cpu.len() * pairs;
+    println!(
+        "{} ({model:?}): {redrawn} of {total} pairs redrawn, {differing} differ; the rest within \
+         {worst_c:e}, energies within {worst_e:e} relative",
+        b.name()
+    );
+    // The dissipative model's viscosity drains most levels within a step, so it redraws fewer.
+    let share = match model {
+        Model::Paper => 10,
+        Model::Dissipative => 100,
+    };
+    assert!(
+        redrawn * share > total,
+        "only {redrawn} of {total} pairs were redrawn"
+    );
+    assert!(
+        (differing as f64) <= SUB_REDRAW_TOL * total as f64,
+        "{differing} of {total} pairs differ"
+    );
 }

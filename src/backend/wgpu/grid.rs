@@ -32,6 +32,7 @@ pub(super) struct GridShader {
 pub(super) struct CellSort {
     set: Buffer,
     start: Buffer,
+    order: Buffer,
     fields: Fields,
     scratch: Fields,
     count: Bound,
@@ -135,6 +136,7 @@ impl GridShader {
             reorder_extra,
             set,
             start,
+            order,
             fields,
             scratch,
         })
@@ -225,5 +227,10 @@ impl CellSort {
     /// Cell ranges of the sorted set: `start[c]..start[c + 1]`.
     pub fn start(&self) -> &Buffer {
         &self.start
+    }
+
+    /// The last sort's order: sorted particle k is old particle `order[k]`.
+    pub fn order(&self) -> &Buffer {
+        &self.order
     }
 }

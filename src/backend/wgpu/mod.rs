@@ -9,7 +9,8 @@
 //! | `kick_drift`, `move_bodies`, `density`, `boundary_pressure`, `forces` | 1 |
 //! | `wavelet_energy`, `turbulence_force` | 1 |
 //! | `sort_boundary` | count, one block scan per level and one add-back per level but the coarsest, scatter, reorder: 4 below 1,024 cells, 6 below 1024^2, 8 beyond (with a buffer clear and five copies) |
-//! | `sort_fluid` | as `sort_boundary`, and a second reorder for the synthesised velocity and the wavelet energy (seven copies) |
+//! | `sort_fluid` | as `sort_boundary`, and a second reorder for the synthesised velocity and the wavelet energy (seven copies); with sub-particles, a gather of their rows in a submission of its own (four copies) |
+//! | `subparticles` | 1 |
 //! | `extremes` | 2, then a 16-byte copy back |
 //! | `fluid_surface` | bounds, then field, classify and two block scans, then the vertices and triangles, each with a read-back ([`crate::mesh::device`]) |
 //!
@@ -26,6 +27,7 @@ mod grid;
 mod integrate;
 mod mesh;
 mod sph;
+mod subparticles;
 mod turbulence;
 
 pub use device::{adapters, NoAdapter};
@@ -34,6 +36,7 @@ use super::{Backend, Extremes};
 use crate::mesh::{Mesh, SurfaceSpec};
 use crate::params::{SimParams, TurbulenceParams};
 use crate::particles::{BoundaryParticles, FluidParticles};
+use crate::subparticles::SubParticleParams;
 use anyhow::{bail, ensure};
 use device::Gpu;
 use glam::Vec3;
@@ -41,6 +44,7 @@ use grid::{CellSort, Fields, GridShader};
 use integrate::{IntegrateShader, IntegrateStages};
 use mesh::MeshShader;
 use sph::{SphShader, SphStages};
+use subparticles::{SubParticleShader, SubParticleStages};
 use turbulence::{TurbulenceShader, TurbulenceStages};
 use wgpu::Buffer;
 
@@ -52,6 +56,7 @@ pub struct WgpuBackend {
     integrate: IntegrateShader,
     mesh: MeshShader,
     turbulence: TurbulenceShader,
+    subparticles: SubParticleShader,
 }
 
 impl WgpuBackend {
@@ -76,6 +81,7 @@ impl WgpuBackend {
             integrate: IntegrateShader::new(&gpu)?,
             mesh: MeshShader::new(&gpu)?,
             turbulence: TurbulenceShader::new(&gpu)?,
+            subparticles: SubParticleShader::new(&gpu)?,
             gpu,
         })
     }
@@ -126,6 +132,8 @@ pub struct WgpuState {
     sph: SphStages,
     integrate: IntegrateStages,
     turbulence: TurbulenceStages,
+    /// The vortex sub-particles, where the fluid has them.
+    subparticles: Option<SubParticleStages>,
     n_fluid: u32,
     n_boundary: u32,
     capacity: usize,
@@ -273,10 +281,27 @@ impl Backend for WgpuBackend {
             fluid_sort,
             boundary_sort,
         };
+        ensure!(
+            fluid.subparticles.levels == 0 || fluid.subparticles.len() == fluid.len(),
+            "wgpu: sub-particles for {} of {} fluid particles",
+            fluid.subparticles.len(),
+            fluid.len()
+        );
+        let subparticles = self.subparticles.create(
+            g,
+            subparticles::Inputs {
+                params: &buffers.params,
+                energy: &buffers.fluid.energy,
+                order: buffers.fluid_sort.order(),
+            },
+            &fluid.subparticles,
+            capacity,
+        )?;
         let mut s = WgpuState {
             sph: self.sph.bind(g, &buffers)?,
             integrate: self.integrate.bind(g, &buffers)?,
             turbulence: self.turbulence.bind(g, &buffers)?,
+            subparticles,
             buffers,
             n_fluid: fluid.len() as u32,
             n_boundary: boundary.len() as u32,
@@ -311,7 +336,10 @@ impl Backend for WgpuBackend {
             pressure: bytemuck::pod_collect_to_vec(&bytes[4]),
             energy: bytemuck::pod_collect_to_vec(&bytes[5]),
             turbulence: vec3s(&bytes[6]),
-            subparticles: Default::default(),
+            subparticles: match &s.subparticles {
+                Some(sub) => sub.download(g, s.n_fluid as usize)?,
+                None => Default::default(),
+            },
         })
     }
 
@@ -350,6 +378,19 @@ impl Backend for WgpuBackend {
             );
         }
         let g = &self.gpu;
+        match &s.subparticles {
+            Some(sub) if new.subparticles.len() == k => sub.write(g, n, &new.subparticles)?,
+            None if new.subparticles.is_empty() => {}
+            _ => bail!(
+                "wgpu: {k} more fluid particles bring sub-particles for {}, the state holds {}",
+                new.subparticles.len(),
+                if s.subparticles.is_some() {
+                    "them"
+                } else {
+                    "none"
+                }
+            ),
+        }
         let f = &s.buffers.fluid;
         let (v, x) = (16 * n as u64, 4 * n as u64);
         g.write(&f.pos, v, bytemuck::cast_slice(&vec4s(&new.position)));
@@ -391,7 +432,12 @@ impl Backend for WgpuBackend {
 
     fn sort_fluid(&self, s: &mut WgpuState, params: &SimParams) -> anyhow::Result<()> {
         self.set_params(s, params)?;
-        self.grid.sort(&self.gpu, &s.buffers.fluid_sort, s.n_fluid)
+        self.grid
+            .sort(&self.gpu, &s.buffers.fluid_sort, s.n_fluid)?;
+        match &s.subparticles {
+            Some(sub) => sub.reorder(&self.gpu, s.n_fluid),
+            None => Ok(()),
+        }
     }
 
     fn sort_boundary(&self, s: &mut WgpuState, params: &SimParams) -> anyhow::Result<()> {
@@ -455,6 +501,23 @@ impl Backend for WgpuBackend {
             bytemuck::bytes_of(&[dt, 0.0, 0.0, 0.0]),
         );
         self.gpu.dispatch(force, s.n_fluid)
+    }
+
+    fn subparticles(
+        &self,
+        s: &mut WgpuState,
+        params: &SimParams,
+        subparticles: &SubParticleParams,
+        dt: f32,
+    ) -> anyhow::Result<()> {
+        let Some(sub) = &s.subparticles else {
+            bail!(
+                "wgpu: the state holds no sub-particles, the run asks for {} levels",
+                subparticles.levels
+            );
+        };
+        self.set_params(s, params)?;
+        sub.advance(&self.gpu, subparticles, dt, s.n_fluid)
     }
 
     fn kick_drift(

@@ -1,0 +1,224 @@
+// subparticles.wgsl: the vortex sub-particles of Fujisawa et al. §3.4 (Eq. 10-11), one thread
+// per fluid particle, as src/subparticles/advance.rs loops them; the scalar functions mirror
+// src/subparticles/{cascade,level_energy,rotation}.rs line by line, and the CPU backend is the
+// reference they are tested against (tests/parity_wgpu.rs). Also the gather that moves each
+// particle's rows of sub-particle state with it when the fluid is sorted.
+//
+// Particle i's pairs (L, j) sit at i * (2^L_max - 1) + 2^L - 1 + j, its level energies at
+// i * L_max + L (src/subparticles/state.rs).
+
+// `SubParticleParams` of src/subparticles/mod.rs, 32 bytes on both sides (tests/wgsl.rs checks
+// the layout).
+struct SubParticleParams {
+    levels: u32,
+    model: u32,
+    seed: u32,
+    e_cri: f32,
+    r0: f32,
+    support: f32,
+    volume: f32,
+    viscosity: f32,
+}
+
+// The most levels (src/subparticles/hierarchy.rs `MAX_LEVELS`).
+const MAX_LEVELS: u32 = 5u;
+// Angle a pair turns about one axis (src/subparticles/rotation.rs `TURN_PER_AXIS`).
+const TURN_PER_AXIS: f32 = 1.0;
+// The grid spacing of the cells that seed a redraw (rotation.rs `REDRAW_CELL`).
+const REDRAW_CELL: f32 = 0.015625;
+const TAU: f32 = 6.28318530717958647692;
+
+@group(0) @binding(1) var<uniform> sub: SubParticleParams;
+// Per level L: x = r_{L+1}, y = (2^(-5/3))^L, z = dt of the step (src/subparticles/advance.rs
+// `level_table`).
+@group(0) @binding(2) var<uniform> level_table: array<vec4<f32>, MAX_LEVELS>;
+// The particle wavelet energy e_0 (Eq. 4).
+@group(0) @binding(3) var<storage, read> energy: array<f32>;
+@group(0) @binding(4) var<storage, read_write> direction: array<vec4<f32>>;
+@group(0) @binding(5) var<storage, read_write> axis: array<vec4<f32>>;
+@group(0) @binding(6) var<storage, read_write> turned: array<f32>;
+@group(0) @binding(7) var<storage, read_write> level_energy: array<f32>;
+// The sort's order (grid.wgsl): sorted particle k is old particle order[k].
+@group(0) @binding(8) var<storage, read> order: array<u32>;
+@group(0) @binding(9) var<storage, read> src_direction: array<vec4<u32>>;
+@group(0) @binding(10) var<storage, read> src_axis: array<vec4<u32>>;
+@group(0) @binding(11) var<storage, read> src_turned: array<u32>;
+@group(0) @binding(12) var<storage, read> src_energy: array<u32>;
+@group(0) @binding(13) var<storage, read_write> dst_direction: array<vec4<u32>>;
+@group(0) @binding(14) var<storage, read_write> dst_axis: array<vec4<u32>>;
+@group(0) @binding(15) var<storage, read_write> dst_turned: array<u32>;
+@group(0) @binding(16) var<storage, read_write> dst_energy: array<u32>;
+
+// ------------------------------------------------------ src/subparticles/cascade.rs
+
+// Eq. 10: |u_hat| = sqrt(2 e) (`pair_speed`).
+fn pair_speed(e: f32) -> f32 {
+    return sqrt(2.0 * max(e, 0.0));
+}
+
+// Eq. 11: omega = |u_hat| dt / r_{L+1} (`rotation_angle`).
+fn rotation_angle(e: f32, child_radius: f32, dt: f32) -> f32 {
+    return pair_speed(e) * dt / child_radius;
+}
+
+// ------------------------------------------------- src/subparticles/level_energy.rs
+
+// The paper's model (`forward_scatter`).
+fn forward_scatter(held: f32, cascade: f32) -> f32 {
+    return max(held, cascade);
+}
+
+// gamma = 2 nu / r^2 (`viscous_rate`).
+fn viscous_rate(nu: f32, r: f32) -> f32 {
+    return 2.0 * nu / (r * r);
+}
+
+// Omega = sqrt(2 max(E, c)) / r (`exchange_rate`).
+fn exchange_rate(held: f32, cascade: f32, r: f32) -> f32 {
+    return pair_speed(max(held, cascade)) / r;
+}
+
+// The dissipative model over one step (`dissipative`).
+fn dissipative(held: f32, cascade: f32, r: f32, nu: f32, dt: f32) -> f32 {
+    let omega = exchange_rate(held, cascade, r);
+    let rate = omega + viscous_rate(nu, r);
+    if rate <= 0.0 {
+        return held;
+    }
+    let settled = omega * cascade / rate;
+    return settled + (held - settled) * exp(-rate * dt);
+}
+
+// ----------------------------------------------------- src/subparticles/rotation.rs
+
+// glam's `normalize`: v times the reciprocal of its length.
+fn unit(v: vec3<f32>) -> vec3<f32> {
+    return v * (1.0 / sqrt(dot(v, v)));
+}
+
+// c cos(angle) + (a x c) sin(angle), renormalised (`rotate`).
+fn rotate(c: vec3<f32>, a: vec3<f32>, angle: f32) -> vec3<f32> {
+    return unit(c * cos(angle) + cross(a, c) * sin(angle));
+}
+
+// a made perpendicular to c and unit (`perpendicular_part`).
+fn perpendicular_part(a: vec3<f32>, c: vec3<f32>) -> vec3<f32> {
+    return unit(a - dot(a, c) * c);
+}
+
+// Duff et al.'s basis perpendicular to c (`orthonormal_pair`), u and v.
+fn orthonormal_u(c: vec3<f32>, sign: f32, a: f32, b: f32) -> vec3<f32> {
+    return vec3<f32>(1.0 + sign * c.x * c.x * a, sign * b, -sign * c.x);
+}
+
+fn orthonormal_v(c: vec3<f32>, sign: f32, a: f32, b: f32) -> vec3<f32> {
+    return vec3<f32>(b, sign + c.y * c.y * a, -c.y);
+}
+
+// The unit vector perpendicular to c at angle theta (`axis_at`).
+fn axis_at(c: vec3<f32>, theta: f32) -> vec3<f32> {
+    // 1 with the sign bit of c.z (Rust's copysign), also for -0.
+    let sign = select(1.0, -1.0, (bitcast<u32>(c.z) & 0x80000000u) != 0u);
+    let a = -1.0 / (sign + c.z);
+    let b = c.x * c.y * a;
+    return orthonormal_u(c, sign, a, b) * cos(theta) + orthonormal_v(c, sign, a, b) * sin(theta);
+}
+
+// PCG-RXS-M-XS (Jarzynski & Olano 2020) (`pcg_hash`).
+fn pcg_hash(x: u32) -> u32 {
+    let state = x * 747796405u + 2891336453u;
+    let word = ((state >> ((state >> 28u) + 4u)) ^ state) * 277803737u;
+    return (word >> 22u) ^ word;
+}
+
+// Top 24 bits times 2^-24 (`unit_float`).
+fn unit_float(bits: u32) -> f32 {
+    return f32(bits >> 8u) * (1.0 / 16777216.0);
+}
+
+// The cell of a component of c on the grid of REDRAW_CELL (`redraw_words`).
+fn redraw_cell(x: f32) -> u32 {
+    return bitcast<u32>(i32(floor(x / REDRAW_CELL)));
+}
+
+// The seed's hash chained over the cell of c and the pair (`redrawn_axis`, `hash_words`).
+fn redrawn_axis(c: vec3<f32>, seed: u32, pair: u32) -> vec3<f32> {
+    var h = pcg_hash(seed);
+    h = pcg_hash(h ^ redraw_cell(c.x));
+    h = pcg_hash(h ^ redraw_cell(c.y));
+    h = pcg_hash(h ^ redraw_cell(c.z));
+    h = pcg_hash(h ^ pair);
+    return axis_at(c, TAU * unit_float(h));
+}
+
+// ------------------------------------------------------ src/subparticles/advance.rs
+
+// One step of particle i's levels and pairs (`advance`).
+@compute @workgroup_size(PARTICLE_WG)
+fn advance_subparticles(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let i = linear_index(wid, nwg, lid, PARTICLE_WG);
+    if i >= params.n_fluid {
+        return;
+    }
+    let pairs = (1u << sub.levels) - 1u;
+    let e0 = energy[i];
+    for (var level = 0u; level < sub.levels; level++) {
+        let r = level_table[level].x;
+        let dt = level_table[level].z;
+        let cascade = e0 * level_table[level].y;
+        let e = i * sub.levels + level;
+        var held = level_energy[e];
+        if sub.model == 0u {
+            held = forward_scatter(held, cascade);
+        } else {
+            held = dissipative(held, cascade, r, sub.viscosity, dt);
+        }
+        level_energy[e] = held;
+        let angle = rotation_angle(held, r, dt);
+        if angle == 0.0 {
+            continue;
+        }
+        for (var j = 0u; j < (1u << level); j++) {
+            let pair = (1u << level) - 1u + j;
+            let k = i * pairs + pair;
+            let c = rotate(direction[k].xyz, axis[k].xyz, angle);
+            direction[k] = vec4<f32>(c, 0.0);
+            var t = turned[k] + angle;
+            if t >= TURN_PER_AXIS {
+                t = t % TURN_PER_AXIS;
+                axis[k] = vec4<f32>(redrawn_axis(c, sub.seed, pair), 0.0);
+            } else {
+                axis[k] = vec4<f32>(perpendicular_part(axis[k].xyz, c), 0.0);
+            }
+            turned[k] = t;
+        }
+    }
+}
+
+// dst rows of sorted particle k = src rows of old particle order[k], as raw bits
+// (src/subparticles/state.rs `permute`).
+@compute @workgroup_size(PARTICLE_WG)
+fn reorder_subparticles(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let k = linear_index(wid, nwg, lid, PARTICLE_WG);
+    if k >= params.n_fluid {
+        return;
+    }
+    let i = order[k];
+    let pairs = (1u << sub.levels) - 1u;
+    for (var p = 0u; p < pairs; p++) {
+        dst_direction[k * pairs + p] = src_direction[i * pairs + p];
+        dst_axis[k * pairs + p] = src_axis[i * pairs + p];
+        dst_turned[k * pairs + p] = src_turned[i * pairs + p];
+    }
+    for (var l = 0u; l < sub.levels; l++) {
+        dst_energy[k * sub.levels + l] = src_energy[i * sub.levels + l];
+    }
+}
