@@ -7,6 +7,7 @@ mod common;
 use common::parity;
 use wavesph::backend::cuda::{CudaBackend, NoCudaDevice};
 use wavesph::params::TurbulenceModel;
+use wavesph::subparticles::Model;
 
 /// The backend, or `None` (with a message) when there is no CUDA device; any other failure
 /// to start it fails the test.
@@ -97,5 +98,19 @@ fn turbulent_run_synthesis() {
 fn surface() {
     if let Some(b) = cuda() {
         parity::surface_matches_cpu(&b);
+    }
+}
+
+#[test]
+fn subparticles_paper() {
+    if let Some(b) = cuda() {
+        parity::subparticles_match_cpu(&b, Model::Paper);
+    }
+}
+
+#[test]
+fn subparticles_dissipative() {
+    if let Some(b) = cuda() {
+        parity::subparticles_match_cpu(&b, Model::Dissipative);
     }
 }

@@ -6,7 +6,8 @@
 //! A step without moving bodies is 9 launches: kick-drift, the counting sort (cell keys and
 //! counts, prefix sum, reorder), density with pressure, wall pressure, forces, kick and the
 //! extremes. Moving bodies add their placement and the boundary's sort, wavelet turbulence
-//! the wavelet energy and the turbulence force (`kernels-cuda/turbulence.cu`).
+//! the wavelet energy and the turbulence force (`kernels-cuda/turbulence.cu`), vortex
+//! sub-particles their step and a second reorder in the sort (`kernels-cuda/subparticles.cu`).
 //!
 //! The liquid surface of [`Backend::fluid_surface`] is extracted on the device too
 //! (`kernels-cuda/mesh.cu`, [`crate::mesh::device`]), with three read-backs: bounds, totals, mesh.
@@ -15,12 +16,14 @@
 //! (and with it the summation order) differs between runs; the cell ranges do not.
 
 mod mesh;
+mod subparticles;
 
 use super::{Backend, Extremes};
 use crate::mesh::device::marching_tables;
 use crate::mesh::{Mesh, SurfaceSpec};
 use crate::params::{SimParams, TurbulenceParams};
 use crate::particles::{BoundaryParticles, FluidParticles};
+use crate::subparticles::SubParticleParams;
 use anyhow::{anyhow, bail, Context as _};
 use cust::context::Context;
 use cust::device::{Device, DeviceAttribute};
@@ -35,6 +38,7 @@ use std::cell::RefCell;
 use std::ffi::c_void;
 use std::ops::Range;
 use std::rc::Rc;
+use subparticles::{SubParticleBuffers, SubParticleKernels};
 
 mod ptx {
     include!(concat!(env!("OUT_DIR"), "/kernels.rs"));
@@ -137,6 +141,7 @@ fn arg<T: DeviceCopy>(value: &T) -> *mut c_void {
 pub struct CudaBackend {
     kernels: Kernels,
     mesh: MeshKernels,
+    subparticles: SubParticleKernels,
     /// `marching_tables()` of [`crate::mesh::device`], for the mesh kernels.
     tables: DeviceBuffer<u32>,
     stream: Stream,
@@ -194,6 +199,8 @@ pub struct CudaState {
     mesh: RefCell<MeshBuffers>,
     /// The noise tile of Eq. 8 and its size, once uploaded.
     noise: Option<(u32, DeviceBuffer<f32>)>,
+    /// The vortex sub-particles, where the fluid has them.
+    subparticles: Option<SubParticleBuffers>,
     /// Declared last, so the buffers are freed before the context can be released.
     _context: Rc<Context>,
 }
@@ -267,6 +274,7 @@ impl CudaBackend {
         let extremes = load("extremes", ptx::EXTREMES_PTX)?;
         let mesh = load("mesh", ptx::MESH_PTX)?;
         let turbulence = load("turbulence", ptx::TURBULENCE_PTX)?;
+        let subparticles = load("subparticles", ptx::SUBPARTICLES_PTX)?;
         let kernels = Kernels {
             cell_count: Kernel::find(&grid, "cell_count")?,
             prefix_sum: Kernel::find(&grid, "prefix_sum")?,
@@ -284,9 +292,18 @@ impl CudaBackend {
         Ok(Self {
             kernels,
             mesh: MeshKernels::find(&mesh)?,
+            subparticles: SubParticleKernels::find(&subparticles)?,
             tables: DeviceBuffer::from_slice(&marching_tables())?,
             stream: Stream::new(StreamFlags::NON_BLOCKING, None)?,
-            _modules: vec![grid, sph, integrate, extremes, mesh, turbulence],
+            _modules: vec![
+                grid,
+                sph,
+                integrate,
+                extremes,
+                mesh,
+                turbulence,
+                subparticles,
+            ],
             device,
             multiprocessors,
             context: Rc::new(context),
@@ -448,6 +465,12 @@ impl Backend for CudaBackend {
         if capacity < n {
             bail!("capacity {capacity} is below the {n} fluid particles");
         }
+        if fluid.subparticles.levels != 0 && fluid.subparticles.len() != n {
+            bail!(
+                "sub-particles for {} of {n} fluid particles",
+                fluid.subparticles.len()
+            );
+        }
         let cells = params.grid().cell_count();
         let mut s = CudaState {
             n_fluid: n,
@@ -468,6 +491,7 @@ impl Backend for CudaBackend {
             result: alloc(1)?,
             mesh: RefCell::new(MeshBuffers::new()?),
             noise: None,
+            subparticles: SubParticleBuffers::new(capacity, fluid.subparticles.levels)?,
             _context: Rc::clone(&self.context),
         };
         self.upload(&s.fluid.pos, 0, &to_float4(&fluid.position))?;
@@ -477,6 +501,7 @@ impl Backend for CudaBackend {
         self.upload(&s.fluid.pressure, 0, &fluid.pressure)?;
         self.upload(&s.fluid.energy, 0, &fluid.energy)?;
         self.upload(&s.fluid.turbulence, 0, &to_float4(&fluid.turbulence))?;
+        self.upload_subparticles(&s, 0, &fluid.subparticles)?;
         self.upload(&s.boundary.pos, 0, &to_float4(&boundary.position))?;
         self.upload(&s.boundary.vel, 0, &to_float4(&boundary.velocity))?;
         self.upload(&s.boundary.psi, 0, &boundary.psi)?;
@@ -506,6 +531,7 @@ impl Backend for CudaBackend {
             self.download(&f.energy, n)?,
             self.download(&f.turbulence, n)?,
         );
+        let subparticles = self.download_subparticles(s)?;
         self.sync()?;
         Ok(FluidParticles {
             position: from_float4(&pos),
@@ -515,7 +541,7 @@ impl Backend for CudaBackend {
             turbulence: from_float4(&turbulence),
             density,
             pressure,
-            subparticles: Default::default(),
+            subparticles: subparticles.unwrap_or_default(),
         })
     }
 
@@ -551,6 +577,14 @@ impl Backend for CudaBackend {
                 s.capacity
             );
         }
+        let carried = if s.subparticles.is_some() { k } else { 0 };
+        if new.subparticles.len() != carried {
+            bail!(
+                "{k} new particles bring sub-particles for {}, the state holds them for {carried}",
+                new.subparticles.len()
+            );
+        }
+        self.upload_subparticles(s, at, &new.subparticles)?;
         self.upload(&s.fluid.pos, at, &to_float4(&new.position))?;
         self.upload(&s.fluid.vel, at, &to_float4(&new.velocity))?;
         self.upload(&s.fluid.acc, at, &to_float4(&new.acceleration))?;
@@ -635,7 +669,7 @@ impl Backend for CudaBackend {
             )?;
         }
         std::mem::swap(&mut s.fluid, &mut s.fluid_spare);
-        Ok(())
+        self.reorder_subparticles(s)
     }
 
     fn sort_boundary(&self, s: &mut CudaState, params: &SimParams) -> anyhow::Result<()> {
@@ -826,6 +860,16 @@ impl Backend for CudaBackend {
                 ],
             )
         }
+    }
+
+    fn subparticles(
+        &self,
+        s: &mut CudaState,
+        _params: &SimParams,
+        subparticles: &SubParticleParams,
+        dt: f32,
+    ) -> anyhow::Result<()> {
+        self.advance_subparticles(s, subparticles, dt)
     }
 
     fn kick_drift(

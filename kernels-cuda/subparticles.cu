@@ -1,0 +1,200 @@
+// The vortex sub-particles of Fujisawa et al. §3.4 (Eq. 10-11), one thread per fluid particle,
+// as src/subparticles/advance.rs loops them; the scalar functions mirror
+// src/subparticles/{cascade,level_energy,rotation}.rs line by line. Also the scatter that moves
+// each particle's rows of sub-particle state with it when the fluid is sorted.
+//
+// Particle i's pairs (L, j) sit at i * (2^L_max - 1) + 2^L - 1 + j, its level energies at
+// i * L_max + L (src/subparticles/state.rs).
+#include "common.cuh"
+
+// `SubParticleParams` of src/subparticles/mod.rs (#[repr(C)]).
+struct SubParticleParams {
+    unsigned levels;
+    unsigned model;
+    unsigned seed;
+    float e_cri;
+    float r0;
+    float support;
+    float volume;
+    float viscosity;
+};
+static_assert(sizeof(SubParticleParams) == 32,
+              "SubParticleParams must match SUB_PARTICLE_PARAMS_SIZE in src/subparticles/mod.rs");
+static_assert(offsetof(SubParticleParams, e_cri) == 12,
+              "SubParticleParams layout differs from src/subparticles/mod.rs");
+static_assert(offsetof(SubParticleParams, viscosity) == 28,
+              "SubParticleParams layout differs from src/subparticles/mod.rs");
+
+// The most levels (src/subparticles/hierarchy.rs `MAX_LEVELS`).
+constexpr unsigned MAX_LEVELS = 5;
+// Angle a pair turns about one axis (src/subparticles/rotation.rs `TURN_PER_AXIS`).
+constexpr float TURN_PER_AXIS = 1.0f;
+// The grid spacing of the cells that seed a redraw (rotation.rs `REDRAW_CELL`).
+constexpr float REDRAW_CELL = 1.0f / 64.0f;
+constexpr float TAU_F = 6.28318530717958647692f;
+
+// Per level L: x = r_{L+1}, y = (2^(-5/3))^L, z = dt of the step (src/subparticles/advance.rs
+// `level_table`).
+struct LevelTable {
+    float4 level[MAX_LEVELS];
+};
+
+__device__ inline float3 cross(float3 a, float3 b) {
+    return make_float3(a.y * b.z - b.y * a.z, a.z * b.x - b.z * a.x, a.x * b.y - b.x * a.y);
+}
+
+// ------------------------------------------------------ src/subparticles/cascade.rs
+
+// Eq. 10: |u_hat| = sqrt(2 e) (`pair_speed`).
+__device__ inline float pair_speed(float e) { return sqrtf(2.0f * fmaxf(e, 0.0f)); }
+
+// Eq. 11: omega = |u_hat| dt / r_{L+1} (`rotation_angle`).
+__device__ inline float rotation_angle(float e, float child_radius, float dt) {
+    return pair_speed(e) * dt / child_radius;
+}
+
+// ------------------------------------------------- src/subparticles/level_energy.rs
+
+// The paper's model (`forward_scatter`).
+__device__ inline float forward_scatter(float held, float cascade) { return fmaxf(held, cascade); }
+
+// gamma = 2 nu / r^2 (`viscous_rate`).
+__device__ inline float viscous_rate(float nu, float r) { return 2.0f * nu / (r * r); }
+
+// Omega = sqrt(2 max(E, c)) / r (`exchange_rate`).
+__device__ inline float exchange_rate(float held, float cascade, float r) {
+    return pair_speed(fmaxf(held, cascade)) / r;
+}
+
+// The dissipative model over one step (`dissipative`).
+__device__ inline float dissipative(float held, float cascade, float r, float nu, float dt) {
+    float omega = exchange_rate(held, cascade, r);
+    float rate = omega + viscous_rate(nu, r);
+    if (rate <= 0.0f) {
+        return held;
+    }
+    float settled = omega * cascade / rate;
+    return settled + (held - settled) * expf(-rate * dt);
+}
+
+// ----------------------------------------------------- src/subparticles/rotation.rs
+
+// glam's `normalize`: v times the reciprocal of its length.
+__device__ inline float3 unit(float3 v) { return v * (1.0f / sqrtf(dot(v, v))); }
+
+// c cos(angle) + (a x c) sin(angle), renormalised (`rotate`).
+__device__ inline float3 rotate(float3 c, float3 a, float angle) {
+    return unit(c * cosf(angle) + cross(a, c) * sinf(angle));
+}
+
+// a made perpendicular to c and unit (`perpendicular_part`).
+__device__ inline float3 perpendicular_part(float3 a, float3 c) { return unit(a - c * dot(a, c)); }
+
+// The unit vector perpendicular to c at angle theta in Duff et al.'s basis (`axis_at`,
+// `orthonormal_pair`).
+__device__ inline float3 axis_at(float3 c, float theta) {
+    float sign = copysignf(1.0f, c.z);
+    float a = -1.0f / (sign + c.z);
+    float b = c.x * c.y * a;
+    float3 u = make_float3(1.0f + sign * c.x * c.x * a, sign * b, -sign * c.x);
+    float3 v = make_float3(b, sign + c.y * c.y * a, -c.y);
+    return u * cosf(theta) + v * sinf(theta);
+}
+
+// PCG-RXS-M-XS (Jarzynski & Olano 2020) (`pcg_hash`).
+__device__ inline unsigned pcg_hash(unsigned x) {
+    unsigned state = x * 747796405u + 2891336453u;
+    unsigned word = ((state >> ((state >> 28u) + 4u)) ^ state) * 277803737u;
+    return (word >> 22u) ^ word;
+}
+
+// Top 24 bits times 2^-24 (`unit_float`).
+__device__ inline float unit_float(unsigned bits) { return (float)(bits >> 8u) * (1.0f / 16777216.0f); }
+
+// The cell of a component of c on the grid of REDRAW_CELL (`redraw_words`).
+__device__ inline unsigned redraw_cell(float x) { return (unsigned)(int)floorf(x / REDRAW_CELL); }
+
+// The seed's hash chained over the cell of c and the pair (`redrawn_axis`, `hash_words`).
+__device__ inline float3 redrawn_axis(float3 c, unsigned seed, unsigned pair) {
+    unsigned h = pcg_hash(seed);
+    h = pcg_hash(h ^ redraw_cell(c.x));
+    h = pcg_hash(h ^ redraw_cell(c.y));
+    h = pcg_hash(h ^ redraw_cell(c.z));
+    h = pcg_hash(h ^ pair);
+    return axis_at(c, TAU_F * unit_float(h));
+}
+
+// ------------------------------------------------------ src/subparticles/advance.rs
+
+// One step of particle i's levels and pairs (`advance`).
+extern "C" __global__ void advance_subparticles(SubParticleParams sp, LevelTable table, unsigned n,
+                                                const float* __restrict__ energy,
+                                                float4* __restrict__ direction,
+                                                float4* __restrict__ axis,
+                                                float* __restrict__ turned,
+                                                float* __restrict__ level_energy) {
+    unsigned i = thread_index();
+    if (i >= n) {
+        return;
+    }
+    unsigned pairs = (1u << sp.levels) - 1u;
+    float e0 = energy[i];
+    for (unsigned level = 0; level < sp.levels; level++) {
+        float r = table.level[level].x;
+        float dt = table.level[level].z;
+        float cascade = e0 * table.level[level].y;
+        unsigned e = i * sp.levels + level;
+        float held = level_energy[e];
+        held = sp.model == 0 ? forward_scatter(held, cascade)
+                             : dissipative(held, cascade, r, sp.viscosity, dt);
+        level_energy[e] = held;
+        float angle = rotation_angle(held, r, dt);
+        if (angle == 0.0f) {
+            continue;
+        }
+        for (unsigned j = 0; j < (1u << level); j++) {
+            unsigned pair = (1u << level) - 1u + j;
+            unsigned k = i * pairs + pair;
+            float3 c = rotate(xyz(direction[k]), xyz(axis[k]), angle);
+            direction[k] = with_w0(c);
+            float t = turned[k] + angle;
+            if (t >= TURN_PER_AXIS) {
+                t = fmodf(t, TURN_PER_AXIS);
+                axis[k] = with_w0(redrawn_axis(c, sp.seed, pair));
+            } else {
+                axis[k] = with_w0(perpendicular_part(xyz(axis[k]), c));
+            }
+            turned[k] = t;
+        }
+    }
+}
+
+// Moves fluid particle i's rows to those of its sorted place start[key] + rank, as
+// `reorder_fluid` of grid.cu moves the particle (src/subparticles/state.rs `permute`).
+extern "C" __global__ void reorder_subparticles(unsigned n, unsigned levels,
+                                                const unsigned* __restrict__ key,
+                                                const unsigned* __restrict__ rank,
+                                                const unsigned* __restrict__ start,
+                                                const float4* __restrict__ direction,
+                                                const float4* __restrict__ axis,
+                                                const float* __restrict__ turned,
+                                                const float* __restrict__ level_energy,
+                                                float4* __restrict__ direction_out,
+                                                float4* __restrict__ axis_out,
+                                                float* __restrict__ turned_out,
+                                                float* __restrict__ level_energy_out) {
+    unsigned i = thread_index();
+    if (i >= n) {
+        return;
+    }
+    unsigned to = start[key[i]] + rank[i];
+    unsigned pairs = (1u << levels) - 1u;
+    for (unsigned p = 0; p < pairs; p++) {
+        direction_out[to * pairs + p] = direction[i * pairs + p];
+        axis_out[to * pairs + p] = axis[i * pairs + p];
+        turned_out[to * pairs + p] = turned[i * pairs + p];
+    }
+    for (unsigned l = 0; l < levels; l++) {
+        level_energy_out[to * levels + l] = level_energy[i * levels + l];
+    }
+}

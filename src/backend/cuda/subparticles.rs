@@ -1,0 +1,198 @@
+//! Vortex sub-particles on the device (`kernels-cuda/subparticles.cu`): the rows of
+//! [`SubParticles`] as buffers (vec3 as float4), the step of paper §3.4 (Eq. 10-11), and the
+//! scatter that moves every particle's rows with it when the fluid is sorted.
+
+use super::{alloc, arg, from_float4, to_float4, CudaBackend, CudaState, Kernel, STREAM_BLOCK};
+use crate::subparticles::advance::level_table;
+use crate::subparticles::hierarchy::pair_count;
+use crate::subparticles::{SubParticleParams, SubParticles};
+use anyhow::{bail, ensure};
+use cust::memory::{DeviceBuffer, DeviceCopy};
+use cust::module::Module;
+
+// SAFETY: plain old data of the layout `kernels-cuda/subparticles.cu` declares.
+unsafe impl DeviceCopy for SubParticleParams {}
+
+/// The kernels of `kernels-cuda/subparticles.cu`.
+#[derive(Debug)]
+pub(super) struct SubParticleKernels {
+    advance: Kernel,
+    reorder: Kernel,
+}
+
+impl SubParticleKernels {
+    pub fn find(module: &Module) -> anyhow::Result<Self> {
+        Ok(Self {
+            advance: Kernel::find(module, "advance_subparticles")?,
+            reorder: Kernel::find(module, "reorder_subparticles")?,
+        })
+    }
+}
+
+/// One set of rows: pair directions and axes, turned angles per pair, energies per level.
+#[derive(Debug)]
+struct Rows {
+    direction: DeviceBuffer<[f32; 4]>,
+    axis: DeviceBuffer<[f32; 4]>,
+    turned: DeviceBuffer<f32>,
+    energy: DeviceBuffer<f32>,
+}
+
+impl Rows {
+    fn new(capacity: usize, levels: u32) -> anyhow::Result<Self> {
+        let pairs = capacity * pair_count(levels);
+        Ok(Self {
+            direction: alloc(pairs)?,
+            axis: alloc(pairs)?,
+            turned: alloc(pairs)?,
+            energy: alloc(capacity * levels as usize)?,
+        })
+    }
+}
+
+/// The sub-particles of a state, `capacity` particles' rows, and the spare rows the sort
+/// moves them into before the two are swapped.
+#[derive(Debug)]
+pub(super) struct SubParticleBuffers {
+    levels: u32,
+    rows: Rows,
+    spare: Rows,
+}
+
+impl SubParticleBuffers {
+    /// Rows for `capacity` particles of `levels` levels, or `None` for a run without
+    /// sub-particles (`levels` 0).
+    pub fn new(capacity: usize, levels: u32) -> anyhow::Result<Option<Self>> {
+        if levels == 0 {
+            return Ok(None);
+        }
+        Ok(Some(Self {
+            levels,
+            rows: Rows::new(capacity, levels)?,
+            spare: Rows::new(capacity, levels)?,
+        }))
+    }
+}
+
+impl CudaBackend {
+    /// Enqueues the upload of `sub`'s rows from particle `first` on.
+    pub(super) fn upload_subparticles(
+        &self,
+        s: &CudaState,
+        first: usize,
+        sub: &SubParticles,
+    ) -> anyhow::Result<()> {
+        match &s.subparticles {
+            Some(b) if sub.levels == b.levels || sub.is_empty() => {
+                let (pair, level) = (first * pair_count(b.levels), first * b.levels as usize);
+                self.upload(&b.rows.direction, pair, &to_float4(&sub.direction))?;
+                self.upload(&b.rows.axis, pair, &to_float4(&sub.axis))?;
+                self.upload(&b.rows.turned, pair, &sub.turned)?;
+                self.upload(&b.rows.energy, level, &sub.energy)
+            }
+            None if sub.is_empty() => Ok(()),
+            held => bail!(
+                "cuda: sub-particles of {} levels for a state of {} levels",
+                sub.levels,
+                held.as_ref().map_or(0, |b| b.levels)
+            ),
+        }
+    }
+
+    /// Enqueues the download of the fluid particles' rows; valid after the stream
+    /// synchronizes.
+    pub(super) fn download_subparticles(
+        &self,
+        s: &CudaState,
+    ) -> anyhow::Result<Option<SubParticles>> {
+        let Some(b) = &s.subparticles else {
+            return Ok(None);
+        };
+        let pairs = s.n_fluid * pair_count(b.levels);
+        Ok(Some(SubParticles {
+            levels: b.levels,
+            direction: from_float4(&self.download(&b.rows.direction, pairs)?),
+            axis: from_float4(&self.download(&b.rows.axis, pairs)?),
+            turned: self.download(&b.rows.turned, pairs)?,
+            energy: self.download(&b.rows.energy, s.n_fluid * b.levels as usize)?,
+        }))
+    }
+
+    /// Enqueues the move of every particle's rows to the place the sort's keys, ranks and
+    /// cell starts give it, as `reorder_fluid` moves the particle, and swaps the rows.
+    pub(super) fn reorder_subparticles(&self, s: &mut CudaState) -> anyhow::Result<()> {
+        let n = s.n_fluid;
+        let Some(b) = &mut s.subparticles else {
+            return Ok(());
+        };
+        let (from, to) = (&b.rows, &b.spare);
+        // SAFETY: matches `reorder_subparticles` of kernels-cuda/subparticles.cu over n_fluid;
+        // both row sets hold `capacity` particles.
+        unsafe {
+            self.launch(
+                self.subparticles.reorder,
+                n,
+                STREAM_BLOCK,
+                &[
+                    arg(&(n as u32)),
+                    arg(&b.levels),
+                    arg(&s.keys.as_device_ptr()),
+                    arg(&s.ranks.as_device_ptr()),
+                    arg(&s.fluid_start.as_device_ptr()),
+                    arg(&from.direction.as_device_ptr()),
+                    arg(&from.axis.as_device_ptr()),
+                    arg(&from.turned.as_device_ptr()),
+                    arg(&from.energy.as_device_ptr()),
+                    arg(&to.direction.as_device_ptr()),
+                    arg(&to.axis.as_device_ptr()),
+                    arg(&to.turned.as_device_ptr()),
+                    arg(&to.energy.as_device_ptr()),
+                ],
+            )?;
+        }
+        std::mem::swap(&mut b.rows, &mut b.spare);
+        Ok(())
+    }
+
+    /// Enqueues one step of length `dt` of every particle's sub-particles.
+    pub(super) fn advance_subparticles(
+        &self,
+        s: &mut CudaState,
+        sub: &SubParticleParams,
+        dt: f32,
+    ) -> anyhow::Result<()> {
+        let n = s.n_fluid;
+        let Some(b) = &s.subparticles else {
+            bail!(
+                "cuda: the state holds no sub-particles, the run asks for {} levels",
+                sub.levels
+            );
+        };
+        ensure!(
+            sub.levels == b.levels,
+            "cuda: the state holds sub-particles of {} levels, the run asks for {}",
+            b.levels,
+            sub.levels
+        );
+        let table = level_table(sub, dt);
+        // SAFETY: matches `advance_subparticles` of kernels-cuda/subparticles.cu over n_fluid
+        // (`LevelTable` is the table's five float4); the rows hold n_fluid particles.
+        unsafe {
+            self.launch(
+                self.subparticles.advance,
+                n,
+                STREAM_BLOCK,
+                &[
+                    arg(sub),
+                    arg(&table),
+                    arg(&(n as u32)),
+                    arg(&s.fluid.energy.as_device_ptr()),
+                    arg(&b.rows.direction.as_device_ptr()),
+                    arg(&b.rows.axis.as_device_ptr()),
+                    arg(&b.rows.turned.as_device_ptr()),
+                    arg(&b.rows.energy.as_device_ptr()),
+                ],
+            )
+        }
+    }
+}
