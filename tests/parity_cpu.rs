@@ -72,3 +72,8 @@ fn subparticles_paper() {
 fn subparticles_dissipative() {
     parity::subparticles_match_cpu(&CpuBackend, Model::Dissipative);
 }
+
+#[test]
+fn sub_particle_run() {
+    parity::sub_particle_run_matches_cpu(CpuBackend);
+}

@@ -287,3 +287,10 @@ fn subparticles_dissipative() {
         parity::subparticles_match_cpu(&b, Model::Dissipative);
     }
 }
+
+#[test]
+fn sub_particle_run() {
+    if let Some(b) = backend() {
+        parity::sub_particle_run_matches_cpu(b);
+    }
+}

@@ -479,6 +479,44 @@ pub fn turbulent_run_matches_cpu<B: Backend>(b: B, model: TurbulenceModel) {
     assert_eq!(cpu.steps(), dev.steps());
 }
 
+/// 50-step runs of the scene with the paper's turbulence and three levels of sub-particles
+/// agree in kinetic energy and in mean sub-particle-scale energy sum_L E_L within [`RUN_TOL`].
+pub fn sub_particle_run_matches_cpu<B: Backend>(b: B) {
+    let mut scene = turbulent_scene(TurbulenceModel::Paper);
+    scene.subparticles = Some(Default::default());
+    scene.validate("parity.toml").unwrap();
+    let mut cpu = Simulation::new(CpuBackend, scene.clone()).unwrap();
+    let mut dev = Simulation::new(b, scene).unwrap();
+    for _ in 0..50 {
+        cpu.step().unwrap();
+        dev.step().unwrap();
+    }
+    let m = cpu.params().mass;
+    let (fc, fd) = (cpu.fluid().unwrap(), dev.fluid().unwrap());
+    assert_eq!(fd.subparticles.len(), fd.len());
+    let (kc, kd) = (fc.kinetic_energy(m), fd.kinetic_energy(m));
+    let mean = |f: &FluidParticles| {
+        (0..f.len())
+            .map(|i| f.subparticles.scale_energy(i) as f64)
+            .sum::<f64>()
+            / f.len() as f64
+    };
+    let (ec, ed) = (mean(&fc), mean(&fd));
+    println!(
+        "{}: kinetic energy {kc} (cpu) vs {kd}, mean sub-particle energy {ec} vs {ed}",
+        dev.backend().name()
+    );
+    assert!(ec > 0.0, "the run has sub-particle energy");
+    assert!(
+        (kc - kd).abs() <= RUN_TOL * kc,
+        "kinetic energy {kc} (cpu) vs {kd}"
+    );
+    assert!(
+        (ec - ed).abs() <= RUN_TOL * ec,
+        "mean sub-particle energy {ec} (cpu) vs {ed}"
+    );
+}
+
 /// A still state for the surface: a block of fluid in the corner of a walled box (its surface
 /// open along the walls) and a lattice ball of fluid in the air, every particle moved by up to
 /// a tenth of a spacing at random (so that phi of no node ties with the level by symmetry), and
