@@ -4,7 +4,7 @@
 //! turns about its axis by the angle of Eq. 10-11, and a pair that has turned a radian since
 //! its axis was drawn draws a new one ([`super::rotation`]).
 
-use super::hierarchy::{pair_index, Hierarchy};
+use super::hierarchy::{pair_index, Hierarchy, MAX_LEVELS};
 use super::state::SubParticles;
 use super::{cascade, level_energy, rotation, Model, SubParticleParams};
 use rayon::prelude::*;
@@ -48,16 +48,32 @@ pub fn advance(sub: &mut SubParticles, e0: &[f32], params: &SubParticleParams, d
                     turned[k] += angle;
                     if turned[k] >= rotation::TURN_PER_AXIS {
                         turned[k] %= rotation::TURN_PER_AXIS;
-                        let bits = c[k].to_array().map(f32::to_bits);
-                        let mut rng = rotation::generator(
-                            params.seed,
-                            &[bits[0], bits[1], bits[2], k as u32],
-                        );
-                        a[k] = rotation::random_axis(c[k], &mut rng);
+                        a[k] = rotation::redrawn_axis(c[k], params.seed, k as u32);
                     } else {
                         a[k] = rotation::perpendicular_part(a[k], c[k]);
                     }
                 }
             }
         });
+}
+
+/// The per-level constants of the backends' kernels for a step of length `dt`: for level L,
+/// the child radius r_{L+1}, the cascade factor (2^(-5/3))^L of
+/// [`cascade::cascade_energy`] and `dt`, computed here as [`advance`] computes them, so that
+/// only the kernels' own arithmetic can differ from it.
+pub fn level_table(params: &SubParticleParams, dt: f32) -> [[f32; 4]; MAX_LEVELS as usize] {
+    let tree = Hierarchy::new(params.r0, params.levels);
+    std::array::from_fn(|l| {
+        let level = l as u32;
+        if level < params.levels {
+            [
+                tree.radius(level + 1),
+                cascade::cascade_energy(1.0, level),
+                dt,
+                0.0,
+            ]
+        } else {
+            [0.0; 4]
+        }
+    })
 }
