@@ -22,6 +22,7 @@ pub mod io;
 pub mod mesh;
 pub mod params;
 pub mod particles;
+pub mod render;
 pub mod scene;
 pub mod setup;
 pub mod sim;

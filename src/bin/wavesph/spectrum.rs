@@ -11,6 +11,7 @@ use glam::Vec3;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use wavesph::backend::cpu::CpuBackend;
+use wavesph::render::colour::jet;
 use wavesph::scene::{Scene, Turbulence};
 use wavesph::sim::Simulation;
 use wavesph::turbulence::grid_reference::{interpolate_particles, pearson, VelocityGrid};
@@ -40,12 +41,6 @@ pub struct SpectrumArgs {
     out: PathBuf,
 }
 
-/// The jet colour map: blue at 0, cyan, green, yellow, red at 1.
-fn colour(t: f32) -> [u8; 3] {
-    let band = |centre: f32| ((1.5 - (4.0 * t - centre).abs()).clamp(0.0, 1.0) * 255.0) as u8;
-    [band(3.0), band(2.0), band(1.0)]
-}
-
 /// Writes a slice (x fastest, rows along y, y up in the image), each node a square of pixels,
 /// about 1000 pixels across.
 fn write_slice(
@@ -58,7 +53,7 @@ fn write_slice(
     let img = image::RgbImage::from_fn(nx as u32 * zoom, ny as u32 * zoom, |px, py| {
         let (i, j) = ((px / zoom) as usize, ny - 1 - (py / zoom) as usize);
         image::Rgb(match values[i + nx * j] {
-            Some(e) => colour(if top > 0.0 { e / top } else { 0.0 }),
+            Some(e) => jet(if top > 0.0 { e / top } else { 0.0 }),
             None => [64, 64, 64],
         })
     });
