@@ -1,6 +1,7 @@
-//! Every WGSL file validated by naga, as the wgpu backend loads it (`common.wgsl` in front of
-//! each stage family), and the layouts of the shaders' `SimParams`, `TurbulenceParams` and
-//! `SurfaceParams` and the mesh tables' offsets checked against Rust's. No GPU needed.
+//! Every WGSL file validated by naga, as it is loaded (`common.wgsl` in front of each stage
+//! family of the wgpu backend; the render pipelines' file on its own), and the layouts of the
+//! shaders' `SimParams`, `TurbulenceParams` and `SurfaceParams` and the mesh tables' offsets
+//! checked against Rust's. No GPU needed.
 #![cfg(feature = "wgpu")]
 
 use std::mem::offset_of;
@@ -14,6 +15,9 @@ use wgpu::naga;
 fn shader_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("shaders-wgsl")
 }
+
+/// Files loaded without `common.wgsl` in front: the render pipelines (src/render/pipeline.rs).
+const STANDALONE: &[&str] = &["render.wgsl"];
 
 fn common() -> String {
     std::fs::read_to_string(shader_dir().join("common.wgsl")).unwrap()
@@ -45,7 +49,12 @@ fn every_shader_validates() {
     assert!(families.len() >= 3, "stage families found: {families:?}");
     for path in families {
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
-        let source = format!("{common}\n{}", std::fs::read_to_string(&path).unwrap());
+        let own = std::fs::read_to_string(&path).unwrap();
+        let source = if STANDALONE.contains(&name.as_str()) {
+            own
+        } else {
+            format!("{common}\n{own}")
+        };
         let module = validate(&name, &source);
         assert!(!module.entry_points.is_empty(), "{name} has no entry point");
     }

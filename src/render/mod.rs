@@ -1,3 +1,266 @@
-//! Pictures of a run: the colour map shared by every energy picture.
+//! Pictures of a run (`wavesph render`): a frame's surface mesh, lit, and its particles as
+//! sprites coloured by their wavelet energy, drawn offscreen with wgpu and read back as an
+//! image, so that it runs headless (Mesa lavapipe in CI).
+//!
+//! ```text
+//! DIR/mesh, DIR/particles or FILE.ply --input::Source::load--> Frame
+//!   --frame_camera (auto framing or --eye/--target)--> Camera
+//!   --pipeline::Renderer::render--> RgbImage
+//! ```
 
 pub mod colour;
+pub mod input;
+#[cfg(feature = "wgpu")]
+pub mod pipeline;
+
+use glam::{Mat4, Vec3};
+use input::Frame;
+
+/// The default direction from the target to the eye, a three-quarter view: 35 degrees round
+/// from +z towards +x and 25 degrees above the horizon (y is up: the scenes' gravity is -y).
+const AZIMUTH_DEG: f32 = 35.0;
+const ELEVATION_DEG: f32 = 25.0;
+
+/// The default vertical field of view (degrees).
+pub const DEFAULT_FOV_DEG: f32 = 35.0;
+
+/// How a frame is drawn.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Options {
+    /// Width and height of the picture (pixels).
+    pub size: [u32; 2],
+    /// The background (sRGB).
+    pub background: [u8; 3],
+    /// Where the camera is; `None` frames the frame's bounds from the default view.
+    pub eye: Option<Vec3>,
+    /// What the camera looks at; `None` is the centre of the bounds.
+    pub target: Option<Vec3>,
+    /// Vertical field of view (degrees).
+    pub fov_deg: f32,
+    /// Radius of a particle's sprite (m); `None` is half the particles' spacing.
+    pub point_radius: Option<f32>,
+    /// The energy drawn red (m^2/s^2); `None` is the frame's largest, so that each frame
+    /// uses the whole colour map.
+    pub energy_max: Option<f32>,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self {
+            size: [1280, 720],
+            background: [255, 255, 255],
+            eye: None,
+            target: None,
+            fov_deg: DEFAULT_FOV_DEG,
+            point_radius: None,
+            energy_max: None,
+        }
+    }
+}
+
+/// An axis-aligned box.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bounds {
+    pub min: Vec3,
+    pub max: Vec3,
+}
+
+impl Bounds {
+    /// The bounds of `points`, `None` when there are none.
+    pub fn of(points: impl IntoIterator<Item = Vec3>) -> Option<Bounds> {
+        points.into_iter().fold(None, |b, p| {
+            Some(b.map_or(Bounds { min: p, max: p }, |b: Bounds| Bounds {
+                min: b.min.min(p),
+                max: b.max.max(p),
+            }))
+        })
+    }
+
+    fn union(self, other: Bounds) -> Bounds {
+        Bounds {
+            min: self.min.min(other.min),
+            max: self.max.max(other.max),
+        }
+    }
+
+    fn centre(&self) -> Vec3 {
+        0.5 * (self.min + self.max)
+    }
+
+    fn corners(&self) -> impl Iterator<Item = Vec3> + '_ {
+        (0..8).map(|k| {
+            Vec3::select(
+                glam::BVec3::new(k & 1 != 0, k & 2 != 0, k & 4 != 0),
+                self.max,
+                self.min,
+            )
+        })
+    }
+}
+
+/// A perspective camera: right-handed, y up, depth 0 to 1 (wgpu's clip space).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    pub eye: Vec3,
+    pub target: Vec3,
+    /// Vertical field of view (radians).
+    pub fov_y: f32,
+    /// Width over height of the picture.
+    pub aspect: f32,
+    pub near: f32,
+    pub far: f32,
+}
+
+impl Camera {
+    /// A camera that sees all of `bounds`: from `eye` at `target` where given; otherwise the
+    /// missing one is placed so that the bounding sphere fills the narrower field of view
+    /// from the default three-quarter view. Near and far planes enclose the bounds.
+    pub fn framing(
+        bounds: Bounds,
+        aspect: f32,
+        fov_y: f32,
+        eye: Option<Vec3>,
+        target: Option<Vec3>,
+    ) -> Camera {
+        let centre = bounds.centre();
+        let radius = (0.5 * (bounds.max - bounds.min).length()).max(1e-6);
+        let target = target.unwrap_or(centre);
+        let eye = eye.unwrap_or_else(|| {
+            let half = 0.5 * fov_y.min(2.0 * (aspect * (0.5 * fov_y).tan()).atan());
+            let (az, el) = (AZIMUTH_DEG.to_radians(), ELEVATION_DEG.to_radians());
+            let towards_eye = Vec3::new(az.sin() * el.cos(), el.sin(), az.cos() * el.cos());
+            target + towards_eye * (1.05 * radius / half.sin() + target.distance(centre))
+        });
+        let forward = (target - eye).normalize_or(Vec3::NEG_Z);
+        let depths = bounds.corners().map(|c| (c - eye).dot(forward));
+        let (nearest, farthest) =
+            depths.fold((f32::MAX, f32::MIN), |(a, b), d| (a.min(d), b.max(d)));
+        let far = 1.05 * farthest.max(radius);
+        Camera {
+            eye,
+            target,
+            fov_y,
+            aspect,
+            near: (0.95 * nearest).max(1e-3 * far),
+            far,
+        }
+    }
+
+    /// World to view space; the up vector is +y unless the camera looks along it.
+    pub fn view(&self) -> Mat4 {
+        let forward = (self.target - self.eye).normalize_or(Vec3::NEG_Z);
+        let up = if forward.cross(Vec3::Y).length() < 1e-3 {
+            Vec3::NEG_Z
+        } else {
+            Vec3::Y
+        };
+        Mat4::look_at_rh(self.eye, self.target, up)
+    }
+
+    /// View to clip space.
+    pub fn projection(&self) -> Mat4 {
+        Mat4::perspective_rh(self.fov_y, self.aspect, self.near, self.far)
+    }
+
+    /// Where `point` lands in a picture `width` pixels wide (x right, y down, in pixels), or
+    /// `None` behind the camera.
+    pub fn pixel(&self, point: Vec3, width: u32) -> Option<[f32; 2]> {
+        let clip = self.projection() * self.view() * point.extend(1.0);
+        if clip.w <= 0.0 {
+            return None;
+        }
+        let height = width as f32 / self.aspect;
+        let ndc = clip.truncate() / clip.w;
+        Some([
+            0.5 * (ndc.x + 1.0) * width as f32,
+            0.5 * (1.0 - ndc.y) * height,
+        ])
+    }
+}
+
+/// The spacing taken for a lone particle, which has no neighbour to measure it by: the 1 cm
+/// of the scenes' small cases.
+const LONE_SPACING: f32 = 0.01;
+
+/// The radius of the frame's particle sprites: the option's, else half their spacing.
+pub fn point_radius(frame: &Frame, options: &Options) -> f32 {
+    options.point_radius.unwrap_or_else(|| {
+        0.5 * frame
+            .particles
+            .as_ref()
+            .and_then(|p| p.spacing())
+            .unwrap_or(LONE_SPACING)
+    })
+}
+
+/// The camera of a frame: [`Camera::framing`] of everything drawn (the mesh's vertices, the
+/// particles with their sprites' radius), a unit box at the origin when nothing is.
+pub fn frame_camera(frame: &Frame, options: &Options) -> Camera {
+    let radius = point_radius(frame, options);
+    let mesh = frame
+        .mesh
+        .as_ref()
+        .and_then(|m| Bounds::of(m.vertices.iter().copied()));
+    let particles = frame.particles.as_ref().and_then(|p| {
+        Bounds::of(p.position.iter().copied()).map(|b| Bounds {
+            min: b.min - radius,
+            max: b.max + radius,
+        })
+    });
+    let bounds = match (mesh, particles) {
+        (Some(a), Some(b)) => a.union(b),
+        (a, b) => a.or(b).unwrap_or(Bounds {
+            min: Vec3::ZERO,
+            max: Vec3::ONE,
+        }),
+    };
+    let [w, h] = options.size;
+    Camera::framing(
+        bounds,
+        w as f32 / h.max(1) as f32,
+        options.fov_deg.to_radians(),
+        options.eye,
+        options.target,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_framed_box_lies_inside_the_picture_and_between_the_planes() {
+        let bounds = Bounds {
+            min: Vec3::new(0.0, 0.0, 0.0),
+            max: Vec3::new(0.4, 0.3, 0.06),
+        };
+        let camera = Camera::framing(bounds, 16.0 / 9.0, 0.6, None, None);
+        for c in bounds.corners() {
+            let [x, y] = camera.pixel(c, 1600).unwrap();
+            assert!(
+                (0.0..1600.0).contains(&x) && (0.0..900.0).contains(&y),
+                "{c}"
+            );
+            let depth = (c - camera.eye).dot((camera.target - camera.eye).normalize());
+            assert!(camera.near < depth && depth < camera.far, "{c}");
+        }
+        let [x, y] = camera.pixel(bounds.centre(), 1600).unwrap();
+        assert!((x - 800.0).abs() < 1e-2 && (y - 450.0).abs() < 1e-2);
+    }
+
+    #[test]
+    fn a_camera_looking_straight_down_has_a_view() {
+        let camera = Camera::framing(
+            Bounds {
+                min: Vec3::ZERO,
+                max: Vec3::ONE,
+            },
+            1.0,
+            0.6,
+            Some(Vec3::new(0.5, 5.0, 0.5)),
+            None,
+        );
+        assert!(camera.view().is_finite());
+        assert!(camera.pixel(Vec3::splat(0.5), 100).is_some());
+    }
+}

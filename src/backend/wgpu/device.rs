@@ -19,11 +19,11 @@ const STORAGE_BUFFERS_NEEDED: u32 = 11;
 const COMMON_WGSL: &str = include_str!("../../../shaders-wgsl/common.wgsl");
 
 /// The instance's backends: `WGPU_BACKEND` (e.g. `vulkan`) when set, else every backend.
-fn backends() -> wgpu::Backends {
+pub(crate) fn backends() -> wgpu::Backends {
     wgpu::Backends::from_env().unwrap_or(wgpu::Backends::all())
 }
 
-fn instance() -> wgpu::Instance {
+pub(crate) fn instance() -> wgpu::Instance {
     wgpu::Instance::new(wgpu::InstanceDescriptor {
         backends: backends(),
         ..wgpu::InstanceDescriptor::new_without_display_handle().with_env()

@@ -29,6 +29,7 @@ mod sph;
 mod turbulence;
 
 pub use device::{adapters, NoAdapter};
+pub(crate) use device::{backends, instance};
 
 use super::{Backend, Extremes};
 use crate::mesh::{Mesh, SurfaceSpec};
