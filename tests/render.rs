@@ -1,9 +1,12 @@
-//! `wavesph render` on lavapipe (or any adapter): a lit cube and particles in the colour
-//! map's two ends. Every test prints a note and passes where there is no wgpu adapter.
+//! `wavesph render` on lavapipe (or any adapter): a lit cube, particles in the colour map's
+//! two ends, and the command line on a small run. Every test prints a note and passes where
+//! there is no wgpu adapter.
 #![cfg(feature = "wgpu")]
 
 use glam::Vec3;
 use image::RgbImage;
+use std::path::Path;
+use std::process::{Command, Output};
 use wavesph::backend::wgpu::NoAdapter;
 use wavesph::io::{ply, points::Points};
 use wavesph::mesh::Mesh;
@@ -156,4 +159,98 @@ fn particles_of_no_energy_are_blue_and_of_the_most_red() {
         .load(0, What::Mesh)
         .unwrap_err();
     assert!(format!("{e:#}").contains("holds no mesh"), "{e:#}");
+}
+
+/// A dam break of 15 x 15 x 6 particles in a closed box.
+const DAM: &str = r#"
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [0.4, 0.3, 0.06]
+
+[particles]
+spacing = 0.01
+
+[[fluid]]
+min = [0.0, 0.0, 0.0]
+max = [0.15, 0.15, 0.06]
+
+[[boundary]]
+type = "box"
+min = [0.0, 0.0, 0.0]
+max = [0.4, 0.3, 0.06]
+"#;
+
+fn wavesph(args: &[&str], cwd: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_wavesph"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("the wavesph binary runs")
+}
+
+fn assert_ok(o: &Output) {
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "wavesph failed:\n{err}");
+}
+
+#[test]
+fn render_draws_the_last_frame_of_a_run_and_every_frame_with_all() {
+    if renderer().is_none() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("dam.toml"), DAM).unwrap();
+    let run = [
+        "run",
+        "dam.toml",
+        "--backend",
+        "cpu",
+        "--steps",
+        "10",
+        "--every",
+        "5",
+        "--out",
+        "run",
+        "--mesh",
+    ];
+    assert_ok(&wavesph(&run, dir.path()));
+    let one = wavesph(&["render", "run", "--size", "96x64"], dir.path());
+    assert_ok(&one);
+    let png = dir.path().join("run/render/000002.png");
+    assert!(String::from_utf8_lossy(&one.stdout).contains("000002.png"));
+    let picture = image::open(&png).unwrap().to_rgb8();
+    assert_eq!(picture.dimensions(), (96, 64));
+    assert!(
+        picture.pixels().any(|p| p.0 != [255, 255, 255]),
+        "nothing drawn"
+    );
+
+    let all = [
+        "render", "run", "--all", "--what", "both", "--size", "32x32", "--out", "pictures",
+    ];
+    assert_ok(&wavesph(&all, dir.path()));
+    for f in 0..3 {
+        assert!(
+            dir.path().join(format!("pictures/{f:06}.png")).is_file(),
+            "frame {f}"
+        );
+    }
+    let missing = wavesph(&["render", "run", "--frame", "9"], dir.path());
+    assert!(!missing.status.success());
+    let err = String::from_utf8_lossy(&missing.stderr);
+    assert!(err.contains("has no frame 9 (it has 0 to 2)"), "{err}");
+}
+
+#[test]
+fn render_of_a_missing_or_empty_folder_fails_with_the_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = wavesph(&["render", "nowhere"], dir.path());
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("error: cannot open nowhere"), "{err}");
+    std::fs::create_dir(dir.path().join("empty")).unwrap();
+    let o = wavesph(&["render", "empty"], dir.path());
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("not a run folder"), "{err}");
 }

@@ -1,11 +1,13 @@
 //! The `wavesph` command line: run a scene to frames and checkpoints, benchmark a backend,
-//! check a scene, list what this build has. Every failure is reported as `error: ...` with
-//! its causes, and exit code 1.
+//! check a scene, list what this build has, render frames to PNG. Every failure is reported
+//! as `error: ...` with its causes, and exit code 1.
 
 mod backends;
 mod bench;
 mod check;
 mod info;
+#[cfg(feature = "wgpu")]
+mod render;
 mod run;
 mod spectrum;
 
@@ -33,6 +35,10 @@ enum Command {
     /// Wavelet energy from the particles against a background-grid reference (Fig. 1): PNG
     /// slices of both and how well they agree.
     Spectrum(spectrum::SpectrumArgs),
+    /// PNG pictures of a run's frames or of a PLY file: the surface mesh, lit, and the
+    /// particles coloured by their wavelet energy (wgpu, offscreen).
+    #[cfg(feature = "wgpu")]
+    Render(render::RenderArgs),
 }
 
 fn main() -> ExitCode {
@@ -44,6 +50,8 @@ fn main() -> ExitCode {
         Command::Bench(args) => bench::bench(args, &mut out),
         Command::Check(args) => check::check(args, &mut out),
         Command::Spectrum(args) => spectrum::spectrum(args, &mut out),
+        #[cfg(feature = "wgpu")]
+        Command::Render(args) => render::render(args, &mut out),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
