@@ -4,7 +4,7 @@
 //! not a panic.
 
 use super::colour::jet;
-use super::input::Frame;
+use super::input::{Frame, Particles};
 use super::{frame_camera, point_radius, Options};
 use crate::backend::wgpu::{backends, instance, NoAdapter};
 use crate::mesh::Mesh;
@@ -257,21 +257,7 @@ impl Renderer {
             .as_ref()
             .filter(|p| !p.position.is_empty())
             .map(|p| {
-                let top = options
-                    .energy_max
-                    .unwrap_or_else(|| p.energy.iter().fold(0.0f32, |m, &e| m.max(e)));
-                let sprites: Vec<Sprite> = p
-                    .position
-                    .iter()
-                    .zip(&p.energy)
-                    .map(|(x, &e)| {
-                        let [r, g, b] = jet(if top > 0.0 { e / top } else { 0.0 });
-                        Sprite {
-                            centre: x.to_array(),
-                            colour: [r, g, b, 255],
-                        }
-                    })
-                    .collect();
+                let sprites = sprites(p, options.energy_max);
                 (
                     vertex_buffer(
                         "sprites",
@@ -447,6 +433,24 @@ fn mesh_vertices(mesh: &Mesh) -> (Vec<MeshVertex>, Vec<u32>) {
     (vertices, indices)
 }
 
+/// One sprite per particle, in the jet colour of its energy over `energy_max` (by default
+/// the largest energy; all blue when that is 0).
+fn sprites(particles: &Particles, energy_max: Option<f32>) -> Vec<Sprite> {
+    let top = energy_max.unwrap_or_else(|| particles.energy.iter().fold(0.0f32, |m, &e| m.max(e)));
+    particles
+        .position
+        .iter()
+        .zip(&particles.energy)
+        .map(|(x, &e)| {
+            let [r, g, b] = jet(if top > 0.0 { e / top } else { 0.0 });
+            Sprite {
+                centre: x.to_array(),
+                colour: [r, g, b, 255],
+            }
+        })
+        .collect()
+}
+
 /// The bytes of one row of the read-back buffer: 4 per pixel, padded to the 256 that a
 /// texture-to-buffer copy needs.
 fn padded_row(width: u32) -> u32 {
@@ -460,5 +464,50 @@ fn srgb_to_linear(c: u8) -> f64 {
         c / 12.92
     } else {
         ((c + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_are_padded_to_256_bytes() {
+        assert_eq!(padded_row(1), 256);
+        assert_eq!(padded_row(64), 256);
+        assert_eq!(padded_row(65), 512);
+    }
+
+    #[test]
+    fn sprites_run_from_blue_to_red_and_stay_red_above_the_top() {
+        let p = Particles {
+            position: vec![Vec3::ZERO; 3],
+            energy: vec![0.0, 1.0, 4.0],
+        };
+        let colours = |top| {
+            sprites(&p, top)
+                .iter()
+                .map(|s| s.colour)
+                .collect::<Vec<_>>()
+        };
+        let rgba = |[r, g, b]: [u8; 3]| [r, g, b, 255];
+        let (blue, red) = ([0, 0, 127, 255], [127, 0, 0, 255]);
+        assert_eq!(colours(None), [blue, rgba(jet(0.25)), red]);
+        assert_eq!(colours(Some(1.0)), [blue, red, red]);
+    }
+
+    #[test]
+    fn the_background_comes_back_as_its_bytes() {
+        let encode = |l: f64| {
+            if l <= 0.0031308 {
+                12.92 * l
+            } else {
+                1.055 * l.powf(1.0 / 2.4) - 0.055
+            }
+        };
+        for c in [0, 1, 10, 11, 128, 254, 255] {
+            let back = 255.0 * encode(srgb_to_linear(c));
+            assert!((back - c as f64).abs() < 1e-6, "{c}");
+        }
     }
 }
