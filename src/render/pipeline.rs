@@ -1,7 +1,7 @@
 //! The wgpu side of `wavesph render`: two render pipelines of `shaders-wgsl/render.wgsl` (the
-//! lit mesh, the instanced particle sprites) into an `Rgba8UnormSrgb` texture with a depth
-//! buffer, copied to a buffer and read back. Every validation error and timeout is an error,
-//! not a panic.
+//! lit mesh, the instanced particle sprites) into a multisampled `Rgba8UnormSrgb` target
+//! with a depth buffer, resolved into the picture's texture, copied to a buffer and read
+//! back. Every validation error and timeout is an error, not a panic.
 
 use super::colour::jet;
 use super::input::{Frame, Particles};
@@ -18,6 +18,10 @@ use wgpu::util::DeviceExt;
 const SHADER: &str = include_str!("../../shaders-wgsl/render.wgsl");
 const COLOUR: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
 const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+
+/// Samples per pixel, resolved into the picture: smooth edges. WebGPU guarantees 4 for both
+/// formats on every adapter.
+const SAMPLES: u32 = 4;
 
 /// The longest wait for one picture before the render is failed.
 const TIMEOUT: Duration = Duration::from_secs(60);
@@ -203,7 +207,7 @@ impl Renderer {
                 resource: uniform.as_entire_binding(),
             }],
         });
-        let target = |format, usage| {
+        let target = |format, samples, usage| {
             d.create_texture(&wgpu::TextureDescriptor {
                 label: Some("render target"),
                 size: wgpu::Extent3d {
@@ -212,19 +216,18 @@ impl Renderer {
                     depth_or_array_layers: 1,
                 },
                 mip_level_count: 1,
-                sample_count: 1,
+                sample_count: samples,
                 dimension: wgpu::TextureDimension::D2,
                 format,
                 usage: wgpu::TextureUsages::RENDER_ATTACHMENT | usage,
                 view_formats: &[],
             })
         };
-        let colour = target(COLOUR, wgpu::TextureUsages::COPY_SRC);
-        let depth = target(DEPTH, wgpu::TextureUsages::empty());
-        let (colour_view, depth_view) = (
-            colour.create_view(&Default::default()),
-            depth.create_view(&Default::default()),
-        );
+        let colour = target(COLOUR, 1, wgpu::TextureUsages::COPY_SRC);
+        let samples = target(COLOUR, SAMPLES, wgpu::TextureUsages::empty());
+        let depth = target(DEPTH, SAMPLES, wgpu::TextureUsages::empty());
+        let [colour_view, samples_view, depth_view] =
+            [&colour, &samples, &depth].map(|t| t.create_view(&Default::default()));
         let vertex_buffer = |label, contents: &[u8], usage| {
             d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some(label),
@@ -279,12 +282,12 @@ impl Renderer {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("render"),
                 color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &colour_view,
+                    view: &samples_view,
                     depth_slice: None,
-                    resolve_target: None,
+                    resolve_target: Some(&colour_view),
                     ops: wgpu::Operations {
                         load: wgpu::LoadOp::Clear(wgpu::Color { r, g, b, a: 1.0 }),
-                        store: wgpu::StoreOp::Store,
+                        store: wgpu::StoreOp::Discard,
                     },
                 })],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
@@ -374,7 +377,10 @@ fn pipeline(
             stencil: Default::default(),
             bias: Default::default(),
         }),
-        multisample: Default::default(),
+        multisample: wgpu::MultisampleState {
+            count: SAMPLES,
+            ..Default::default()
+        },
         fragment: Some(wgpu::FragmentState {
             module,
             entry_point: Some(&format!("{name}_fragment")),
