@@ -21,6 +21,10 @@ use input::Frame;
 const AZIMUTH_DEG: f32 = 35.0;
 const ELEVATION_DEG: f32 = 25.0;
 
+/// How much room the automatic framing leaves around the bounds: corners are fitted as if
+/// 5% further from the target.
+const MARGIN: f32 = 1.05;
+
 /// The default vertical field of view (degrees).
 pub const DEFAULT_FOV_DEG: f32 = 35.0;
 
@@ -112,9 +116,9 @@ pub struct Camera {
 }
 
 impl Camera {
-    /// A camera that sees all of `bounds`: from `eye` at `target` where given; otherwise the
-    /// missing one is placed so that the bounding sphere fills the narrower field of view
-    /// from the default three-quarter view. Near and far planes enclose the bounds.
+    /// A camera that sees `bounds`: from `eye` at `target` where given; without `eye`, from
+    /// the default three-quarter view at the nearest distance where every corner of the
+    /// bounds lies in the picture. Near and far planes enclose the bounds.
     pub fn framing(
         bounds: Bounds,
         aspect: f32,
@@ -126,10 +130,19 @@ impl Camera {
         let radius = (0.5 * (bounds.max - bounds.min).length()).max(1e-6);
         let target = target.unwrap_or(centre);
         let eye = eye.unwrap_or_else(|| {
-            let half = 0.5 * fov_y.min(2.0 * (aspect * (0.5 * fov_y).tan()).atan());
             let (az, el) = (AZIMUTH_DEG.to_radians(), ELEVATION_DEG.to_radians());
-            let towards_eye = Vec3::new(az.sin() * el.cos(), el.sin(), az.cos() * el.cos());
-            target + towards_eye * (1.05 * radius / half.sin() + target.distance(centre))
+            let back = Vec3::new(az.sin() * el.cos(), el.sin(), az.cos() * el.cos());
+            let right = Vec3::Y.cross(back).normalize();
+            let up = back.cross(right);
+            let (tan_y, tan_x) = ((0.5 * fov_y).tan(), aspect * (0.5 * fov_y).tan());
+            let distance = bounds
+                .corners()
+                .map(|c| {
+                    let o = MARGIN * (c - target);
+                    o.dot(back) + (o.dot(right).abs() / tan_x).max(o.dot(up).abs() / tan_y)
+                })
+                .fold(0.0f32, f32::max);
+            target + back * distance.max(radius)
         });
         let forward = (target - eye).normalize_or(Vec3::NEG_Z);
         let depths = bounds.corners().map(|c| (c - eye).dot(forward));
