@@ -9,6 +9,7 @@
 //!   step: kick+drift | bodies | emit | sort (grid) | density | forces
 //!         | wavelet energy | turbulence force | sub-particles | kick | reduce
 //! frames --mesh::SurfaceSpec (subparticles::surface splats when the scene has them)--> Mesh
+//! frames, meshes --render (wgpu, offscreen)--> PNG
 //! ```
 //!
 //! | feature | backend | needs |
