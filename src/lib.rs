@@ -9,6 +9,7 @@
 //!   step: kick+drift | bodies | emit | sort (grid) | density | forces
 //!         | wavelet energy | turbulence force | sub-particles | kick | reduce
 //! frames --mesh::SurfaceSpec (subparticles::surface splats when the scene has them)--> Mesh
+//! frames, meshes --render (wgpu, offscreen)--> PNG
 //! ```
 //!
 //! | feature | backend | needs |
@@ -22,6 +23,7 @@ pub mod io;
 pub mod mesh;
 pub mod params;
 pub mod particles;
+pub mod render;
 pub mod scene;
 pub mod setup;
 pub mod sim;

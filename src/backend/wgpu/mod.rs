@@ -31,6 +31,7 @@ mod subparticles;
 mod turbulence;
 
 pub use device::{adapters, NoAdapter};
+pub(crate) use device::{backends, instance};
 
 use super::{Backend, Extremes};
 use crate::mesh::{Mesh, SurfaceSpec};
