@@ -68,6 +68,20 @@ impl FluidParticles {
         self.subparticles.extend(&other.subparticles);
     }
 
+    /// The same particles with the velocity they move with, u + d: the SPH velocity and the
+    /// synthesised velocity of the turbulence beside it ([`crate::turbulence::force`]).
+    pub fn moving(&self) -> FluidParticles {
+        FluidParticles {
+            velocity: self
+                .velocity
+                .iter()
+                .zip(&self.turbulence)
+                .map(|(&u, &d)| u + d)
+                .collect(),
+            ..self.clone()
+        }
+    }
+
     /// Total kinetic energy for particles of mass `m` (J).
     pub fn kinetic_energy(&self, m: f32) -> f64 {
         self.velocity

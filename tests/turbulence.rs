@@ -288,19 +288,6 @@ fn synthesis(amplitude: f32) -> Option<Turbulence> {
     })
 }
 
-/// The particles' motion u + d: the SPH velocity and the synthesised velocity beside it.
-fn motion(f: &FluidParticles) -> FluidParticles {
-    FluidParticles {
-        velocity: f
-            .velocity
-            .iter()
-            .zip(&f.turbulence)
-            .map(|(&u, &d)| u + d)
-            .collect(),
-        ..f.clone()
-    }
-}
-
 /// The synthesis model adds small-scale motion without the paper's runaway: where Eq. 9
 /// taken literally at A = 0.5 s/m blows up within 240 steps, the synthesis at A = 0.5 runs
 /// them, and the particles' motion u + d turns faster than plain SPH's: mean |omega| 7.50 1/s
@@ -316,7 +303,7 @@ fn the_synthesis_adds_vorticity_where_the_paper_force_runs_away() {
     let synthesised = run(small(synthesis(0.5)), steps).fluid().unwrap();
     let p = *plain.params();
     let mean = |f: &FluidParticles| vorticity::mean_magnitude(&vorticity::vorticity(f, &p));
-    let (turbulent, still) = (mean(&motion(&synthesised)), mean(&plain.fluid().unwrap()));
+    let (turbulent, still) = (mean(&synthesised.moving()), mean(&plain.fluid().unwrap()));
     println!(
         "mean |omega| of u + d: {turbulent:.4} 1/s with the synthesis, {still:.4} 1/s without"
     );

@@ -115,16 +115,7 @@ pub fn spectrum(args: SpectrumArgs, out: &mut dyn Write) -> anyhow::Result<()> {
             .filter_map(|(i, g)| g.map(|g| (i, g))),
     );
     let omega = vorticity::vorticity(&fluid, params);
-    let moving = wavesph::particles::FluidParticles {
-        velocity: fluid
-            .velocity
-            .iter()
-            .zip(&fluid.turbulence)
-            .map(|(&u, &d)| u + d)
-            .collect(),
-        ..fluid.clone()
-    };
-    let omega_moving = vorticity::vorticity(&moving, params);
+    let omega_moving = vorticity::vorticity(&fluid.moving(), params);
 
     let lat = grid.lattice;
     let k = lat.dims[2] / 2;
