@@ -1,11 +1,11 @@
 // The neighbour grid's counting sort (src/sph/grid.rs): cell keys and counts in one pass,
-// an exclusive prefix sum over the cells in one block, then a scatter that reorders every
+// the exclusive prefix sum of scan.cu over the cells, then a scatter that reorders every
 // field. The rank within a cell comes from an atomic counter, so the order inside a cell
 // depends on scheduling; the cell ranges, and so the neighbour sets, do not.
 #include "common.cuh"
 
 // Key of each particle, its rank among the particles of its cell, and the cell counts
-// (which must be zero before; prefix_sum leaves them zero again).
+// (which must be zero before; the scan leaves them zero again).
 extern "C" __global__ void cell_count(SimParams p, unsigned n, const float4* __restrict__ pos,
                                       unsigned* __restrict__ counts, unsigned* __restrict__ key,
                                       unsigned* __restrict__ rank) {
@@ -17,87 +17,6 @@ extern "C" __global__ void cell_count(SimParams p, unsigned n, const float4* __r
     unsigned k = cell_key(p, c.x, c.y, c.z);
     key[i] = k;
     rank[i] = atomicAdd(&counts[k], 1u);
-}
-
-constexpr unsigned SCAN_THREADS = 1024;
-constexpr unsigned SCAN_ITEMS = 8;
-constexpr unsigned SCAN_TILE = SCAN_THREADS * SCAN_ITEMS;
-
-// Shared-memory slot of tile element i, padded by one word every 32 so that a thread's
-// consecutive items fall in distinct banks across the warp.
-__host__ __device__ constexpr unsigned padded(unsigned i) { return i + (i >> 5); }
-
-// start[c] = sum of counts[0..c] for c in 0..=cells, one block of SCAN_THREADS walking the
-// cells in tiles: coalesced loads, a serial scan of SCAN_ITEMS per thread, a warp-shuffle
-// scan of the thread totals, coalesced stores. Zeroes the counts for the next sort.
-extern "C" __global__ void __launch_bounds__(SCAN_THREADS)
-    prefix_sum(unsigned cells, unsigned* __restrict__ counts, unsigned* __restrict__ start) {
-    __shared__ unsigned tile[padded(SCAN_TILE)];
-    __shared__ unsigned warp_total[SCAN_THREADS / 32];
-    unsigned t = threadIdx.x;
-    unsigned lane = t & 31;
-    unsigned warp = t >> 5;
-    unsigned carry = 0;
-    for (unsigned base = 0; base < cells; base += SCAN_TILE) {
-#pragma unroll
-        for (unsigned k = 0; k < SCAN_ITEMS; ++k) {
-            unsigned c = base + k * SCAN_THREADS + t;
-            unsigned v = 0;
-            if (c < cells) {
-                v = counts[c];
-                counts[c] = 0;
-            }
-            tile[padded(k * SCAN_THREADS + t)] = v;
-        }
-        __syncthreads();
-        unsigned run[SCAN_ITEMS];
-        unsigned sum = 0;
-#pragma unroll
-        for (unsigned k = 0; k < SCAN_ITEMS; ++k) {
-            run[k] = sum;
-            sum += tile[padded(t * SCAN_ITEMS + k)];
-        }
-        unsigned inclusive = sum;
-        for (unsigned d = 1; d < 32; d <<= 1) {
-            unsigned other = __shfl_up_sync(0xffffffffu, inclusive, d);
-            if (lane >= d) {
-                inclusive += other;
-            }
-        }
-        if (lane == 31) {
-            warp_total[warp] = inclusive;
-        }
-        __syncthreads();
-        if (warp == 0) {
-            unsigned w = warp_total[lane];
-            for (unsigned d = 1; d < 32; d <<= 1) {
-                unsigned other = __shfl_up_sync(0xffffffffu, w, d);
-                if (lane >= d) {
-                    w += other;
-                }
-            }
-            warp_total[lane] = w;
-        }
-        __syncthreads();
-        unsigned exclusive = carry + inclusive - sum + (warp > 0 ? warp_total[warp - 1] : 0);
-#pragma unroll
-        for (unsigned k = 0; k < SCAN_ITEMS; ++k) {
-            tile[padded(t * SCAN_ITEMS + k)] = exclusive + run[k];
-        }
-        carry += warp_total[SCAN_THREADS / 32 - 1];
-        __syncthreads();
-#pragma unroll
-        for (unsigned k = 0; k < SCAN_ITEMS; ++k) {
-            unsigned c = base + k * SCAN_THREADS + t;
-            if (c < cells) {
-                start[c] = tile[padded(k * SCAN_THREADS + t)];
-            }
-        }
-        __syncthreads();
-    }
-    if (t == 0) {
-        start[cells] = carry;
-    }
 }
 
 // Moves fluid particle i to start[key] + rank, every field with it.

@@ -193,7 +193,7 @@ __device__ inline unsigned offset_stride(const SurfaceParams& s, unsigned bits) 
 
 // Per node: bits 0-2 its +x, +y, +z edges that join an inside and an outside node, bits 8-15
 // the case of the cell it is the lowest corner of (0, no triangle, on the grid's upper faces);
-// their vertex and triangle counts for the scans, whose extra last entry is zeroed.
+// their vertex and triangle counts for the scans of scan.cu.
 extern "C" __global__ void classify(SurfaceParams s, const float* __restrict__ phi,
                                     const unsigned* __restrict__ tables,
                                     unsigned* __restrict__ classes,
@@ -203,10 +203,6 @@ extern "C" __global__ void classify(SurfaceParams s, const float* __restrict__ p
     unsigned nodes = s.dims.w;
     if (n >= nodes) {
         return;
-    }
-    if (n == 0) {
-        vertex_counts[nodes] = 0;
-        triangle_counts[nodes] = 0;
     }
     uint3 c = node_coords(s, n);
     uint3 d = make_uint3(s.dims.x, s.dims.y, s.dims.z);
@@ -229,92 +225,6 @@ extern "C" __global__ void classify(SurfaceParams s, const float* __restrict__ p
     classes[n] = mask | (case_index << 8);
     vertex_counts[n] = __popc(mask);
     triangle_counts[n] = tables[case_index];
-}
-
-// -------------------------------------------------------------------------------- scan
-// A multi-block exclusive scan: each block scans one tile in place and writes the tile's
-// total, the totals are scanned by grid.cu's prefix_sum, and add_tile_offsets adds them back.
-// No block waits on another.
-
-constexpr unsigned TILE_THREADS = 256;
-constexpr unsigned TILE_ITEMS = 8;
-constexpr unsigned TILE = TILE_THREADS * TILE_ITEMS;
-
-// Shared-memory slot of tile element i, padded as grid.cu pads its tiles.
-__device__ constexpr unsigned tile_slot(unsigned i) { return i + (i >> 5); }
-
-// Exclusive scan of data[tile * TILE ..][.. TILE] in place (of the first n elements);
-// totals[tile] is the tile's sum.
-extern "C" __global__ void __launch_bounds__(TILE_THREADS)
-    scan_tiles(unsigned n, unsigned* __restrict__ data, unsigned* __restrict__ totals) {
-    __shared__ unsigned tile[tile_slot(TILE)];
-    __shared__ unsigned warp_total[TILE_THREADS / 32];
-    unsigned t = threadIdx.x;
-    unsigned lane = t & 31;
-    unsigned warp = t >> 5;
-    unsigned base = blockIdx.x * TILE;
-#pragma unroll
-    for (unsigned k = 0; k < TILE_ITEMS; ++k) {
-        unsigned i = base + k * TILE_THREADS + t;
-        tile[tile_slot(k * TILE_THREADS + t)] = i < n ? data[i] : 0;
-    }
-    __syncthreads();
-    unsigned run[TILE_ITEMS];
-    unsigned sum = 0;
-#pragma unroll
-    for (unsigned k = 0; k < TILE_ITEMS; ++k) {
-        run[k] = sum;
-        sum += tile[tile_slot(t * TILE_ITEMS + k)];
-    }
-    unsigned inclusive = sum;
-    for (unsigned d = 1; d < 32; d <<= 1) {
-        unsigned other = __shfl_up_sync(0xffffffffu, inclusive, d);
-        if (lane >= d) {
-            inclusive += other;
-        }
-    }
-    if (lane == 31) {
-        warp_total[warp] = inclusive;
-    }
-    __syncthreads();
-    if (warp == 0) {
-        unsigned w = lane < TILE_THREADS / 32 ? warp_total[lane] : 0;
-        for (unsigned d = 1; d < 32; d <<= 1) {
-            unsigned other = __shfl_up_sync(0xffffffffu, w, d);
-            if (lane >= d) {
-                w += other;
-            }
-        }
-        if (lane < TILE_THREADS / 32) {
-            warp_total[lane] = w;
-        }
-    }
-    __syncthreads();
-    unsigned exclusive = inclusive - sum + (warp > 0 ? warp_total[warp - 1] : 0);
-#pragma unroll
-    for (unsigned k = 0; k < TILE_ITEMS; ++k) {
-        tile[tile_slot(t * TILE_ITEMS + k)] = exclusive + run[k];
-    }
-    __syncthreads();
-#pragma unroll
-    for (unsigned k = 0; k < TILE_ITEMS; ++k) {
-        unsigned i = base + k * TILE_THREADS + t;
-        if (i < n) {
-            data[i] = tile[tile_slot(k * TILE_THREADS + t)];
-        }
-    }
-    if (t == 0) {
-        totals[blockIdx.x] = warp_total[TILE_THREADS / 32 - 1];
-    }
-}
-
-// data[i] += offsets[i / TILE]: the scanned tile totals turn the tiles' scans into one.
-extern "C" __global__ void add_tile_offsets(unsigned n, unsigned* __restrict__ data,
-                                            const unsigned* __restrict__ offsets) {
-    unsigned i = thread_index();
-    if (i < n) {
-        data[i] += offsets[i / TILE];
-    }
 }
 
 // -------------------------------------------------------------------------------- emit

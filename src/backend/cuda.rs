@@ -16,6 +16,7 @@
 //! (and with it the summation order) differs between runs; the cell ranges do not.
 
 mod mesh;
+mod scan;
 mod subparticles;
 
 use super::{Backend, Extremes};
@@ -34,6 +35,7 @@ use cust::stream::{Stream, StreamFlags};
 use cust::sys;
 use glam::Vec3;
 use mesh::{MeshBuffers, MeshKernels};
+use scan::{ScanKernel, ScanScratch, SCAN_TOTAL_LIMIT};
 use std::cell::RefCell;
 use std::ffi::c_void;
 use std::ops::Range;
@@ -89,8 +91,6 @@ unsafe impl DeviceCopy for BodyPoses {}
 /// Threads per block of the neighbour loops (register-heavy) and of the streaming kernels.
 const NEIGHBOUR_BLOCK: u32 = 128;
 const STREAM_BLOCK: u32 = 256;
-/// `SCAN_THREADS` of `kernels-cuda/grid.cu`: the prefix sum is one block.
-const SCAN_THREADS: u32 = 1024;
 /// `EXTREMES_THREADS` of `kernels-cuda/extremes.cu`.
 const EXTREMES_THREADS: u32 = 256;
 
@@ -117,7 +117,6 @@ impl Kernel {
 #[derive(Debug)]
 struct Kernels {
     cell_count: Kernel,
-    prefix_sum: Kernel,
     reorder_fluid: Kernel,
     reorder_boundary: Kernel,
     density_pressure: Kernel,
@@ -141,6 +140,7 @@ fn arg<T: DeviceCopy>(value: &T) -> *mut c_void {
 pub struct CudaBackend {
     kernels: Kernels,
     mesh: MeshKernels,
+    scan: ScanKernel,
     subparticles: SubParticleKernels,
     /// `marching_tables()` of [`crate::mesh::device`], for the mesh kernels.
     tables: DeviceBuffer<u32>,
@@ -191,6 +191,8 @@ pub struct CudaState {
     boundary_start: DeviceBuffer<u32>,
     b_pressure: DeviceBuffer<f32>,
     counts: DeviceBuffer<u32>,
+    /// The look-back state of the counts' prefix sum.
+    grid_scan: ScanScratch,
     keys: DeviceBuffer<u32>,
     ranks: DeviceBuffer<u32>,
     accumulator: DeviceBuffer<u32>,
@@ -275,9 +277,9 @@ impl CudaBackend {
         let mesh = load("mesh", ptx::MESH_PTX)?;
         let turbulence = load("turbulence", ptx::TURBULENCE_PTX)?;
         let subparticles = load("subparticles", ptx::SUBPARTICLES_PTX)?;
+        let scan = load("scan", ptx::SCAN_PTX)?;
         let kernels = Kernels {
             cell_count: Kernel::find(&grid, "cell_count")?,
-            prefix_sum: Kernel::find(&grid, "prefix_sum")?,
             reorder_fluid: Kernel::find(&grid, "reorder_fluid")?,
             reorder_boundary: Kernel::find(&grid, "reorder_boundary")?,
             density_pressure: Kernel::find(&sph, "density_pressure")?,
@@ -292,6 +294,7 @@ impl CudaBackend {
         Ok(Self {
             kernels,
             mesh: MeshKernels::find(&mesh)?,
+            scan: ScanKernel::find(&scan)?,
             subparticles: SubParticleKernels::find(&subparticles)?,
             tables: DeviceBuffer::from_slice(&marching_tables())?,
             stream: Stream::new(StreamFlags::NON_BLOCKING, None)?,
@@ -303,6 +306,7 @@ impl CudaBackend {
                 mesh,
                 turbulence,
                 subparticles,
+                scan,
             ],
             device,
             multiprocessors,
@@ -411,13 +415,12 @@ impl CudaBackend {
         pos: &DeviceBuffer<[f32; 4]>,
         start: &DeviceBuffer<u32>,
     ) -> anyhow::Result<()> {
-        let k = &self.kernels;
-        let (n32, cells) = (n as u32, s.cells as u32);
-        // SAFETY: the argument lists match kernels-cuda/grid.cu; keys and ranks hold
-        // max(capacity, boundary) entries, counts `cells` and start `cells + 1`.
+        let n32 = u32::try_from(n)?;
+        // SAFETY: matches `cell_count` of kernels-cuda/grid.cu; keys and ranks hold
+        // max(capacity, boundary) entries, counts `cells`.
         unsafe {
             self.launch(
-                k.cell_count,
+                self.kernels.cell_count,
                 n,
                 STREAM_BLOCK,
                 &[
@@ -429,17 +432,8 @@ impl CudaBackend {
                     arg(&s.ranks.as_device_ptr()),
                 ],
             )?;
-            self.launch_blocks(
-                k.prefix_sum,
-                1,
-                SCAN_THREADS,
-                &[
-                    arg(&cells),
-                    arg(&s.counts.as_device_ptr()),
-                    arg(&start.as_device_ptr()),
-                ],
-            )
         }
+        self.exclusive_scan(&s.grid_scan, s.cells, &s.counts, start, true)
     }
 }
 
@@ -465,6 +459,12 @@ impl Backend for CudaBackend {
         if capacity < n {
             bail!("capacity {capacity} is below the {n} fluid particles");
         }
+        if capacity.max(nb) as u64 >= SCAN_TOTAL_LIMIT {
+            bail!(
+                "{} particles exceed the grid scan's limit of {SCAN_TOTAL_LIMIT}",
+                capacity.max(nb)
+            );
+        }
         if fluid.subparticles.levels != 0 && fluid.subparticles.len() != n {
             bail!(
                 "sub-particles for {} of {n} fluid particles",
@@ -485,11 +485,12 @@ impl Backend for CudaBackend {
             boundary_start: alloc(cells + 1)?,
             b_pressure: alloc(nb)?,
             counts: alloc(cells)?,
+            grid_scan: ScanScratch::new(self)?,
             keys: alloc(capacity.max(nb))?,
             ranks: alloc(capacity.max(nb))?,
             accumulator: alloc(ACCUMULATOR_EMPTY.len())?,
             result: alloc(1)?,
-            mesh: RefCell::new(MeshBuffers::new()?),
+            mesh: RefCell::new(MeshBuffers::new(self)?),
             noise: None,
             subparticles: SubParticleBuffers::new(capacity, fluid.subparticles.levels)?,
             _context: Rc::clone(&self.context),

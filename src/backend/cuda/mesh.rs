@@ -5,12 +5,14 @@
 //! frames and grow when a frame needs more.
 
 use super::{
-    alloc, arg, CudaBackend, CudaState, Kernel, NEIGHBOUR_BLOCK, SCAN_THREADS, STREAM_BLOCK,
+    alloc, arg, CudaBackend, CudaState, Kernel, ScanScratch, NEIGHBOUR_BLOCK, SCAN_TOTAL_LIMIT,
+    STREAM_BLOCK,
 };
 use crate::backend::Backend;
 use crate::mesh::device::{decode_bounds, SurfaceParams, EMPTY_BOUNDS};
 use crate::mesh::{Mesh, SurfaceSpec};
 use crate::params::SimParams;
+use anyhow::bail;
 use cust::memory::{DeviceBuffer, DeviceCopy};
 use cust::module::Module;
 use glam::Vec3;
@@ -18,19 +20,12 @@ use glam::Vec3;
 // SAFETY: plain old data of the layout `kernels-cuda/mesh.cu` declares.
 unsafe impl DeviceCopy for SurfaceParams {}
 
-/// `TILE_THREADS` and `TILE` of `kernels-cuda/mesh.cu`: a `scan_tiles` block and the elements
-/// it scans.
-const TILE_THREADS: u32 = 256;
-const TILE: usize = 2048;
-
 /// The kernels of `kernels-cuda/mesh.cu`.
 #[derive(Debug)]
 pub(super) struct MeshKernels {
     bounds: Kernel,
     field: Kernel,
     classify: Kernel,
-    scan_tiles: Kernel,
-    add_tile_offsets: Kernel,
     vertices: Kernel,
     triangles: Kernel,
 }
@@ -41,8 +36,6 @@ impl MeshKernels {
             bounds: Kernel::find(module, "fluid_bounds")?,
             field: Kernel::find(module, "surface_field")?,
             classify: Kernel::find(module, "classify")?,
-            scan_tiles: Kernel::find(module, "scan_tiles")?,
-            add_tile_offsets: Kernel::find(module, "add_tile_offsets")?,
             vertices: Kernel::find(module, "emit_vertices")?,
             triangles: Kernel::find(module, "emit_triangles")?,
         })
@@ -57,9 +50,8 @@ pub(super) struct MeshBuffers {
     classes: DeviceBuffer<u32>,
     vertex_offsets: DeviceBuffer<u32>,
     triangle_offsets: DeviceBuffer<u32>,
-    tile_totals: DeviceBuffer<u32>,
-    vertex_tiles: DeviceBuffer<u32>,
-    triangle_tiles: DeviceBuffer<u32>,
+    /// The look-back state of the offsets' prefix sums.
+    scan: ScanScratch,
     vertices: DeviceBuffer<[f32; 3]>,
     normals: DeviceBuffer<[f32; 3]>,
     triangles: DeviceBuffer<[u32; 3]>,
@@ -67,16 +59,14 @@ pub(super) struct MeshBuffers {
 
 impl MeshBuffers {
     /// The bounds' six words; every other buffer empty until the first surface.
-    pub fn new() -> anyhow::Result<Self> {
+    pub fn new(backend: &CudaBackend) -> anyhow::Result<Self> {
         Ok(Self {
             bounds: alloc(EMPTY_BOUNDS.len())?,
             phi: alloc(0)?,
             classes: alloc(0)?,
             vertex_offsets: alloc(0)?,
             triangle_offsets: alloc(0)?,
-            tile_totals: alloc(0)?,
-            vertex_tiles: alloc(0)?,
-            triangle_tiles: alloc(0)?,
+            scan: ScanScratch::new(backend)?,
             vertices: alloc(0)?,
             normals: alloc(0)?,
             triangles: alloc(0)?,
@@ -126,14 +116,14 @@ impl CudaBackend {
             return Ok(Mesh::default());
         };
         let nodes = surface.nodes() as usize;
-        let tiles = (nodes + 1).div_ceil(TILE);
+        // At most 3 vertices and 5 triangles per node.
+        if 5 * nodes as u64 >= SCAN_TOTAL_LIMIT {
+            bail!("a surface grid of {nodes} nodes exceeds the device scan's limit");
+        }
         grow(&mut b.phi, nodes)?;
         grow(&mut b.classes, nodes)?;
         grow(&mut b.vertex_offsets, nodes + 1)?;
         grow(&mut b.triangle_offsets, nodes + 1)?;
-        grow(&mut b.tile_totals, tiles)?;
-        grow(&mut b.vertex_tiles, tiles + 1)?;
-        grow(&mut b.triangle_tiles, tiles + 1)?;
         // SAFETY: match `surface_field` and `classify` of kernels-cuda/mesh.cu over the nodes;
         // phi and classes hold `nodes`, the offsets `nodes + 1`, the tables marching_tables().
         unsafe {
@@ -163,20 +153,17 @@ impl CudaBackend {
                 ],
             )?;
         }
-        self.scan(
-            nodes + 1,
-            &b.vertex_offsets,
-            &b.tile_totals,
-            &b.vertex_tiles,
-        )?;
-        self.scan(
-            nodes + 1,
+        self.exclusive_scan(&b.scan, nodes, &b.vertex_offsets, &b.vertex_offsets, false)?;
+        self.exclusive_scan(
+            &b.scan,
+            nodes,
             &b.triangle_offsets,
-            &b.tile_totals,
-            &b.triangle_tiles,
+            &b.triangle_offsets,
+            false,
         )?;
-        let vertex_count = self.download_range(&b.vertex_tiles, tiles..tiles + 1)?[0] as usize;
-        let triangle_count = self.download_range(&b.triangle_tiles, tiles..tiles + 1)?[0] as usize;
+        let vertex_count = self.download_range(&b.vertex_offsets, nodes..nodes + 1)?[0] as usize;
+        let triangle_count =
+            self.download_range(&b.triangle_offsets, nodes..nodes + 1)?[0] as usize;
         self.sync()?;
         grow(&mut b.vertices, vertex_count)?;
         grow(&mut b.normals, vertex_count)?;
@@ -222,53 +209,5 @@ impl CudaBackend {
             normals: vec3s(normals),
             triangles,
         })
-    }
-
-    /// Enqueues the exclusive scan of `data[..n]` in place: each tile scanned with its total in
-    /// `totals`, the totals scanned into `offsets` by grid.cu's `prefix_sum` (which leaves
-    /// `offsets[tiles]` the sum of all), the offsets added back.
-    fn scan(
-        &self,
-        n: usize,
-        data: &DeviceBuffer<u32>,
-        totals: &DeviceBuffer<u32>,
-        offsets: &DeviceBuffer<u32>,
-    ) -> anyhow::Result<()> {
-        let k = &self.mesh;
-        let (n32, tiles) = (n as u32, n.div_ceil(TILE) as u32);
-        // SAFETY: match kernels-cuda/mesh.cu and grid.cu; totals hold `tiles`, offsets
-        // `tiles + 1`.
-        unsafe {
-            self.launch_blocks(
-                k.scan_tiles,
-                tiles,
-                TILE_THREADS,
-                &[
-                    arg(&n32),
-                    arg(&data.as_device_ptr()),
-                    arg(&totals.as_device_ptr()),
-                ],
-            )?;
-            self.launch_blocks(
-                self.kernels.prefix_sum,
-                1,
-                SCAN_THREADS,
-                &[
-                    arg(&tiles),
-                    arg(&totals.as_device_ptr()),
-                    arg(&offsets.as_device_ptr()),
-                ],
-            )?;
-            self.launch(
-                k.add_tile_offsets,
-                n,
-                STREAM_BLOCK,
-                &[
-                    arg(&n32),
-                    arg(&data.as_device_ptr()),
-                    arg(&offsets.as_device_ptr()),
-                ],
-            )
-        }
     }
 }
