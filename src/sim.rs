@@ -180,6 +180,8 @@ pub struct Simulation<B: Backend> {
     extremes: Extremes,
     times: StageTimes,
     profile: bool,
+    /// Whether this step's profile is timed by the backend's device clock.
+    device_clock: bool,
 }
 
 impl<B: Backend> Simulation<B> {
@@ -219,6 +221,7 @@ impl<B: Backend> Simulation<B> {
             },
             times: StageTimes::default(),
             profile: false,
+            device_clock: false,
         };
         sim.backend.density(&mut sim.state, &sim.params)?;
         sim.backend.boundary_pressure(&mut sim.state, &sim.params)?;
@@ -278,13 +281,15 @@ impl<B: Backend> Simulation<B> {
             },
             times: StageTimes::default(),
             profile: false,
+            device_clock: false,
         };
         sim.extremes = sim.backend.extremes(&sim.state, &sim.params)?;
         Ok(sim)
     }
 
-    /// Waits for the backend after every stage, so that [`Self::stage_times`] measures each
-    /// stage alone (GPU backends otherwise overlap them).
+    /// Times every stage for [`Self::stage_times`]: by the backend's device clock where it
+    /// has one (CUDA events between the stages), else on the host with a wait for the backend
+    /// after every stage, so that each is measured alone (GPU backends otherwise overlap them).
     pub fn set_profiling(&mut self, on: bool) {
         self.profile = on;
     }
@@ -296,10 +301,21 @@ impl<B: Backend> Simulation<B> {
     ) -> anyhow::Result<()> {
         let t0 = Instant::now();
         f(self)?;
-        if self.profile {
+        if self.device_clock {
+            self.backend.mark_time(stage as usize + 1)?;
+        } else if self.profile {
             self.backend.sync()?;
         }
         self.times.0[stage as usize] = t0.elapsed().as_secs_f64() * 1e3;
+        Ok(())
+    }
+
+    /// Replaces the host's stage times by the device clock's, when it timed this step.
+    fn read_device_clock(&mut self) -> anyhow::Result<()> {
+        if self.device_clock {
+            let ms = self.backend.marked_intervals_ms(Stage::ALL.len())?;
+            self.times.0.copy_from_slice(&ms);
+        }
         Ok(())
     }
 
@@ -307,6 +323,7 @@ impl<B: Backend> Simulation<B> {
     pub fn step(&mut self) -> anyhow::Result<()> {
         let dt = self.dt;
         let half = 0.5 * dt;
+        self.device_clock = self.profile && self.backend.mark_time(0)?;
         let keep = if self.time < self.scene.solver.settle_time as f64 {
             (-self.scene.solver.settle_damping * half).exp()
         } else {
@@ -362,6 +379,7 @@ impl<B: Backend> Simulation<B> {
             s.extremes = s.backend.extremes(&s.state, &s.params)?;
             Ok(())
         })?;
+        self.read_device_clock()?;
         self.check()?;
         self.dt = self.next_dt();
         Ok(())
@@ -509,6 +527,11 @@ impl<B: Backend> Simulation<B> {
     /// Milliseconds per stage of the last step.
     pub fn stage_times(&self) -> &StageTimes {
         &self.times
+    }
+
+    /// Whether the last step's [`Self::stage_times`] came from the backend's device clock.
+    pub fn stage_times_on_device(&self) -> bool {
+        self.device_clock
     }
 }
 

@@ -29,6 +29,7 @@ use anyhow::{anyhow, bail, Context as _};
 use cust::context::Context;
 use cust::device::{Device, DeviceAttribute};
 use cust::error::CudaError;
+use cust::event::{Event, EventFlags};
 use cust::memory::{AsyncCopyDestination, DeviceBuffer, DeviceCopy};
 use cust::module::Module;
 use cust::stream::{Stream, StreamFlags};
@@ -148,6 +149,8 @@ pub struct CudaBackend {
     _modules: Vec<Module>,
     device: String,
     multiprocessors: u32,
+    /// The events of [`Backend::mark_time`], created as marks are first asked for.
+    clock: RefCell<Vec<Event>>,
     context: Rc<Context>,
 }
 
@@ -310,6 +313,7 @@ impl CudaBackend {
             ],
             device,
             multiprocessors,
+            clock: RefCell::new(Vec::new()),
             context: Rc::new(context),
         })
     }
@@ -962,5 +966,35 @@ impl Backend for CudaBackend {
         self.stream
             .synchronize()
             .context("waiting for the CUDA stream (a kernel failed)")
+    }
+
+    fn mark_time(&self, index: usize) -> anyhow::Result<bool> {
+        let mut clock = self.clock.borrow_mut();
+        while clock.len() <= index {
+            clock.push(Event::new(EventFlags::DEFAULT).context("creating a CUDA event")?);
+        }
+        clock[index]
+            .record(&self.stream)
+            .context("recording a CUDA event")?;
+        Ok(true)
+    }
+
+    fn marked_intervals_ms(&self, count: usize) -> anyhow::Result<Vec<f64>> {
+        let clock = self.clock.borrow();
+        if clock.len() <= count {
+            bail!(
+                "{} of {} timing marks were recorded",
+                clock.len(),
+                count + 1
+            );
+        }
+        clock[count]
+            .synchronize()
+            .context("waiting for the CUDA stream (a kernel failed)")?;
+        clock
+            .windows(2)
+            .take(count)
+            .map(|w| Ok(w[1].elapsed_time_f32(&w[0])? as f64))
+            .collect()
     }
 }

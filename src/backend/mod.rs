@@ -173,4 +173,19 @@ pub trait Backend {
 
     /// Waits until all enqueued work has finished.
     fn sync(&self) -> anyhow::Result<()>;
+
+    /// Enqueues timing mark `index` of a step's stage profile on the device's queue (CUDA
+    /// events), so that stages are timed on the device without waits between them; false
+    /// where the backend has no device clock (this default), whose stages are then timed on
+    /// the host with a wait after each.
+    fn mark_time(&self, index: usize) -> anyhow::Result<bool> {
+        let _ = index;
+        Ok(false)
+    }
+
+    /// Waits for marks `0..=count` and returns the milliseconds between consecutive marks.
+    fn marked_intervals_ms(&self, count: usize) -> anyhow::Result<Vec<f64>> {
+        let _ = count;
+        anyhow::bail!("the {} backend has no device clock", self.name())
+    }
 }

@@ -1,7 +1,7 @@
-//! `wavesph bench`: W warm-up steps, then N profiled steps (the backend waits after every
-//! stage, so each stage is timed alone), reporting medians per step and per stage; then N
-//! more steps unprofiled, timed as one batch: the throughput a run gets, since GPU backends
-//! overlap stages when nobody waits between them. `--resume DIR` starts from the newest
+//! `wavesph bench`: W warm-up steps, then N profiled steps (each stage timed alone: by CUDA
+//! events between the stages, or on the host with a wait after every stage), reporting medians
+//! per step and per stage; then N more steps unprofiled: the speed a run gets, since GPU
+//! backends overlap stages when nobody waits between them. `--resume DIR` starts from the newest
 //! checkpoint of a run's folder, so that a scene is measured in the state it reaches later
 //! (the valley's emitter needs ~1500 steps to fill it to its 40,000 particles).
 
@@ -57,6 +57,12 @@ struct Report {
     median_step_ms: f64,
     min_step_ms: f64,
     median_stage_ms: StageMs,
+    /// How the stages were timed: "device events" (no waits between them) or "host, waiting
+    /// after each".
+    stage_clock: &'static str,
+    /// The median and the mean of the unprofiled steps (each ends in the extremes' read-back,
+    /// so each is timed whole).
+    unprofiled_median_step_ms: f64,
     unprofiled_step_ms: f64,
 }
 
@@ -104,10 +110,18 @@ impl OnBackend for Bench {
                 v.push(t);
             }
         }
+        let stage_clock = if sim.stage_times_on_device() {
+            "device events"
+        } else {
+            "host, waiting after each"
+        };
         sim.set_profiling(false);
+        let mut unprofiled_ms = Vec::with_capacity(self.steps as usize);
         let t0 = Instant::now();
         for _ in 0..self.steps {
+            let t = Instant::now();
             sim.step()?;
+            unprofiled_ms.push(t.elapsed().as_secs_f64() * 1e3);
         }
         sim.backend().sync()?;
         let unprofiled_step_ms = t0.elapsed().as_secs_f64() * 1e3 / self.steps as f64;
@@ -128,6 +142,8 @@ impl OnBackend for Bench {
             min_step_ms: step_ms.iter().copied().fold(f64::INFINITY, f64::min),
             median_step_ms: median(step_ms),
             median_stage_ms: stages,
+            stage_clock,
+            unprofiled_median_step_ms: median(unprofiled_ms),
             unprofiled_step_ms,
         })
     }
@@ -182,13 +198,14 @@ pub fn bench(args: BenchArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     )?;
     writeln!(
         out,
-        "unprofiled ms per step: {:.3} (mean of {} steps in one batch)",
-        r.unprofiled_step_ms, r.steps
+        "unprofiled ms per step: median {:.3}, mean {:.3} ({} steps)",
+        r.unprofiled_median_step_ms, r.unprofiled_step_ms, r.steps
     )?;
+    writeln!(out, "median ms per stage ({}):", r.stage_clock)?;
     for stage in Stage::ALL {
         writeln!(
             out,
-            "  {:<16} {:.3}",
+            "  {:<16} {:.4}",
             stage.name(),
             r.median_stage_ms.0[stage as usize]
         )?;
