@@ -288,7 +288,7 @@ impl<B: Backend> Simulation<B> {
     }
 
     /// Times every stage for [`Self::stage_times`]: by the backend's device clock where it
-    /// has one (CUDA events between the stages), else on the host with a wait for the backend
+    /// has one (CUDA events or wgpu timestamp queries between the stages), else on the host with a wait for the backend
     /// after every stage, so that each is measured alone (GPU backends otherwise overlap them).
     pub fn set_profiling(&mut self, on: bool) {
         self.profile = on;

@@ -545,4 +545,50 @@ fn bench_json_reports_median_step_and_stage_times() {
         r["median_stage_ms"]["forces"].as_f64().unwrap() > 0.0,
         "{r}"
     );
+    assert_eq!(r["stage_clock"], "host, waiting after each", "{r}");
+    assert!(
+        r["unprofiled_median_step_ms"].as_f64().unwrap() > 0.0,
+        "{r}"
+    );
+}
+
+/// On wgpu the stages are timed by timestamp queries where the adapter has them (lavapipe
+/// does): every stage that does work takes time, and together they take at most the step.
+#[cfg(feature = "wgpu")]
+#[test]
+fn wgpu_bench_times_the_stages_on_the_device_clock() {
+    let (dir, _) = scene(DAM);
+    let o = wavesph(
+        &[
+            "bench",
+            "scene.toml",
+            "--backend",
+            "wgpu",
+            "--steps",
+            "3",
+            "--warmup",
+            "1",
+            "--json",
+        ],
+        dir.path(),
+    );
+    if !o.status.success() && String::from_utf8_lossy(&o.stderr).contains("no wgpu adapter") {
+        eprintln!("skipped: no wgpu adapter");
+        return;
+    }
+    assert_ok(&o);
+    let r: serde_json::Value = serde_json::from_str(stdout(&o).trim()).unwrap();
+    if r["stage_clock"] != "device clock" {
+        eprintln!("skipped: the adapter has no timestamp queries ({r})");
+        return;
+    }
+    let stages = r["median_stage_ms"].as_object().unwrap();
+    for name in ["sort", "density", "forces", "kick_drift", "reduce"] {
+        assert!(stages[name].as_f64().unwrap() > 0.0, "{name}: {r}");
+    }
+    let sum: f64 = stages.values().map(|v| v.as_f64().unwrap()).sum();
+    assert!(
+        sum <= 1.05 * r["median_step_ms"].as_f64().unwrap() + 0.5,
+        "{r}"
+    );
 }

@@ -175,7 +175,7 @@ pub trait Backend {
     fn sync(&self) -> anyhow::Result<()>;
 
     /// Enqueues timing mark `index` of a step's stage profile on the device's queue (CUDA
-    /// events), so that stages are timed on the device without waits between them; false
+    /// events, wgpu timestamp queries), so that stages are timed on the device without waits between them; false
     /// where the backend has no device clock (this default), whose stages are then timed on
     /// the host with a wait after each.
     fn mark_time(&self, index: usize) -> anyhow::Result<bool> {

@@ -22,6 +22,7 @@
 //! Only u32 atomics are used: cell counts, and the extremes, whose non-negative floats order
 //! as their bits.
 
+mod clock;
 mod device;
 mod grid;
 mod integrate;
@@ -39,6 +40,7 @@ use crate::params::{SimParams, TurbulenceParams};
 use crate::particles::{BoundaryParticles, FluidParticles};
 use crate::subparticles::SubParticleParams;
 use anyhow::{bail, ensure};
+use clock::Clock;
 use device::Gpu;
 use glam::Vec3;
 use grid::{CellSort, Fields, GridShader};
@@ -58,6 +60,8 @@ pub struct WgpuBackend {
     mesh: MeshShader,
     turbulence: TurbulenceShader,
     subparticles: SubParticleShader,
+    /// Timestamp queries for [`Backend::mark_time`], where the adapter has them.
+    clock: Option<Clock>,
 }
 
 impl WgpuBackend {
@@ -83,6 +87,7 @@ impl WgpuBackend {
             mesh: MeshShader::new(&gpu)?,
             turbulence: TurbulenceShader::new(&gpu)?,
             subparticles: SubParticleShader::new(&gpu)?,
+            clock: Clock::new(&gpu),
             gpu,
         })
     }
@@ -562,5 +567,19 @@ impl Backend for WgpuBackend {
 
     fn sync(&self) -> anyhow::Result<()> {
         self.gpu.wait(None)
+    }
+
+    fn mark_time(&self, index: usize) -> anyhow::Result<bool> {
+        match &self.clock {
+            Some(c) => c.mark(&self.gpu, index).map(|()| true),
+            None => Ok(false),
+        }
+    }
+
+    fn marked_intervals_ms(&self, count: usize) -> anyhow::Result<Vec<f64>> {
+        match &self.clock {
+            Some(c) => c.intervals_ms(&self.gpu, count),
+            None => bail!("the wgpu adapter has no timestamp queries"),
+        }
     }
 }

@@ -1,5 +1,6 @@
-//! `wavesph bench`: W warm-up steps, then N profiled steps (each stage timed alone: by CUDA
-//! events between the stages, or on the host with a wait after every stage), reporting medians
+//! `wavesph bench`: W warm-up steps, then N profiled steps (each stage timed alone: by the
+//! device's clock between the stages, CUDA events or wgpu timestamp queries, or on the host
+//! with a wait after every stage), reporting medians
 //! per step and per stage; then N more steps unprofiled: the speed a run gets, since GPU
 //! backends overlap stages when nobody waits between them. `--resume DIR` starts from the newest
 //! checkpoint of a run's folder, so that a scene is measured in the state it reaches later
@@ -57,8 +58,8 @@ struct Report {
     median_step_ms: f64,
     min_step_ms: f64,
     median_stage_ms: StageMs,
-    /// How the stages were timed: "device events" (no waits between them) or "host, waiting
-    /// after each".
+    /// How the stages were timed: "device clock" (CUDA events or wgpu timestamp queries, no
+    /// waits between the stages) or "host, waiting after each".
     stage_clock: &'static str,
     /// The median and the mean of the unprofiled steps (each ends in the extremes' read-back,
     /// so each is timed whole).
@@ -111,7 +112,7 @@ impl OnBackend for Bench {
             }
         }
         let stage_clock = if sim.stage_times_on_device() {
-            "device events"
+            "device clock"
         } else {
             "host, waiting after each"
         };
