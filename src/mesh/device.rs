@@ -62,11 +62,19 @@ impl SurfaceParams {
     /// `None` when it has no cell (no particle, or all beyond the walls). Fails for a grid of
     /// more nodes than the kernels' u32 indices count.
     pub fn of(spec: &SurfaceSpec, lowest: Vec3, highest: Vec3) -> anyhow::Result<Option<Self>> {
+        Self::reaching(spec, lowest, highest, spec.support)
+    }
+
+    /// As [`Self::of`], for splats that reach `reach` from their particles' centres (those of
+    /// the sub-particles, [`crate::subparticles::surface::splat_reach`]).
+    pub fn reaching(
+        spec: &SurfaceSpec,
+        lowest: Vec3,
+        highest: Vec3,
+        reach: f32,
+    ) -> anyhow::Result<Option<Self>> {
         let FieldGrid { cell, walls } = spec.grid;
-        let Some((origin, dims)) = spec
-            .grid
-            .covering(lowest - spec.support, highest + spec.support)
-        else {
+        let Some((origin, dims)) = spec.grid.covering(lowest - reach, highest + reach) else {
             return Ok(None);
         };
         let nodes = dims

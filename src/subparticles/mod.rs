@@ -19,9 +19,11 @@
 //! - [`state`]: [`SubParticles`], the per-particle state that travels with the particles.
 //! - [`advance`]: one step of all of it, the CPU reference of the backend stage.
 //! - [`surface`]: the level L_i of Eq. 13 and the splats of Eq. 14.
+//! - [`device`]: the splats' parameters as the GPU backends' kernels read them.
 
 pub mod advance;
 pub mod cascade;
+pub mod device;
 pub mod hierarchy;
 pub mod level_energy;
 pub mod rotation;

@@ -87,7 +87,7 @@ pub fn splats(positions: &[Vec3], sub: &SubParticles, params: &SubParticleParams
                 if w <= 0.0 {
                     continue;
                 }
-                let support = params.support * (-(l as f32) / 3.0).exp2();
+                let support = level_support(params.support, l);
                 let weight = w * params.volume / (1u32 << l) as f32;
                 tree.for_each_centre(x, sub.directions(i), l, |centre| {
                     out.push(Splat {
@@ -100,6 +100,28 @@ pub fn splats(positions: &[Vec3], sub: &SubParticles, params: &SubParticleParams
             out
         })
         .collect()
+}
+
+/// The kernel support 2^(-L/3) h of the splats of level `level` below particles of support
+/// `support` h: scaled like the radius r_L.
+pub fn level_support(support: f32, level: u32) -> f32 {
+    support * (-(level as f32) / 3.0).exp2()
+}
+
+/// How far from its particle's centre any of the particle's splats of Eq. 14 reaches (m): a
+/// centre of level L lies at most r_1 + ... + r_L from it (each child sits r_{L+1} from its
+/// parent, [`super::hierarchy`]), and its splat reaches [`level_support`] further; the reach is
+/// the largest of these sums over L = 0 ..= L_max. The GPU backends size the surface grid and
+/// the cells they gather splats from by it.
+pub fn splat_reach(params: &SubParticleParams) -> f32 {
+    let tree = params.hierarchy();
+    let mut offset = 0.0;
+    let mut reach = params.support;
+    for l in 1..=tree.levels() {
+        offset += tree.radius(l);
+        reach = reach.max(offset + level_support(params.support, l));
+    }
+    reach
 }
 
 /// The default node spacing of the surface grid for sub-particles of `levels` levels, in
@@ -185,6 +207,43 @@ mod tests {
                 "e0 {e0}: {smallest} vs {want}"
             );
         }
+    }
+
+    /// Every splat of a particle split to any level lies within the reach of its centre, and
+    /// the finest level's outermost splat reaches out to it.
+    #[test]
+    fn every_splat_lies_within_the_reach() {
+        let params = SubParticleParams {
+            levels: 4,
+            model: 0,
+            seed: 0,
+            e_cri: 1e-3,
+            r0: 0.0124,
+            support: 0.04,
+            volume: 8e-6,
+            viscosity: 0.0,
+        };
+        let reach = splat_reach(&params);
+        let x = Vec3::new(0.1, -0.3, 0.2);
+        let mut sub = SubParticles::new(4, 1, 5, 0);
+        sub.direction.fill(Vec3::X);
+        let mut farthest = 0.0f32;
+        for e0 in [0.0, 1.5e-3, 4e-3, 2e-2, 1.0] {
+            for l in 0..4 {
+                sub.energy[l] = cascade_energy(e0, l as u32);
+            }
+            for s in splats(&[x], &sub, &params) {
+                farthest = farthest.max((s.centre - x).length() + s.support);
+            }
+        }
+        assert!(
+            farthest <= reach * (1.0 + 1e-6),
+            "{farthest} beyond {reach}"
+        );
+        assert!(
+            farthest >= reach * (1.0 - 1e-6),
+            "{farthest} short of {reach}"
+        );
     }
 
     #[test]

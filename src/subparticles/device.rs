@@ -1,0 +1,123 @@
+//! What the GPU backends share of the turbulence-aware surface (paper §3.5, Eq. 12-14): the
+//! splats' parameters as the kernels read them.
+//!
+//! The kernels (`subparticle_splats` of `shaders-wgsl/subparticles.wgsl` and
+//! `kernels-cuda/subparticles.cu`, `splat_field` of `mesh.wgsl` and `mesh.cu`) compute the phi
+//! that [`super::surface::splats`] and [`crate::mesh::surface_field::surface_field`] compute on
+//! the host:
+//!
+//! 1. splats: one thread per fluid particle, in the sorted order, finds its surface level L_i
+//!    (Eq. 13, [`super::surface::surface_level`]) and writes the splats of its one or two levels
+//!    (Eq. 14, [`super::surface::level_weights`]) into [`splat_slots`] slots of its own: the
+//!    centres (with their supports) in the order of [`super::hierarchy::Hierarchy::for_each_centre`],
+//!    and a head of the two levels' splat counts and weights;
+//! 2. field: phi at every node, gathered over the particles of the neighbour cells within
+//!    [`SplatParams::reach_cells`] of the node (and of its mirror images across the walls it is
+//!    near), each particle's splats summed where the particle lies within
+//!    [`super::surface::splat_reach`] of the node;
+//!
+//! then the marching cubes of the plain surface ([`crate::mesh::device`]) on a grid covering the
+//! fluid's bounds widened by the reach.
+
+use super::hierarchy::MAX_LEVELS;
+use super::surface::{level_support, splat_reach};
+use super::SubParticleParams;
+use bytemuck::{Pod, Zeroable};
+
+/// The splats of Eq. 14 as the kernels read them.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct SplatParams {
+    /// Per level L = 0 ..= [`MAX_LEVELS`] (those to L_max filled): x = r_L, y = the support
+    /// 2^(-L/3) h of its splats ([`level_support`]), z = 2^L its sub-particles, w unused.
+    pub level: [[f32; 4]; MAX_LEVELS as usize + 1],
+    /// L_max.
+    pub levels: u32,
+    /// e_cri of Eq. 13 (m^2/s^2).
+    pub e_cri: f32,
+    /// Rest volume V of a particle (m^3), shared by its splats of a level.
+    pub volume: f32,
+    /// How far a particle's splats reach from its centre ([`splat_reach`], m).
+    pub reach: f32,
+    /// Splat slots per particle, [`splat_slots`].
+    pub slots: u32,
+    /// Neighbour-grid cells the field walks on each side of a node's cell: the reach in cells,
+    /// rounded up.
+    pub reach_cells: u32,
+    /// Padding to a 16-byte multiple.
+    pub pad: [u32; 2],
+}
+
+/// Size of [`SplatParams`] in bytes; the kernels assert the same number.
+pub const SPLAT_PARAMS_SIZE: usize = 128;
+const _: () = assert!(std::mem::size_of::<SplatParams>() == SPLAT_PARAMS_SIZE);
+
+/// The most splats of Eq. 14 one particle of `levels` levels has: 2^(L_max - 1) + 2^L_max,
+/// those of the two finest levels when L_i lies between them.
+pub fn splat_slots(levels: u32) -> u32 {
+    3 << (levels - 1)
+}
+
+impl SplatParams {
+    /// The kernels' parameters for the sub-particles `sub` over a neighbour grid of cells
+    /// `cell` wide.
+    pub fn new(sub: &SubParticleParams, cell: f32) -> Self {
+        let tree = sub.hierarchy();
+        let mut level = [[0.0; 4]; MAX_LEVELS as usize + 1];
+        for (l, row) in level.iter_mut().enumerate().take(sub.levels as usize + 1) {
+            let l = l as u32;
+            *row = [
+                tree.radius(l),
+                level_support(sub.support, l),
+                (1u32 << l) as f32,
+                0.0,
+            ];
+        }
+        let reach = splat_reach(sub);
+        Self {
+            level,
+            levels: sub.levels,
+            e_cri: sub.e_cri,
+            volume: sub.volume,
+            reach,
+            slots: splat_slots(sub.levels),
+            reach_cells: (reach / cell).ceil() as u32,
+            pad: [0; 2],
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn two_levels_of_splats_fit_the_slots() {
+        assert_eq!(splat_slots(1), 3);
+        assert_eq!(splat_slots(3), 12);
+        assert_eq!(splat_slots(MAX_LEVELS), 48);
+    }
+
+    /// The table holds each level's radius, support and sub-particle count, and the walk
+    /// covers the reach in cells.
+    #[test]
+    fn splat_params_tabulate_the_levels() {
+        let sub = SubParticleParams {
+            levels: 3,
+            model: 0,
+            seed: 0,
+            e_cri: 1e-3,
+            r0: 0.0124,
+            support: 0.04,
+            volume: 8e-6,
+            viscosity: 0.0,
+        };
+        let p = SplatParams::new(&sub, 0.04);
+        assert_eq!(p.level[0], [0.0124, 0.04, 1.0, 0.0]);
+        assert_eq!(p.level[3][2], 8.0);
+        assert!((p.level[3][1] - 0.02).abs() < 1e-7);
+        assert_eq!(p.level[4], [0.0; 4]);
+        assert!(p.reach > 0.04 && p.reach < 0.08, "{}", p.reach);
+        assert_eq!((p.reach_cells, p.slots), (2, 12));
+    }
+}
