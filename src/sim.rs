@@ -474,6 +474,18 @@ impl<B: Backend> Simulation<B> {
         self.backend.fluid_surface(&self.state, &self.params, spec)
     }
 
+    /// The liquid surface of the frame as `spec` says, extracted by the backend: the
+    /// turbulence-aware surface of the vortex sub-particles where the scene has them
+    /// ([`Backend::subparticle_surface`]), else the fluid's ([`Backend::fluid_surface`]).
+    pub fn surface(&self, spec: &SurfaceSpec) -> anyhow::Result<Mesh> {
+        match &self.subparticles {
+            Some(sub) => self
+                .backend
+                .subparticle_surface(&self.state, &self.params, spec, sub),
+            None => self.fluid_surface(spec),
+        }
+    }
+
     /// Downloads the boundary particles.
     pub fn boundary(&self) -> anyhow::Result<BoundaryParticles> {
         self.backend.download_boundary(&self.state)

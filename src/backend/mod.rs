@@ -168,6 +168,28 @@ pub trait Backend {
         Ok(spec.fluid_surface(&self.download_fluid(state)?.position))
     }
 
+    /// The turbulence-aware surface of the fluid (paper §3.5, Eq. 12-14): phi over the splats
+    /// of every particle's sub-particles at its surface level
+    /// ([`crate::subparticles::surface::splats`], support and weight from `sub`), polygonised as
+    /// [`SurfaceSpec::mesh`] does, which is what this default does from the downloaded fluid.
+    /// The GPU backends compute the splats and phi from the resident state and download only the
+    /// mesh ([`crate::subparticles::device`]). Called only when the state has sub-particles.
+    fn subparticle_surface(
+        &self,
+        state: &Self::State,
+        params: &SimParams,
+        spec: &SurfaceSpec,
+        sub: &SubParticleParams,
+    ) -> anyhow::Result<Mesh> {
+        let _ = params;
+        let fluid = self.download_fluid(state)?;
+        Ok(spec.mesh(&crate::subparticles::surface::splats(
+            &fluid.position,
+            &fluid.subparticles,
+            sub,
+        )))
+    }
+
     /// Reduces the fluid state to its extremes (one small download).
     fn extremes(&self, state: &Self::State, params: &SimParams) -> anyhow::Result<Extremes>;
 

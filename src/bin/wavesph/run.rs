@@ -18,7 +18,7 @@ use wavesph::io::stats::{FrameStats, StageClock, StatsLog};
 use wavesph::mesh::{SurfaceSpec, DEFAULT_CELL, DEFAULT_ISO};
 use wavesph::scene::Scene;
 use wavesph::sim::{RunError, Simulation};
-use wavesph::subparticles::surface::{default_cell, splats};
+use wavesph::subparticles::surface::default_cell;
 
 /// Arguments of `wavesph run`.
 #[derive(clap::Args)]
@@ -198,10 +198,7 @@ impl Writer<'_> {
             Some(surface) => {
                 let started = Instant::now();
                 let spec = &surface.spec;
-                let mesh = match sim.subparticles() {
-                    Some(p) => spec.mesh(&splats(&fluid.position, &fluid.subparticles, p)),
-                    None => sim.fluid_surface(spec)?,
-                };
+                let mesh = sim.surface(spec)?;
                 let ms = started.elapsed().as_secs_f64() * 1e3;
                 self.dir.write_mesh(self.frame, &mesh, surface.obj)?;
                 Some((ms, mesh.triangles.len()))
