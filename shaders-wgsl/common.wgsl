@@ -41,6 +41,31 @@ struct TurbulenceParams {
     pad2: u32,
 }
 
+// The most levels of vortex sub-particles (src/subparticles/hierarchy.rs `MAX_LEVELS`).
+const MAX_LEVELS: u32 = 5u;
+
+// `SplatParams` of src/subparticles/device.rs, 128 bytes on both sides (checked by
+// tests/wgsl.rs too): per level L, x = r_L, y = the support 2^(-L/3) h of its splats, z = 2^L.
+struct SplatParams {
+    level: array<vec4<f32>, MAX_LEVELS + 1u>,
+    levels: u32,
+    e_cri: f32,
+    volume: f32,
+    reach: f32,
+    slots: u32,
+    reach_cells: u32,
+    pad0: u32,
+    pad1: u32,
+}
+
+// The head of a particle's splats (subparticles.wgsl `subparticle_splats`, mesh.wgsl
+// `splat_field`): the first count.x of its slots hold splats of weight weight.x, the next
+// count.y splats of weight weight.y.
+struct SplatHead {
+    weight: vec2<f32>,
+    count: vec2<u32>,
+}
+
 @group(0) @binding(0) var<uniform> params: SimParams;
 
 const PI: f32 = 3.14159265358979323846;
@@ -148,7 +173,12 @@ struct CellBlock {
 }
 
 fn neighbour_block(x: vec3<f32>) -> CellBlock {
+    return cell_block(x, 1);
+}
+
+// The block of cells within `reach` cells of a position's, clipped to the grid.
+fn cell_block(x: vec3<f32>, reach: i32) -> CellBlock {
     let c = cell_coords(x);
     let top = vec3<i32>(params.grid_dims.xyz) - vec3<i32>(1);
-    return CellBlock(max(c - vec3<i32>(1), vec3<i32>(0)), min(c + vec3<i32>(1), top));
+    return CellBlock(max(c - vec3<i32>(reach), vec3<i32>(0)), min(c + vec3<i32>(reach), top));
 }

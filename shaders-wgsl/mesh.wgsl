@@ -2,7 +2,8 @@
 // stages): the fluid's bounds, the surface field phi of Eq. 12 at the nodes of a grid
 // (src/mesh/surface_field.rs), and marching cubes over every node (src/mesh/marching_cubes.rs):
 // classify, then (after two block scans of grid.wgsl) emit vertices and triangles at their
-// scanned slots. One thread per particle or per node; no float atomics.
+// scanned slots. One thread per particle or per node; no float atomics. The turbulence-aware
+// surface of the vortex sub-particles sums phi over their splats instead (splat_field).
 
 // `SurfaceParams` of src/mesh/device.rs; both sides are 96 bytes, and tests/wgsl.rs checks
 // naga's layout against Rust's.
@@ -41,6 +42,10 @@ struct SurfaceParams {
 @group(0) @binding(14) var<storage, read_write> vertices_out: array<f32>;
 @group(0) @binding(15) var<storage, read_write> normals_out: array<f32>;
 @group(0) @binding(16) var<storage, read_write> triangles_out: array<u32>;
+@group(0) @binding(17) var<uniform> splat_params: SplatParams;
+@group(0) @binding(18) var<storage, read> heads: array<SplatHead>;
+// Per particle `slots` splats of subparticles.wgsl `subparticle_splats`: centre and support (w).
+@group(0) @binding(19) var<storage, read> splats: array<vec4<f32>>;
 
 // Offsets into `tables` (TABLE_CORNERS, TABLE_EDGES, TABLE_TRIANGLES of src/mesh/device.rs).
 const TABLE_CORNERS: u32 = 256u;
@@ -103,11 +108,10 @@ fn node_position(c: vec3<u32>) -> vec3<f32> {
     return surface.origin.xyz + surface.cell * vec3<f32>(c);
 }
 
-// A splat's kernel, weight * W(r, support) with r^2 = r2, written as src/mesh/surface_field.rs
+// A splat's kernel, weight * W(r, h) with r^2 = r2, written as src/mesh/surface_field.rs
 // `CubicSpline` writes it.
-fn splat_kernel(r2: f32) -> f32 {
-    let h = surface.support;
-    let scale = surface.weight * 8.0 / (PI * h * h * h);
+fn splat_kernel(r2: f32, h: f32, weight: f32) -> f32 {
+    let scale = weight * 8.0 / (PI * h * h * h);
     let q = sqrt(r2) * (1.0 / h);
     let a = max(1.0 - q, 0.0);
     let b = max(0.5 - q, 0.0);
@@ -127,26 +131,26 @@ fn mirrored(choice: u32, x: f32, lo: f32, hi: f32) -> f32 {
 }
 
 // Whether images of `choice` can reach a node at coordinate x: they lie beyond the wall.
-fn images_reach(choice: u32, x: f32, lo: f32, hi: f32) -> bool {
+fn images_reach(choice: u32, x: f32, lo: f32, hi: f32, support: f32) -> bool {
     if choice == 1u {
-        return x - lo < surface.support;
+        return x - lo < support;
     } else if choice == 2u {
-        return hi - x < surface.support;
+        return hi - x < support;
     }
     return true;
 }
 
 // Whether a particle at coordinate p has an image of `choice` (src/mesh/surface_field.rs
 // `with_mirror_images`: inside the walls and within a support of that wall).
-fn has_image(choice: u32, p: f32, lo: f32, hi: f32) -> bool {
+fn has_image(choice: u32, p: f32, lo: f32, hi: f32, support: f32) -> bool {
     if choice == 0u {
         return true;
     }
     let inside = p >= lo && p <= hi;
     if choice == 1u {
-        return inside && p - lo < surface.support;
+        return inside && p - lo < support;
     }
-    return inside && hi - p < surface.support;
+    return inside && hi - p < support;
 }
 
 // phi of Eq. 12 at node x: the splats of the particles, and with walls those of their
@@ -164,19 +168,20 @@ fn surface_field(
     let x = node_position(node_coords(n));
     let lo = surface.wall_min.xyz;
     let hi = surface.wall_max.xyz;
-    let s2 = surface.support * surface.support;
+    let h = surface.support;
+    let s2 = h * h;
     let choices = select(1u, 3u, surface.walls != 0u);
     var sum = 0.0;
     for (var cz = 0u; cz < choices; cz++) {
-        if !images_reach(cz, x.z, lo.z, hi.z) {
+        if !images_reach(cz, x.z, lo.z, hi.z, h) {
             continue;
         }
         for (var cy = 0u; cy < choices; cy++) {
-            if !images_reach(cy, x.y, lo.y, hi.y) {
+            if !images_reach(cy, x.y, lo.y, hi.y, h) {
                 continue;
             }
             for (var cx = 0u; cx < choices; cx++) {
-                if !images_reach(cx, x.x, lo.x, hi.x) {
+                if !images_reach(cx, x.x, lo.x, hi.x, h) {
                     continue;
                 }
                 let around = vec3<f32>(
@@ -191,8 +196,8 @@ fn surface_field(
                         let last = cell_key(vec3<i32>(cells.hi.x, y, z)) + 1u;
                         for (var j = fluid_start[first]; j < fluid_start[last]; j++) {
                             let p = pos[j].xyz;
-                            if has_image(cx, p.x, lo.x, hi.x) && has_image(cy, p.y, lo.y, hi.y)
-                                && has_image(cz, p.z, lo.z, hi.z) {
+                            if has_image(cx, p.x, lo.x, hi.x, h) && has_image(cy, p.y, lo.y, hi.y, h)
+                                && has_image(cz, p.z, lo.z, hi.z, h) {
                                 let image = vec3<f32>(
                                     mirrored(cx, p.x, lo.x, hi.x),
                                     mirrored(cy, p.y, lo.y, hi.y),
@@ -201,8 +206,92 @@ fn surface_field(
                                 let d = x - image;
                                 let r2 = dot(d, d);
                                 if r2 < s2 {
-                                    sum += splat_kernel(r2);
+                                    sum += splat_kernel(r2, h, surface.weight);
                                 }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    phi_out[n] = sum;
+}
+
+// The terms at node x of particle j's splats (subparticles.wgsl `subparticle_splats`), or of
+// their mirror images of choices c.
+fn particle_splats_at(x: vec3<f32>, lo: vec3<f32>, hi: vec3<f32>, c: vec3<u32>, j: u32) -> f32 {
+    let head = heads[j];
+    let first = j * splat_params.slots;
+    var sum = 0.0;
+    for (var k = 0u; k < head.count.x + head.count.y; k++) {
+        let q = splats[first + k];
+        let h = q.w;
+        if has_image(c.x, q.x, lo.x, hi.x, h) && has_image(c.y, q.y, lo.y, hi.y, h)
+            && has_image(c.z, q.z, lo.z, hi.z, h) {
+            let image = vec3<f32>(
+                mirrored(c.x, q.x, lo.x, hi.x),
+                mirrored(c.y, q.y, lo.y, hi.y),
+                mirrored(c.z, q.z, lo.z, hi.z),
+            );
+            let d = x - image;
+            let r2 = dot(d, d);
+            if r2 < h * h {
+                sum += splat_kernel(r2, h, select(head.weight.y, head.weight.x, k < head.count.x));
+            }
+        }
+    }
+    return sum;
+}
+
+// phi of Eq. 12 at node x over the vortex sub-particles' splats of Eq. 14 (paper §3.5,
+// src/subparticles/device.rs), and with walls over their mirror images, gathered as
+// surface_field gathers the particles' own: from the particles of the cells within
+// reach_cells of the node's reflection, the splats of each particle within the reach of it.
+@compute @workgroup_size(PARTICLE_WG)
+fn splat_field(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let n = linear_index(wid, nwg, lid, PARTICLE_WG);
+    if n >= surface.dims.w {
+        return;
+    }
+    let x = node_position(node_coords(n));
+    let lo = surface.wall_min.xyz;
+    let hi = surface.wall_max.xyz;
+    // Level 0's support, the largest.
+    let h = splat_params.level[0].y;
+    let reach2 = splat_params.reach * splat_params.reach;
+    let choices = select(1u, 3u, surface.walls != 0u);
+    var sum = 0.0;
+    for (var cz = 0u; cz < choices; cz++) {
+        if !images_reach(cz, x.z, lo.z, hi.z, h) {
+            continue;
+        }
+        for (var cy = 0u; cy < choices; cy++) {
+            if !images_reach(cy, x.y, lo.y, hi.y, h) {
+                continue;
+            }
+            for (var cx = 0u; cx < choices; cx++) {
+                if !images_reach(cx, x.x, lo.x, hi.x, h) {
+                    continue;
+                }
+                let around = vec3<f32>(
+                    mirrored(cx, x.x, lo.x, hi.x),
+                    mirrored(cy, x.y, lo.y, hi.y),
+                    mirrored(cz, x.z, lo.z, hi.z),
+                );
+                let cells = cell_block(around, i32(splat_params.reach_cells));
+                for (var z = cells.lo.z; z <= cells.hi.z; z++) {
+                    for (var y = cells.lo.y; y <= cells.hi.y; y++) {
+                        let first = cell_key(vec3<i32>(cells.lo.x, y, z));
+                        let last = cell_key(vec3<i32>(cells.hi.x, y, z)) + 1u;
+                        for (var j = fluid_start[first]; j < fluid_start[last]; j++) {
+                            let d = around - pos[j].xyz;
+                            if dot(d, d) < reach2 {
+                                sum += particle_splats_at(x, lo, hi, vec3<u32>(cx, cy, cz), j);
                             }
                         }
                     }

@@ -2,7 +2,8 @@
 // per fluid particle, as src/subparticles/advance.rs loops them; the scalar functions mirror
 // src/subparticles/{cascade,level_energy,rotation}.rs line by line, and the CPU backend is the
 // reference they are tested against (tests/parity_wgpu.rs). Also the gather that moves each
-// particle's rows of sub-particle state with it when the fluid is sorted.
+// particle's rows of sub-particle state with it when the fluid is sorted, and the splats of the
+// turbulence-aware surface (§3.5, Eq. 13-14, src/subparticles/{surface,device}.rs).
 //
 // Particle i's pairs (L, j) sit at i * (2^L_max - 1) + 2^L - 1 + j, its level energies at
 // i * L_max + L (src/subparticles/state.rs).
@@ -20,8 +21,6 @@ struct SubParticleParams {
     viscosity: f32,
 }
 
-// The most levels (src/subparticles/hierarchy.rs `MAX_LEVELS`).
-const MAX_LEVELS: u32 = 5u;
 // Angle a pair turns about one axis (src/subparticles/rotation.rs `TURN_PER_AXIS`).
 const TURN_PER_AXIS: f32 = 1.0;
 // The grid spacing of the cells that seed a redraw (rotation.rs `REDRAW_CELL`).
@@ -48,6 +47,12 @@ const TAU: f32 = 6.28318530717958647692;
 @group(0) @binding(14) var<storage, read_write> dst_axis: array<vec4<u32>>;
 @group(0) @binding(15) var<storage, read_write> dst_turned: array<u32>;
 @group(0) @binding(16) var<storage, read_write> dst_energy: array<u32>;
+// The fluid positions, sorted.
+@group(0) @binding(17) var<storage, read> pos: array<vec4<f32>>;
+@group(0) @binding(18) var<uniform> splat_params: SplatParams;
+@group(0) @binding(19) var<storage, read_write> heads: array<SplatHead>;
+// Per particle `slots` splats: centre and support (w).
+@group(0) @binding(20) var<storage, read_write> splats: array<vec4<f32>>;
 
 // ------------------------------------------------------ src/subparticles/cascade.rs
 
@@ -221,4 +226,119 @@ fn reorder_subparticles(
     for (var l = 0u; l < sub.levels; l++) {
         dst_energy[k * sub.levels + l] = src_energy[i * sub.levels + l];
     }
+}
+
+// ------------------------------------------------------ src/subparticles/surface.rs
+
+// 2^(-5/3), the energy of a level over that of the level above (src/subparticles/cascade.rs
+// `LEVEL_ENERGY_RATIO`).
+const LEVEL_ENERGY_RATIO: f32 = 0.31498026;
+
+// The energy level l of particle i holds for Eq. 13, level L_max one cascade step below the
+// last (`surface_level`'s `at`).
+fn held_at(i: u32, l: u32) -> f32 {
+    let top = splat_params.levels;
+    if l < top {
+        return max(level_energy[i * top + l], 0.0);
+    }
+    return max(level_energy[i * top + top - 1u], 0.0) * LEVEL_ENERGY_RATIO;
+}
+
+// Eq. 13: the surface level L_i of particle i (`surface_level`). The CPU's log of a level
+// without energy is -inf; WGSL leaves log(0) undefined, so such a particle gets -1 here, below
+// zero alike.
+fn surface_level(i: u32) -> f32 {
+    let top = splat_params.levels;
+    let e_cri = splat_params.e_cri;
+    let e0 = held_at(i, 0u);
+    if e0 <= 0.0 {
+        return -1.0;
+    }
+    if e0 <= e_cri {
+        return log(e0 / e_cri) / log(1.0 / LEVEL_ENERGY_RATIO);
+    }
+    for (var l = 0u; l < top; l++) {
+        let a = held_at(i, l);
+        let b = held_at(i, l + 1u);
+        if b < e_cri {
+            var t = 0.0;
+            if b > 0.0 {
+                t = log(a / e_cri) / log(a / b);
+            }
+            return f32(l) + t;
+        }
+    }
+    return f32(top);
+}
+
+// Eq. 14: the two levels at a surface level and their weights (`level_weights`).
+struct LevelWeights {
+    level: vec2<u32>,
+    weight: vec2<f32>,
+}
+
+fn level_weights(level: f32, levels: u32) -> LevelWeights {
+    if level <= 0.0 {
+        return LevelWeights(vec2<u32>(0u, 1u), vec2<f32>(1.0, 0.0));
+    }
+    if level >= f32(levels) {
+        return LevelWeights(vec2<u32>(levels), vec2<f32>(1.0, 0.0));
+    }
+    let down = floor(level);
+    let t = level - down;
+    let d = u32(down);
+    return LevelWeights(vec2<u32>(d, d + 1u), vec2<f32>(1.0 - t, t));
+}
+
+// The centre of sub-particle j of level l below particle i at x (src/subparticles/hierarchy.rs
+// `Hierarchy::for_each_centre`): down the path from the particle, each child r_{k+1} from its
+// parent along +c^{k,j} (the first child) or -c^{k,j}.
+fn sub_particle_centre(i: u32, x: vec3<f32>, l: u32, j: u32) -> vec3<f32> {
+    let first = i * ((1u << splat_params.levels) - 1u);
+    var c = x;
+    for (var k = 0u; k < l; k++) {
+        let offset = direction[first + (1u << k) - 1u + (j >> (l - k))].xyz * splat_params.level[k + 1u].x;
+        if ((j >> (l - k - 1u)) & 1u) == 1u {
+            c = c - offset;
+        } else {
+            c = c + offset;
+        }
+    }
+    return c;
+}
+
+// Eq. 13-14 for fluid particle i (`splats`): its surface level, then the splats of its one or
+// two levels of positive weight in its slots i * slots ..: centre and support of each
+// sub-particle, level by level in the hierarchy's order, with their counts and weights
+// V w / 2^L in its head.
+@compute @workgroup_size(PARTICLE_WG)
+fn subparticle_splats(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let i = linear_index(wid, nwg, lid, PARTICLE_WG);
+    if i >= params.n_fluid {
+        return;
+    }
+    let lw = level_weights(surface_level(i), splat_params.levels);
+    let x = pos[i].xyz;
+    var head: SplatHead;
+    var slot = i * splat_params.slots;
+    for (var a = 0u; a < 2u; a++) {
+        let l = lw.level[a];
+        let w = lw.weight[a];
+        let row = splat_params.level[l];
+        var count = 0u;
+        if !(w <= 0.0) {
+            count = 1u << l;
+        }
+        head.count[a] = count;
+        head.weight[a] = w * splat_params.volume / row.z;
+        for (var j = 0u; j < count; j++) {
+            splats[slot] = vec4<f32>(sub_particle_centre(i, x, l, j), row.y);
+            slot++;
+        }
+    }
+    heads[i] = head;
 }

@@ -1,7 +1,7 @@
 //! Every WGSL file validated by naga, as it is loaded (`common.wgsl` in front of each stage
 //! family of the wgpu backend; the render pipelines' file on its own), and the layouts of the
-//! shaders' `SimParams`, `TurbulenceParams`, `SurfaceParams` and `SubParticleParams` and the
-//! mesh tables' offsets checked against Rust's. No GPU needed.
+//! shaders' `SimParams`, `TurbulenceParams`, `SurfaceParams`, `SubParticleParams` and
+//! `SplatParams` and the mesh tables' offsets checked against Rust's. No GPU needed.
 #![cfg(feature = "wgpu")]
 
 use std::mem::offset_of;
@@ -10,6 +10,7 @@ use wavesph::mesh::device::{
     SurfaceParams, SURFACE_PARAMS_SIZE, TABLE_CORNERS, TABLE_EDGES, TABLE_TRIANGLES,
 };
 use wavesph::params::{SimParams, TurbulenceParams, SIM_PARAMS_SIZE, TURBULENCE_PARAMS_SIZE};
+use wavesph::subparticles::device::{SplatParams, SPLAT_PARAMS_SIZE};
 use wavesph::subparticles::{SubParticleParams, SUB_PARTICLE_PARAMS_SIZE};
 use wgpu::naga;
 
@@ -233,5 +234,31 @@ fn sub_particle_params_layout_matches_rust() {
         wgsl,
         named(&rust),
         "SubParticleParams members (name, offset): WGSL vs Rust"
+    );
+}
+
+/// common.wgsl's `SplatParams` is Rust's, its Rust `pad: [u32; 2]` as two u32s.
+#[test]
+fn splat_params_layout_matches_rust() {
+    let module = validate("common.wgsl", &common());
+    let (wgsl, size) = struct_layout(&module, "SplatParams");
+    assert_eq!(size, SPLAT_PARAMS_SIZE);
+    assert_eq!(size, std::mem::size_of::<SplatParams>());
+    let pad = offset_of!(SplatParams, pad);
+    let rust = [
+        ("level", offset_of!(SplatParams, level)),
+        ("levels", offset_of!(SplatParams, levels)),
+        ("e_cri", offset_of!(SplatParams, e_cri)),
+        ("volume", offset_of!(SplatParams, volume)),
+        ("reach", offset_of!(SplatParams, reach)),
+        ("slots", offset_of!(SplatParams, slots)),
+        ("reach_cells", offset_of!(SplatParams, reach_cells)),
+        ("pad0", pad),
+        ("pad1", pad + 4),
+    ];
+    assert_eq!(
+        wgsl,
+        named(&rust),
+        "SplatParams members (name, offset): WGSL vs Rust"
     );
 }

@@ -1,10 +1,13 @@
 //! The liquid surface on the device (`shaders-wgsl/mesh.wgsl`, stages in
 //! [`crate::mesh::device`]): three submissions, each ending in a small read-back that sizes
 //! the next: the fluid's bounds (24 bytes), then the field, classification and scans with the
-//! vertex and triangle totals (8 bytes), then the emitted mesh.
+//! vertex and triangle totals (8 bytes), then the emitted mesh. The turbulence-aware surface of
+//! the vortex sub-particles sums phi over their splats instead of the particles' (`splat_field`,
+//! [`crate::subparticles::device`]).
 
-use super::device::{Gpu, Kernel};
+use super::device::{Bound, Gpu, Kernel};
 use super::grid::GridShader;
+use super::subparticles::Splats;
 use super::Buffers;
 use crate::mesh::device::{decode_bounds, marching_tables, SurfaceParams, EMPTY_BOUNDS};
 use crate::mesh::{Mesh, SurfaceSpec};
@@ -17,6 +20,7 @@ const SOURCE: &str = include_str!("../../../shaders-wgsl/mesh.wgsl");
 pub(super) struct MeshShader {
     bounds: Kernel,
     field: Kernel,
+    splat_field: Kernel,
     classify: Kernel,
     vertices: Kernel,
     triangles: Kernel,
@@ -32,6 +36,7 @@ impl MeshShader {
         Ok(Self {
             bounds: m.kernel(gpu, "fluid_bounds")?,
             field: m.kernel(gpu, "surface_field")?,
+            splat_field: m.kernel(gpu, "splat_field")?,
             classify: m.kernel(gpu, "classify")?,
             vertices: m.kernel(gpu, "emit_vertices")?,
             triangles: m.kernel(gpu, "emit_triangles")?,
@@ -40,7 +45,7 @@ impl MeshShader {
     }
 
     /// The surface of the first `n_fluid` particles of a sorted state, whose parameters'
-    /// uniform is current.
+    /// uniform is current: phi over the particles' own splats.
     pub fn fluid_surface(
         &self,
         gpu: &Gpu,
@@ -49,10 +54,67 @@ impl MeshShader {
         n_fluid: u32,
         spec: &SurfaceSpec,
     ) -> anyhow::Result<Mesh> {
+        self.surface(gpu, scan, s, n_fluid, spec, spec.support, |uniform, phi| {
+            self.field.bind(
+                gpu,
+                &[
+                    (0, &s.params),
+                    (1, &s.fluid.pos),
+                    (2, s.fluid_sort.start()),
+                    (3, uniform),
+                    (5, phi),
+                ],
+            )
+        })
+    }
+
+    /// The turbulence-aware surface (paper §3.5) of the first `n_fluid` particles of a sorted
+    /// state, whose parameters' uniform is current: phi over their sub-particles' `splats`.
+    pub fn splat_surface(
+        &self,
+        gpu: &Gpu,
+        scan: &GridShader,
+        s: &Buffers,
+        n_fluid: u32,
+        spec: &SurfaceSpec,
+        splats: &Splats,
+    ) -> anyhow::Result<Mesh> {
+        let reach = splats.params.reach;
+        self.surface(gpu, scan, s, n_fluid, spec, reach, |uniform, phi| {
+            self.splat_field.bind(
+                gpu,
+                &[
+                    (0, &s.params),
+                    (1, &s.fluid.pos),
+                    (2, s.fluid_sort.start()),
+                    (3, uniform),
+                    (5, phi),
+                    (17, &splats.uniform),
+                    (18, &splats.heads),
+                    (19, &splats.splats),
+                ],
+            )
+        })
+    }
+
+    /// The mesh of phi, which the kernel `field` binds (to the surface uniform and the nodes'
+    /// buffer) computes, on the grid covering the fluid's bounds widened by `reach`: the
+    /// bounds, then the field, classification and scans, then the emission.
+    #[allow(clippy::too_many_arguments)]
+    fn surface(
+        &self,
+        gpu: &Gpu,
+        scan: &GridShader,
+        s: &Buffers,
+        n_fluid: u32,
+        spec: &SurfaceSpec,
+        reach: f32,
+        field: impl FnOnce(&Buffer, &Buffer) -> anyhow::Result<Bound>,
+    ) -> anyhow::Result<Mesh> {
         let Some((lowest, highest)) = self.bounds(gpu, s, n_fluid)? else {
             return Ok(Mesh::default());
         };
-        let Some(surface) = SurfaceParams::of(spec, lowest, highest)? else {
+        let Some(surface) = SurfaceParams::reaching(spec, lowest, highest, reach)? else {
             return Ok(Mesh::default());
         };
         let nodes = surface.nodes();
@@ -63,16 +125,7 @@ impl MeshShader {
         let vertex_offsets = gpu.storage_u32s("vertex offsets", nodes + 1);
         let triangle_offsets = gpu.storage_u32s("triangle offsets", nodes + 1);
         let (field, classify) = (
-            self.field.bind(
-                gpu,
-                &[
-                    (0, &s.params),
-                    (1, &s.fluid.pos),
-                    (2, s.fluid_sort.start()),
-                    (3, &uniform),
-                    (5, &phi),
-                ],
-            )?,
+            field(&uniform, &phi)?,
             self.classify.bind(
                 gpu,
                 &[

@@ -13,6 +13,7 @@
 //! | `subparticles` | 1 |
 //! | `extremes` | 2, then a 16-byte copy back |
 //! | `fluid_surface` | bounds, then field, classify and two block scans, then the vertices and triangles, each with a read-back ([`crate::mesh::device`]) |
+//! | `subparticle_surface` | the splats ([`crate::subparticles::device`]), then as `fluid_surface` with the splats' field |
 //!
 //! A step of a grid of 1,024 to 1024^2 cells is thus 14 dispatches in 7 submissions, 21 in 9
 //! with moving bodies, and 2 dispatches in 2 submissions more with wavelet turbulence.
@@ -38,6 +39,7 @@ use super::{Backend, Extremes};
 use crate::mesh::{Mesh, SurfaceSpec};
 use crate::params::{SimParams, TurbulenceParams};
 use crate::particles::{BoundaryParticles, FluidParticles};
+use crate::subparticles::device::SplatParams;
 use crate::subparticles::SubParticleParams;
 use anyhow::{bail, ensure};
 use clock::Clock;
@@ -558,6 +560,30 @@ impl Backend for WgpuBackend {
         self.set_params(s, params)?;
         self.mesh
             .fluid_surface(&self.gpu, &self.grid, &s.buffers, s.n_fluid, spec)
+    }
+
+    fn subparticle_surface(
+        &self,
+        s: &WgpuState,
+        params: &SimParams,
+        spec: &SurfaceSpec,
+        sub: &SubParticleParams,
+    ) -> anyhow::Result<Mesh> {
+        let Some(stages) = &s.subparticles else {
+            bail!("wgpu: the sub-particle surface of a state without sub-particles");
+        };
+        self.set_params(s, params)?;
+        let b = &s.buffers;
+        let splats = stages.splats(
+            &self.gpu,
+            &self.subparticles,
+            &b.params,
+            &b.fluid.pos,
+            SplatParams::new(sub, params.h),
+            s.n_fluid,
+        )?;
+        self.mesh
+            .splat_surface(&self.gpu, &self.grid, b, s.n_fluid, spec, &splats)
     }
 
     fn extremes(&self, s: &WgpuState, params: &SimParams) -> anyhow::Result<Extremes> {

@@ -1,11 +1,13 @@
 //! Vortex sub-particles on the device (`shaders-wgsl/subparticles.wgsl`): the state of
 //! [`crate::subparticles::SubParticles`] as buffers of the same rows (vec3 fields as vec4), the
-//! step of paper §3.4 (Eq. 10-11), and the gather that moves every particle's rows with it when
-//! the fluid is sorted.
+//! step of paper §3.4 (Eq. 10-11), the gather that moves every particle's rows with it when
+//! the fluid is sorted, and the splats of the turbulence-aware surface (§3.5, Eq. 13-14,
+//! [`crate::subparticles::device`]).
 
 use super::device::{Bound, Gpu, Kernel};
 use super::vec3s;
 use crate::subparticles::advance::level_table;
+use crate::subparticles::device::SplatParams;
 use crate::subparticles::{SubParticleParams, SubParticles};
 use anyhow::ensure;
 use bytemuck::Zeroable;
@@ -17,6 +19,7 @@ const SOURCE: &str = include_str!("../../../shaders-wgsl/subparticles.wgsl");
 pub(super) struct SubParticleShader {
     advance: Kernel,
     reorder: Kernel,
+    splats: Kernel,
 }
 
 /// One field set of the sub-particle state: pair directions and axes (vec4), turned angles
@@ -38,6 +41,16 @@ pub(super) struct SubParticleStages {
     scratch: Rows,
     advance: Bound,
     reorder: Bound,
+}
+
+/// The splats of Eq. 14 of a state's fluid in particle order, for `params`: its uniform, a head
+/// per particle (`SplatHead` of `common.wgsl`: the two levels' weights and counts) and
+/// `params.slots` splats (centre, support) per particle.
+pub(super) struct Splats {
+    pub params: SplatParams,
+    pub uniform: Buffer,
+    pub heads: Buffer,
+    pub splats: Buffer,
 }
 
 /// The device buffers the sub-particle kernels read from the rest of the state.
@@ -67,6 +80,7 @@ impl SubParticleShader {
         Ok(Self {
             advance: m.kernel(gpu, "advance_subparticles")?,
             reorder: m.kernel(gpu, "reorder_subparticles")?,
+            splats: m.kernel(gpu, "subparticle_splats")?,
         })
     }
 
@@ -228,5 +242,48 @@ impl SubParticleStages {
         enc.copy_buffer_to_buffer(&s.energy, 0, &r.energy, 0, 4 * levels);
         gpu.submit(enc)?;
         Ok(())
+    }
+
+    /// The splats of Eq. 13-14 of the first `n` particles at positions `pos` for `params`
+    /// (the state's levels), in one submission of `shader`'s `subparticle_splats`; `sim` is the
+    /// `SimParams` uniform.
+    pub fn splats(
+        &self,
+        gpu: &Gpu,
+        shader: &SubParticleShader,
+        sim: &Buffer,
+        pos: &Buffer,
+        params: SplatParams,
+        n: u32,
+    ) -> anyhow::Result<Splats> {
+        ensure!(
+            params.levels == self.levels,
+            "wgpu: the state holds sub-particles of {} levels, the surface asks for {}",
+            self.levels,
+            params.levels
+        );
+        let uniform = gpu.uniform("splat params", std::mem::size_of::<SplatParams>() as u64);
+        gpu.write(&uniform, 0, bytemuck::bytes_of(&params));
+        let heads = gpu.storage("splat heads", 16 * n as u64);
+        let splats = gpu.storage("splats", 16 * n as u64 * params.slots as u64);
+        let kernel = shader.splats.bind(
+            gpu,
+            &[
+                (0, sim),
+                (4, &self.rows.direction),
+                (7, &self.rows.energy),
+                (17, pos),
+                (18, &uniform),
+                (19, &heads),
+                (20, &splats),
+            ],
+        )?;
+        gpu.dispatch(&kernel, n)?;
+        Ok(Splats {
+            params,
+            uniform,
+            heads,
+            splats,
+        })
     }
 }
