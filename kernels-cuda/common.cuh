@@ -46,6 +46,34 @@ static_assert(sizeof(TurbulenceParams) == 48,
 static_assert(offsetof(TurbulenceParams, i_min) == 16, "TurbulenceParams layout differs from src/params.rs");
 static_assert(offsetof(TurbulenceParams, model) == 32, "TurbulenceParams layout differs from src/params.rs");
 
+// The most levels of vortex sub-particles (src/subparticles/hierarchy.rs `MAX_LEVELS`).
+constexpr unsigned MAX_LEVELS = 5;
+
+// `SplatParams` of src/subparticles/device.rs (#[repr(C)]): per level L, x = r_L, y = the
+// support 2^(-L/3) h of its splats, z = 2^L.
+struct SplatParams {
+    float4 level[MAX_LEVELS + 1];
+    unsigned levels;
+    float e_cri;
+    float volume;
+    float reach;
+    unsigned slots;
+    unsigned reach_cells;
+    unsigned pad[2];
+};
+static_assert(sizeof(SplatParams) == 128, "SplatParams must match SPLAT_PARAMS_SIZE in src/subparticles/device.rs");
+static_assert(offsetof(SplatParams, levels) == 96, "SplatParams layout differs from src/subparticles/device.rs");
+static_assert(offsetof(SplatParams, reach_cells) == 116, "SplatParams layout differs from src/subparticles/device.rs");
+
+// The head of a particle's splats (subparticles.cu `subparticle_splats`, mesh.cu
+// `splat_field`): the first count[0] of its slots hold splats of weight weight[0], the next
+// count[1] splats of weight weight[1].
+struct SplatHead {
+    float weight[2];
+    unsigned count[2];
+};
+static_assert(sizeof(SplatHead) == 16, "a SplatHead is one float4 of the host's buffers");
+
 // std::f32::consts::PI.
 constexpr float PI_F = 3.14159265358979323846f;
 

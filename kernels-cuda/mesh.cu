@@ -76,11 +76,10 @@ __device__ inline float3 node_position(const SurfaceParams& s, uint3 c) {
     return xyz(s.origin) + make_float3((float)c.x, (float)c.y, (float)c.z) * s.cell;
 }
 
-// A splat's kernel, weight * W(r, support) with r^2 = r2, written as src/mesh/surface_field.rs
+// A splat's kernel, weight * W(r, h) with r^2 = r2, written as src/mesh/surface_field.rs
 // `CubicSpline` writes it.
-__device__ inline float splat_kernel(const SurfaceParams& s, float r2) {
-    float h = s.support;
-    float scale = s.weight * 8.0f / (PI_F * h * h * h);
+__device__ inline float splat_kernel(float r2, float h, float weight) {
+    float scale = weight * 8.0f / (PI_F * h * h * h);
     float q = sqrtf(r2) * (1.0f / h);
     float a = fmaxf(1.0f - q, 0.0f);
     float b = fmaxf(0.5f - q, 0.0f);
@@ -160,8 +159,95 @@ extern "C" __global__ void surface_field(SimParams p, SurfaceParams s,
                                 float3 d = x - image;
                                 float r2 = dot(d, d);
                                 if (r2 < s2) {
-                                    sum += splat_kernel(s, r2);
+                                    sum += splat_kernel(r2, h, s.weight);
                                 }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    phi[n] = sum;
+}
+
+// The terms at node x of the splats of one particle (subparticles.cu `subparticle_splats`:
+// `count` splats of `head`'s weights from `own`), or of their mirror images of choices
+// (cx, cy, cz).
+__device__ inline float particle_splats_at(float3 x, float3 lo, float3 hi, unsigned cx, unsigned cy,
+                                           unsigned cz, SplatHead head,
+                                           const float4* __restrict__ own) {
+    float sum = 0.0f;
+    unsigned count = head.count[0] + head.count[1];
+    for (unsigned k = 0; k < count; ++k) {
+        float4 q = own[k];
+        float h = q.w;
+        if (has_image(cx, q.x, lo.x, hi.x, h) && has_image(cy, q.y, lo.y, hi.y, h) &&
+            has_image(cz, q.z, lo.z, hi.z, h)) {
+            float3 image = make_float3(mirrored(cx, q.x, lo.x, hi.x), mirrored(cy, q.y, lo.y, hi.y),
+                                       mirrored(cz, q.z, lo.z, hi.z));
+            float3 d = x - image;
+            float r2 = dot(d, d);
+            if (r2 < h * h) {
+                sum += splat_kernel(r2, h, k < head.count[0] ? head.weight[0] : head.weight[1]);
+            }
+        }
+    }
+    return sum;
+}
+
+// phi of Eq. 12 at every node over the vortex sub-particles' splats of Eq. 14 (paper §3.5,
+// src/subparticles/device.rs), and with walls over their mirror images, gathered as
+// surface_field gathers the particles' own: from the particles of the cells within
+// t.reach_cells of the node's reflection, the splats of each particle within t.reach of it.
+extern "C" __global__ void splat_field(SimParams p, SurfaceParams s, SplatParams t,
+                                       const float4* __restrict__ pos,
+                                       const unsigned* __restrict__ start,
+                                       const SplatHead* __restrict__ heads,
+                                       const float4* __restrict__ splats,
+                                       float* __restrict__ phi) {
+    unsigned n = thread_index();
+    if (n >= s.dims.w) {
+        return;
+    }
+    float3 x = node_position(s, node_coords(s, n));
+    float3 lo = xyz(s.wall_min);
+    float3 hi = xyz(s.wall_max);
+    // Level 0's support, the largest.
+    float h = t.level[0].y;
+    float reach2 = t.reach * t.reach;
+    int r = (int)t.reach_cells;
+    unsigned choices = s.walls ? 3 : 1;
+    float sum = 0.0f;
+    for (unsigned cz = 0; cz < choices; ++cz) {
+        if (!images_reach(cz, x.z, lo.z, hi.z, h)) {
+            continue;
+        }
+        for (unsigned cy = 0; cy < choices; ++cy) {
+            if (!images_reach(cy, x.y, lo.y, hi.y, h)) {
+                continue;
+            }
+            for (unsigned cx = 0; cx < choices; ++cx) {
+                if (!images_reach(cx, x.x, lo.x, hi.x, h)) {
+                    continue;
+                }
+                float3 around = make_float3(mirrored(cx, x.x, lo.x, hi.x),
+                                            mirrored(cy, x.y, lo.y, hi.y),
+                                            mirrored(cz, x.z, lo.z, hi.z));
+                int3 c = cell_coords(p, around);
+                int x0 = max(c.x - r, 0);
+                int x1 = min(c.x + r, (int)p.grid_dims.x - 1);
+                int y1 = min(c.y + r, (int)p.grid_dims.y - 1);
+                int z1 = min(c.z + r, (int)p.grid_dims.z - 1);
+                for (int z = max(c.z - r, 0); z <= z1; ++z) {
+                    for (int y = max(c.y - r, 0); y <= y1; ++y) {
+                        unsigned a = start[cell_key(p, x0, y, z)];
+                        unsigned b = start[cell_key(p, x1, y, z) + 1];
+                        for (unsigned j = a; j < b; ++j) {
+                            float3 d = around - xyz(pos[j]);
+                            if (dot(d, d) < reach2) {
+                                sum += particle_splats_at(x, lo, hi, cx, cy, cz, heads[j],
+                                                          splats + j * t.slots);
                             }
                         }
                     }

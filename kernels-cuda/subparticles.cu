@@ -1,7 +1,8 @@
 // The vortex sub-particles of Fujisawa et al. §3.4 (Eq. 10-11), one thread per fluid particle,
 // as src/subparticles/advance.rs loops them; the scalar functions mirror
 // src/subparticles/{cascade,level_energy,rotation}.rs line by line. Also the scatter that moves
-// each particle's rows of sub-particle state with it when the fluid is sorted.
+// each particle's rows of sub-particle state with it when the fluid is sorted, and the splats
+// of the turbulence-aware surface (§3.5, Eq. 13-14, src/subparticles/{surface,device}.rs).
 //
 // Particle i's pairs (L, j) sit at i * (2^L_max - 1) + 2^L - 1 + j, its level energies at
 // i * L_max + L (src/subparticles/state.rs).
@@ -25,8 +26,6 @@ static_assert(offsetof(SubParticleParams, e_cri) == 12,
 static_assert(offsetof(SubParticleParams, viscosity) == 28,
               "SubParticleParams layout differs from src/subparticles/mod.rs");
 
-// The most levels (src/subparticles/hierarchy.rs `MAX_LEVELS`).
-constexpr unsigned MAX_LEVELS = 5;
 // Angle a pair turns about one axis (src/subparticles/rotation.rs `TURN_PER_AXIS`).
 constexpr float TURN_PER_AXIS = 1.0f;
 // The grid spacing of the cells that seed a redraw (rotation.rs `REDRAW_CELL`).
@@ -197,4 +196,99 @@ extern "C" __global__ void reorder_subparticles(unsigned n, unsigned levels,
     for (unsigned l = 0; l < levels; l++) {
         level_energy_out[to * levels + l] = level_energy[i * levels + l];
     }
+}
+
+// ------------------------------------------------------ src/subparticles/surface.rs
+
+// 2^(-5/3), the energy of a level over that of the level above (src/subparticles/cascade.rs
+// `LEVEL_ENERGY_RATIO`).
+constexpr float LEVEL_ENERGY_RATIO = 0.31498026f;
+
+// The energy level l of `top` levels holds for Eq. 13, level `top` one cascade step below the
+// last (`surface_level`'s `at`).
+__device__ inline float held_at(const float* energies, unsigned top, unsigned l) {
+    return l < top ? fmaxf(energies[l], 0.0f) : fmaxf(energies[top - 1], 0.0f) * LEVEL_ENERGY_RATIO;
+}
+
+// Eq. 13: the surface level L_i of a particle whose `top` levels hold `energies`
+// (`surface_level`).
+__device__ inline float surface_level(const float* energies, unsigned top, float e_cri) {
+    float e0 = held_at(energies, top, 0);
+    if (e0 <= e_cri) {
+        return logf(e0 / e_cri) / logf(1.0f / LEVEL_ENERGY_RATIO);
+    }
+    for (unsigned l = 0; l < top; ++l) {
+        float a = held_at(energies, top, l);
+        float b = held_at(energies, top, l + 1);
+        if (b < e_cri) {
+            float t = b > 0.0f ? logf(a / e_cri) / logf(a / b) : 0.0f;
+            return (float)l + t;
+        }
+    }
+    return (float)top;
+}
+
+// Eq. 14: the two levels at surface level `level` of `levels` and their weights
+// (`level_weights`).
+struct LevelWeights {
+    unsigned level[2];
+    float weight[2];
+};
+
+__device__ inline LevelWeights level_weights(float level, unsigned levels) {
+    if (level <= 0.0f) {
+        return {{0u, 1u}, {1.0f, 0.0f}};
+    }
+    if (level >= (float)levels) {
+        return {{levels, levels}, {1.0f, 0.0f}};
+    }
+    float down = floorf(level);
+    float t = level - down;
+    unsigned d = (unsigned)down;
+    return {{d, d + 1u}, {1.0f - t, t}};
+}
+
+// The centre of sub-particle j of level l below the particle at x whose pairs point along
+// `dirs` (src/subparticles/hierarchy.rs `Hierarchy::for_each_centre`): down the path from the
+// particle, each child r_{k+1} from its parent along +c^{k,j} (the first child) or -c^{k,j}.
+__device__ inline float3 sub_particle_centre(const SplatParams& t, const float4* __restrict__ dirs,
+                                             float3 x, unsigned l, unsigned j) {
+    for (unsigned k = 0; k < l; ++k) {
+        float3 offset = xyz(dirs[(1u << k) - 1u + (j >> (l - k))]) * t.level[k + 1].x;
+        x = ((j >> (l - k - 1u)) & 1u) ? x - offset : x + offset;
+    }
+    return x;
+}
+
+// Eq. 13-14 for fluid particle i (`splats`): its surface level, then the splats of its one or
+// two levels of positive weight in its slots i * slots ..: centre and support (w) of each
+// sub-particle, level by level in the hierarchy's order, with their counts and weights
+// V w / 2^L in its head.
+extern "C" __global__ void subparticle_splats(SplatParams t, unsigned n,
+                                              const float4* __restrict__ pos,
+                                              const float4* __restrict__ direction,
+                                              const float* __restrict__ level_energy,
+                                              SplatHead* __restrict__ heads,
+                                              float4* __restrict__ splats) {
+    unsigned i = thread_index();
+    if (i >= n) {
+        return;
+    }
+    float level = surface_level(level_energy + i * t.levels, t.levels, t.e_cri);
+    LevelWeights lw = level_weights(level, t.levels);
+    const float4* dirs = direction + i * ((1u << t.levels) - 1u);
+    float4* out = splats + i * t.slots;
+    float3 x = xyz(pos[i]);
+    SplatHead head;
+    for (unsigned a = 0; a < 2; ++a) {
+        unsigned l = lw.level[a];
+        float w = lw.weight[a];
+        head.count[a] = w <= 0.0f ? 0u : 1u << l;
+        head.weight[a] = w * t.volume / t.level[l].z;
+        for (unsigned j = 0; j < head.count[a]; ++j) {
+            float3 c = sub_particle_centre(t, dirs, x, l, j);
+            *out++ = make_float4(c.x, c.y, c.z, t.level[l].y);
+        }
+    }
+    heads[i] = head;
 }

@@ -10,7 +10,9 @@
 //! sub-particles their step and a second reorder in the sort (`kernels-cuda/subparticles.cu`).
 //!
 //! The liquid surface of [`Backend::fluid_surface`] is extracted on the device too
-//! (`kernels-cuda/mesh.cu`, [`crate::mesh::device`]), with three read-backs: bounds, totals, mesh.
+//! (`kernels-cuda/mesh.cu`, [`crate::mesh::device`]), with three read-backs: bounds, totals, mesh;
+//! so is the turbulence-aware surface of [`Backend::subparticle_surface`], from splats the
+//! sub-particle kernels write ([`crate::subparticles::device`]).
 //!
 //! The counting sort ranks particles within a cell with atomics, so their order inside a cell
 //! (and with it the summation order) differs between runs; the cell ranges do not.
@@ -24,6 +26,7 @@ use crate::mesh::device::marching_tables;
 use crate::mesh::{Mesh, SurfaceSpec};
 use crate::params::{SimParams, TurbulenceParams};
 use crate::particles::{BoundaryParticles, FluidParticles};
+use crate::subparticles::device::SplatParams;
 use crate::subparticles::SubParticleParams;
 use anyhow::{anyhow, bail, Context as _};
 use cust::context::Context;
@@ -960,6 +963,18 @@ impl Backend for CudaBackend {
             );
         }
         self.surface(s, params, spec)
+    }
+
+    fn subparticle_surface(
+        &self,
+        s: &CudaState,
+        params: &SimParams,
+        spec: &SurfaceSpec,
+        sub: &SubParticleParams,
+    ) -> anyhow::Result<Mesh> {
+        let t = SplatParams::new(sub, params.h);
+        let splats = self.subparticle_splats(s, &t)?;
+        self.splat_surface(s, params, spec, &t, &splats)
     }
 
     fn sync(&self) -> anyhow::Result<()> {

@@ -2,8 +2,11 @@
 //! [`crate::mesh::device`]), enqueued on the backend's stream with three waits, each after a
 //! small read-back that sizes what follows: the fluid's bounds (24 bytes), the vertex and
 //! triangle totals (8 bytes), and the finished mesh. The buffers stay with the state between
-//! frames and grow when a frame needs more.
+//! frames and grow when a frame needs more. The turbulence-aware surface of the vortex
+//! sub-particles sums phi over their splats instead of the particles' (`splat_field`,
+//! [`crate::subparticles::device`]).
 
+use super::subparticles::SplatBuffers;
 use super::{
     alloc, arg, CudaBackend, CudaState, Kernel, ScanScratch, NEIGHBOUR_BLOCK, SCAN_TOTAL_LIMIT,
     STREAM_BLOCK,
@@ -12,6 +15,7 @@ use crate::backend::Backend;
 use crate::mesh::device::{decode_bounds, SurfaceParams, EMPTY_BOUNDS};
 use crate::mesh::{Mesh, SurfaceSpec};
 use crate::params::SimParams;
+use crate::subparticles::device::SplatParams;
 use anyhow::bail;
 use cust::memory::{DeviceBuffer, DeviceCopy};
 use cust::module::Module;
@@ -25,6 +29,7 @@ unsafe impl DeviceCopy for SurfaceParams {}
 pub(super) struct MeshKernels {
     bounds: Kernel,
     field: Kernel,
+    splat_field: Kernel,
     classify: Kernel,
     vertices: Kernel,
     triangles: Kernel,
@@ -35,6 +40,7 @@ impl MeshKernels {
         Ok(Self {
             bounds: Kernel::find(module, "fluid_bounds")?,
             field: Kernel::find(module, "surface_field")?,
+            splat_field: Kernel::find(module, "splat_field")?,
             classify: Kernel::find(module, "classify")?,
             vertices: Kernel::find(module, "emit_vertices")?,
             triangles: Kernel::find(module, "emit_triangles")?,
@@ -75,7 +81,7 @@ impl MeshBuffers {
 }
 
 /// Makes `buf` hold at least `len` elements, with a quarter more room when it must grow.
-fn grow<T: DeviceCopy>(buf: &mut DeviceBuffer<T>, len: usize) -> anyhow::Result<()> {
+pub(super) fn grow<T: DeviceCopy>(buf: &mut DeviceBuffer<T>, len: usize) -> anyhow::Result<()> {
     if buf.len() < len {
         *buf = alloc(len + len / 4)?;
     }
@@ -83,12 +89,75 @@ fn grow<T: DeviceCopy>(buf: &mut DeviceBuffer<T>, len: usize) -> anyhow::Result<
 }
 
 impl CudaBackend {
-    /// The surface of a sorted state's fluid.
+    /// The surface of a sorted state's fluid: phi over the particles' own splats.
     pub(super) fn surface(
         &self,
         s: &CudaState,
         p: &SimParams,
         spec: &SurfaceSpec,
+    ) -> anyhow::Result<Mesh> {
+        self.extract(s, spec, spec.support, |surface, phi, nodes| {
+            // SAFETY: matches `surface_field` of kernels-cuda/mesh.cu over the nodes; phi
+            // holds `nodes`.
+            unsafe {
+                self.launch(
+                    self.mesh.field,
+                    nodes,
+                    NEIGHBOUR_BLOCK,
+                    &[
+                        arg(p),
+                        arg(surface),
+                        arg(&s.fluid.pos.as_device_ptr()),
+                        arg(&s.fluid_start.as_device_ptr()),
+                        arg(&phi.as_device_ptr()),
+                    ],
+                )
+            }
+        })
+    }
+
+    /// The turbulence-aware surface of a sorted state's fluid (paper §3.5): phi over the
+    /// sub-particle splats that [`CudaBackend::subparticle_splats`] wrote into `splats` for `t`.
+    pub(super) fn splat_surface(
+        &self,
+        s: &CudaState,
+        p: &SimParams,
+        spec: &SurfaceSpec,
+        t: &SplatParams,
+        splats: &SplatBuffers,
+    ) -> anyhow::Result<Mesh> {
+        self.extract(s, spec, t.reach, |surface, phi, nodes| {
+            // SAFETY: matches `splat_field` of kernels-cuda/mesh.cu over the nodes; phi holds
+            // `nodes`, the splat buffers n_fluid heads and `t.slots` splats per particle.
+            unsafe {
+                self.launch(
+                    self.mesh.splat_field,
+                    nodes,
+                    NEIGHBOUR_BLOCK,
+                    &[
+                        arg(p),
+                        arg(surface),
+                        arg(t),
+                        arg(&s.fluid.pos.as_device_ptr()),
+                        arg(&s.fluid_start.as_device_ptr()),
+                        arg(&splats.heads.as_device_ptr()),
+                        arg(&splats.splats.as_device_ptr()),
+                        arg(&phi.as_device_ptr()),
+                    ],
+                )
+            }
+        })
+    }
+
+    /// The mesh of phi, which `field` enqueues into the nodes' buffer (grid, buffer, node
+    /// count), on the grid covering the fluid's bounds widened by `reach`: the bounds, the
+    /// field, then classification, scans and emission.
+    fn extract(
+        &self,
+        s: &CudaState,
+        spec: &SurfaceSpec,
+        reach: f32,
+        field: impl FnOnce(&SurfaceParams, &DeviceBuffer<f32>, usize) -> anyhow::Result<()>,
     ) -> anyhow::Result<Mesh> {
         let k = &self.mesh;
         let b = &mut *s.mesh.borrow_mut();
@@ -112,7 +181,7 @@ impl CudaBackend {
         let Some((lowest, highest)) = decode_bounds(bounds.try_into().expect("six words")) else {
             return Ok(Mesh::default());
         };
-        let Some(surface) = SurfaceParams::of(spec, lowest, highest)? else {
+        let Some(surface) = SurfaceParams::reaching(spec, lowest, highest, reach)? else {
             return Ok(Mesh::default());
         };
         let nodes = surface.nodes() as usize;
@@ -124,21 +193,10 @@ impl CudaBackend {
         grow(&mut b.classes, nodes)?;
         grow(&mut b.vertex_offsets, nodes + 1)?;
         grow(&mut b.triangle_offsets, nodes + 1)?;
-        // SAFETY: match `surface_field` and `classify` of kernels-cuda/mesh.cu over the nodes;
-        // phi and classes hold `nodes`, the offsets `nodes + 1`, the tables marching_tables().
+        field(&surface, &b.phi, nodes)?;
+        // SAFETY: matches `classify` of kernels-cuda/mesh.cu over the nodes; phi and classes
+        // hold `nodes`, the offsets `nodes + 1`, the tables marching_tables().
         unsafe {
-            self.launch(
-                k.field,
-                nodes,
-                NEIGHBOUR_BLOCK,
-                &[
-                    arg(p),
-                    arg(&surface),
-                    arg(&s.fluid.pos.as_device_ptr()),
-                    arg(&s.fluid_start.as_device_ptr()),
-                    arg(&b.phi.as_device_ptr()),
-                ],
-            )?;
             self.launch(
                 k.classify,
                 nodes,

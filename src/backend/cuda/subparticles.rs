@@ -1,23 +1,29 @@
 //! Vortex sub-particles on the device (`kernels-cuda/subparticles.cu`): the rows of
-//! [`SubParticles`] as buffers (vec3 as float4), the step of paper §3.4 (Eq. 10-11), and the
-//! scatter that moves every particle's rows with it when the fluid is sorted.
+//! [`SubParticles`] as buffers (vec3 as float4), the step of paper §3.4 (Eq. 10-11), the
+//! scatter that moves every particle's rows with it when the fluid is sorted, and the splats of
+//! the turbulence-aware surface (§3.5, Eq. 13-14, [`crate::subparticles::device`]).
 
+use super::mesh::grow;
 use super::{alloc, arg, from_float4, to_float4, CudaBackend, CudaState, Kernel, STREAM_BLOCK};
 use crate::subparticles::advance::level_table;
+use crate::subparticles::device::SplatParams;
 use crate::subparticles::hierarchy::pair_count;
 use crate::subparticles::{SubParticleParams, SubParticles};
 use anyhow::{bail, ensure};
 use cust::memory::{DeviceBuffer, DeviceCopy};
 use cust::module::Module;
+use std::cell::{Ref, RefCell};
 
-// SAFETY: plain old data of the layout `kernels-cuda/subparticles.cu` declares.
+// SAFETY: plain old data of the layouts `kernels-cuda/subparticles.cu` and `common.cuh` declare.
 unsafe impl DeviceCopy for SubParticleParams {}
+unsafe impl DeviceCopy for SplatParams {}
 
 /// The kernels of `kernels-cuda/subparticles.cu`.
 #[derive(Debug)]
 pub(super) struct SubParticleKernels {
     advance: Kernel,
     reorder: Kernel,
+    splats: Kernel,
 }
 
 impl SubParticleKernels {
@@ -25,8 +31,18 @@ impl SubParticleKernels {
         Ok(Self {
             advance: Kernel::find(module, "advance_subparticles")?,
             reorder: Kernel::find(module, "reorder_subparticles")?,
+            splats: Kernel::find(module, "subparticle_splats")?,
         })
     }
+}
+
+/// The splats of Eq. 14 in particle order: a head per particle (`SplatHead` of
+/// `kernels-cuda/common.cuh`: the two levels' weights and counts) and `slots` splats
+/// (centre, support) per particle. Empty until the first surface, grown as the fluid grows.
+#[derive(Debug)]
+pub(super) struct SplatBuffers {
+    pub heads: DeviceBuffer<[f32; 4]>,
+    pub splats: DeviceBuffer<[f32; 4]>,
 }
 
 /// One set of rows: pair directions and axes, turned angles per pair, energies per level.
@@ -57,6 +73,7 @@ pub(super) struct SubParticleBuffers {
     levels: u32,
     rows: Rows,
     spare: Rows,
+    splats: RefCell<SplatBuffers>,
 }
 
 impl SubParticleBuffers {
@@ -70,6 +87,10 @@ impl SubParticleBuffers {
             levels,
             rows: Rows::new(capacity, levels)?,
             spare: Rows::new(capacity, levels)?,
+            splats: RefCell::new(SplatBuffers {
+                heads: alloc(0)?,
+                splats: alloc(0)?,
+            }),
         }))
     }
 }
@@ -194,5 +215,48 @@ impl CudaBackend {
                 ],
             )
         }
+    }
+
+    /// Enqueues the splats of Eq. 13-14 of every fluid particle for `t` (the run's levels) and
+    /// returns their buffers.
+    pub(super) fn subparticle_splats<'s>(
+        &self,
+        s: &'s CudaState,
+        t: &SplatParams,
+    ) -> anyhow::Result<Ref<'s, SplatBuffers>> {
+        let n = s.n_fluid;
+        let Some(b) = &s.subparticles else {
+            bail!("cuda: the sub-particle surface of a state without sub-particles");
+        };
+        ensure!(
+            t.levels == b.levels,
+            "cuda: the state holds sub-particles of {} levels, the surface asks for {}",
+            b.levels,
+            t.levels
+        );
+        {
+            let splats = &mut *b.splats.borrow_mut();
+            grow(&mut splats.heads, n)?;
+            grow(&mut splats.splats, n * t.slots as usize)?;
+            // SAFETY: matches `subparticle_splats` of kernels-cuda/subparticles.cu over n_fluid;
+            // the rows hold n_fluid particles, the heads n_fluid and the splats `t.slots` each.
+            unsafe {
+                self.launch(
+                    self.subparticles.splats,
+                    n,
+                    STREAM_BLOCK,
+                    &[
+                        arg(t),
+                        arg(&(n as u32)),
+                        arg(&s.fluid.pos.as_device_ptr()),
+                        arg(&b.rows.direction.as_device_ptr()),
+                        arg(&b.rows.energy.as_device_ptr()),
+                        arg(&splats.heads.as_device_ptr()),
+                        arg(&splats.splats.as_device_ptr()),
+                    ],
+                )?;
+            }
+        }
+        Ok(b.splats.borrow())
     }
 }
