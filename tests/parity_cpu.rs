@@ -64,6 +64,11 @@ fn surface() {
 }
 
 #[test]
+fn subparticle_surface() {
+    parity::subparticle_surface_matches_cpu(&CpuBackend);
+}
+
+#[test]
 fn subparticles_paper() {
     parity::subparticles_match_cpu(&CpuBackend, Model::Paper);
 }

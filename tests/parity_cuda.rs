@@ -102,6 +102,13 @@ fn surface() {
 }
 
 #[test]
+fn subparticle_surface() {
+    if let Some(b) = cuda() {
+        parity::subparticle_surface_matches_cpu(&b);
+    }
+}
+
+#[test]
 fn subparticles_paper() {
     if let Some(b) = cuda() {
         parity::subparticles_match_cpu(&b, Model::Paper);

@@ -115,6 +115,13 @@ fn surface() {
     }
 }
 
+#[test]
+fn subparticle_surface() {
+    if let Some(b) = backend() {
+        parity::subparticle_surface_matches_cpu(&b);
+    }
+}
+
 /// The suite's sort, forces, surface and run with dispatches in rows of 7 workgroups, the path that
 /// grids beyond the adapter's 65,535 workgroups per dimension take.
 #[test]

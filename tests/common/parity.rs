@@ -16,8 +16,11 @@ use wavesph::params::{SimParams, TurbulenceModel, TurbulenceParams};
 use wavesph::particles::{BoundaryParticles, FluidParticles};
 use wavesph::scene::Scene;
 use wavesph::sim::Simulation;
-use wavesph::subparticles::cascade::{cascade_energy, pair_speed, particle_radius, radius};
+use wavesph::subparticles::cascade::{
+    cascade_energy, pair_speed, particle_radius, radius, LEVEL_ENERGY_RATIO,
+};
 use wavesph::subparticles::level_energy::kinematic_viscosity;
+use wavesph::subparticles::surface::{default_cell, surface_level};
 use wavesph::subparticles::{Model, SubParticleParams, SubParticles};
 use wavesph::turbulence::noise::WaveletNoise;
 
@@ -604,45 +607,147 @@ pub fn surface_matches_cpu<B: Backend>(b: &B) {
     for (spec, closed) in [(walled, false), (open, true)] {
         let cpu = surface_on(&CpuBackend, &state, &spec);
         let dev = surface_on(b, &state, &spec);
-        let (tc, td) = (cpu.triangles.len() as f64, dev.triangles.len() as f64);
-        let (vc, vd) = (enclosed_volume(&cpu) as f64, enclosed_volume(&dev) as f64);
-        println!(
-            "{} surface, walls {}: {tc} triangles, volume {vc:.6e} m^3 (cpu); {td}, {vd:.6e} ({})",
-            b.name(),
-            spec.grid.walls.is_some(),
-            b.name()
+        assert_same_surface(b.name(), "surface", &spec, closed, &cpu, &dev);
+    }
+}
+
+/// The checks of [`surface_matches_cpu`] on the `what` meshes of the CPU and of backend
+/// `name` for `spec`, which are `closed` or open along the walls.
+fn assert_same_surface(
+    name: &str,
+    what: &str,
+    spec: &SurfaceSpec,
+    closed: bool,
+    cpu: &Mesh,
+    dev: &Mesh,
+) {
+    let (tc, td) = (cpu.triangles.len() as f64, dev.triangles.len() as f64);
+    let (vc, vd) = (enclosed_volume(cpu) as f64, enclosed_volume(dev) as f64);
+    println!(
+        "{name} {what}, walls {}: {tc} triangles, volume {vc:.6e} m^3 (cpu); {td}, {vd:.6e} ({name})",
+        spec.grid.walls.is_some(),
+    );
+    assert!(tc > 1000.0, "the CPU mesh has {tc} triangles");
+    assert!(
+        (tc - td).abs() <= TRIANGLE_TOL * tc,
+        "triangles {tc} vs {td}"
+    );
+    assert!(
+        (vc - vd).abs() <= VOLUME_TOL * vc.abs(),
+        "volume {vc} vs {vd}"
+    );
+    assert_eq!(is_closed(cpu), closed);
+    assert_eq!(is_closed(dev), closed, "{name} mesh closed");
+    assert!(is_consistently_oriented(cpu));
+    assert!(is_consistently_oriented(dev), "{name} mesh oriented");
+    assert_eq!(dev.normals.len(), dev.vertices.len());
+    let n = dev.vertices.len() as u32;
+    assert!(dev.triangles.iter().flatten().all(|&i| i < n));
+    assert!(dev.normals.iter().all(|v| (v.length() - 1.0).abs() < 1e-4));
+    if dev.triangles == cpu.triangles {
+        let apart = |a: &[Vec3], b: &[Vec3]| {
+            a.iter()
+                .zip(b)
+                .map(|(x, y)| (*x - *y).length())
+                .fold(0.0, f32::max)
+        };
+        let (dx, dn) = (
+            apart(&cpu.vertices, &dev.vertices),
+            apart(&cpu.normals, &dev.normals),
         );
-        assert!(tc > 1000.0, "the CPU mesh has {tc} triangles");
-        assert!(
-            (tc - td).abs() <= TRIANGLE_TOL * tc,
-            "triangles {tc} vs {td}"
-        );
-        assert!(
-            (vc - vd).abs() <= VOLUME_TOL * vc.abs(),
-            "volume {vc} vs {vd}"
-        );
-        assert_eq!(is_closed(&cpu), closed);
-        assert_eq!(is_closed(&dev), closed, "{} mesh closed", b.name());
-        assert!(is_consistently_oriented(&cpu));
-        assert!(is_consistently_oriented(&dev), "{} mesh oriented", b.name());
-        assert_eq!(dev.normals.len(), dev.vertices.len());
-        let n = dev.vertices.len() as u32;
-        assert!(dev.triangles.iter().flatten().all(|&i| i < n));
-        assert!(dev.normals.iter().all(|v| (v.length() - 1.0).abs() < 1e-4));
-        if dev.triangles == cpu.triangles {
-            let apart = |a: &[Vec3], b: &[Vec3]| {
-                a.iter()
-                    .zip(b)
-                    .map(|(x, y)| (*x - *y).length())
-                    .fold(0.0, f32::max)
-            };
-            let (dx, dn) = (
-                apart(&cpu.vertices, &dev.vertices),
-                apart(&cpu.normals, &dev.normals),
-            );
-            println!("same triangles; vertices within {dx:e} m, normals within {dn:e}");
-            assert!(dx < 0.01 * spec.grid.cell && dn < 0.01, "{dx} m, {dn}");
+        println!("same triangles; vertices within {dx:e} m, normals within {dn:e}");
+        assert!(dx < 0.01 * spec.grid.cell && dn < 0.01, "{dx} m, {dn}");
+    }
+}
+
+/// Levels of the sub-particles of [`block_and_ball_split`].
+pub const SURFACE_LEVELS: u32 = 3;
+
+/// [`block_and_ball`] with vortex sub-particles of [`SURFACE_LEVELS`] levels in random
+/// directions, each particle's levels holding the pure cascade of an energy whose surface level
+/// L_i (Eq. 13) is drawn uniformly from -0.5 to L_max + 0.5: an eighth of the particles stay
+/// whole, an eighth split to the finest level, the rest lie between two levels (Eq. 14 weighs
+/// both); with their parameters and the particle spacing.
+pub fn block_and_ball_split() -> (Flowing, SubParticleParams, f32) {
+    let (mut state, dp) = block_and_ball();
+    let p = &state.params;
+    let volume = p.mass / p.rest_density;
+    let sub = SubParticleParams {
+        levels: SURFACE_LEVELS,
+        model: Model::Paper as u32,
+        seed: 11,
+        e_cri: 1e-3,
+        r0: particle_radius(volume),
+        support: p.h,
+        volume,
+        viscosity: 0.0,
+    };
+    let n = state.fluid.len();
+    let mut split = SubParticles::new(sub.levels, n, sub.seed, 0);
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+    let top = SURFACE_LEVELS as f32;
+    for row in split.energy.chunks_mut(sub.levels as usize) {
+        let level: f32 = rng.random_range(-0.5..top + 0.5);
+        let e0 = sub.e_cri / LEVEL_ENERGY_RATIO.powf(level);
+        for (l, e) in row.iter_mut().enumerate() {
+            *e = cascade_energy(e0, l as u32);
         }
+    }
+    state.fluid.subparticles = split;
+    (state, sub, dp)
+}
+
+/// The turbulence-aware surface `b` extracts for `spec` from `state` and its sub-particles
+/// `sub`, uploaded (and so sorted).
+pub fn subparticle_surface_on<B: Backend>(
+    b: &B,
+    state: &Flowing,
+    spec: &SurfaceSpec,
+    sub: &SubParticleParams,
+) -> Mesh {
+    let s = b
+        .create(&state.params, &state.fluid, &state.boundary, state.capacity)
+        .unwrap();
+    b.subparticle_surface(&s, &state.params, spec, sub).unwrap()
+}
+
+/// The turbulence-aware surface (Eq. 12-14) of [`block_and_ball_split`] on the sub-particles'
+/// default grid, against the walls and without them, passes the checks of
+/// [`surface_matches_cpu`]; the sub-particles shape it: the plain surface on the same grid has
+/// a triangle count beyond [`TRIANGLE_TOL`] of it.
+pub fn subparticle_surface_matches_cpu<B: Backend>(b: &B) {
+    let (state, sub, dp) = block_and_ball_split();
+    let between = (0..state.fluid.len())
+        .map(|i| surface_level(state.fluid.subparticles.level_energies(i), sub.e_cri))
+        .filter(|&l| l > 0.0 && l < SURFACE_LEVELS as f32 && l.fract() != 0.0)
+        .count();
+    assert!(
+        3 * between > 2 * state.fluid.len() - state.fluid.len() / 10,
+        "only {between} of {} particles lie between two levels",
+        state.fluid.len()
+    );
+    let walled = SurfaceSpec::for_run(
+        &state.params,
+        default_cell(SURFACE_LEVELS) * dp,
+        DEFAULT_ISO,
+    );
+    let open = SurfaceSpec {
+        grid: FieldGrid {
+            walls: None,
+            ..walled.grid
+        },
+        ..walled
+    };
+    for (spec, closed) in [(walled, false), (open, true)] {
+        let cpu = subparticle_surface_on(&CpuBackend, &state, &spec, &sub);
+        let dev = subparticle_surface_on(b, &state, &spec, &sub);
+        assert_same_surface(b.name(), "sub-particle surface", &spec, closed, &cpu, &dev);
+        let plain = surface_on(&CpuBackend, &state, &spec).triangles.len() as f64;
+        let split = cpu.triangles.len() as f64;
+        assert!(
+            (plain - split).abs() > TRIANGLE_TOL * split,
+            "the plain surface has {plain} triangles, the sub-particles' {split}"
+        );
     }
 }
 
