@@ -95,8 +95,25 @@ fn run_with_mesh_writes_a_ply_and_obj_mesh_per_frame_and_times_it() {
 #[cfg(feature = "wgpu")]
 #[test]
 fn run_with_mesh_on_wgpu_meshes_the_first_frame_as_the_cpu_does() {
+    frame_on_wgpu_is_the_cpus(DAM, 1, 0);
+}
+
+/// So is the turbulence-aware surface of the vortex sub-particles (Eq. 12-14), at frame 2 of a
+/// run with `[turbulence]` and `[subparticles]`, where levels hold energy above e_cri.
+#[cfg(feature = "wgpu")]
+#[test]
+fn run_with_subparticles_on_wgpu_meshes_as_the_cpu_does() {
+    let split = format!("{DAM}\n[turbulence]\n\n[subparticles]\ne_cri = 1e-5\n");
+    frame_on_wgpu_is_the_cpus(&split, 20, 2);
+}
+
+/// Runs `scene` for `steps` steps, a frame every 10, with `--mesh` on wgpu and on the CPU,
+/// and compares their meshes of `frame`.
+#[cfg(feature = "wgpu")]
+fn frame_on_wgpu_is_the_cpus(scene: &str, steps: u32, frame: u32) {
     let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("dam.toml"), DAM).unwrap();
+    std::fs::write(dir.path().join("dam.toml"), scene).unwrap();
+    let steps = steps.to_string();
     let run = |backend: &str| {
         let args = [
             "run",
@@ -104,7 +121,9 @@ fn run_with_mesh_on_wgpu_meshes_the_first_frame_as_the_cpu_does() {
             "--backend",
             backend,
             "--steps",
-            "1",
+            &steps,
+            "--every",
+            "10",
             "--out",
             backend,
             "--mesh",
@@ -118,9 +137,14 @@ fn run_with_mesh_on_wgpu_meshes_the_first_frame_as_the_cpu_does() {
         return;
     }
     assert_ok(&run("cpu"));
-    let first =
-        |backend: &str| ply::read_mesh(&dir.path().join(backend).join("mesh/000000.ply")).unwrap();
-    let (cpu, wgpu) = (first("cpu"), first("wgpu"));
+    let read = |backend: &str| {
+        let file = dir
+            .path()
+            .join(backend)
+            .join(format!("mesh/{frame:06}.ply"));
+        ply::read_mesh(&file).unwrap()
+    };
+    let (cpu, wgpu) = (read("cpu"), read("wgpu"));
     let (c, g) = (cpu.triangles.len() as f64, wgpu.triangles.len() as f64);
     assert!(
         c > 500.0 && (c - g).abs() <= 0.01 * c,
