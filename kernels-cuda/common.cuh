@@ -58,12 +58,11 @@ struct SplatParams {
     float volume;
     float reach;
     unsigned slots;
-    unsigned reach_cells;
-    unsigned pad[2];
+    unsigned pad[3];
 };
 static_assert(sizeof(SplatParams) == 128, "SplatParams must match SPLAT_PARAMS_SIZE in src/subparticles/device.rs");
 static_assert(offsetof(SplatParams, levels) == 96, "SplatParams layout differs from src/subparticles/device.rs");
-static_assert(offsetof(SplatParams, reach_cells) == 116, "SplatParams layout differs from src/subparticles/device.rs");
+static_assert(offsetof(SplatParams, slots) == 112, "SplatParams layout differs from src/subparticles/device.rs");
 
 // The head of a particle's splats (subparticles.cu `subparticle_splats`, mesh.cu
 // `splat_field`): the first count[0] of its slots hold splats of weight weight[0], the next

@@ -198,8 +198,8 @@ __device__ inline float particle_splats_at(float3 x, float3 lo, float3 hi, unsig
 
 // phi of Eq. 12 at every node over the vortex sub-particles' splats of Eq. 14 (paper §3.5,
 // src/subparticles/device.rs), and with walls over their mirror images, gathered as
-// surface_field gathers the particles' own: from the particles of the cells within
-// t.reach_cells of the node's reflection, the splats of each particle within t.reach of it.
+// surface_field gathers the particles' own: from the particles of the cells within t.reach of
+// the node's reflection along each axis, the splats of each particle within t.reach of it.
 extern "C" __global__ void splat_field(SimParams p, SurfaceParams s, SplatParams t,
                                        const float4* __restrict__ pos,
                                        const unsigned* __restrict__ start,
@@ -215,8 +215,8 @@ extern "C" __global__ void splat_field(SimParams p, SurfaceParams s, SplatParams
     float3 hi = xyz(s.wall_max);
     // Level 0's support, the largest.
     float h = t.level[0].y;
+    float3 reach = make_float3(t.reach, t.reach, t.reach);
     float reach2 = t.reach * t.reach;
-    int r = (int)t.reach_cells;
     unsigned choices = s.walls ? 3 : 1;
     float sum = 0.0f;
     for (unsigned cz = 0; cz < choices; ++cz) {
@@ -234,15 +234,12 @@ extern "C" __global__ void splat_field(SimParams p, SurfaceParams s, SplatParams
                 float3 around = make_float3(mirrored(cx, x.x, lo.x, hi.x),
                                             mirrored(cy, x.y, lo.y, hi.y),
                                             mirrored(cz, x.z, lo.z, hi.z));
-                int3 c = cell_coords(p, around);
-                int x0 = max(c.x - r, 0);
-                int x1 = min(c.x + r, (int)p.grid_dims.x - 1);
-                int y1 = min(c.y + r, (int)p.grid_dims.y - 1);
-                int z1 = min(c.z + r, (int)p.grid_dims.z - 1);
-                for (int z = max(c.z - r, 0); z <= z1; ++z) {
-                    for (int y = max(c.y - r, 0); y <= y1; ++y) {
-                        unsigned a = start[cell_key(p, x0, y, z)];
-                        unsigned b = start[cell_key(p, x1, y, z) + 1];
+                int3 c0 = cell_coords(p, around - reach);
+                int3 c1 = cell_coords(p, around + reach);
+                for (int z = c0.z; z <= c1.z; ++z) {
+                    for (int y = c0.y; y <= c1.y; ++y) {
+                        unsigned a = start[cell_key(p, c0.x, y, z)];
+                        unsigned b = start[cell_key(p, c1.x, y, z) + 1];
                         for (unsigned j = a; j < b; ++j) {
                             float3 d = around - xyz(pos[j]);
                             if (dot(d, d) < reach2) {

@@ -53,9 +53,9 @@ struct SplatParams {
     volume: f32,
     reach: f32,
     slots: u32,
-    reach_cells: u32,
     pad0: u32,
     pad1: u32,
+    pad2: u32,
 }
 
 // The head of a particle's splats (subparticles.wgsl `subparticle_splats`, mesh.wgsl
@@ -173,12 +173,13 @@ struct CellBlock {
 }
 
 fn neighbour_block(x: vec3<f32>) -> CellBlock {
-    return cell_block(x, 1);
-}
-
-// The block of cells within `reach` cells of a position's, clipped to the grid.
-fn cell_block(x: vec3<f32>, reach: i32) -> CellBlock {
     let c = cell_coords(x);
     let top = vec3<i32>(params.grid_dims.xyz) - vec3<i32>(1);
-    return CellBlock(max(c - vec3<i32>(reach), vec3<i32>(0)), min(c + vec3<i32>(reach), top));
+    return CellBlock(max(c - vec3<i32>(1), vec3<i32>(0)), min(c + vec3<i32>(1), top));
+}
+
+// The block of cells that hold the particles within `reach` of a position along each axis,
+// clipped to the grid.
+fn reach_block(x: vec3<f32>, reach: f32) -> CellBlock {
+    return CellBlock(cell_coords(x - vec3<f32>(reach)), cell_coords(x + vec3<f32>(reach)));
 }

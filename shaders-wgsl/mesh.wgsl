@@ -246,8 +246,8 @@ fn particle_splats_at(x: vec3<f32>, lo: vec3<f32>, hi: vec3<f32>, c: vec3<u32>, 
 
 // phi of Eq. 12 at node x over the vortex sub-particles' splats of Eq. 14 (paper §3.5,
 // src/subparticles/device.rs), and with walls over their mirror images, gathered as
-// surface_field gathers the particles' own: from the particles of the cells within
-// reach_cells of the node's reflection, the splats of each particle within the reach of it.
+// surface_field gathers the particles' own: from the particles of the cells within the splats'
+// reach of the node's reflection, the splats of each particle within the reach of it.
 @compute @workgroup_size(PARTICLE_WG)
 fn splat_field(
     @builtin(workgroup_id) wid: vec3<u32>,
@@ -283,7 +283,7 @@ fn splat_field(
                     mirrored(cy, x.y, lo.y, hi.y),
                     mirrored(cz, x.z, lo.z, hi.z),
                 );
-                let cells = cell_block(around, i32(splat_params.reach_cells));
+                let cells = reach_block(around, splat_params.reach);
                 for (var z = cells.lo.z; z <= cells.hi.z; z++) {
                     for (var y = cells.lo.y; y <= cells.hi.y; y++) {
                         let first = cell_key(vec3<i32>(cells.lo.x, y, z));

@@ -8,7 +8,8 @@
 //! scene.toml --Scene::load--> setup::build --Backend::create--> Simulation::step ...
 //!   step: kick+drift | bodies | emit | sort (grid) | density | forces
 //!         | wavelet energy | turbulence force | sub-particles | kick | reduce
-//! frames --mesh::SurfaceSpec (subparticles::surface splats when the scene has them)--> Mesh
+//! frames --Simulation::surface (Backend::fluid_surface, or Backend::subparticle_surface
+//!          over subparticles::surface splats when the scene has them)--> Mesh
 //! frames, meshes --render (wgpu, offscreen)--> PNG
 //! ```
 //!

@@ -237,7 +237,7 @@ fn sub_particle_params_layout_matches_rust() {
     );
 }
 
-/// common.wgsl's `SplatParams` is Rust's, its Rust `pad: [u32; 2]` as two u32s.
+/// common.wgsl's `SplatParams` is Rust's, its Rust `pad: [u32; 3]` as three u32s.
 #[test]
 fn splat_params_layout_matches_rust() {
     let module = validate("common.wgsl", &common());
@@ -252,9 +252,9 @@ fn splat_params_layout_matches_rust() {
         ("volume", offset_of!(SplatParams, volume)),
         ("reach", offset_of!(SplatParams, reach)),
         ("slots", offset_of!(SplatParams, slots)),
-        ("reach_cells", offset_of!(SplatParams, reach_cells)),
         ("pad0", pad),
         ("pad1", pad + 4),
+        ("pad2", pad + 8),
     ];
     assert_eq!(
         wgsl,

@@ -972,7 +972,7 @@ impl Backend for CudaBackend {
         spec: &SurfaceSpec,
         sub: &SubParticleParams,
     ) -> anyhow::Result<Mesh> {
-        let t = SplatParams::new(sub, params.h);
+        let t = SplatParams::new(sub);
         let splats = self.subparticle_splats(s, &t)?;
         self.splat_surface(s, params, spec, &t, &splats)
     }

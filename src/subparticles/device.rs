@@ -11,10 +11,10 @@
 //!    (Eq. 14, [`super::surface::level_weights`]) into [`splat_slots`] slots of its own: the
 //!    centres (with their supports) in the order of [`super::hierarchy::Hierarchy::for_each_centre`],
 //!    and a head of the two levels' splat counts and weights;
-//! 2. field: phi at every node, gathered over the particles of the neighbour cells within
-//!    [`SplatParams::reach_cells`] of the node (and of its mirror images across the walls it is
-//!    near), each particle's splats summed where the particle lies within
-//!    [`super::surface::splat_reach`] of the node;
+//! 2. field: phi at every node, gathered over the particles of the neighbour cells that reach
+//!    within [`super::surface::splat_reach`] of the node (and of its mirror images across the
+//!    walls it is near), each particle's splats summed where the particle lies within the reach
+//!    of the node;
 //!
 //! then the marching cubes of the plain surface ([`crate::mesh::device`]) on a grid covering the
 //! fluid's bounds widened by the reach.
@@ -41,11 +41,8 @@ pub struct SplatParams {
     pub reach: f32,
     /// Splat slots per particle, [`splat_slots`].
     pub slots: u32,
-    /// Neighbour-grid cells the field walks on each side of a node's cell: the reach in cells,
-    /// rounded up.
-    pub reach_cells: u32,
     /// Padding to a 16-byte multiple.
-    pub pad: [u32; 2],
+    pub pad: [u32; 3],
 }
 
 /// Size of [`SplatParams`] in bytes; the kernels assert the same number.
@@ -59,9 +56,8 @@ pub fn splat_slots(levels: u32) -> u32 {
 }
 
 impl SplatParams {
-    /// The kernels' parameters for the sub-particles `sub` over a neighbour grid of cells
-    /// `cell` wide.
-    pub fn new(sub: &SubParticleParams, cell: f32) -> Self {
+    /// The kernels' parameters for the sub-particles `sub`.
+    pub fn new(sub: &SubParticleParams) -> Self {
         let tree = sub.hierarchy();
         let mut level = [[0.0; 4]; MAX_LEVELS as usize + 1];
         for (l, row) in level.iter_mut().enumerate().take(sub.levels as usize + 1) {
@@ -73,16 +69,14 @@ impl SplatParams {
                 0.0,
             ];
         }
-        let reach = splat_reach(sub);
         Self {
             level,
             levels: sub.levels,
             e_cri: sub.e_cri,
             volume: sub.volume,
-            reach,
+            reach: splat_reach(sub),
             slots: splat_slots(sub.levels),
-            reach_cells: (reach / cell).ceil() as u32,
-            pad: [0; 2],
+            pad: [0; 3],
         }
     }
 }
@@ -98,8 +92,7 @@ mod tests {
         assert_eq!(splat_slots(MAX_LEVELS), 48);
     }
 
-    /// The table holds each level's radius, support and sub-particle count, and the walk
-    /// covers the reach in cells.
+    /// The table holds each level's radius, support and sub-particle count.
     #[test]
     fn splat_params_tabulate_the_levels() {
         let sub = SubParticleParams {
@@ -112,12 +105,11 @@ mod tests {
             volume: 8e-6,
             viscosity: 0.0,
         };
-        let p = SplatParams::new(&sub, 0.04);
+        let p = SplatParams::new(&sub);
         assert_eq!(p.level[0], [0.0124, 0.04, 1.0, 0.0]);
         assert_eq!(p.level[3][2], 8.0);
         assert!((p.level[3][1] - 0.02).abs() < 1e-7);
         assert_eq!(p.level[4], [0.0; 4]);
-        assert!(p.reach > 0.04 && p.reach < 0.08, "{}", p.reach);
-        assert_eq!((p.reach_cells, p.slots), (2, 12));
+        assert_eq!((p.reach, p.slots), (splat_reach(&sub), 12));
     }
 }

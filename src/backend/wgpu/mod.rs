@@ -579,7 +579,7 @@ impl Backend for WgpuBackend {
             &self.subparticles,
             &b.params,
             &b.fluid.pos,
-            SplatParams::new(sub, params.h),
+            SplatParams::new(sub),
             s.n_fluid,
         )?;
         self.mesh
