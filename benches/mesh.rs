@@ -13,9 +13,11 @@
 //! With the `wgpu` feature (the default) and with `cuda`, the valley frame's surface is timed
 //! on those backends too, where a device is found: `Backend::fluid_surface` on the frame
 //! uploaded once (bounds, field and marching cubes on the device, the mesh downloaded), in the
-//! `device surface/<backend>` group.
+//! `device surface/<backend>` group, and `Backend::subparticle_surface` of its sub-particles all
+//! split on their default grid (splats, field and marching cubes on the device), in the
+//! `device sub-particle surface/<backend>` group.
 //! `cargo bench --bench mesh`; the GPU groups alone:
-//! `cargo bench --bench mesh --features cuda -- "device surface"`.
+//! `cargo bench --bench mesh --features cuda -- "device "`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use glam::Vec3;
@@ -103,21 +105,19 @@ fn bench_surface(c: &mut Criterion, name: &str, spec: &SurfaceSpec, positions: &
     });
 }
 
-/// The surface of `positions` split into `levels` levels of sub-particles on a grid of `cell`
-/// particle spacings: splats (Eq. 14), field, marching cubes. With `energy`, each particle's
-/// levels hold the pure cascade of its wavelet energy (Eq. 10) and split down to
-/// e_cri = 1e-3 m^2/s^2 (Eq. 13); without, every particle is split to the finest level.
-fn bench_subparticles(
-    c: &mut Criterion,
+/// Levels of the valley frame's sub-particles.
+const LEVELS: u32 = 3;
+
+/// The sub-particles of `positions` for the surface `spec`, [`LEVELS`] levels: with `energy`,
+/// each particle's levels hold the pure cascade of its wavelet energy (Eq. 10) and split down
+/// to e_cri = 1e-3 m^2/s^2 (Eq. 13); without, every particle is split to the finest level.
+fn split(
     spec: &SurfaceSpec,
     positions: &[Vec3],
     energy: Option<&[f32]>,
-    dp: f32,
-    cell: f32,
-) {
-    let levels = 3;
+) -> (SubParticleParams, SubParticles) {
     let params = SubParticleParams {
-        levels,
+        levels: LEVELS,
         model: Model::Paper as u32,
         seed: 0,
         e_cri: 1e-3,
@@ -126,10 +126,10 @@ fn bench_subparticles(
         volume: spec.volume,
         viscosity: 0.0,
     };
-    let mut sub = SubParticles::new(levels, positions.len(), 0, 0);
+    let mut sub = SubParticles::new(LEVELS, positions.len(), 0, 0);
     match energy {
         Some(e) => {
-            for (row, &e0) in sub.energy.chunks_mut(levels as usize).zip(e) {
+            for (row, &e0) in sub.energy.chunks_mut(LEVELS as usize).zip(e) {
                 for (l, held) in row.iter_mut().enumerate() {
                     *held = cascade_energy(e0, l as u32);
                 }
@@ -137,6 +137,20 @@ fn bench_subparticles(
         }
         None => sub.energy.fill(1.0),
     }
+    (params, sub)
+}
+
+/// The surface of `positions` split into sub-particles ([`split`]) on a grid of `cell` particle
+/// spacings: splats (Eq. 14), field, marching cubes.
+fn bench_subparticles(
+    c: &mut Criterion,
+    spec: &SurfaceSpec,
+    positions: &[Vec3],
+    energy: Option<&[f32]>,
+    dp: f32,
+    cell: f32,
+) {
+    let (params, sub) = split(spec, positions, energy);
     let split = match energy {
         Some(_) => "split by energy",
         None => "all split",
@@ -154,7 +168,7 @@ fn bench_subparticles(
     let [nx, ny, nz] = field.dims;
     let what = format!("valley, sub-particles {split}, {cell} dp");
     eprintln!(
-        "{what}: L_max {levels}, {} splats, {nx} x {ny} x {nz} nodes, {} triangles",
+        "{what}: L_max {LEVELS}, {} splats, {nx} x {ny} x {nz} nodes, {} triangles",
         s.len(),
         mesh.triangles.len()
     );
@@ -170,20 +184,25 @@ fn bench_subparticles(
 }
 
 /// The surface of `positions` extracted by `backend` from the state it uploads them to (with
-/// the scene's boundary), which sorts them once: what `wavesph run --mesh` pays per frame.
+/// the scene's boundary), which sorts them once: what `wavesph run --mesh` pays per frame. With
+/// `split`, the turbulence-aware surface of those sub-particles.
 fn bench_device<B: Backend>(
     c: &mut Criterion,
     backend: &B,
     setup: &setup::Setup,
     spec: &SurfaceSpec,
     positions: &[Vec3],
+    split: Option<&(SubParticleParams, SubParticles)>,
 ) {
     let n = positions.len();
-    let fluid = FluidParticles::at_rest(
+    let mut fluid = FluidParticles::at_rest(
         positions.to_vec(),
         vec![Vec3::ZERO; n],
         setup.params.rest_density,
     );
+    if let Some((_, sub)) = split {
+        fluid.subparticles = sub.clone();
+    }
     let params = SimParams {
         n_fluid: n as u32,
         ..setup.params
@@ -192,18 +211,51 @@ fn bench_device<B: Backend>(
         .create(&params, &fluid, &setup.boundary, n)
         .expect("the frame uploads");
     let surface = || {
-        backend
-            .fluid_surface(&state, &params, spec)
-            .expect("the surface extracts")
+        match split {
+            Some((sub, _)) => backend.subparticle_surface(&state, &params, spec, sub),
+            None => backend.fluid_surface(&state, &params, spec),
+        }
+        .expect("the surface extracts")
+    };
+    let (group, frame) = match split {
+        Some(_) => (
+            "device sub-particle surface",
+            format!(
+                "valley, sub-particles all split, {} dp",
+                default_cell(LEVELS)
+            ),
+        ),
+        None => ("device surface", "valley frame".to_string()),
     };
     let what = format!(
-        "valley frame ({n} particles, {} triangles)",
+        "{frame} ({n} particles, {} triangles)",
         surface().triangles.len()
     );
     eprintln!("{}: {}", backend.name(), backend.device());
-    c.bench_function(&format!("device surface/{}/{what}", backend.name()), |b| {
+    c.bench_function(&format!("{group}/{}/{what}", backend.name()), |b| {
         b.iter(surface)
     });
+}
+
+/// The plain and the sub-particle surface of the valley frame on `backend`.
+fn bench_device_surfaces<B: Backend>(
+    c: &mut Criterion,
+    backend: &B,
+    setup: &setup::Setup,
+    spec: &SurfaceSpec,
+    positions: &[Vec3],
+    dp: f32,
+) {
+    bench_device(c, backend, setup, spec, positions, None);
+    let fine = SurfaceSpec {
+        grid: FieldGrid {
+            cell: default_cell(LEVELS) * dp,
+            ..spec.grid
+        },
+        ..*spec
+    };
+    let all_split = split(spec, positions, None);
+    bench_device(c, backend, setup, &fine, positions, Some(&all_split));
 }
 
 fn mesh(c: &mut Criterion) {
@@ -217,19 +269,19 @@ fn mesh(c: &mut Criterion) {
     bench_surface(c, "valley frame", &spec, &positions);
     #[cfg(feature = "wgpu")]
     match wavesph::backend::wgpu::WgpuBackend::new() {
-        Ok(b) => bench_device(c, &b, &valley, &spec, &positions),
+        Ok(b) => bench_device_surfaces(c, &b, &valley, &spec, &positions, dp),
         Err(e) => eprintln!("no wgpu surface benchmark: {e:#}"),
     }
     #[cfg(feature = "cuda")]
     match wavesph::backend::cuda::CudaBackend::new() {
-        Ok(b) => bench_device(c, &b, &valley, &spec, &positions),
+        Ok(b) => bench_device_surfaces(c, &b, &valley, &spec, &positions, dp),
         Err(e) => eprintln!("no CUDA surface benchmark: {e:#}"),
     }
-    for cell in [default_cell(3), DEFAULT_CELL] {
+    for cell in [default_cell(LEVELS), DEFAULT_CELL] {
         bench_subparticles(c, &spec, &positions, None, dp, cell);
     }
     if let Some(e) = &energy {
-        bench_subparticles(c, &spec, &positions, Some(e), dp, default_cell(3));
+        bench_subparticles(c, &spec, &positions, Some(e), dp, default_cell(LEVELS));
     }
     let ball = SurfaceSpec {
         grid: FieldGrid {
