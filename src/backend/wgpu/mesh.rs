@@ -54,7 +54,10 @@ impl MeshShader {
         n_fluid: u32,
         spec: &SurfaceSpec,
     ) -> anyhow::Result<Mesh> {
-        self.surface(gpu, scan, s, n_fluid, spec, spec.support, |uniform, phi| {
+        let Some(grid) = self.grid(gpu, s, n_fluid, spec, spec.support)? else {
+            return Ok(Mesh::default());
+        };
+        self.surface(gpu, scan, &grid, |uniform, phi| {
             self.field.bind(
                 gpu,
                 &[
@@ -79,8 +82,10 @@ impl MeshShader {
         spec: &SurfaceSpec,
         splats: &Splats,
     ) -> anyhow::Result<Mesh> {
-        let reach = splats.params.reach;
-        self.surface(gpu, scan, s, n_fluid, spec, reach, |uniform, phi| {
+        let Some(grid) = self.grid(gpu, s, n_fluid, spec, splats.params.reach)? else {
+            return Ok(Mesh::default());
+        };
+        self.surface(gpu, scan, &grid, |uniform, phi| {
             self.splat_field.bind(
                 gpu,
                 &[
@@ -97,29 +102,35 @@ impl MeshShader {
         })
     }
 
-    /// The mesh of phi, which the kernel `field` binds (to the surface uniform and the nodes'
-    /// buffer) computes, on the grid covering the fluid's bounds widened by `reach`: the
-    /// bounds, then the field, classification and scans, then the emission.
-    #[allow(clippy::too_many_arguments)]
-    fn surface(
+    /// The node grid of `spec` covering the first `n_fluid` particles' bounds widened by
+    /// `reach`, or `None` without a cell.
+    fn grid(
         &self,
         gpu: &Gpu,
-        scan: &GridShader,
         s: &Buffers,
         n_fluid: u32,
         spec: &SurfaceSpec,
         reach: f32,
+    ) -> anyhow::Result<Option<SurfaceParams>> {
+        match self.bounds(gpu, s, n_fluid)? {
+            Some((lowest, highest)) => SurfaceParams::reaching(spec, lowest, highest, reach),
+            None => Ok(None),
+        }
+    }
+
+    /// The mesh of phi on the grid `surface`, phi computed by the kernel `field` binds (to the
+    /// surface uniform and the nodes' buffer): the field, classification and scans, then the
+    /// emission.
+    fn surface(
+        &self,
+        gpu: &Gpu,
+        scan: &GridShader,
+        surface: &SurfaceParams,
         field: impl FnOnce(&Buffer, &Buffer) -> anyhow::Result<Bound>,
     ) -> anyhow::Result<Mesh> {
-        let Some((lowest, highest)) = self.bounds(gpu, s, n_fluid)? else {
-            return Ok(Mesh::default());
-        };
-        let Some(surface) = SurfaceParams::reaching(spec, lowest, highest, reach)? else {
-            return Ok(Mesh::default());
-        };
         let nodes = surface.nodes();
         let uniform = gpu.uniform("surface", std::mem::size_of::<SurfaceParams>() as u64);
-        gpu.write(&uniform, 0, bytemuck::bytes_of(&surface));
+        gpu.write(&uniform, 0, bytemuck::bytes_of(surface));
         let phi = gpu.storage("phi", 4 * nodes as u64);
         let classes = gpu.storage("node classes", 4 * nodes as u64);
         let vertex_offsets = gpu.storage_u32s("vertex offsets", nodes + 1);
