@@ -204,8 +204,9 @@ mod tests {
         assert_eq!(t[TABLE_EDGES + 10], 0b10_011);
     }
 
-    /// The grid covers the splats' reach, a support beyond the particle bounds, on the lattice
-    /// of the cell; none for no particles; an error beyond u32 node indices.
+    /// The grid covers the splats' reach, a support (or the reach asked for) beyond the
+    /// particle bounds, on the lattice of the cell; none for no particles; an error beyond u32
+    /// node indices.
     #[test]
     fn surface_params_cover_the_reach_of_the_particles() {
         let spec = SurfaceSpec {
@@ -227,6 +228,10 @@ mod tests {
                 < 1e-6
         );
         assert_eq!((p.walls, p.support, p.weight, p.iso), (0, 0.04, 8e-6, 0.5));
+        let wide = SurfaceParams::reaching(&spec, lo, hi, 0.06)
+            .unwrap()
+            .unwrap();
+        assert_eq!(wide.dims, [23, 23, 23, 23 * 23 * 23]);
         assert_eq!(SurfaceParams::of(&spec, hi + 1.0, lo).unwrap(), None);
         let fine = SurfaceSpec {
             grid: FieldGrid {
