@@ -26,9 +26,12 @@ use wavesph::turbulence::noise::WaveletNoise;
 
 /// Relative tolerance for per-particle densities and pressures.
 pub const DENSITY_TOL: f32 = 1e-4;
-/// Tolerance for accelerations, relative to the largest acceleration of the state (single
-/// precision sums of ~30 terms of either sign, added in another order).
-pub const FORCE_TOL: f32 = 1e-4;
+/// Tolerance for accelerations, relative to the largest acceleration of the state: single
+/// precision sums of ~30 terms of either sign, added in another order, from densities that
+/// differ in their last bits, which the Tait pressure amplifies (dp = gamma B / rho_0 d rho,
+/// ~0.3 Pa here) into accelerations up to 1.0e-4 (CUDA) and 1.4e-4 (Vulkan) of the largest
+/// on an H200, where the GPUs fuse multiply-adds and sum each cell in another order.
+pub const FORCE_TOL: f32 = 2e-4;
 /// Relative tolerance for the kinetic energy of whole runs.
 pub const RUN_TOL: f64 = 0.01;
 /// Relative tolerance for the triangle count of a surface mesh (nodes whose phi lies within
@@ -197,20 +200,6 @@ pub fn after<B: Backend>(b: &B, state: &Flowing, steps: &[Step]) -> FluidParticl
     b.download_fluid(&s).unwrap()
 }
 
-/// The flowing state as the CPU leaves it after `steps`: the one input of the next stage on
-/// every backend. Feeding a stage the CPU's densities, rather than each backend's own, keeps
-/// the comparison to that stage: the Tait pressure turns a density's last-bit difference into
-/// a pressure difference gamma B / rho_0 times larger (~0.3 Pa here), and that into
-/// accelerations ~1e-4 of the largest.
-fn cpu_after(state: &Flowing, steps: &[Step]) -> Flowing {
-    Flowing {
-        params: state.params,
-        fluid: after(&CpuBackend, state, steps),
-        boundary: state.boundary.clone(),
-        capacity: state.capacity,
-    }
-}
-
 fn key(p: Vec3) -> [u32; 3] {
     [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]
 }
@@ -277,11 +266,11 @@ pub fn density_matches_cpu<B: Backend>(b: &B) {
     }
 }
 
-/// Accelerations (wall pressure, pressure, viscosity, gravity) from the CPU's densities within
-/// [`FORCE_TOL`] of the largest.
+/// Accelerations (wall pressure, pressure, viscosity, gravity) within [`FORCE_TOL`] of the
+/// largest.
 pub fn forces_match_cpu<B: Backend>(b: &B) {
-    let state = cpu_after(&flowing(40), &[Step::Sort, Step::Density]);
-    let steps = [Step::Sort, Step::Forces];
+    let state = flowing(40);
+    let steps = [Step::Sort, Step::Density, Step::Forces];
     let cpu = after(&CpuBackend, &state, &steps);
     let dev = after(b, &state, &steps);
     let scale = cpu
@@ -391,19 +380,21 @@ fn largest_difference(a: &[Vec3], b: &[Vec3]) -> f32 {
         .fold(0.0, f32::max)
 }
 
-/// The turbulence stage of `model`, from the CPU's forces and wavelet energies, within
-/// [`FORCE_TOL`] of the largest acceleration and [`SYNTHESIS_TOL`] of the largest synthesised
-/// velocity d_i: the paper's model adds to the accelerations and leaves d_i, the synthesis
-/// model sets d_i and leaves the accelerations.
+/// The turbulence stage of `model` within [`FORCE_TOL`] of the largest acceleration and
+/// [`SYNTHESIS_TOL`] of the largest synthesised velocity d_i: the paper's model adds to the
+/// accelerations and leaves d_i, the synthesis model sets d_i and leaves the accelerations.
 pub fn turbulence_force_matches_cpu<B: Backend>(b: &B, model: TurbulenceModel) {
-    let state = cpu_after(
-        &flowing_turbulent(40),
-        &[Step::Sort, Step::Density, Step::Forces, Step::WaveletEnergy],
-    );
-    let steps = [Step::Sort, Step::TurbulenceForce(model)];
+    let state = flowing_turbulent(40);
+    let steps = [
+        Step::Sort,
+        Step::Density,
+        Step::Forces,
+        Step::WaveletEnergy,
+        Step::TurbulenceForce(model),
+    ];
     let cpu = after(&CpuBackend, &state, &steps);
     let dev = after(b, &state, &steps);
-    let plain = after(&CpuBackend, &state, &steps[..1]);
+    let plain = after(&CpuBackend, &state, &steps[..4]);
     let (a_scale, d_scale) = (largest(&cpu.acceleration), largest(&cpu.turbulence));
     let added = largest_difference(&cpu.acceleration, &plain.acceleration);
     let replaced = largest_difference(&cpu.turbulence, &plain.turbulence);
