@@ -70,7 +70,7 @@ struct SplatHead {
 
 const PI: f32 = 3.14159265358979323846;
 
-// Threads per workgroup of the kernels that run one thread per particle.
+// Threads per workgroup of the per-particle kernels, one or LANES threads per particle.
 const PARTICLE_WG: u32 = 64u;
 
 // Threads that share one particle's neighbour sums (a power of two dividing PARTICLE_WG; the
@@ -82,7 +82,8 @@ const LANES: u32 = 8u;
 const_assert PARTICLE_WG % LANES == 0u && (LANES & (LANES - 1u)) == 0u;
 
 // The group of LANES consecutive threads of a workgroup that thread `lid` belongs to: `item`
-// is the particle of global thread `t`, `lane` the thread's place in the group.
+// is the particle of global thread `t` (`linear_index`, which counts rows of workgroups
+// without gaps), `lane` the thread's place in the group.
 struct Group {
     item: u32,
     lane: u32,
@@ -98,7 +99,8 @@ var<workgroup> lane_partial: array<vec4<f32>, PARTICLE_WG>;
 // The sum of `v` over the group of thread `lid`, in its lane 0 (other lanes get a partial sum).
 // Through workgroup memory and barriers rather than subgroup operations, which WebGPU's core
 // lacks, so every thread of the workgroup must call it, in uniform control flow. The lanes add
-// pairwise, lane k + d into lane k for d = LANES / 2, ..., 1.
+// pairwise, lane k + d into lane k for d = LANES / 2, ..., 1. After the last barrier only lane
+// 0 reads, its own slot, so a second call may follow at once.
 fn lane_sum(v: vec4<f32>, g: Group, lid: u32) -> vec4<f32> {
     lane_partial[lid] = v;
     workgroupBarrier();

@@ -1,7 +1,7 @@
 // sph.wgsl: the SPH sums of one step, a group of LANES threads per particle (common.wgsl
-// `lane_sum`), each over the nine cell rows around it in sorted order, as in src/backend/cpu.rs: density and Tait pressure (Becker &
-// Teschner 2007), wall pressures (Adami et al. 2012), and the pressure, viscosity, gravity and
-// boundary forces (Akinci et al. 2012).
+// `lane_sum`), each over the nine cell rows around it in sorted order, as in src/backend/cpu.rs:
+// density and Tait pressure (Becker & Teschner 2007), wall pressures (Adami et al. 2012), and the
+// pressure, viscosity, gravity and boundary forces (Akinci et al. 2012).
 //
 // Inputs are declared read-only so drivers may cache them; what a kernel writes has its own
 // binding, bound to the same buffer as the read-only one in the kernels after it.
