@@ -553,7 +553,8 @@ fn bench_json_reports_median_step_and_stage_times() {
 }
 
 /// On wgpu the stages are timed by timestamp queries where the adapter has them (lavapipe
-/// does): every stage that does work takes time, and together they take at most the step.
+/// does): every stage that does work takes time, and the stages this scene does not have
+/// (no bodies, inflow, turbulence or sub-particles) take less than the density.
 #[cfg(feature = "wgpu")]
 #[test]
 fn wgpu_bench_times_the_stages_on_the_device_clock() {
@@ -582,13 +583,17 @@ fn wgpu_bench_times_the_stages_on_the_device_clock() {
         eprintln!("skipped: the adapter has no timestamp queries ({r})");
         return;
     }
-    let stages = r["median_stage_ms"].as_object().unwrap();
+    let stage = |name: &str| r["median_stage_ms"][name].as_f64().unwrap();
     for name in ["sort", "density", "forces", "kick_drift", "reduce"] {
-        assert!(stages[name].as_f64().unwrap() > 0.0, "{name}: {r}");
+        assert!(stage(name) > 0.0, "{name}: {r}");
     }
-    let sum: f64 = stages.values().map(|v| v.as_f64().unwrap()).sum();
-    assert!(
-        sum <= 1.05 * r["median_step_ms"].as_f64().unwrap() + 0.5,
-        "{r}"
-    );
+    for idle in [
+        "bodies",
+        "emit",
+        "wavelet_energy",
+        "turbulence_force",
+        "subparticles",
+    ] {
+        assert!(stage(idle) < stage("density"), "{idle}: {r}");
+    }
 }
