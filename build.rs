@@ -11,11 +11,8 @@
 //! nvcc is looked up as: `$NVCC`, else `$CUDA_PATH/bin/nvcc`, else `nvcc` on `PATH`.
 //! `.ci/cuda-tools.sh` installs one (pip) and prints the matching exports.
 //!
-//! Flags: `-ptx -O3 -arch=compute_80 -std=c++17 -prec-div=false -I kernels-cuda`:
-//! divisions within 2 ulp (a multiply by the reciprocal, as Vulkan drivers compile WGSL's
-//! division) instead of IEEE's correctly rounded sequence, which made the force kernel at
-//! 1M particles 1.6 times slower than its WGSL twin on an H200; no `--use_fast_math`
-//! (exp, sqrt and denormals stay IEEE; results are compared against the CPU reference).
+//! Flags: `-ptx -O3 -arch=compute_80 -std=c++17 -I kernels-cuda`, no
+//! `--use_fast_math` (results are compared against the CPU reference).
 //! compute_80 PTX is JIT-compiled by the driver for any sm_80+ GPU, the H100/H200
 //! (sm_90) included; nvcc 13.0 writes PTX ISA `.version 9.0`, which driver 580
 //! (CUDA 13.0) accepts. Newer nvcc releases write newer ISAs that driver 580
@@ -156,7 +153,6 @@ fn compile(
         .arg("-O3")
         .arg(format!("-arch={arch}"))
         .arg("-std=c++17")
-        .arg("-prec-div=false")
         .arg("-I")
         .arg(include)
         .args(extra)

@@ -172,52 +172,10 @@ __device__ inline unsigned cell_key(const SimParams& p, int x, int y, int z) {
     return (unsigned)x + p.grid_dims.x * ((unsigned)y + p.grid_dims.y * (unsigned)z);
 }
 
-// The index of this thread in a 1D launch.
-__device__ inline unsigned thread_index() { return blockIdx.x * blockDim.x + threadIdx.x; }
-
-// `lanes` consecutive threads of a warp (a power of two up to 32; blocks a multiple of 32)
-// that share one item's neighbour loop: a particle has ~200 candidates in its 27 cells, and
-// at 40,000 particles one thread each would fill a sixth of an H200's thread slots, leaving
-// each thread's chain of dependent loads exposed. Each lane visits every lanes-th candidate
-// of each row and the group adds its lanes' partial sums by shuffles.
-struct Group {
-    unsigned item;
-    unsigned lane;
-    unsigned lanes;
-    unsigned mask;
-
-    // The sum over the group's lanes, in every lane.
-    __device__ float sum(float v) const {
-        for (unsigned d = lanes >> 1; d > 0; d >>= 1) {
-            v += __shfl_xor_sync(mask, v, d, lanes);
-        }
-        return v;
-    }
-    __device__ float3 sum(float3 v) const { return make_float3(sum(v.x), sum(v.y), sum(v.z)); }
-
-    // The minimum over the group's lanes, in every lane.
-    __device__ float min(float v) const {
-        for (unsigned d = lanes >> 1; d > 0; d >>= 1) {
-            v = fminf(v, __shfl_xor_sync(mask, v, d, lanes));
-        }
-        return v;
-    }
-};
-
-// This thread's group of `lanes` in a launch of lanes threads per item.
-__device__ inline Group thread_group(unsigned lanes) {
-    unsigned t = thread_index();
-    unsigned base = (threadIdx.x & 31u) & ~(lanes - 1u);
-    unsigned mask = lanes >= 32u ? 0xffffffffu : ((1u << lanes) - 1u) << base;
-    return Group{t / lanes, t & (lanes - 1u), lanes, mask};
-}
-
-// Calls f(j, x_i - x_j, |x_i - x_j|) for the particles j of the sorted set `pos` (cell ranges
-// `start`) closer than h to x_i that fall to lane g.lane: every g.lanes-th candidate of each
-// row of three cells along x, which is one contiguous range.
+// Calls f(j, x_i - x_j, |x_i - x_j|) for every particle j of the sorted set `pos` (cell ranges
+// `start`) closer than h to x_i; each row of three cells along x is one contiguous range.
 template <class F>
-__device__ inline void for_each_neighbour(const SimParams& p, const Group& g,
-                                          const unsigned* __restrict__ start,
+__device__ inline void for_each_neighbour(const SimParams& p, const unsigned* __restrict__ start,
                                           const float4* __restrict__ pos, float3 x_i, F f) {
     int3 c = cell_coords(p, x_i);
     float h2 = p.h * p.h;
@@ -229,7 +187,7 @@ __device__ inline void for_each_neighbour(const SimParams& p, const Group& g,
         for (int y = max(c.y - 1, 0); y <= y1; ++y) {
             unsigned a = start[cell_key(p, x0, y, z)];
             unsigned b = start[cell_key(p, x1, y, z) + 1];
-            for (unsigned j = a + g.lane; j < b; j += g.lanes) {
+            for (unsigned j = a; j < b; ++j) {
                 float3 d = x_i - xyz(pos[j]);
                 float r2 = dot(d, d);
                 if (r2 < h2) {
@@ -240,3 +198,5 @@ __device__ inline void for_each_neighbour(const SimParams& p, const Group& g,
     }
 }
 
+// The index of this thread in a 1D launch.
+__device__ inline unsigned thread_index() { return blockIdx.x * blockDim.x + threadIdx.x; }

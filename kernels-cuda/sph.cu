@@ -1,52 +1,44 @@
 // Weakly compressible SPH (Becker & Teschner 2007) with Akinci et al. (2012) boundary
 // particles and Adami et al. (2012) wall pressures: the per-particle loops of
-// src/backend/cpu.rs, a group of `lanes` threads per particle (common.cuh `Group`), neighbours
-// visited in grid order.
+// src/backend/cpu.rs, one thread per particle, neighbours visited in grid order.
 #include "common.cuh"
 
 // Density (paper Eq. 3 with phi = rho) from fluid and boundary neighbours, then the Tait
 // pressure, in one pass.
-extern "C" __global__ void density_pressure(SimParams p, unsigned n, unsigned lanes,
-                                            const float4* __restrict__ pos,
+extern "C" __global__ void density_pressure(SimParams p, unsigned n, const float4* __restrict__ pos,
                                             const unsigned* __restrict__ fluid_start,
                                             const float4* __restrict__ b_pos,
                                             const unsigned* __restrict__ boundary_start,
                                             const float* __restrict__ b_psi, float* __restrict__ density,
                                             float* __restrict__ pressure) {
-    Group g = thread_group(lanes);
-    unsigned i = g.item;
+    unsigned i = thread_index();
     if (i >= n) {
         return;
     }
     float h = p.h;
     float3 x_i = xyz(pos[i]);
     float fluid = 0.0f;
-    for_each_neighbour(p, g, fluid_start, pos, x_i, [&](unsigned, float3, float r) {
+    for_each_neighbour(p, fluid_start, pos, x_i, [&](unsigned, float3, float r) {
         fluid += kernel_w(r, h);
     });
     float wall = 0.0f;
-    for_each_neighbour(p, g, boundary_start, b_pos, x_i, [&](unsigned b, float3, float r) {
+    for_each_neighbour(p, boundary_start, b_pos, x_i, [&](unsigned b, float3, float r) {
         wall += b_psi[b] * kernel_w(r, h);
     });
-    fluid = g.sum(fluid);
-    wall = g.sum(wall);
-    if (g.lane == 0) {
-        float rho = p.mass * fluid + wall;
-        density[i] = rho;
-        pressure[i] = tait_pressure(rho, p.rest_density, p.stiffness, p.gamma);
-    }
+    float rho = p.mass * fluid + wall;
+    density[i] = rho;
+    pressure[i] = tait_pressure(rho, p.rest_density, p.stiffness, p.gamma);
 }
 
 // Pressure of each wall particle extrapolated from its fluid neighbours (Adami et al. 2012).
-extern "C" __global__ void boundary_pressure(SimParams p, unsigned n_boundary, unsigned lanes,
+extern "C" __global__ void boundary_pressure(SimParams p, unsigned n_boundary,
                                              const float4* __restrict__ b_pos,
                                              const float4* __restrict__ pos,
                                              const unsigned* __restrict__ fluid_start,
                                              const float* __restrict__ density,
                                              const float* __restrict__ pressure,
                                              float* __restrict__ b_pressure) {
-    Group g = thread_group(lanes);
-    unsigned b = g.item;
+    unsigned b = thread_index();
     if (b >= n_boundary) {
         return;
     }
@@ -54,24 +46,18 @@ extern "C" __global__ void boundary_pressure(SimParams p, unsigned n_boundary, u
     float sum_pw = 0.0f;
     float3 sum_rho_rw = make_float3(0.0f, 0.0f, 0.0f);
     float sum_w = 0.0f;
-    for_each_neighbour(p, g, fluid_start, pos, xyz(b_pos[b]), [&](unsigned f, float3 d, float r) {
+    for_each_neighbour(p, fluid_start, pos, xyz(b_pos[b]), [&](unsigned f, float3 d, float r) {
         float w = kernel_w(r, h);
         sum_pw += pressure[f] * w;
         sum_rho_rw += d * (density[f] * w);
         sum_w += w;
     });
-    sum_pw = g.sum(sum_pw);
-    sum_rho_rw = g.sum(sum_rho_rw);
-    sum_w = g.sum(sum_w);
-    if (g.lane == 0) {
-        b_pressure[b] = wall_pressure(sum_pw, sum_rho_rw, sum_w, xyz(p.gravity));
-    }
+    b_pressure[b] = wall_pressure(sum_pw, sum_rho_rw, sum_w, xyz(p.gravity));
 }
 
 // Acceleration (paper Eq. 2): gravity, symmetric pressure gradient and artificial viscosity
 // from fluid neighbours, pressure and friction from boundary particles.
-extern "C" __global__ void forces(SimParams p, unsigned n, unsigned lanes,
-                                  const float4* __restrict__ pos,
+extern "C" __global__ void forces(SimParams p, unsigned n, const float4* __restrict__ pos,
                                   const float4* __restrict__ vel, const float* __restrict__ density,
                                   const float* __restrict__ pressure,
                                   const unsigned* __restrict__ fluid_start,
@@ -80,8 +66,7 @@ extern "C" __global__ void forces(SimParams p, unsigned n, unsigned lanes,
                                   const float* __restrict__ b_pressure,
                                   const unsigned* __restrict__ boundary_start,
                                   float4* __restrict__ acc) {
-    Group g = thread_group(lanes);
-    unsigned i = g.item;
+    unsigned i = thread_index();
     if (i >= n) {
         return;
     }
@@ -90,8 +75,8 @@ extern "C" __global__ void forces(SimParams p, unsigned n, unsigned lanes,
     float3 v_i = xyz(vel[i]);
     float rho_i = density[i];
     float pi_rho2 = pressure[i] / (rho_i * rho_i);
-    float3 a = make_float3(0.0f, 0.0f, 0.0f);
-    for_each_neighbour(p, g, fluid_start, pos, x_i, [&](unsigned j, float3 d, float r) {
+    float3 a = xyz(p.gravity);
+    for_each_neighbour(p, fluid_start, pos, x_i, [&](unsigned j, float3 d, float r) {
         if (j != i) {
             float rho_j = density[j];
             float pj_rho2 = pressure[j] / (rho_j * rho_j);
@@ -100,14 +85,11 @@ extern "C" __global__ void forces(SimParams p, unsigned n, unsigned lanes,
             a += fluid_pair(p.mass, pi_rho2, pj_rho2, visc, d, r, h);
         }
     });
-    for_each_neighbour(p, g, boundary_start, b_pos, x_i, [&](unsigned b, float3 d, float r) {
+    for_each_neighbour(p, boundary_start, b_pos, x_i, [&](unsigned b, float3 d, float r) {
         float visc = artificial_viscosity(v_i - xyz(b_vel[b]), d, rho_i, p.rest_density, h,
                                           p.boundary_viscosity, p.sound_speed);
         float pb_rho2 = b_pressure[b] / (p.rest_density * p.rest_density);
         a += boundary_pair(b_psi[b], pi_rho2, pb_rho2, visc, d, r, h);
     });
-    a = g.sum(a);
-    if (g.lane == 0) {
-        acc[i] = with_w0(xyz(p.gravity) + a);
-    }
+    acc[i] = with_w0(a);
 }

@@ -1,16 +1,14 @@
 // Particle wavelet turbulence (Fujisawa et al. §3.2-3.3): the wavelet energy of Eq. 4-6 and the
-// turbulence force of Eq. 8-9, a group of `lanes` threads per fluid particle (common.cuh
-// `Group`), as src/backend/cpu.rs loops them.
+// turbulence force of Eq. 8-9, one thread per fluid particle, as src/backend/cpu.rs loops them.
 #include "turbulence.cuh"
 
 // e_i = 1/2 |u_hat_i|^2 (Eq. 4, 6) of the SPH velocity over the fluid neighbours.
-extern "C" __global__ void wavelet_energy(SimParams p, TurbulenceParams t, unsigned n, unsigned lanes,
+extern "C" __global__ void wavelet_energy(SimParams p, TurbulenceParams t, unsigned n,
                                           const float4* __restrict__ pos,
                                           const float4* __restrict__ vel,
                                           const unsigned* __restrict__ fluid_start,
                                           float* __restrict__ energy) {
-    Group g = thread_group(lanes);
-    unsigned i = g.item;
+    unsigned i = thread_index();
     if (i >= n) {
         return;
     }
@@ -18,22 +16,16 @@ extern "C" __global__ void wavelet_energy(SimParams p, TurbulenceParams t, unsig
     float3 x_i = xyz(pos[i]);
     float3 u_i = xyz(vel[i]);
     WaveletSum sum;
-    for_each_neighbour(p, g, fluid_start, pos, x_i, [&](unsigned j, float3, float r) {
+    for_each_neighbour(p, fluid_start, pos, x_i, [&](unsigned j, float3, float r) {
         sum.add(xyz(vel[j]) - u_i, r, inv_scale);
     });
-    sum.weighted = g.sum(sum.weighted);
-    sum.total = g.sum(sum.total);
-    if (g.lane == 0) {
-        energy[i] = sum.energy(t.norm);
-    }
+    energy[i] = sum.energy(t.norm);
 }
 
 // a_i += A e_i y(x_i) / dt (model 0, the paper's), or, in the synthesis model (any other),
 // the synthesised velocity d_i = A |u_hat_i| y(x_i) that kick_drift moves the particle with.
-// The synthesised velocity fades out over one support towards the nearest boundary particle,
-// whose distance the group finds; its lane 0 evaluates the noise.
-extern "C" __global__ void turbulence_force(SimParams p, TurbulenceParams t, unsigned n,
-                                            unsigned lanes, float dt,
+// The synthesised velocity fades out over one support towards the nearest boundary particle.
+extern "C" __global__ void turbulence_force(SimParams p, TurbulenceParams t, unsigned n, float dt,
                                             const float* __restrict__ tile,
                                             const float4* __restrict__ pos,
                                             const float* __restrict__ energy,
@@ -41,18 +33,8 @@ extern "C" __global__ void turbulence_force(SimParams p, TurbulenceParams t, uns
                                             const unsigned* __restrict__ boundary_start,
                                             float4* __restrict__ acc,
                                             float4* __restrict__ synthesised) {
-    Group g = thread_group(lanes);
-    unsigned i = g.item;
+    unsigned i = thread_index();
     if (i >= n) {
-        return;
-    }
-    float wall = p.h;
-    if (t.model != 0) {
-        for_each_neighbour(p, g, boundary_start, b_pos, xyz(pos[i]),
-                           [&](unsigned, float3, float r) { wall = fminf(wall, r); });
-        wall = g.min(wall);
-    }
-    if (g.lane != 0) {
         return;
     }
     float e = energy[i];
@@ -60,6 +42,10 @@ extern "C" __global__ void turbulence_force(SimParams p, TurbulenceParams t, uns
     if (t.model == 0) {
         acc[i] = with_w0(xyz(acc[i]) + paper_acceleration(t.amplitude, dt, e, y));
     } else {
-        synthesised[i] = with_w0(synthesised_velocity(t.amplitude, e, y) * wall_ramp(wall / p.h));
+        float wall = p.h;
+        for_each_neighbour(p, boundary_start, b_pos, xyz(pos[i]),
+                           [&](unsigned, float3, float r) { wall = fminf(wall, r); });
+        float ramp = wall_ramp(wall / p.h);
+        synthesised[i] = with_w0(synthesised_velocity(t.amplitude, e, y) * ramp);
     }
 }

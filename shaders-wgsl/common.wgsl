@@ -70,48 +70,8 @@ struct SplatHead {
 
 const PI: f32 = 3.14159265358979323846;
 
-// Threads per workgroup of the per-particle kernels, one or LANES threads per particle.
+// Threads per workgroup of the kernels that run one thread per particle.
 const PARTICLE_WG: u32 = 64u;
-
-// Threads that share one particle's neighbour sums (a power of two dividing PARTICLE_WG; the
-// host dispatches LANES threads per particle). A particle has ~200 candidates in its 27 cells,
-// and at 40,000 particles one thread each fills a sixth of an H200's thread slots, leaving each
-// thread's chain of dependent loads exposed: lane k visits candidates a + k, a + k + LANES, ...
-// of each row [a, b), and the lanes' partial sums meet in `lane_sum`.
-const LANES: u32 = 8u;
-const_assert PARTICLE_WG % LANES == 0u && (LANES & (LANES - 1u)) == 0u;
-
-// The group of LANES consecutive threads of a workgroup that thread `lid` belongs to: `item`
-// is the particle of global thread `t` (`linear_index`, which counts rows of workgroups
-// without gaps), `lane` the thread's place in the group.
-struct Group {
-    item: u32,
-    lane: u32,
-}
-
-fn thread_group(t: u32, lid: u32) -> Group {
-    return Group(t / LANES, lid % LANES);
-}
-
-// One partial sum per thread of a workgroup, for `lane_sum`.
-var<workgroup> lane_partial: array<vec4<f32>, PARTICLE_WG>;
-
-// The sum of `v` over the group of thread `lid`, in its lane 0 (other lanes get a partial sum).
-// Through workgroup memory and barriers rather than subgroup operations, which WebGPU's core
-// lacks, so every thread of the workgroup must call it, in uniform control flow. The lanes add
-// pairwise, lane k + d into lane k for d = LANES / 2, ..., 1. After the last barrier only lane
-// 0 reads, its own slot, so a second call may follow at once.
-fn lane_sum(v: vec4<f32>, g: Group, lid: u32) -> vec4<f32> {
-    lane_partial[lid] = v;
-    workgroupBarrier();
-    for (var d = LANES / 2u; d > 0u; d /= 2u) {
-        if g.lane < d {
-            lane_partial[lid] += lane_partial[lid + d];
-        }
-        workgroupBarrier();
-    }
-    return lane_partial[lid];
-}
 
 // Grids larger than 65,535 workgroups are dispatched as rows of workgroups (the limit is per
 // dimension), so a thread's linear index counts whole rows first.

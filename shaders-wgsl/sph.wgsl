@@ -1,7 +1,7 @@
-// sph.wgsl: the SPH sums of one step, a group of LANES threads per particle (common.wgsl
-// `lane_sum`), each over the nine cell rows around it in sorted order, as in src/backend/cpu.rs:
-// density and Tait pressure (Becker & Teschner 2007), wall pressures (Adami et al. 2012), and the
-// pressure, viscosity, gravity and boundary forces (Akinci et al. 2012).
+// sph.wgsl: the SPH sums of one step, one thread per particle, each over the nine cell rows
+// around it in sorted order, as in src/backend/cpu.rs: density and Tait pressure (Becker &
+// Teschner 2007), wall pressures (Adami et al. 2012), and the pressure, viscosity, gravity and
+// boundary forces (Akinci et al. 2012).
 //
 // Inputs are declared read-only so drivers may cache them; what a kernel writes has its own
 // binding, bound to the same buffer as the read-only one in the kernels after it.
@@ -29,43 +29,39 @@ fn density_pressure(
     @builtin(num_workgroups) nwg: vec3<u32>,
     @builtin(local_invocation_index) lid: u32,
 ) {
-    let g = thread_group(linear_index(wid, nwg, lid, PARTICLE_WG), lid);
-    let i = g.item;
-    let in_range = i < params.n_fluid;
+    let i = linear_index(wid, nwg, lid, PARTICLE_WG);
+    if i >= params.n_fluid {
+        return;
+    }
+    let h = params.h;
+    let h2 = h * h;
+    let x_i = pos[i].xyz;
+    let cells = neighbour_block(x_i);
     var fluid = 0.0;
     var wall = 0.0;
-    if in_range {
-        let h = params.h;
-        let h2 = h * h;
-        let x_i = pos[i].xyz;
-        let cells = neighbour_block(x_i);
-        for (var z = cells.lo.z; z <= cells.hi.z; z++) {
-            for (var y = cells.lo.y; y <= cells.hi.y; y++) {
-                let first = cell_key(vec3<i32>(cells.lo.x, y, z));
-                let last = cell_key(vec3<i32>(cells.hi.x, y, z)) + 1u;
-                for (var j = fluid_start[first] + g.lane; j < fluid_start[last]; j += LANES) {
-                    let d = x_i - pos[j].xyz;
-                    let r2 = dot(d, d);
-                    if r2 < h2 {
-                        fluid += kernel_w(sqrt(r2), h);
-                    }
+    for (var z = cells.lo.z; z <= cells.hi.z; z++) {
+        for (var y = cells.lo.y; y <= cells.hi.y; y++) {
+            let first = cell_key(vec3<i32>(cells.lo.x, y, z));
+            let last = cell_key(vec3<i32>(cells.hi.x, y, z)) + 1u;
+            for (var j = fluid_start[first]; j < fluid_start[last]; j++) {
+                let d = x_i - pos[j].xyz;
+                let r2 = dot(d, d);
+                if r2 < h2 {
+                    fluid += kernel_w(sqrt(r2), h);
                 }
-                for (var b = boundary_start[first] + g.lane; b < boundary_start[last]; b += LANES) {
-                    let d = x_i - b_pos[b].xyz;
-                    let r2 = dot(d, d);
-                    if r2 < h2 {
-                        wall += b_psi[b] * kernel_w(sqrt(r2), h);
-                    }
+            }
+            for (var b = boundary_start[first]; b < boundary_start[last]; b++) {
+                let d = x_i - b_pos[b].xyz;
+                let r2 = dot(d, d);
+                if r2 < h2 {
+                    wall += b_psi[b] * kernel_w(sqrt(r2), h);
                 }
             }
         }
     }
-    let sums = lane_sum(vec4<f32>(fluid, wall, 0.0, 0.0), g, lid);
-    if in_range && g.lane == 0u {
-        let rho = params.mass * sums.x + sums.y;
-        density_out[i] = rho;
-        pressure_out[i] = tait_pressure(rho, params.rest_density, params.stiffness, params.gamma);
-    }
+    let rho = params.mass * fluid + wall;
+    density_out[i] = rho;
+    pressure_out[i] = tait_pressure(rho, params.rest_density, params.stiffness, params.gamma);
 }
 
 // The Adami wall pressure of each boundary particle from the fluid around it.
@@ -75,39 +71,34 @@ fn boundary_pressure(
     @builtin(num_workgroups) nwg: vec3<u32>,
     @builtin(local_invocation_index) lid: u32,
 ) {
-    let g = thread_group(linear_index(wid, nwg, lid, PARTICLE_WG), lid);
-    let b = g.item;
-    let in_range = b < params.n_boundary;
+    let b = linear_index(wid, nwg, lid, PARTICLE_WG);
+    if b >= params.n_boundary {
+        return;
+    }
+    let h = params.h;
+    let h2 = h * h;
+    let x_b = b_pos[b].xyz;
+    let cells = neighbour_block(x_b);
     var sum_pw = 0.0;
     var sum_rho_rw = vec3<f32>(0.0);
     var sum_w = 0.0;
-    if in_range {
-        let h = params.h;
-        let h2 = h * h;
-        let x_b = b_pos[b].xyz;
-        let cells = neighbour_block(x_b);
-        for (var z = cells.lo.z; z <= cells.hi.z; z++) {
-            for (var y = cells.lo.y; y <= cells.hi.y; y++) {
-                let first = cell_key(vec3<i32>(cells.lo.x, y, z));
-                let last = cell_key(vec3<i32>(cells.hi.x, y, z)) + 1u;
-                for (var f = fluid_start[first] + g.lane; f < fluid_start[last]; f += LANES) {
-                    let d = x_b - pos[f].xyz;
-                    let r2 = dot(d, d);
-                    if r2 < h2 {
-                        let w = kernel_w(sqrt(r2), h);
-                        sum_pw += pressure[f] * w;
-                        sum_rho_rw += d * (density[f] * w);
-                        sum_w += w;
-                    }
+    for (var z = cells.lo.z; z <= cells.hi.z; z++) {
+        for (var y = cells.lo.y; y <= cells.hi.y; y++) {
+            let first = cell_key(vec3<i32>(cells.lo.x, y, z));
+            let last = cell_key(vec3<i32>(cells.hi.x, y, z)) + 1u;
+            for (var f = fluid_start[first]; f < fluid_start[last]; f++) {
+                let d = x_b - pos[f].xyz;
+                let r2 = dot(d, d);
+                if r2 < h2 {
+                    let w = kernel_w(sqrt(r2), h);
+                    sum_pw += pressure[f] * w;
+                    sum_rho_rw += d * (density[f] * w);
+                    sum_w += w;
                 }
             }
         }
     }
-    let rho_rw_w = lane_sum(vec4<f32>(sum_rho_rw, sum_w), g, lid);
-    let pw = lane_sum(vec4<f32>(sum_pw, 0.0, 0.0, 0.0), g, lid).x;
-    if in_range && g.lane == 0u {
-        b_pressure_out[b] = wall_pressure(pw, rho_rw_w.xyz, rho_rw_w.w, params.gravity.xyz);
-    }
+    b_pressure_out[b] = wall_pressure(sum_pw, sum_rho_rw, sum_w, params.gravity.xyz);
 }
 
 // a_i = g + sum_j fluid_pair + sum_b boundary_pair (paper Eq. 2).
@@ -117,58 +108,53 @@ fn forces(
     @builtin(num_workgroups) nwg: vec3<u32>,
     @builtin(local_invocation_index) lid: u32,
 ) {
-    let g = thread_group(linear_index(wid, nwg, lid, PARTICLE_WG), lid);
-    let i = g.item;
-    let in_range = i < params.n_fluid;
-    var a = vec3<f32>(0.0);
-    if in_range {
-        let h = params.h;
-        let h2 = h * h;
-        let x_i = pos[i].xyz;
-        let v_i = vel[i].xyz;
-        let rho_i = density[i];
-        let pi_rho2 = pressure[i] / (rho_i * rho_i);
-        let rho_0 = params.rest_density;
-        let cells = neighbour_block(x_i);
-        // Fluid rows first, then boundary rows, as the CPU reference adds them.
-        for (var z = cells.lo.z; z <= cells.hi.z; z++) {
-            for (var y = cells.lo.y; y <= cells.hi.y; y++) {
-                let first = cell_key(vec3<i32>(cells.lo.x, y, z));
-                let last = cell_key(vec3<i32>(cells.hi.x, y, z)) + 1u;
-                for (var j = fluid_start[first] + g.lane; j < fluid_start[last]; j += LANES) {
-                    let d = x_i - pos[j].xyz;
-                    if j != i && dot(d, d) < h2 {
-                        let rho_j = density[j];
-                        let pj_rho2 = pressure[j] / (rho_j * rho_j);
-                        let visc = artificial_viscosity(
-                            v_i - vel[j].xyz, d, rho_i, rho_j, h, params.viscosity,
-                            params.sound_speed,
-                        );
-                        a += fluid_pair(params.mass, pi_rho2, pj_rho2, visc, d, h);
-                    }
-                }
-            }
-        }
-        for (var z = cells.lo.z; z <= cells.hi.z; z++) {
-            for (var y = cells.lo.y; y <= cells.hi.y; y++) {
-                let first = cell_key(vec3<i32>(cells.lo.x, y, z));
-                let last = cell_key(vec3<i32>(cells.hi.x, y, z)) + 1u;
-                for (var b = boundary_start[first] + g.lane; b < boundary_start[last]; b += LANES) {
-                    let d = x_i - b_pos[b].xyz;
-                    if dot(d, d) < h2 {
-                        let visc = artificial_viscosity(
-                            v_i - b_vel[b].xyz, d, rho_i, rho_0, h, params.boundary_viscosity,
-                            params.sound_speed,
-                        );
-                        let pb_rho2 = b_pressure[b] / (rho_0 * rho_0);
-                        a += boundary_pair(b_psi[b], pi_rho2, pb_rho2, visc, d, h);
-                    }
+    let i = linear_index(wid, nwg, lid, PARTICLE_WG);
+    if i >= params.n_fluid {
+        return;
+    }
+    let h = params.h;
+    let h2 = h * h;
+    let x_i = pos[i].xyz;
+    let v_i = vel[i].xyz;
+    let rho_i = density[i];
+    let pi_rho2 = pressure[i] / (rho_i * rho_i);
+    let rho_0 = params.rest_density;
+    let cells = neighbour_block(x_i);
+    var a = params.gravity.xyz;
+    // Fluid rows first, then boundary rows, as the CPU reference adds them.
+    for (var z = cells.lo.z; z <= cells.hi.z; z++) {
+        for (var y = cells.lo.y; y <= cells.hi.y; y++) {
+            let first = cell_key(vec3<i32>(cells.lo.x, y, z));
+            let last = cell_key(vec3<i32>(cells.hi.x, y, z)) + 1u;
+            for (var j = fluid_start[first]; j < fluid_start[last]; j++) {
+                let d = x_i - pos[j].xyz;
+                if j != i && dot(d, d) < h2 {
+                    let rho_j = density[j];
+                    let pj_rho2 = pressure[j] / (rho_j * rho_j);
+                    let visc = artificial_viscosity(
+                        v_i - vel[j].xyz, d, rho_i, rho_j, h, params.viscosity, params.sound_speed,
+                    );
+                    a += fluid_pair(params.mass, pi_rho2, pj_rho2, visc, d, h);
                 }
             }
         }
     }
-    let sum = lane_sum(vec4<f32>(a, 0.0), g, lid);
-    if in_range && g.lane == 0u {
-        acc_out[i] = vec4<f32>(params.gravity.xyz + sum.xyz, 0.0);
+    for (var z = cells.lo.z; z <= cells.hi.z; z++) {
+        for (var y = cells.lo.y; y <= cells.hi.y; y++) {
+            let first = cell_key(vec3<i32>(cells.lo.x, y, z));
+            let last = cell_key(vec3<i32>(cells.hi.x, y, z)) + 1u;
+            for (var b = boundary_start[first]; b < boundary_start[last]; b++) {
+                let d = x_i - b_pos[b].xyz;
+                if dot(d, d) < h2 {
+                    let visc = artificial_viscosity(
+                        v_i - b_vel[b].xyz, d, rho_i, rho_0, h, params.boundary_viscosity,
+                        params.sound_speed,
+                    );
+                    let pb_rho2 = b_pressure[b] / (rho_0 * rho_0);
+                    a += boundary_pair(b_psi[b], pi_rho2, pb_rho2, visc, d, h);
+                }
+            }
+        }
     }
+    acc_out[i] = vec4<f32>(a, 0.0);
 }

@@ -1,7 +1,6 @@
-// turbulence.wgsl: particle wavelet turbulence (Fujisawa et al. §3.2-3.3): the wavelet energy of
-// Eq. 4-6 over the neighbours in sorted order, a group of LANES threads per fluid particle
-// (common.wgsl `lane_sum`), and the turbulence force of Eq. 8-9 from a periodic wavelet noise
-// tile, one thread per fluid particle. The scalar functions mirror
+// turbulence.wgsl: particle wavelet turbulence (Fujisawa et al. §3.2-3.3), one thread per fluid
+// particle: the wavelet energy of Eq. 4-6 over the neighbours in sorted order, and the
+// turbulence force of Eq. 8-9 from a periodic wavelet noise tile. The scalar functions mirror
 // src/turbulence/{wavelet,noise,curl,band,force}.rs line by line; the CPU backend is the
 // reference they are tested against (tests/parity_wgpu.rs).
 
@@ -183,34 +182,30 @@ fn wavelet_energy(
     @builtin(num_workgroups) nwg: vec3<u32>,
     @builtin(local_invocation_index) lid: u32,
 ) {
-    let g = thread_group(linear_index(wid, nwg, lid, PARTICLE_WG), lid);
-    let i = g.item;
-    let in_range = i < params.n_fluid;
+    let i = linear_index(wid, nwg, lid, PARTICLE_WG);
+    if i >= params.n_fluid {
+        return;
+    }
+    let h2 = params.h * params.h;
+    let inv_scale = 1.0 / turbulence.scale;
+    let x_i = pos[i].xyz;
+    let u_i = vel[i].xyz;
+    let cells = neighbour_block(x_i);
     var sum = WaveletSum(vec3<f32>(0.0), 0.0);
-    if in_range {
-        let h2 = params.h * params.h;
-        let inv_scale = 1.0 / turbulence.scale;
-        let x_i = pos[i].xyz;
-        let u_i = vel[i].xyz;
-        let cells = neighbour_block(x_i);
-        for (var z = cells.lo.z; z <= cells.hi.z; z++) {
-            for (var y = cells.lo.y; y <= cells.hi.y; y++) {
-                let first = cell_key(vec3<i32>(cells.lo.x, y, z));
-                let last = cell_key(vec3<i32>(cells.hi.x, y, z)) + 1u;
-                for (var j = fluid_start[first] + g.lane; j < fluid_start[last]; j += LANES) {
-                    let d = x_i - pos[j].xyz;
-                    let r2 = dot(d, d);
-                    if r2 < h2 {
-                        wavelet_add(&sum, vel[j].xyz - u_i, sqrt(r2), inv_scale);
-                    }
+    for (var z = cells.lo.z; z <= cells.hi.z; z++) {
+        for (var y = cells.lo.y; y <= cells.hi.y; y++) {
+            let first = cell_key(vec3<i32>(cells.lo.x, y, z));
+            let last = cell_key(vec3<i32>(cells.hi.x, y, z)) + 1u;
+            for (var j = fluid_start[first]; j < fluid_start[last]; j++) {
+                let d = x_i - pos[j].xyz;
+                let r2 = dot(d, d);
+                if r2 < h2 {
+                    wavelet_add(&sum, vel[j].xyz - u_i, sqrt(r2), inv_scale);
                 }
             }
         }
     }
-    let total = lane_sum(vec4<f32>(sum.weighted, sum.total), g, lid);
-    if in_range && g.lane == 0u {
-        energy_out[i] = wavelet_energy_of(WaveletSum(total.xyz, total.w), turbulence.norm);
-    }
+    energy_out[i] = wavelet_energy_of(sum, turbulence.norm);
 }
 
 // a_i += A e_i y(x_i) / dt (model 0, the paper's), or, in the synthesis model, the synthesised

@@ -94,13 +94,6 @@ unsafe impl DeviceCopy for BodyPoses {}
 
 /// Threads per block of the neighbour loops (register-heavy) and of the streaming kernels.
 const NEIGHBOUR_BLOCK: u32 = 128;
-/// Threads that share one particle's neighbour loop (`Group` of kernels-cuda/common.cuh) in
-/// the SPH sums and the wavelet energy, unless `WAVESPH_CUDA_LANES` names another power of
-/// two up to 32.
-const DEFAULT_LANES: u32 = 8;
-/// The turbulence force's lanes: one, since its lane 0 alone evaluates the noise and the
-/// rest would only find the nearest wall particle.
-const NOISE_LANES: u32 = 1;
 const STREAM_BLOCK: u32 = 256;
 /// `EXTREMES_THREADS` of `kernels-cuda/extremes.cu`.
 const EXTREMES_THREADS: u32 = 256;
@@ -159,8 +152,6 @@ pub struct CudaBackend {
     _modules: Vec<Module>,
     device: String,
     multiprocessors: u32,
-    /// Threads per particle of the neighbour sums ([`DEFAULT_LANES`]).
-    lanes: u32,
     /// The events of [`Backend::mark_time`], created as marks are first asked for.
     clock: RefCell<Vec<Event>>,
     context: Rc<Context>,
@@ -253,17 +244,6 @@ impl BoundaryBuffers {
     }
 }
 
-/// [`DEFAULT_LANES`], or the power of two up to 32 that `WAVESPH_CUDA_LANES` names.
-fn neighbour_lanes() -> anyhow::Result<u32> {
-    let Ok(text) = std::env::var("WAVESPH_CUDA_LANES") else {
-        return Ok(DEFAULT_LANES);
-    };
-    match text.trim().parse::<u32>() {
-        Ok(l) if l.is_power_of_two() && l <= 32 => Ok(l),
-        _ => bail!("WAVESPH_CUDA_LANES is {text:?}, not a power of two from 1 to 32"),
-    }
-}
-
 fn to_float4(v: &[Vec3]) -> Vec<[f32; 4]> {
     v.iter().map(|x| [x.x, x.y, x.z, 0.0]).collect()
 }
@@ -279,10 +259,8 @@ impl CudaBackend {
         let context = cust::quick_init().map_err(NoCudaDevice)?;
         let dev = Device::get_device(0)?;
         let attr = |a| dev.get_attribute(a);
-        let lanes = neighbour_lanes()?;
         let device = format!(
-            "{}, compute capability {}.{}, {:.1} GiB, {} multiprocessors; {lanes} threads per \
-             particle in the neighbour sums",
+            "{}, compute capability {}.{}, {:.1} GiB, {} multiprocessors",
             dev.name()?,
             attr(DeviceAttribute::ComputeCapabilityMajor)?,
             attr(DeviceAttribute::ComputeCapabilityMinor)?,
@@ -338,7 +316,6 @@ impl CudaBackend {
             ],
             device,
             multiprocessors,
-            lanes,
             clock: RefCell::new(Vec::new()),
             context: Rc::new(context),
         })
@@ -742,12 +719,11 @@ impl Backend for CudaBackend {
         unsafe {
             self.launch(
                 self.kernels.density_pressure,
-                n * self.lanes as usize,
+                n,
                 NEIGHBOUR_BLOCK,
                 &[
                     arg(p),
                     arg(&(n as u32)),
-                    arg(&self.lanes),
                     arg(&f.pos.as_device_ptr()),
                     arg(&s.fluid_start.as_device_ptr()),
                     arg(&b.pos.as_device_ptr()),
@@ -767,12 +743,11 @@ impl Backend for CudaBackend {
         unsafe {
             self.launch(
                 self.kernels.boundary_pressure,
-                nb * self.lanes as usize,
+                nb,
                 NEIGHBOUR_BLOCK,
                 &[
                     arg(p),
                     arg(&(nb as u32)),
-                    arg(&self.lanes),
                     arg(&s.boundary.pos.as_device_ptr()),
                     arg(&f.pos.as_device_ptr()),
                     arg(&s.fluid_start.as_device_ptr()),
@@ -791,12 +766,11 @@ impl Backend for CudaBackend {
         unsafe {
             self.launch(
                 self.kernels.forces,
-                n * self.lanes as usize,
+                n,
                 NEIGHBOUR_BLOCK,
                 &[
                     arg(p),
                     arg(&(n as u32)),
-                    arg(&self.lanes),
                     arg(&f.pos.as_device_ptr()),
                     arg(&f.vel.as_device_ptr()),
                     arg(&f.density.as_device_ptr()),
@@ -840,13 +814,12 @@ impl Backend for CudaBackend {
         unsafe {
             self.launch(
                 self.kernels.wavelet_energy,
-                n * self.lanes as usize,
+                n,
                 NEIGHBOUR_BLOCK,
                 &[
                     arg(p),
                     arg(t),
                     arg(&(n as u32)),
-                    arg(&self.lanes),
                     arg(&f.pos.as_device_ptr()),
                     arg(&f.vel.as_device_ptr()),
                     arg(&s.fluid_start.as_device_ptr()),
@@ -878,13 +851,12 @@ impl Backend for CudaBackend {
         unsafe {
             self.launch(
                 self.kernels.turbulence_force,
-                n * NOISE_LANES as usize,
+                n,
                 NEIGHBOUR_BLOCK,
                 &[
                     arg(p),
                     arg(t),
                     arg(&(n as u32)),
-                    arg(&NOISE_LANES),
                     arg(&dt),
                     arg(&tile.as_device_ptr()),
                     arg(&f.pos.as_device_ptr()),

@@ -456,19 +456,17 @@ impl Backend for WgpuBackend {
 
     fn density(&self, s: &mut WgpuState, params: &SimParams) -> anyhow::Result<()> {
         self.set_params(s, params)?;
-        self.gpu
-            .dispatch(&s.sph.density, self.sph.lanes * s.n_fluid)
+        self.gpu.dispatch(&s.sph.density, s.n_fluid)
     }
 
     fn boundary_pressure(&self, s: &mut WgpuState, params: &SimParams) -> anyhow::Result<()> {
         self.set_params(s, params)?;
-        self.gpu
-            .dispatch(&s.sph.boundary_pressure, self.sph.lanes * s.n_boundary)
+        self.gpu.dispatch(&s.sph.boundary_pressure, s.n_boundary)
     }
 
     fn forces(&self, s: &mut WgpuState, params: &SimParams) -> anyhow::Result<()> {
         self.set_params(s, params)?;
-        self.gpu.dispatch(&s.sph.forces, self.sph.lanes * s.n_fluid)
+        self.gpu.dispatch(&s.sph.forces, s.n_fluid)
     }
 
     fn set_noise(&self, s: &mut WgpuState, tile: &[f32], n: u32) -> anyhow::Result<()> {
@@ -488,10 +486,7 @@ impl Backend for WgpuBackend {
             0,
             bytemuck::bytes_of(turbulence),
         );
-        self.gpu.dispatch(
-            &s.turbulence.wavelet_energy,
-            self.turbulence.lanes * s.n_fluid,
-        )
+        self.gpu.dispatch(&s.turbulence.wavelet_energy, s.n_fluid)
     }
 
     fn turbulence_force(

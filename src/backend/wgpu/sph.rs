@@ -1,5 +1,5 @@
 //! The SPH sums on the device (`shaders-wgsl/sph.wgsl`): density and pressure, wall
-//! pressures, forces, each run by [`SphShader::lanes`] threads per particle.
+//! pressures, forces.
 
 use super::device::{Bound, Gpu, Kernel};
 use super::Buffers;
@@ -8,10 +8,6 @@ const SOURCE: &str = include_str!("../../../shaders-wgsl/sph.wgsl");
 
 /// The pipelines of `sph.wgsl`.
 pub(super) struct SphShader {
-    /// Threads per particle of every kernel (`LANES` of `common.wgsl`): one thread per
-    /// particle would leave most of a large GPU's thread slots empty at tens of thousands of
-    /// particles, and each thread's neighbour loop latency-bound.
-    pub lanes: u32,
     density: Kernel,
     boundary_pressure: Kernel,
     forces: Kernel,
@@ -28,7 +24,6 @@ impl SphShader {
     pub fn new(gpu: &Gpu) -> anyhow::Result<Self> {
         let m = gpu.module("sph.wgsl", SOURCE)?;
         Ok(Self {
-            lanes: m.constant("LANES")?,
             density: m.kernel(gpu, "density_pressure")?,
             boundary_pressure: m.kernel(gpu, "boundary_pressure")?,
             forces: m.kernel(gpu, "forces")?,

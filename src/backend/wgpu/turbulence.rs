@@ -1,6 +1,5 @@
 //! Particle wavelet turbulence on the device (`shaders-wgsl/turbulence.wgsl`): the wavelet
-//! energy of Eq. 4-6, [`TurbulenceShader::lanes`] threads per particle, and the turbulence
-//! force of Eq. 8-9, one thread per particle.
+//! energy of Eq. 4-6 and the turbulence force of Eq. 8-9.
 
 use super::device::{Bound, Gpu, Kernel};
 use super::Buffers;
@@ -10,9 +9,6 @@ const SOURCE: &str = include_str!("../../../shaders-wgsl/turbulence.wgsl");
 
 /// The pipelines of `turbulence.wgsl`.
 pub(super) struct TurbulenceShader {
-    /// Threads per particle of the wavelet energy (`LANES` of `common.wgsl`), for the
-    /// occupancy reason of `SphShader::lanes`; the force runs one per particle.
-    pub lanes: u32,
     wavelet_energy: Kernel,
     force: Kernel,
 }
@@ -33,7 +29,6 @@ impl TurbulenceShader {
     pub fn new(gpu: &Gpu) -> anyhow::Result<Self> {
         let m = gpu.module("turbulence.wgsl", SOURCE)?;
         Ok(Self {
-            lanes: m.constant("LANES")?,
             wavelet_energy: m.kernel(gpu, "wavelet_energy")?,
             force: m.kernel(gpu, "turbulence_force")?,
         })
