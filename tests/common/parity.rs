@@ -29,8 +29,9 @@ pub const DENSITY_TOL: f32 = 1e-4;
 /// Tolerance for accelerations, relative to the largest acceleration of the state: single
 /// precision sums of ~30 terms of either sign, added in another order, from densities that
 /// differ in their last bits, which the Tait pressure amplifies (dp = gamma B / rho_0 d rho,
-/// ~0.3 Pa here) into accelerations up to 1.0e-4 (CUDA) and 1.4e-4 (Vulkan) of the largest
-/// on an H200, where the GPUs fuse multiply-adds and sum each cell in another order.
+/// ~0.3 Pa here). At 1e-4 the suite failed on an H200, where the GPUs fuse multiply-adds and
+/// sum each cell in another order: the first particles over it were 1.0e-4 (CUDA) and 1.4e-4
+/// (Vulkan) of the largest off.
 pub const FORCE_TOL: f32 = 2e-4;
 /// Relative tolerance for the kinetic energy of whole runs.
 pub const RUN_TOL: f64 = 0.01;
