@@ -2,8 +2,10 @@
 //! and how every kind of bad input is refused (a message naming the problem, a non-zero exit,
 //! never a panic). Scenes are small (about a thousand particles, tens of steps).
 
+mod common;
+
+use common::cli::{assert_ok, assert_refused, stderr, stdout, wavesph};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 use wavesph::io::{checkpoint, ply};
 
 /// A dam break of 15 x 15 x 6 particles in a closed box.
@@ -29,37 +31,6 @@ max = [0.4, 0.3, 0.06]
 [output]
 every = 10
 "#;
-
-fn wavesph(args: &[&str], cwd: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_wavesph"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("the wavesph binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn assert_ok(o: &Output) {
-    assert!(o.status.success(), "wavesph failed:\n{}", stderr(o));
-}
-
-/// Exits with 1 (or clap's 2 for bad arguments), says `error`, names the problem, no panic.
-fn assert_refused(o: &Output, needles: &[&str]) {
-    let err = stderr(o);
-    assert!(!o.status.success(), "wavesph succeeded; stderr:\n{err}");
-    assert!(!err.contains("panicked"), "wavesph panicked:\n{err}");
-    assert!(err.contains("error"), "no `error` in:\n{err}");
-    for n in needles {
-        assert!(err.contains(n), "`{n}` not in:\n{err}");
-    }
-}
 
 /// A temporary folder holding `scene.toml` with `text`.
 fn scene(text: &str) -> (tempfile::TempDir, PathBuf) {

@@ -2,42 +2,11 @@
 //! `--obj`), its time and size in stats.jsonl, the same files from two runs, and the mesh
 //! options refused when they make no sense.
 
-use std::path::Path;
-use std::process::{Command, Output};
+mod common;
+
+use common::cli::{assert_ok, wavesph, DAM};
 use wavesph::io::ply;
 use wavesph::mesh::topology::is_consistently_oriented;
-
-/// A dam break of 15 x 15 x 6 particles in a closed box.
-const DAM: &str = r#"
-[domain]
-min = [0.0, 0.0, 0.0]
-max = [0.4, 0.3, 0.06]
-
-[particles]
-spacing = 0.01
-
-[[fluid]]
-min = [0.0, 0.0, 0.0]
-max = [0.15, 0.15, 0.06]
-
-[[boundary]]
-type = "box"
-min = [0.0, 0.0, 0.0]
-max = [0.4, 0.3, 0.06]
-"#;
-
-fn wavesph(args: &[&str], cwd: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_wavesph"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("the wavesph binary runs")
-}
-
-fn assert_ok(o: &Output) {
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(o.status.success(), "wavesph failed:\n{err}");
-}
 
 #[test]
 fn run_with_mesh_writes_a_ply_and_obj_mesh_per_frame_and_times_it() {

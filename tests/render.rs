@@ -1,12 +1,14 @@
 //! `wavesph render` on lavapipe (or any adapter): a lit cube, particles in the colour map's
 //! two ends, and the command line on a small run. Every test prints a note and passes where
 //! there is no wgpu adapter.
+
 #![cfg(feature = "wgpu")]
 
+mod common;
+
+use common::cli::{assert_ok, wavesph, DAM};
 use glam::Vec3;
 use image::RgbImage;
-use std::path::Path;
-use std::process::{Command, Output};
 use wavesph::backend::wgpu::NoAdapter;
 use wavesph::io::{ply, points::Points};
 use wavesph::mesh::Mesh;
@@ -159,38 +161,6 @@ fn particles_of_no_energy_are_blue_and_of_the_most_red() {
         .load(0, What::Mesh)
         .unwrap_err();
     assert!(format!("{e:#}").contains("holds no mesh"), "{e:#}");
-}
-
-/// A dam break of 15 x 15 x 6 particles in a closed box.
-const DAM: &str = r#"
-[domain]
-min = [0.0, 0.0, 0.0]
-max = [0.4, 0.3, 0.06]
-
-[particles]
-spacing = 0.01
-
-[[fluid]]
-min = [0.0, 0.0, 0.0]
-max = [0.15, 0.15, 0.06]
-
-[[boundary]]
-type = "box"
-min = [0.0, 0.0, 0.0]
-max = [0.4, 0.3, 0.06]
-"#;
-
-fn wavesph(args: &[&str], cwd: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_wavesph"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("the wavesph binary runs")
-}
-
-fn assert_ok(o: &Output) {
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(o.status.success(), "wavesph failed:\n{err}");
 }
 
 #[test]

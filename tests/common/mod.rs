@@ -1,5 +1,7 @@
 //! Test code shared by the integration tests. Each `tests/parity_*.rs` instantiates the suite
-//! for its backend and uses what its own tests need, so parts of the suite go unused in some
-//! of them.
+//! for its backend, and the command-line tests run the binary; each uses what its own tests
+//! need, so parts of this go unused in some of them.
+#[allow(dead_code)]
+pub mod cli;
 #[allow(dead_code)]
 pub mod parity;

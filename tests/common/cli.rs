@@ -1,0 +1,55 @@
+//! Running the `wavesph` binary from a test, and the small scene the command-line tests share.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+/// A dam break of 15 x 15 x 6 particles in a closed box.
+pub const DAM: &str = r#"
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [0.4, 0.3, 0.06]
+
+[particles]
+spacing = 0.01
+
+[[fluid]]
+min = [0.0, 0.0, 0.0]
+max = [0.15, 0.15, 0.06]
+
+[[boundary]]
+type = "box"
+min = [0.0, 0.0, 0.0]
+max = [0.4, 0.3, 0.06]
+"#;
+
+/// Runs `wavesph args` in `cwd`.
+pub fn wavesph(args: &[&str], cwd: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_wavesph"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("the wavesph binary runs")
+}
+
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+pub fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+pub fn assert_ok(o: &Output) {
+    assert!(o.status.success(), "wavesph failed:\n{}", stderr(o));
+}
+
+/// Exits with 1 (or clap's 2 for bad arguments), says `error`, names the problem, no panic.
+pub fn assert_refused(o: &Output, needles: &[&str]) {
+    let err = stderr(o);
+    assert!(!o.status.success(), "wavesph succeeded; stderr:\n{err}");
+    assert!(!err.contains("panicked"), "wavesph panicked:\n{err}");
+    assert!(err.contains("error"), "no `error` in:\n{err}");
+    for n in needles {
+        assert!(err.contains(n), "`{n}` not in:\n{err}");
+    }
+}
