@@ -47,14 +47,33 @@ pub fn adapters() -> Vec<wgpu::AdapterInfo> {
         .collect()
 }
 
+/// Bytes of the upload ring that orders writes among deferred work ([`Gpu::write`]).
+const RING_BYTES: u64 = 1 << 16;
+
+/// Work recorded since the last submission, in order, and the ring bytes its writes took.
+#[derive(Default)]
+struct Pending {
+    commands: Vec<wgpu::CommandBuffer>,
+    ring_used: u64,
+}
+
 /// An opened device with its queue. Validation errors and device loss are recorded instead of
 /// panicking (wgpu's default), and every submission reports them as errors.
+///
+/// Stages do not submit: their command buffers wait in `pending` until something must wait
+/// for the device (a read-back, [`Gpu::wait`]), so that a whole time step, which ends in the
+/// extremes' read-back, goes to the queue in one submission. A write made while work waits
+/// there is staged in the upload ring and copied in its place in the order, since
+/// `Queue::write_buffer` alone would land before all of the submission (both half kicks of a
+/// step write the same uniform, with different steps).
 pub(super) struct Gpu {
     device: wgpu::Device,
     queue: wgpu::Queue,
     info: wgpu::AdapterInfo,
     max_groups: u32,
     error: Arc<Mutex<Option<String>>>,
+    pending: Mutex<Pending>,
+    ring: wgpu::Buffer,
 }
 
 impl Gpu {
@@ -101,13 +120,20 @@ impl Gpu {
                 .get_or_insert_with(|| format!("device lost ({reason:?}): {message}"));
         });
         Ok(Self {
-            device,
-            queue,
             info,
             max_groups: row_limit.map_or(limits.max_compute_workgroups_per_dimension, |r| {
                 r.clamp(1, limits.max_compute_workgroups_per_dimension)
             }),
             error,
+            pending: Mutex::new(Pending::default()),
+            ring: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("upload ring"),
+                size: RING_BYTES,
+                usage: wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+            device,
+            queue,
         })
     }
 
@@ -220,11 +246,27 @@ impl Gpu {
         })
     }
 
-    /// Queues `data` for `buffer` at byte `offset`; it lands before the next submission runs.
+    /// Writes `data` to `buffer` at byte `offset`, ordered after the work recorded so far and
+    /// before the work recorded next.
     pub fn write(&self, buffer: &wgpu::Buffer, offset: u64, data: &[u8]) {
-        if !data.is_empty() {
-            self.queue.write_buffer(buffer, offset, data);
+        if data.is_empty() {
+            return;
         }
+        let size = data.len() as u64;
+        let mut pending = self.pending.lock().unwrap();
+        if !pending.commands.is_empty() && pending.ring_used + size > RING_BYTES {
+            self.submit_pending(&mut pending);
+        }
+        if pending.commands.is_empty() {
+            self.queue.write_buffer(buffer, offset, data);
+            return;
+        }
+        let at = pending.ring_used;
+        self.queue.write_buffer(&self.ring, at, data);
+        let mut enc = self.encoder("ordered write");
+        enc.copy_buffer_to_buffer(&self.ring, at, buffer, offset, size);
+        pending.commands.push(enc.finish());
+        pending.ring_used = (at + size).next_multiple_of(wgpu::COPY_BUFFER_ALIGNMENT);
     }
 
     pub fn encoder(&self, label: &str) -> wgpu::CommandEncoder {
@@ -232,14 +274,27 @@ impl Gpu {
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(label) })
     }
 
-    /// Submits without waiting.
-    pub fn submit(&self, encoder: wgpu::CommandEncoder) -> anyhow::Result<wgpu::SubmissionIndex> {
-        let index = self.queue.submit([encoder.finish()]);
+    /// Records `encoder`'s work after the work recorded so far; it reaches the queue with the
+    /// next read-back or wait.
+    pub fn submit(&self, encoder: wgpu::CommandEncoder) -> anyhow::Result<()> {
+        self.pending.lock().unwrap().commands.push(encoder.finish());
+        self.check()
+    }
+
+    /// Submits the recorded work in one submission.
+    fn flush(&self) -> anyhow::Result<wgpu::SubmissionIndex> {
+        let index = self.submit_pending(&mut self.pending.lock().unwrap());
         self.check()?;
         Ok(index)
     }
 
-    /// Runs one kernel over `threads` threads in a submission of its own.
+    fn submit_pending(&self, pending: &mut Pending) -> wgpu::SubmissionIndex {
+        let commands = std::mem::take(&mut pending.commands);
+        pending.ring_used = 0;
+        self.queue.submit(commands)
+    }
+
+    /// Records one kernel over `threads` threads, in a command buffer of its own.
     pub fn dispatch(&self, kernel: &Bound, threads: u32) -> anyhow::Result<()> {
         let mut enc = self.encoder(&kernel.name);
         kernel.threads(&mut enc.begin_compute_pass(&Default::default()), threads);
@@ -247,11 +302,16 @@ impl Gpu {
         Ok(())
     }
 
-    /// Waits for `index` (everything submitted when `None`), at most [`POLL_TIMEOUT`].
-    pub fn wait(&self, index: Option<wgpu::SubmissionIndex>) -> anyhow::Result<()> {
+    /// Submits the recorded work and waits for it, at most [`POLL_TIMEOUT`].
+    pub fn wait(&self) -> anyhow::Result<()> {
+        let index = self.flush()?;
+        self.wait_for(index)
+    }
+
+    fn wait_for(&self, index: wgpu::SubmissionIndex) -> anyhow::Result<()> {
         self.device
             .poll(wgpu::PollType::Wait {
-                submission_index: index,
+                submission_index: Some(index),
                 timeout: Some(POLL_TIMEOUT),
             })
             .map_err(|e| {
@@ -294,7 +354,8 @@ impl Gpu {
                 encoder.copy_buffer_to_buffer(src, 0, dst, 0, size);
             }
         }
-        let index = self.submit(encoder)?;
+        self.submit(encoder)?;
+        let index = self.flush()?;
         let mapped = Arc::new(Mutex::new(Vec::new()));
         for &(_, dst, _) in copies {
             let mapped = mapped.clone();
@@ -302,7 +363,7 @@ impl Gpu {
                 mapped.lock().unwrap().push(r)
             });
         }
-        self.wait(Some(index))?;
+        self.wait_for(index)?;
         let results = std::mem::take(&mut *mapped.lock().unwrap());
         if results.len() != copies.len() {
             bail!("wgpu: the readback was not mapped after its submission finished");
