@@ -492,3 +492,43 @@ impl Bound {
         pass.dispatch_workgroups(x, y, 1);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A write among recorded work lands between the work before it and the work after it,
+    /// and nothing reaches the queue until the read-back: a step's two half kicks write one
+    /// uniform with different steps and each must see its own.
+    #[test]
+    fn writes_among_deferred_work_keep_their_place_in_the_order() {
+        let gpu = match Gpu::new(None) {
+            Ok(g) => g,
+            Err(e) if e.downcast_ref::<NoAdapter>().is_some() => {
+                eprintln!("skipped: {e}");
+                return;
+            }
+            Err(e) => panic!("{e:#}"),
+        };
+        let bytes = |v: u32| [v; 4];
+        let source = gpu.storage("source", 16);
+        let (before, after) = (gpu.storage("before", 16), gpu.storage("after", 16));
+        let copy = |to: &wgpu::Buffer| {
+            let mut enc = gpu.encoder("copy");
+            enc.copy_buffer_to_buffer(&source, 0, to, 0, 16);
+            gpu.submit(enc).unwrap();
+        };
+        gpu.write(&source, 0, bytemuck::cast_slice(&bytes(1)));
+        copy(&before);
+        gpu.write(&source, 0, bytemuck::cast_slice(&bytes(2)));
+        copy(&after);
+        assert_eq!(gpu.pending.lock().unwrap().commands.len(), 3);
+        let read = gpu
+            .download("read", &[(&before, 16), (&after, 16)])
+            .unwrap();
+        let words = |b: &[u8]| bytemuck::pod_collect_to_vec::<u8, u32>(b);
+        assert_eq!(words(&read[0]), bytes(1));
+        assert_eq!(words(&read[1]), bytes(2));
+        assert!(gpu.pending.lock().unwrap().commands.is_empty());
+    }
+}
