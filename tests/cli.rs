@@ -6,31 +6,16 @@ mod common;
 
 use common::cli::{assert_ok, assert_refused, stderr, stdout, wavesph};
 use std::path::{Path, PathBuf};
+use std::sync::LazyLock;
 use wavesph::io::{checkpoint, ply};
 
-/// A dam break of 15 x 15 x 6 particles in a closed box.
-const DAM: &str = r#"
-name = "small dam break"
-
-[domain]
-min = [0.0, 0.0, 0.0]
-max = [0.4, 0.3, 0.06]
-
-[particles]
-spacing = 0.01
-
-[[fluid]]
-min = [0.0, 0.0, 0.0]
-max = [0.15, 0.15, 0.06]
-
-[[boundary]]
-type = "box"
-min = [0.0, 0.0, 0.0]
-max = [0.4, 0.3, 0.06]
-
-[output]
-every = 10
-"#;
+/// The shared small dam break ([`common::cli::DAM`]), named, with a frame every 10 steps.
+static DAM: LazyLock<String> = LazyLock::new(|| {
+    format!(
+        "name = \"small dam break\"\n{}\n[output]\nevery = 10\n",
+        common::cli::DAM
+    )
+});
 
 /// A temporary folder holding `scene.toml` with `text`.
 fn scene(text: &str) -> (tempfile::TempDir, PathBuf) {
@@ -59,7 +44,7 @@ fn frame_files(out: &Path) -> Vec<String> {
 
 #[test]
 fn run_writes_frame_zero_then_a_frame_every_k_steps_with_a_stats_line_each() {
-    let (dir, _) = scene(DAM);
+    let (dir, _) = scene(&DAM);
     let o = wavesph(
         &["run", "scene.toml", "--steps", "30", "--out", "o", "--vtk"],
         dir.path(),
@@ -128,7 +113,7 @@ fn run_writes_frame_zero_then_a_frame_every_k_steps_with_a_stats_line_each() {
 
 #[test]
 fn a_run_to_a_simulated_time_stops_at_it() {
-    let (dir, _) = scene(DAM);
+    let (dir, _) = scene(&DAM);
     let o = wavesph(
         &[
             "run",
@@ -158,7 +143,7 @@ fn a_run_to_a_simulated_time_stops_at_it() {
 
 #[test]
 fn resume_continues_the_numbering_and_ends_bit_for_bit_where_an_uninterrupted_run_ends() {
-    let (dir, _) = scene(DAM);
+    let (dir, _) = scene(&DAM);
     let args = |steps: &'static str, out: &'static str| {
         vec![
             "run",
@@ -214,7 +199,7 @@ fn resume_continues_the_numbering_and_ends_bit_for_bit_where_an_uninterrupted_ru
 
 #[test]
 fn resume_replaces_the_frames_an_interrupted_run_wrote_after_its_last_checkpoint() {
-    let (dir, _) = scene(DAM);
+    let (dir, _) = scene(&DAM);
     let run = |extra: &[&str]| {
         let mut args = vec![
             "run",
@@ -251,7 +236,7 @@ fn resume_replaces_the_frames_an_interrupted_run_wrote_after_its_last_checkpoint
 
 #[test]
 fn resume_refuses_a_folder_without_checkpoint_and_names_a_damaged_one() {
-    let (dir, _) = scene(DAM);
+    let (dir, _) = scene(&DAM);
     std::fs::create_dir(dir.path().join("empty")).unwrap();
     let o = wavesph(
         &["run", "scene.toml", "--steps", "10", "--resume", "empty"],
@@ -276,7 +261,7 @@ fn resume_refuses_a_folder_without_checkpoint_and_names_a_damaged_one() {
 
 #[test]
 fn a_new_run_does_not_overwrite_a_folder_that_holds_one() {
-    let (dir, _) = scene(DAM);
+    let (dir, _) = scene(&DAM);
     let args = ["run", "scene.toml", "--steps", "0", "--out", "o"];
     assert_ok(&wavesph(&args, dir.path()));
     assert_refused(
@@ -391,7 +376,7 @@ fn a_scene_beyond_memory_is_refused_before_it_allocates() {
 
 #[test]
 fn steps_and_time_are_exclusive_and_one_is_required() {
-    let (dir, _) = scene(DAM);
+    let (dir, _) = scene(&DAM);
     let both = wavesph(
         &["run", "scene.toml", "--steps", "1", "--time", "1"],
         dir.path(),
@@ -404,7 +389,7 @@ fn steps_and_time_are_exclusive_and_one_is_required() {
 
 #[test]
 fn a_backend_this_build_lacks_is_refused_with_the_reason() {
-    let (dir, _) = scene(DAM);
+    let (dir, _) = scene(&DAM);
     let lacking: &[&str] = if cfg!(feature = "wgpu") {
         &["cuda"]
     } else {
@@ -423,7 +408,7 @@ fn a_backend_this_build_lacks_is_refused_with_the_reason() {
 #[cfg(feature = "wgpu")]
 #[test]
 fn wgpu_runs_or_says_there_is_no_adapter() {
-    let (dir, _) = scene(DAM);
+    let (dir, _) = scene(&DAM);
     let o = wavesph(
         &["run", "scene.toml", "--steps", "2", "--backend", "wgpu"],
         dir.path(),
@@ -435,7 +420,7 @@ fn wgpu_runs_or_says_there_is_no_adapter() {
 
 #[test]
 fn check_prints_what_a_run_would_set_up() {
-    let (dir, _) = scene(DAM);
+    let (dir, _) = scene(&DAM);
     let o = wavesph(&["check", "scene.toml"], dir.path());
     assert_ok(&o);
     let text = stdout(&o);
@@ -464,7 +449,7 @@ fn info_lists_the_cpu_backend_and_the_version() {
 
 #[test]
 fn bench_resume_starts_from_the_newest_checkpoint_and_refuses_a_folder_without_one() {
-    let (dir, _) = scene(DAM);
+    let (dir, _) = scene(&DAM);
     assert_ok(&wavesph(
         &["run", "scene.toml", "--steps", "20", "--out", "o"],
         dir.path(),
@@ -494,7 +479,7 @@ fn bench_resume_starts_from_the_newest_checkpoint_and_refuses_a_folder_without_o
 
 #[test]
 fn bench_json_reports_median_step_and_stage_times() {
-    let (dir, _) = scene(DAM);
+    let (dir, _) = scene(&DAM);
     let o = wavesph(
         &[
             "bench",
@@ -529,7 +514,7 @@ fn bench_json_reports_median_step_and_stage_times() {
 #[cfg(feature = "wgpu")]
 #[test]
 fn wgpu_bench_times_the_stages_on_the_device_clock() {
-    let (dir, _) = scene(DAM);
+    let (dir, _) = scene(&DAM);
     let o = wavesph(
         &[
             "bench",
