@@ -2,9 +2,9 @@
 //! device's clock between the stages, CUDA events or wgpu timestamp queries, or on the host
 //! with a wait after every stage), reporting medians per step and per stage; then N more steps
 //! unprofiled: the speed a run gets, since GPU backends overlap stages when nobody waits
-//! between them. `--resume DIR` starts from the newest
-//! checkpoint of a run's folder, so that a scene is measured in the state it reaches later
-//! (the valley's emitter needs ~1500 steps to fill it to its 40,000 particles).
+//! between them. `--resume DIR` starts from the newest checkpoint of a run's folder, so that
+//! a scene is measured in the state it reaches later (the valley's emitter needs ~1500 steps
+//! to fill it to its 40,000 particles).
 
 use crate::backends::{with_backend, BackendChoice, OnBackend};
 use anyhow::Context;
