@@ -80,85 +80,66 @@ fn struct_layout(module: &naga::Module, name: &str) -> (Vec<(String, usize)>, us
         .unwrap_or_else(|| panic!("the shader declares no struct {name}"))
 }
 
-fn named(rust: &[(&str, usize)]) -> Vec<(String, usize)> {
-    rust.iter().map(|&(n, o)| (n.to_string(), o)).collect()
+/// (name, offset) of the listed members of Rust struct `$t`, in order.
+macro_rules! members {
+    ($t:ty: $($member:ident),* $(,)?) => {
+        vec![$((stringify!($member).to_string(), offset_of!($t, $member))),*]
+    };
+}
+
+/// `members` followed by Rust's `pad: [u32; 3]` at `pad` as the shader's three u32s
+/// `pad0..pad2` (arrays in a uniform need a 16-byte stride).
+fn with_pad3(mut members: Vec<(String, usize)>, pad: usize) -> Vec<(String, usize)> {
+    members.extend((0..3).map(|k| (format!("pad{k}"), pad + 4 * k)));
+    members
+}
+
+/// Struct `name` of `module` has Rust's members at Rust's offsets and the size both sides
+/// assert (`size`, the constant the kernels' static_asserts name, and `T`'s).
+fn assert_layout<T>(module: &naga::Module, name: &str, size: usize, rust: Vec<(String, usize)>) {
+    let (wgsl, span) = struct_layout(module, name);
+    assert_eq!(span, size, "{name}: size in WGSL vs the Rust constant");
+    assert_eq!(
+        span,
+        std::mem::size_of::<T>(),
+        "{name}: size in WGSL vs Rust"
+    );
+    assert_eq!(wgsl, rust, "{name} members (name, offset): WGSL vs Rust");
+}
+
+/// A stage family's file with `common.wgsl` in front, validated, as the wgpu backend loads it.
+fn family_module(file: &str) -> naga::Module {
+    let own = std::fs::read_to_string(shader_dir().join(file)).unwrap();
+    validate(file, &format!("{}\n{own}", common()))
 }
 
 #[test]
 fn sim_params_layout_matches_rust() {
+    let rust = members!(SimParams: grid_origin, grid_dims, gravity, domain_min, domain_max, h,
+        mass, rest_density, stiffness, gamma, sound_speed, viscosity, boundary_viscosity,
+        n_fluid, n_boundary, pad);
     let module = validate("common.wgsl", &common());
-    let (wgsl, size) = struct_layout(&module, "SimParams");
-    assert_eq!(size, SIM_PARAMS_SIZE);
-    assert_eq!(size, std::mem::size_of::<SimParams>());
-    let rust = [
-        ("grid_origin", offset_of!(SimParams, grid_origin)),
-        ("grid_dims", offset_of!(SimParams, grid_dims)),
-        ("gravity", offset_of!(SimParams, gravity)),
-        ("domain_min", offset_of!(SimParams, domain_min)),
-        ("domain_max", offset_of!(SimParams, domain_max)),
-        ("h", offset_of!(SimParams, h)),
-        ("mass", offset_of!(SimParams, mass)),
-        ("rest_density", offset_of!(SimParams, rest_density)),
-        ("stiffness", offset_of!(SimParams, stiffness)),
-        ("gamma", offset_of!(SimParams, gamma)),
-        ("sound_speed", offset_of!(SimParams, sound_speed)),
-        ("viscosity", offset_of!(SimParams, viscosity)),
-        (
-            "boundary_viscosity",
-            offset_of!(SimParams, boundary_viscosity),
-        ),
-        ("n_fluid", offset_of!(SimParams, n_fluid)),
-        ("n_boundary", offset_of!(SimParams, n_boundary)),
-        ("pad", offset_of!(SimParams, pad)),
-    ];
-    assert_eq!(
-        wgsl,
-        named(&rust),
-        "SimParams members (name, offset): WGSL vs Rust"
-    );
+    assert_layout::<SimParams>(&module, "SimParams", SIM_PARAMS_SIZE, rust);
 }
 
-fn mesh_module() -> naga::Module {
-    let source = format!(
-        "{}\n{}",
-        common(),
-        std::fs::read_to_string(shader_dir().join("mesh.wgsl")).unwrap()
-    );
-    validate("mesh.wgsl", &source)
-}
-
-/// mesh.wgsl's `SurfaceParams` is Rust's, its Rust `pad: [u32; 3]` as three u32s.
+/// mesh.wgsl's `SurfaceParams` is Rust's.
 #[test]
 fn surface_params_layout_matches_rust() {
-    let (wgsl, size) = struct_layout(&mesh_module(), "SurfaceParams");
-    assert_eq!(size, SURFACE_PARAMS_SIZE);
-    assert_eq!(size, std::mem::size_of::<SurfaceParams>());
-    let pad = offset_of!(SurfaceParams, pad);
-    let rust = [
-        ("origin", offset_of!(SurfaceParams, origin)),
-        ("dims", offset_of!(SurfaceParams, dims)),
-        ("wall_min", offset_of!(SurfaceParams, wall_min)),
-        ("wall_max", offset_of!(SurfaceParams, wall_max)),
-        ("cell", offset_of!(SurfaceParams, cell)),
-        ("support", offset_of!(SurfaceParams, support)),
-        ("weight", offset_of!(SurfaceParams, weight)),
-        ("iso", offset_of!(SurfaceParams, iso)),
-        ("walls", offset_of!(SurfaceParams, walls)),
-        ("pad0", pad),
-        ("pad1", pad + 4),
-        ("pad2", pad + 8),
-    ];
-    assert_eq!(
-        wgsl,
-        named(&rust),
-        "SurfaceParams members (name, offset): WGSL vs Rust"
+    let rust = members!(SurfaceParams: origin, dims, wall_min, wall_max, cell, support, weight,
+        iso, walls);
+    let rust = with_pad3(rust, offset_of!(SurfaceParams, pad));
+    assert_layout::<SurfaceParams>(
+        &family_module("mesh.wgsl"),
+        "SurfaceParams",
+        SURFACE_PARAMS_SIZE,
+        rust,
     );
 }
 
 /// mesh.wgsl reads `marching_tables()` at the offsets Rust writes them.
 #[test]
 fn mesh_table_offsets_match_rust() {
-    let module = mesh_module();
+    let module = family_module("mesh.wgsl");
     let constant = |name: &str| {
         module
             .constants
@@ -178,87 +159,34 @@ fn mesh_table_offsets_match_rust() {
     assert_eq!(constant("TABLE_TRIANGLES"), TABLE_TRIANGLES);
 }
 
-/// common.wgsl's `TurbulenceParams` is Rust's, its Rust `pad: [u32; 3]` as three u32s
-/// `pad0..pad2` (arrays in a uniform need a 16-byte stride).
+/// common.wgsl's `TurbulenceParams` is Rust's.
 #[test]
 fn turbulence_params_layout_matches_rust() {
+    let rust = members!(TurbulenceParams: amplitude, scale, norm, base_cell, i_min, i_max,
+        tile_size, seed, model);
+    let rust = with_pad3(rust, offset_of!(TurbulenceParams, pad));
     let module = validate("common.wgsl", &common());
-    let (wgsl, size) = struct_layout(&module, "TurbulenceParams");
-    assert_eq!(size, TURBULENCE_PARAMS_SIZE);
-    assert_eq!(size, std::mem::size_of::<TurbulenceParams>());
-    let pad = offset_of!(TurbulenceParams, pad);
-    let rust = [
-        ("amplitude", offset_of!(TurbulenceParams, amplitude)),
-        ("scale", offset_of!(TurbulenceParams, scale)),
-        ("norm", offset_of!(TurbulenceParams, norm)),
-        ("base_cell", offset_of!(TurbulenceParams, base_cell)),
-        ("i_min", offset_of!(TurbulenceParams, i_min)),
-        ("i_max", offset_of!(TurbulenceParams, i_max)),
-        ("tile_size", offset_of!(TurbulenceParams, tile_size)),
-        ("seed", offset_of!(TurbulenceParams, seed)),
-        ("model", offset_of!(TurbulenceParams, model)),
-        ("pad0", pad),
-        ("pad1", pad + 4),
-        ("pad2", pad + 8),
-    ];
-    assert_eq!(
-        wgsl,
-        named(&rust),
-        "TurbulenceParams members (name, offset): WGSL vs Rust"
-    );
+    assert_layout::<TurbulenceParams>(&module, "TurbulenceParams", TURBULENCE_PARAMS_SIZE, rust);
 }
 
 /// subparticles.wgsl's `SubParticleParams` is Rust's.
 #[test]
 fn sub_particle_params_layout_matches_rust() {
-    let source = format!(
-        "{}\n{}",
-        common(),
-        std::fs::read_to_string(shader_dir().join("subparticles.wgsl")).unwrap()
-    );
-    let module = validate("subparticles.wgsl", &source);
-    let (wgsl, size) = struct_layout(&module, "SubParticleParams");
-    assert_eq!(size, SUB_PARTICLE_PARAMS_SIZE);
-    assert_eq!(size, std::mem::size_of::<SubParticleParams>());
-    let rust = [
-        ("levels", offset_of!(SubParticleParams, levels)),
-        ("model", offset_of!(SubParticleParams, model)),
-        ("seed", offset_of!(SubParticleParams, seed)),
-        ("e_cri", offset_of!(SubParticleParams, e_cri)),
-        ("r0", offset_of!(SubParticleParams, r0)),
-        ("support", offset_of!(SubParticleParams, support)),
-        ("volume", offset_of!(SubParticleParams, volume)),
-        ("viscosity", offset_of!(SubParticleParams, viscosity)),
-    ];
-    assert_eq!(
-        wgsl,
-        named(&rust),
-        "SubParticleParams members (name, offset): WGSL vs Rust"
+    let rust = members!(SubParticleParams: levels, model, seed, e_cri, r0, support, volume,
+        viscosity);
+    assert_layout::<SubParticleParams>(
+        &family_module("subparticles.wgsl"),
+        "SubParticleParams",
+        SUB_PARTICLE_PARAMS_SIZE,
+        rust,
     );
 }
 
-/// common.wgsl's `SplatParams` is Rust's, its Rust `pad: [u32; 3]` as three u32s.
+/// common.wgsl's `SplatParams` is Rust's.
 #[test]
 fn splat_params_layout_matches_rust() {
+    let rust = members!(SplatParams: level, levels, e_cri, volume, reach, slots);
+    let rust = with_pad3(rust, offset_of!(SplatParams, pad));
     let module = validate("common.wgsl", &common());
-    let (wgsl, size) = struct_layout(&module, "SplatParams");
-    assert_eq!(size, SPLAT_PARAMS_SIZE);
-    assert_eq!(size, std::mem::size_of::<SplatParams>());
-    let pad = offset_of!(SplatParams, pad);
-    let rust = [
-        ("level", offset_of!(SplatParams, level)),
-        ("levels", offset_of!(SplatParams, levels)),
-        ("e_cri", offset_of!(SplatParams, e_cri)),
-        ("volume", offset_of!(SplatParams, volume)),
-        ("reach", offset_of!(SplatParams, reach)),
-        ("slots", offset_of!(SplatParams, slots)),
-        ("pad0", pad),
-        ("pad1", pad + 4),
-        ("pad2", pad + 8),
-    ];
-    assert_eq!(
-        wgsl,
-        named(&rust),
-        "SplatParams members (name, offset): WGSL vs Rust"
-    );
+    assert_layout::<SplatParams>(&module, "SplatParams", SPLAT_PARAMS_SIZE, rust);
 }
