@@ -9,24 +9,9 @@ use wavesph::backend::cpu::CpuBackend;
 use wavesph::scene::Scene;
 use wavesph::sim::Simulation;
 
-/// A water column of 15 x 15 x 6 particles collapsing in a closed box.
-const SMALL_DAM_BREAK: &str = r#"
-[domain]
-min = [0.0, 0.0, 0.0]
-max = [0.4, 0.3, 0.06]
-
-[particles]
-spacing = 0.01
-
-[[fluid]]
-min = [0.0, 0.0, 0.0]
-max = [0.15, 0.15, 0.06]
-
-[[boundary]]
-type = "box"
-min = [0.0, 0.0, 0.0]
-max = [0.4, 0.3, 0.06]
-"#;
+/// A water column of 15 x 15 x 6 particles collapsing in a closed box, the command-line
+/// tests' scene.
+const SMALL_DAM_BREAK: &str = include_str!("../tests/scenes/small-dam-break.toml");
 
 fn bench_scene(c: &mut Criterion, name: &str, scene: Scene) {
     let mut sim = Simulation::new(CpuBackend, scene).expect("the scene sets up");

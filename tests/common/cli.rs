@@ -3,24 +3,8 @@
 use std::path::Path;
 use std::process::{Command, Output};
 
-/// A dam break of 15 x 15 x 6 particles in a closed box.
-pub const DAM: &str = r#"
-[domain]
-min = [0.0, 0.0, 0.0]
-max = [0.4, 0.3, 0.06]
-
-[particles]
-spacing = 0.01
-
-[[fluid]]
-min = [0.0, 0.0, 0.0]
-max = [0.15, 0.15, 0.06]
-
-[[boundary]]
-type = "box"
-min = [0.0, 0.0, 0.0]
-max = [0.4, 0.3, 0.06]
-"#;
+/// A dam break of 15 x 15 x 6 particles in a closed box (tests/scenes/small-dam-break.toml).
+pub const DAM: &str = include_str!("../scenes/small-dam-break.toml");
 
 /// Runs `wavesph args` in `cwd`.
 pub fn wavesph(args: &[&str], cwd: &Path) -> Output {
