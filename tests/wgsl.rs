@@ -40,8 +40,7 @@ fn validate(name: &str, source: &str) -> naga::Module {
 
 #[test]
 fn every_shader_validates() {
-    let common = common();
-    validate("common.wgsl", &common);
+    common_module();
     let mut families: Vec<PathBuf> = std::fs::read_dir(shader_dir())
         .unwrap()
         .map(|e| e.unwrap().path())
@@ -51,13 +50,11 @@ fn every_shader_validates() {
     assert!(families.len() >= 3, "stage families found: {families:?}");
     for path in families {
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
-        let own = std::fs::read_to_string(&path).unwrap();
-        let source = if STANDALONE.contains(&name.as_str()) {
-            own
+        let module = if STANDALONE.contains(&name.as_str()) {
+            validate(&name, &std::fs::read_to_string(&path).unwrap())
         } else {
-            format!("{common}\n{own}")
+            family_module(&name)
         };
-        let module = validate(&name, &source);
         assert!(!module.entry_points.is_empty(), "{name} has no entry point");
     }
 }
@@ -107,6 +104,11 @@ fn assert_layout<T>(module: &naga::Module, name: &str, size: usize, rust: Vec<(S
     assert_eq!(wgsl, rust, "{name} members (name, offset): WGSL vs Rust");
 }
 
+/// `common.wgsl` alone, validated.
+fn common_module() -> naga::Module {
+    validate("common.wgsl", &common())
+}
+
 /// A stage family's file with `common.wgsl` in front, validated, as the wgpu backend loads it.
 fn family_module(file: &str) -> naga::Module {
     let own = std::fs::read_to_string(shader_dir().join(file)).unwrap();
@@ -118,7 +120,7 @@ fn sim_params_layout_matches_rust() {
     let rust = members!(SimParams: grid_origin, grid_dims, gravity, domain_min, domain_max, h,
         mass, rest_density, stiffness, gamma, sound_speed, viscosity, boundary_viscosity,
         n_fluid, n_boundary, pad);
-    let module = validate("common.wgsl", &common());
+    let module = common_module();
     assert_layout::<SimParams>(&module, "SimParams", SIM_PARAMS_SIZE, rust);
 }
 
@@ -165,7 +167,7 @@ fn turbulence_params_layout_matches_rust() {
     let rust = members!(TurbulenceParams: amplitude, scale, norm, base_cell, i_min, i_max,
         tile_size, seed, model);
     let rust = with_pad3(rust, offset_of!(TurbulenceParams, pad));
-    let module = validate("common.wgsl", &common());
+    let module = common_module();
     assert_layout::<TurbulenceParams>(&module, "TurbulenceParams", TURBULENCE_PARAMS_SIZE, rust);
 }
 
@@ -187,6 +189,6 @@ fn sub_particle_params_layout_matches_rust() {
 fn splat_params_layout_matches_rust() {
     let rust = members!(SplatParams: level, levels, e_cri, volume, reach, slots);
     let rust = with_pad3(rust, offset_of!(SplatParams, pad));
-    let module = validate("common.wgsl", &common());
+    let module = common_module();
     assert_layout::<SplatParams>(&module, "SplatParams", SPLAT_PARAMS_SIZE, rust);
 }
