@@ -178,6 +178,21 @@ fn neighbour_block(x: vec3<f32>) -> CellBlock {
     return CellBlock(max(c - vec3<i32>(1), vec3<i32>(0)), min(c + vec3<i32>(1), top));
 }
 
+// The rows along x of a block of cells.
+fn cell_rows(cells: CellBlock) -> u32 {
+    let n = cells.hi - cells.lo + vec3<i32>(1);
+    return u32(n.y * n.z);
+}
+
+// Row r of a block (y fastest, then z) as the keys (first, last + 1) of its cells, which index
+// a `start` array of cell ranges: the row's particles are start[first] .. start[last + 1].
+fn row_keys(cells: CellBlock, r: u32) -> vec2<u32> {
+    let ny = u32(cells.hi.y - cells.lo.y + 1);
+    let y = cells.lo.y + i32(r % ny);
+    let z = cells.lo.z + i32(r / ny);
+    return vec2<u32>(cell_key(vec3<i32>(cells.lo.x, y, z)), cell_key(vec3<i32>(cells.hi.x, y, z)) + 1u);
+}
+
 // The block of cells that hold the particles within `reach` of a position along each axis,
 // clipped to the grid.
 fn reach_block(x: vec3<f32>, reach: f32) -> CellBlock {

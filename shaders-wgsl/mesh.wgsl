@@ -190,24 +190,21 @@ fn surface_field(
                     mirrored(cz, x.z, lo.z, hi.z),
                 );
                 let cells = neighbour_block(around);
-                for (var z = cells.lo.z; z <= cells.hi.z; z++) {
-                    for (var y = cells.lo.y; y <= cells.hi.y; y++) {
-                        let first = cell_key(vec3<i32>(cells.lo.x, y, z));
-                        let last = cell_key(vec3<i32>(cells.hi.x, y, z)) + 1u;
-                        for (var j = fluid_start[first]; j < fluid_start[last]; j++) {
-                            let p = pos[j].xyz;
-                            if has_image(cx, p.x, lo.x, hi.x, h) && has_image(cy, p.y, lo.y, hi.y, h)
-                                && has_image(cz, p.z, lo.z, hi.z, h) {
-                                let image = vec3<f32>(
-                                    mirrored(cx, p.x, lo.x, hi.x),
-                                    mirrored(cy, p.y, lo.y, hi.y),
-                                    mirrored(cz, p.z, lo.z, hi.z),
-                                );
-                                let d = x - image;
-                                let r2 = dot(d, d);
-                                if r2 < s2 {
-                                    sum += splat_kernel(r2, h, surface.weight);
-                                }
+                for (var r = 0u; r < cell_rows(cells); r++) {
+                    let row = row_keys(cells, r);
+                    for (var j = fluid_start[row.x]; j < fluid_start[row.y]; j++) {
+                        let p = pos[j].xyz;
+                        if has_image(cx, p.x, lo.x, hi.x, h) && has_image(cy, p.y, lo.y, hi.y, h)
+                            && has_image(cz, p.z, lo.z, hi.z, h) {
+                            let image = vec3<f32>(
+                                mirrored(cx, p.x, lo.x, hi.x),
+                                mirrored(cy, p.y, lo.y, hi.y),
+                                mirrored(cz, p.z, lo.z, hi.z),
+                            );
+                            let d = x - image;
+                            let r2 = dot(d, d);
+                            if r2 < s2 {
+                                sum += splat_kernel(r2, h, surface.weight);
                             }
                         }
                     }
@@ -284,15 +281,12 @@ fn splat_field(
                     mirrored(cz, x.z, lo.z, hi.z),
                 );
                 let cells = reach_block(around, splat_params.reach);
-                for (var z = cells.lo.z; z <= cells.hi.z; z++) {
-                    for (var y = cells.lo.y; y <= cells.hi.y; y++) {
-                        let first = cell_key(vec3<i32>(cells.lo.x, y, z));
-                        let last = cell_key(vec3<i32>(cells.hi.x, y, z)) + 1u;
-                        for (var j = fluid_start[first]; j < fluid_start[last]; j++) {
-                            let d = around - pos[j].xyz;
-                            if dot(d, d) < reach2 {
-                                sum += particle_splats_at(x, lo, hi, vec3<u32>(cx, cy, cz), j);
-                            }
+                for (var r = 0u; r < cell_rows(cells); r++) {
+                    let row = row_keys(cells, r);
+                    for (var j = fluid_start[row.x]; j < fluid_start[row.y]; j++) {
+                        let d = around - pos[j].xyz;
+                        if dot(d, d) < reach2 {
+                            sum += particle_splats_at(x, lo, hi, vec3<u32>(cx, cy, cz), j);
                         }
                     }
                 }

@@ -39,23 +39,20 @@ fn density_pressure(
     let cells = neighbour_block(x_i);
     var fluid = 0.0;
     var wall = 0.0;
-    for (var z = cells.lo.z; z <= cells.hi.z; z++) {
-        for (var y = cells.lo.y; y <= cells.hi.y; y++) {
-            let first = cell_key(vec3<i32>(cells.lo.x, y, z));
-            let last = cell_key(vec3<i32>(cells.hi.x, y, z)) + 1u;
-            for (var j = fluid_start[first]; j < fluid_start[last]; j++) {
-                let d = x_i - pos[j].xyz;
-                let r2 = dot(d, d);
-                if r2 < h2 {
-                    fluid += kernel_w(sqrt(r2), h);
-                }
+    for (var r = 0u; r < cell_rows(cells); r++) {
+        let row = row_keys(cells, r);
+        for (var j = fluid_start[row.x]; j < fluid_start[row.y]; j++) {
+            let d = x_i - pos[j].xyz;
+            let r2 = dot(d, d);
+            if r2 < h2 {
+                fluid += kernel_w(sqrt(r2), h);
             }
-            for (var b = boundary_start[first]; b < boundary_start[last]; b++) {
-                let d = x_i - b_pos[b].xyz;
-                let r2 = dot(d, d);
-                if r2 < h2 {
-                    wall += b_psi[b] * kernel_w(sqrt(r2), h);
-                }
+        }
+        for (var b = boundary_start[row.x]; b < boundary_start[row.y]; b++) {
+            let d = x_i - b_pos[b].xyz;
+            let r2 = dot(d, d);
+            if r2 < h2 {
+                wall += b_psi[b] * kernel_w(sqrt(r2), h);
             }
         }
     }
@@ -82,19 +79,16 @@ fn boundary_pressure(
     var sum_pw = 0.0;
     var sum_rho_rw = vec3<f32>(0.0);
     var sum_w = 0.0;
-    for (var z = cells.lo.z; z <= cells.hi.z; z++) {
-        for (var y = cells.lo.y; y <= cells.hi.y; y++) {
-            let first = cell_key(vec3<i32>(cells.lo.x, y, z));
-            let last = cell_key(vec3<i32>(cells.hi.x, y, z)) + 1u;
-            for (var f = fluid_start[first]; f < fluid_start[last]; f++) {
-                let d = x_b - pos[f].xyz;
-                let r2 = dot(d, d);
-                if r2 < h2 {
-                    let w = kernel_w(sqrt(r2), h);
-                    sum_pw += pressure[f] * w;
-                    sum_rho_rw += d * (density[f] * w);
-                    sum_w += w;
-                }
+    for (var r = 0u; r < cell_rows(cells); r++) {
+        let row = row_keys(cells, r);
+        for (var f = fluid_start[row.x]; f < fluid_start[row.y]; f++) {
+            let d = x_b - pos[f].xyz;
+            let r2 = dot(d, d);
+            if r2 < h2 {
+                let w = kernel_w(sqrt(r2), h);
+                sum_pw += pressure[f] * w;
+                sum_rho_rw += d * (density[f] * w);
+                sum_w += w;
             }
         }
     }
@@ -122,37 +116,31 @@ fn forces(
     let cells = neighbour_block(x_i);
     var a = params.gravity.xyz;
     // Fluid rows first, then boundary rows, as the CPU reference adds them.
-    for (var z = cells.lo.z; z <= cells.hi.z; z++) {
-        for (var y = cells.lo.y; y <= cells.hi.y; y++) {
-            let first = cell_key(vec3<i32>(cells.lo.x, y, z));
-            let last = cell_key(vec3<i32>(cells.hi.x, y, z)) + 1u;
-            for (var j = fluid_start[first]; j < fluid_start[last]; j++) {
-                let d = x_i - pos[j].xyz;
-                if j != i && dot(d, d) < h2 {
-                    let rho_j = density[j];
-                    let pj_rho2 = pressure[j] / (rho_j * rho_j);
-                    let visc = artificial_viscosity(
-                        v_i - vel[j].xyz, d, rho_i, rho_j, h, params.viscosity, params.sound_speed,
-                    );
-                    a += fluid_pair(params.mass, pi_rho2, pj_rho2, visc, d, h);
-                }
+    for (var r = 0u; r < cell_rows(cells); r++) {
+        let row = row_keys(cells, r);
+        for (var j = fluid_start[row.x]; j < fluid_start[row.y]; j++) {
+            let d = x_i - pos[j].xyz;
+            if j != i && dot(d, d) < h2 {
+                let rho_j = density[j];
+                let pj_rho2 = pressure[j] / (rho_j * rho_j);
+                let visc = artificial_viscosity(
+                    v_i - vel[j].xyz, d, rho_i, rho_j, h, params.viscosity, params.sound_speed,
+                );
+                a += fluid_pair(params.mass, pi_rho2, pj_rho2, visc, d, h);
             }
         }
     }
-    for (var z = cells.lo.z; z <= cells.hi.z; z++) {
-        for (var y = cells.lo.y; y <= cells.hi.y; y++) {
-            let first = cell_key(vec3<i32>(cells.lo.x, y, z));
-            let last = cell_key(vec3<i32>(cells.hi.x, y, z)) + 1u;
-            for (var b = boundary_start[first]; b < boundary_start[last]; b++) {
-                let d = x_i - b_pos[b].xyz;
-                if dot(d, d) < h2 {
-                    let visc = artificial_viscosity(
-                        v_i - b_vel[b].xyz, d, rho_i, rho_0, h, params.boundary_viscosity,
-                        params.sound_speed,
-                    );
-                    let pb_rho2 = b_pressure[b] / (rho_0 * rho_0);
-                    a += boundary_pair(b_psi[b], pi_rho2, pb_rho2, visc, d, h);
-                }
+    for (var r = 0u; r < cell_rows(cells); r++) {
+        let row = row_keys(cells, r);
+        for (var b = boundary_start[row.x]; b < boundary_start[row.y]; b++) {
+            let d = x_i - b_pos[b].xyz;
+            if dot(d, d) < h2 {
+                let visc = artificial_viscosity(
+                    v_i - b_vel[b].xyz, d, rho_i, rho_0, h, params.boundary_viscosity,
+                    params.sound_speed,
+                );
+                let pb_rho2 = b_pressure[b] / (rho_0 * rho_0);
+                a += boundary_pair(b_psi[b], pi_rho2, pb_rho2, visc, d, h);
             }
         }
     }

@@ -154,14 +154,11 @@ fn nearest_wall(x: vec3<f32>) -> f32 {
     let h2 = params.h * params.h;
     var nearest = h2;
     let cells = neighbour_block(x);
-    for (var z = cells.lo.z; z <= cells.hi.z; z++) {
-        for (var y = cells.lo.y; y <= cells.hi.y; y++) {
-            let first = cell_key(vec3<i32>(cells.lo.x, y, z));
-            let last = cell_key(vec3<i32>(cells.hi.x, y, z)) + 1u;
-            for (var b = boundary_start[first]; b < boundary_start[last]; b++) {
-                let d = x - b_pos[b].xyz;
-                nearest = min(nearest, dot(d, d));
-            }
+    for (var r = 0u; r < cell_rows(cells); r++) {
+        let row = row_keys(cells, r);
+        for (var b = boundary_start[row.x]; b < boundary_start[row.y]; b++) {
+            let d = x - b_pos[b].xyz;
+            nearest = min(nearest, dot(d, d));
         }
     }
     return sqrt(nearest);
@@ -192,16 +189,13 @@ fn wavelet_energy(
     let u_i = vel[i].xyz;
     let cells = neighbour_block(x_i);
     var sum = WaveletSum(vec3<f32>(0.0), 0.0);
-    for (var z = cells.lo.z; z <= cells.hi.z; z++) {
-        for (var y = cells.lo.y; y <= cells.hi.y; y++) {
-            let first = cell_key(vec3<i32>(cells.lo.x, y, z));
-            let last = cell_key(vec3<i32>(cells.hi.x, y, z)) + 1u;
-            for (var j = fluid_start[first]; j < fluid_start[last]; j++) {
-                let d = x_i - pos[j].xyz;
-                let r2 = dot(d, d);
-                if r2 < h2 {
-                    wavelet_add(&sum, vel[j].xyz - u_i, sqrt(r2), inv_scale);
-                }
+    for (var r = 0u; r < cell_rows(cells); r++) {
+        let row = row_keys(cells, r);
+        for (var j = fluid_start[row.x]; j < fluid_start[row.y]; j++) {
+            let d = x_i - pos[j].xyz;
+            let r2 = dot(d, d);
+            if r2 < h2 {
+                wavelet_add(&sum, vel[j].xyz - u_i, sqrt(r2), inv_scale);
             }
         }
     }
