@@ -1,5 +1,6 @@
 //! One CPU time step (`Simulation::step`: sort, density, forces, integration) on a small dam
-//! break built here, and on `paper-scenes/dam-break.toml`. Short by default (10 samples, 3 s):
+//! break built here, and on the CI-size Martin & Moyce dam break `tests/scenes/dam-break.toml`
+//! (paper-scenes/dam-break.toml at twice the spacing). Short by default (10 samples, 3 s):
 //! `cargo bench --bench step`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -29,11 +30,9 @@ fn step(c: &mut Criterion) {
         .validate("small dam break")
         .expect("the scene is valid");
     bench_scene(c, "small dam break", small);
-    let paper = Path::new(env!("CARGO_MANIFEST_DIR")).join("paper-scenes/dam-break.toml");
-    if paper.exists() {
-        let scene = Scene::load(&paper).expect("paper-scenes/dam-break.toml loads");
-        bench_scene(c, "paper dam break", scene);
-    }
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/dam-break.toml");
+    let scene = Scene::load(&path).expect("tests/scenes/dam-break.toml loads");
+    bench_scene(c, "Martin & Moyce dam break", scene);
 }
 
 criterion_group! {

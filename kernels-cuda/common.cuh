@@ -23,10 +23,15 @@ struct SimParams {
     unsigned n_fluid;
     unsigned n_boundary;
     unsigned pad[2];
+    float kinematic_viscosity;
+    float density_diffusion;
+    unsigned continuity;
+    unsigned pad2;
 };
-static_assert(sizeof(SimParams) == 128, "SimParams must match SIM_PARAMS_SIZE in src/params.rs");
+static_assert(sizeof(SimParams) == 144, "SimParams must match SIM_PARAMS_SIZE in src/params.rs");
 static_assert(offsetof(SimParams, h) == 80, "SimParams layout differs from src/params.rs");
 static_assert(offsetof(SimParams, n_fluid) == 112, "SimParams layout differs from src/params.rs");
+static_assert(offsetof(SimParams, kinematic_viscosity) == 128, "SimParams layout differs from src/params.rs");
 
 // `TurbulenceParams` of src/params.rs (#[repr(C)]).
 struct TurbulenceParams {
@@ -147,6 +152,39 @@ __device__ inline float3 fluid_pair(float m, float pi_rho2, float pj_rho2, float
 __device__ inline float3 boundary_pair(float psi_b, float pi_rho2, float pb_rho2, float visc,
                                        float3 x_ib, float r, float h) {
     return kernel_grad_w(x_ib, r, h) * (-psi_b * (pi_rho2 + pb_rho2 + visc));
+}
+
+// The laminar viscous acceleration of i from neighbour j (Morris et al. 1997, Eq. 10, with
+// mu = rho nu): scale_j nu (rho_i + rho_j) / (rho_i rho_j) (x_ij . grad W) / (x^2 + 0.01 h^2) v_ij.
+__device__ inline float3 laminar_viscosity(float scale, float nu, float rho_i, float rho_j, float3 v_ij,
+                                           float3 x_ij, float r, float h) {
+    float xg = dot(x_ij, kernel_grad_w(x_ij, r, h));
+    return v_ij * (scale * nu * (rho_i + rho_j) / (rho_i * rho_j) * xg / (dot(x_ij, x_ij) + 0.01f * h * h));
+}
+
+// The velocity of a no-slip wall particle in the viscous term (Adami, Hu & Adams 2012, Eq.
+// 22-23), 2 v_b - v_tilde, from the sums of v_f W and W over its fluid neighbours.
+__device__ inline float3 wall_velocity(float3 v_b, float3 sum_vw, float sum_w) {
+    if (sum_w > 0.0f) {
+        return v_b * 2.0f - sum_vw / sum_w;
+    }
+    return v_b;
+}
+
+// ------------------------------------------------------------- src/sph/continuity.rs
+// d rho_i / dt from fluid neighbour j: m v_ij . grad W plus the density diffusion of Molteni &
+// Colagrossi (2009) less its hydrostatic part (Fourtakas et al. 2019); hydrostatic = rho_0 g / c_0^2.
+__device__ inline float continuity_fluid_rate(float m, float rho_i, float rho_j, float3 v_ij, float3 x_ij,
+                                              float r, float h, float coefficient, float3 hydrostatic) {
+    float3 g = kernel_grad_w(x_ij, r, h);
+    float dynamic = rho_j - rho_i + dot(hydrostatic, x_ij);
+    float psi = 2.0f * dynamic * -dot(x_ij, g) / (dot(x_ij, x_ij) + 0.01f * h * h);
+    return m * dot(v_ij, g) + coefficient * psi * m / rho_j;
+}
+
+// d rho_i / dt from boundary particle b: Psi_b (v_i - v_b) . grad W.
+__device__ inline float continuity_wall_rate(float psi_b, float3 v_ib, float3 x_ib, float r, float h) {
+    return psi_b * dot(v_ib, kernel_grad_w(x_ib, r, h));
 }
 
 // Wall pressure extrapolated from the fluid (Adami, Hu & Adams 2012, Eq. 27) from the sums

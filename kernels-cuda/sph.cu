@@ -1,6 +1,7 @@
 // Weakly compressible SPH (Becker & Teschner 2007) with Akinci et al. (2012) boundary
-// particles and Adami et al. (2012) wall pressures: the per-particle loops of
-// src/backend/cpu.rs, one thread per particle, neighbours visited in grid order.
+// particles and Adami et al. (2012) wall pressures and no-slip wall velocities: the
+// per-particle loops of src/backend/cpu.rs, one thread per particle, neighbours visited in
+// grid order.
 #include "common.cuh"
 
 // Density (paper Eq. 3 with phi = rho) from fluid and boundary neighbours, then the Tait
@@ -30,14 +31,54 @@ extern "C" __global__ void density_pressure(SimParams p, unsigned n, const float
     pressure[i] = tait_pressure(rho, p.rest_density, p.stiffness, p.gamma);
 }
 
-// Pressure of each wall particle extrapolated from its fluid neighbours (Adami et al. 2012).
+// The density advanced over dt by the continuity equation with density diffusion
+// (src/sph/continuity.rs) into density_next, and its Tait pressure.
+extern "C" __global__ void continuity_density(SimParams p, unsigned n, float dt,
+                                              const float4* __restrict__ pos,
+                                              const float4* __restrict__ vel,
+                                              const unsigned* __restrict__ fluid_start,
+                                              const float4* __restrict__ b_pos,
+                                              const float4* __restrict__ b_vel,
+                                              const unsigned* __restrict__ boundary_start,
+                                              const float* __restrict__ b_psi,
+                                              const float* __restrict__ density,
+                                              float* __restrict__ density_next,
+                                              float* __restrict__ pressure) {
+    unsigned i = thread_index();
+    if (i >= n) {
+        return;
+    }
+    float h = p.h;
+    float3 x_i = xyz(pos[i]);
+    float3 v_i = xyz(vel[i]);
+    float rho_i = density[i];
+    float3 hydrostatic = xyz(p.gravity) * (p.rest_density / (p.sound_speed * p.sound_speed));
+    float rate = 0.0f;
+    for_each_neighbour(p, fluid_start, pos, x_i, [&](unsigned j, float3 d, float r) {
+        rate += continuity_fluid_rate(p.mass, rho_i, density[j], v_i - xyz(vel[j]), d, r, h,
+                                      p.density_diffusion, hydrostatic);
+    });
+    for_each_neighbour(p, boundary_start, b_pos, x_i, [&](unsigned b, float3 d, float r) {
+        rate += continuity_wall_rate(b_psi[b], v_i - xyz(b_vel[b]), d, r, h);
+    });
+    float rho = rho_i + dt * rate;
+    density_next[i] = rho;
+    pressure[i] = tait_pressure(rho, p.rest_density, p.stiffness, p.gamma);
+}
+
+// Pressure of each wall particle extrapolated from its fluid neighbours, and its velocity in
+// the laminar term with its wall condition in w (Adami et al. 2012).
 extern "C" __global__ void boundary_pressure(SimParams p, unsigned n_boundary,
                                              const float4* __restrict__ b_pos,
+                                             const float4* __restrict__ b_vel,
+                                             const float4* __restrict__ b_local,
                                              const float4* __restrict__ pos,
+                                             const float4* __restrict__ vel,
                                              const unsigned* __restrict__ fluid_start,
                                              const float* __restrict__ density,
                                              const float* __restrict__ pressure,
-                                             float* __restrict__ b_pressure) {
+                                             float* __restrict__ b_pressure,
+                                             float4* __restrict__ b_wall_velocity) {
     unsigned b = thread_index();
     if (b >= n_boundary) {
         return;
@@ -45,18 +86,23 @@ extern "C" __global__ void boundary_pressure(SimParams p, unsigned n_boundary,
     float h = p.h;
     float sum_pw = 0.0f;
     float3 sum_rho_rw = make_float3(0.0f, 0.0f, 0.0f);
+    float3 sum_vw = make_float3(0.0f, 0.0f, 0.0f);
     float sum_w = 0.0f;
     for_each_neighbour(p, fluid_start, pos, xyz(b_pos[b]), [&](unsigned f, float3 d, float r) {
         float w = kernel_w(r, h);
         sum_pw += pressure[f] * w;
         sum_rho_rw += d * (density[f] * w);
+        sum_vw += xyz(vel[f]) * w;
         sum_w += w;
     });
     b_pressure[b] = wall_pressure(sum_pw, sum_rho_rw, sum_w, xyz(p.gravity));
+    float3 v_w = wall_velocity(xyz(b_vel[b]), sum_vw, sum_w);
+    b_wall_velocity[b] = make_float4(v_w.x, v_w.y, v_w.z, b_local[b].w);
 }
 
-// Acceleration (paper Eq. 2): gravity, symmetric pressure gradient and artificial viscosity
-// from fluid neighbours, pressure and friction from boundary particles.
+// Acceleration (paper Eq. 2): gravity, symmetric pressure gradient, artificial and laminar
+// viscosity from fluid neighbours, pressure, friction and the no-slip laminar term from
+// boundary particles.
 extern "C" __global__ void forces(SimParams p, unsigned n, const float4* __restrict__ pos,
                                   const float4* __restrict__ vel, const float* __restrict__ density,
                                   const float* __restrict__ pressure,
@@ -64,6 +110,7 @@ extern "C" __global__ void forces(SimParams p, unsigned n, const float4* __restr
                                   const float4* __restrict__ b_pos, const float4* __restrict__ b_vel,
                                   const float* __restrict__ b_psi,
                                   const float* __restrict__ b_pressure,
+                                  const float4* __restrict__ b_wall_velocity,
                                   const unsigned* __restrict__ boundary_start,
                                   float4* __restrict__ acc) {
     unsigned i = thread_index();
@@ -75,21 +122,26 @@ extern "C" __global__ void forces(SimParams p, unsigned n, const float4* __restr
     float3 v_i = xyz(vel[i]);
     float rho_i = density[i];
     float pi_rho2 = pressure[i] / (rho_i * rho_i);
+    float nu = p.kinematic_viscosity;
     float3 a = xyz(p.gravity);
     for_each_neighbour(p, fluid_start, pos, x_i, [&](unsigned j, float3 d, float r) {
         if (j != i) {
             float rho_j = density[j];
             float pj_rho2 = pressure[j] / (rho_j * rho_j);
-            float visc = artificial_viscosity(v_i - xyz(vel[j]), d, rho_i, rho_j, h, p.viscosity,
-                                              p.sound_speed);
-            a += fluid_pair(p.mass, pi_rho2, pj_rho2, visc, d, r, h);
+            float3 v_ij = v_i - xyz(vel[j]);
+            float visc = artificial_viscosity(v_ij, d, rho_i, rho_j, h, p.viscosity, p.sound_speed);
+            a += fluid_pair(p.mass, pi_rho2, pj_rho2, visc, d, r, h) +
+                 laminar_viscosity(p.mass, nu, rho_i, rho_j, v_ij, d, r, h);
         }
     });
     for_each_neighbour(p, boundary_start, b_pos, x_i, [&](unsigned b, float3 d, float r) {
         float visc = artificial_viscosity(v_i - xyz(b_vel[b]), d, rho_i, p.rest_density, h,
                                           p.boundary_viscosity, p.sound_speed);
         float pb_rho2 = b_pressure[b] / (p.rest_density * p.rest_density);
-        a += boundary_pair(b_psi[b], pi_rho2, pb_rho2, visc, d, r, h);
+        float4 wall = b_wall_velocity[b];
+        float3 v_laminar = (v_i - xyz(wall)) * wall.w;
+        a += boundary_pair(b_psi[b], pi_rho2, pb_rho2, visc, d, r, h) +
+             laminar_viscosity(b_psi[b], nu, rho_i, p.rest_density, v_laminar, d, r, h);
     });
     acc[i] = with_w0(a);
 }

@@ -2,7 +2,7 @@
 // (src/backend/wgpu/device.rs). Line by line the formulas of src/sph/{kernel,eos,forces,grid}.rs;
 // the CPU backend is the reference they are tested against (tests/parity_wgpu.rs).
 
-// The fields of src/params.rs in the same order; both sides are 128 bytes, and tests/wgsl.rs
+// The fields of src/params.rs in the same order; both sides are 144 bytes, and tests/wgsl.rs
 // checks naga's layout of this struct (and of TurbulenceParams) against Rust's, member by
 // member.
 struct SimParams {
@@ -22,6 +22,10 @@ struct SimParams {
     n_fluid: u32,
     n_boundary: u32,
     pad: vec2<u32>,
+    kinematic_viscosity: f32,
+    density_diffusion: f32,
+    continuity: u32,
+    pad2: u32,
 }
 
 // `TurbulenceParams` of src/params.rs, 48 bytes on both sides (checked by tests/wgsl.rs too);
@@ -141,6 +145,55 @@ fn fluid_pair(m: f32, pi_rho2: f32, pj_rho2: f32, visc: f32, x_ij: vec3<f32>, h:
 // (src/sph/forces.rs `boundary_pair`).
 fn boundary_pair(psi_b: f32, pi_rho2: f32, pb_rho2: f32, visc: f32, x_ib: vec3<f32>, h: f32) -> vec3<f32> {
     return grad_w(x_ib, h) * (-psi_b * (pi_rho2 + pb_rho2 + visc));
+}
+
+// The laminar viscous acceleration of i from neighbour j, Morris et al. (1997, Eq. 10) with
+// mu = rho nu (src/sph/forces.rs `laminar_viscosity`).
+fn laminar_viscosity(
+    scale: f32,
+    nu: f32,
+    rho_i: f32,
+    rho_j: f32,
+    v_ij: vec3<f32>,
+    x_ij: vec3<f32>,
+    h: f32,
+) -> vec3<f32> {
+    let xg = dot(x_ij, grad_w(x_ij, h));
+    return v_ij * (scale * nu * (rho_i + rho_j) / (rho_i * rho_j) * xg / (dot(x_ij, x_ij) + 0.01 * h * h));
+}
+
+// The velocity of a no-slip wall particle in the viscous term, Adami, Hu & Adams (2012,
+// Eq. 22-23), from the sums of v_f W and W over its fluid neighbours
+// (src/sph/forces.rs `wall_velocity`).
+fn wall_velocity(v_b: vec3<f32>, sum_vw: vec3<f32>, sum_w: f32) -> vec3<f32> {
+    if sum_w > 0.0 {
+        return 2.0 * v_b - sum_vw / sum_w;
+    }
+    return v_b;
+}
+
+// d rho_i / dt from fluid neighbour j: the continuity equation and the density diffusion of
+// Molteni & Colagrossi (2009) less its hydrostatic part (Fourtakas et al. 2019)
+// (src/sph/continuity.rs `fluid_rate`); `hydrostatic` is rho_0 g / c_0^2.
+fn continuity_fluid_rate(
+    m: f32,
+    rho_i: f32,
+    rho_j: f32,
+    v_ij: vec3<f32>,
+    x_ij: vec3<f32>,
+    h: f32,
+    coefficient: f32,
+    hydrostatic: vec3<f32>,
+) -> f32 {
+    let g = grad_w(x_ij, h);
+    let dynamic = rho_j - rho_i + dot(hydrostatic, x_ij);
+    let psi = 2.0 * dynamic * -dot(x_ij, g) / (dot(x_ij, x_ij) + 0.01 * h * h);
+    return m * dot(v_ij, g) + coefficient * psi * m / rho_j;
+}
+
+// d rho_i / dt from boundary particle b (src/sph/continuity.rs `wall_rate`).
+fn continuity_wall_rate(psi_b: f32, v_ib: vec3<f32>, x_ib: vec3<f32>, h: f32) -> f32 {
+    return psi_b * dot(v_ib, grad_w(x_ib, h));
 }
 
 // Wall pressure extrapolated from the fluid, Adami, Hu & Adams (2012, Eq. 27)

@@ -1,7 +1,8 @@
 // sph.wgsl: the SPH sums of one step, one thread per particle, each over the nine cell rows
-// around it in sorted order, as in src/backend/cpu.rs: density and Tait pressure (Becker &
-// Teschner 2007), wall pressures (Adami et al. 2012), and the pressure, viscosity, gravity and
-// boundary forces (Akinci et al. 2012).
+// around it in sorted order, as in src/backend/cpu.rs: density (summed, or advanced by the
+// continuity equation) and Tait pressure (Becker & Teschner 2007), wall pressures and no-slip
+// wall velocities (Adami et al. 2012), and the pressure, viscosity, gravity and boundary forces
+// (Akinci et al. 2012; laminar viscosity of Morris et al. 1997).
 //
 // Inputs are declared read-only so drivers may cache them; what a kernel writes has its own
 // binding, bound to the same buffer as the read-only one in the kernels after it.
@@ -20,6 +21,17 @@
 @group(0) @binding(12) var<storage, read_write> b_pressure_out: array<f32>;
 @group(0) @binding(13) var<storage, read> b_pressure: array<f32>;
 @group(0) @binding(14) var<storage, read_write> acc_out: array<vec4<f32>>;
+// The boundary particles' offsets from their body's centre, w their wall condition (1
+// no-slip, 0 free-slip; src/backend/mod.rs `local_and_wall`).
+@group(0) @binding(15) var<storage, read> b_local: array<vec4<f32>>;
+// Each wall particle's velocity in the laminar term, w its wall condition.
+@group(0) @binding(16) var<storage, read_write> b_wall_vel_out: array<vec4<f32>>;
+@group(0) @binding(17) var<storage, read> b_wall_vel: array<vec4<f32>>;
+// The densities the continuity equation advances to, copied back into the density buffer.
+@group(0) @binding(18) var<storage, read_write> density_next: array<f32>;
+
+// The time step of the continuity equation (x; the rest unused).
+@group(0) @binding(19) var<uniform> density_step: vec4<f32>;
 
 // rho_i = m sum_j W_ij + sum_b Psi_b W_ib (paper Eq. 3 with phi = rho; Akinci et al. 2012,
 // Eq. 6), then p_i from the Tait equation.
@@ -61,7 +73,8 @@ fn density_pressure(
     pressure_out[i] = tait_pressure(rho, params.rest_density, params.stiffness, params.gamma);
 }
 
-// The Adami wall pressure of each boundary particle from the fluid around it.
+// The Adami wall pressure and no-slip wall velocity of each boundary particle from the fluid
+// around it.
 @compute @workgroup_size(PARTICLE_WG)
 fn boundary_pressure(
     @builtin(workgroup_id) wid: vec3<u32>,
@@ -78,6 +91,7 @@ fn boundary_pressure(
     let cells = neighbour_block(x_b);
     var sum_pw = 0.0;
     var sum_rho_rw = vec3<f32>(0.0);
+    var sum_vw = vec3<f32>(0.0);
     var sum_w = 0.0;
     for (var r = 0u; r < cell_rows(cells); r++) {
         let row = row_keys(cells, r);
@@ -88,11 +102,13 @@ fn boundary_pressure(
                 let w = kernel_w(sqrt(r2), h);
                 sum_pw += pressure[f] * w;
                 sum_rho_rw += d * (density[f] * w);
+                sum_vw += vel[f].xyz * w;
                 sum_w += w;
             }
         }
     }
     b_pressure_out[b] = wall_pressure(sum_pw, sum_rho_rw, sum_w, params.gravity.xyz);
+    b_wall_vel_out[b] = vec4<f32>(wall_velocity(b_vel[b].xyz, sum_vw, sum_w), b_local[b].w);
 }
 
 // a_i = g + sum_j fluid_pair + sum_b boundary_pair (paper Eq. 2).
@@ -113,6 +129,7 @@ fn forces(
     let rho_i = density[i];
     let pi_rho2 = pressure[i] / (rho_i * rho_i);
     let rho_0 = params.rest_density;
+    let nu = params.kinematic_viscosity;
     let cells = neighbour_block(x_i);
     var a = params.gravity.xyz;
     // Fluid rows first, then boundary rows, as the CPU reference adds them.
@@ -123,10 +140,12 @@ fn forces(
             if j != i && dot(d, d) < h2 {
                 let rho_j = density[j];
                 let pj_rho2 = pressure[j] / (rho_j * rho_j);
+                let v_ij = v_i - vel[j].xyz;
                 let visc = artificial_viscosity(
-                    v_i - vel[j].xyz, d, rho_i, rho_j, h, params.viscosity, params.sound_speed,
+                    v_ij, d, rho_i, rho_j, h, params.viscosity, params.sound_speed,
                 );
-                a += fluid_pair(params.mass, pi_rho2, pj_rho2, visc, d, h);
+                a += fluid_pair(params.mass, pi_rho2, pj_rho2, visc, d, h)
+                    + laminar_viscosity(params.mass, nu, rho_i, rho_j, v_ij, d, h);
             }
         }
     }
@@ -140,9 +159,60 @@ fn forces(
                     params.sound_speed,
                 );
                 let pb_rho2 = b_pressure[b] / (rho_0 * rho_0);
-                a += boundary_pair(b_psi[b], pi_rho2, pb_rho2, visc, d, h);
+                let wall = b_wall_vel[b];
+                let v_laminar = (v_i - wall.xyz) * wall.w;
+                a += boundary_pair(b_psi[b], pi_rho2, pb_rho2, visc, d, h)
+                    + laminar_viscosity(b_psi[b], nu, rho_i, rho_0, v_laminar, d, h);
             }
         }
     }
     acc_out[i] = vec4<f32>(a, 0.0);
+}
+
+// The density advanced over density_step.x by the continuity equation with density
+// diffusion (src/sph/continuity.rs), into density_next, and the Tait pressure of it.
+@compute @workgroup_size(PARTICLE_WG)
+fn continuity_density(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let i = linear_index(wid, nwg, lid, PARTICLE_WG);
+    if i >= params.n_fluid {
+        return;
+    }
+    let h = params.h;
+    let h2 = h * h;
+    let x_i = pos[i].xyz;
+    let v_i = vel[i].xyz;
+    let rho_i = density[i];
+    let c0 = params.sound_speed;
+    let hydrostatic = params.gravity.xyz * (params.rest_density / (c0 * c0));
+    let cells = neighbour_block(x_i);
+    var rate = 0.0;
+    // Fluid rows first, then boundary rows, as the CPU reference adds them.
+    for (var r = 0u; r < cell_rows(cells); r++) {
+        let row = row_keys(cells, r);
+        for (var j = fluid_start[row.x]; j < fluid_start[row.y]; j++) {
+            let d = x_i - pos[j].xyz;
+            if dot(d, d) < h2 {
+                rate += continuity_fluid_rate(
+                    params.mass, rho_i, density[j], v_i - vel[j].xyz, d, h,
+                    params.density_diffusion, hydrostatic,
+                );
+            }
+        }
+    }
+    for (var r = 0u; r < cell_rows(cells); r++) {
+        let row = row_keys(cells, r);
+        for (var b = boundary_start[row.x]; b < boundary_start[row.y]; b++) {
+            let d = x_i - b_pos[b].xyz;
+            if dot(d, d) < h2 {
+                rate += continuity_wall_rate(b_psi[b], v_i - b_vel[b].xyz, d, h);
+            }
+        }
+    }
+    let rho = rho_i + density_step.x * rate;
+    density_next[i] = rho;
+    pressure_out[i] = tait_pressure(rho, params.rest_density, params.stiffness, params.gamma);
 }

@@ -44,12 +44,21 @@ pub struct SimParams {
     pub n_fluid: u32,
     /// Number of boundary particles.
     pub n_boundary: u32,
-    /// Padding to a 16-byte multiple.
+    /// Padding of the first 128 bytes.
     pub pad: [u32; 2],
+    /// The fluid's kinematic viscosity nu of the laminar term (m^2/s).
+    pub kinematic_viscosity: f32,
+    /// delta h_s c_0 of the density diffusion (m^2/s), h_s = h / 2 the smoothing length of
+    /// the cubic spline; 0 without it.
+    pub density_diffusion: f32,
+    /// 1 when the density follows the continuity equation, 0 when it is summed.
+    pub continuity: u32,
+    /// Padding to a 16-byte multiple.
+    pub pad2: u32,
 }
 
 /// Size of [`SimParams`] in bytes; the kernels assert the same number.
-pub const SIM_PARAMS_SIZE: usize = 128;
+pub const SIM_PARAMS_SIZE: usize = 144;
 const _: () = assert!(std::mem::size_of::<SimParams>() == SIM_PARAMS_SIZE);
 
 impl SimParams {
@@ -66,10 +75,15 @@ impl SimParams {
     pub fn gravity(&self) -> Vec3 {
         Vec3::from_slice(&self.gravity[..3])
     }
+
+    /// Whether the density follows the continuity equation.
+    pub fn continuity(&self) -> bool {
+        self.continuity != 0
+    }
 }
 
 /// The wavelet turbulence of a run (paper §3.2-3.3), apart from [`SimParams`] so that plain SPH
-/// kernels keep their 128-byte struct.
+/// kernels need not carry it.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
 pub struct TurbulenceParams {

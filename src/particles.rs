@@ -110,6 +110,8 @@ pub struct BoundaryParticles {
     pub body: Vec<u32>,
     /// Offset from the body's centre (m), for moving bodies.
     pub local: Vec<Vec3>,
+    /// Whether the wall it samples is no-slip ([`crate::scene::Wall`]); free-slip otherwise.
+    pub no_slip: Vec<bool>,
 }
 
 impl BoundaryParticles {

@@ -93,10 +93,22 @@ fn default_rest_density() -> f32 {
 pub struct Solver {
     /// Gravity (m/s^2).
     pub gravity: [f32; 3],
-    /// Monaghan's artificial viscosity alpha between fluid particles.
+    /// Monaghan's artificial viscosity alpha between fluid particles (a pure number): a
+    /// numerical viscosity for stability, nu = alpha h c_0 / 10.
     pub viscosity: f32,
-    /// Artificial viscosity alpha against boundary particles (wall friction).
+    /// The artificial viscosity alpha against boundary particles (a pure number), whatever
+    /// their wall condition.
     pub boundary_viscosity: f32,
+    /// The fluid's kinematic viscosity nu (m^2/s; water at 20 C: 1.0e-6): the laminar viscous
+    /// term of Morris et al. (1997) between fluid particles and against no-slip walls.
+    pub kinematic_viscosity: f32,
+    /// delta of the density diffusion (Molteni & Colagrossi 2009, with the hydrostatic part
+    /// taken out as Fourtakas et al. 2019 do; a pure number, 0.1 is the usual value); it
+    /// acts on the continuity equation, so it needs `density = "continuity"`.
+    pub density_diffusion: f32,
+    /// How the density is found: by summation over the neighbours or by integrating the
+    /// continuity equation.
+    pub density: DensityModel,
     /// Numerical speed of sound c_0 (m/s); 0 picks 10x the largest expected speed.
     pub sound_speed: f32,
     /// Tait exponent gamma.
@@ -122,6 +134,9 @@ impl Default for Solver {
             gravity: [0.0, -9.81, 0.0],
             viscosity: 0.05,
             boundary_viscosity: 0.0,
+            kinematic_viscosity: 0.0,
+            density_diffusion: 0.0,
+            density: DensityModel::Summation,
             sound_speed: 0.0,
             gamma: 7.0,
             cfl: 0.4,
@@ -132,6 +147,20 @@ impl Default for Solver {
             settle_time: 0.0,
         }
     }
+}
+
+/// How the density of a fluid particle is found each step.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DensityModel {
+    /// rho_i = sum_j m W_ij + sum_b Psi_b W_ib (Akinci et al. 2012): a function of the
+    /// positions; free-surface particles read low, and the Tait pressure is clamped at zero.
+    #[default]
+    Summation,
+    /// d rho_i / dt = sum_j m v_ij . grad W_ij + sum_b Psi_b v_ib . grad W_ib (Monaghan 1992),
+    /// integrated with the positions, from rest density at t = 0; with `density_diffusion`
+    /// (delta-SPH) against its acoustic noise.
+    Continuity,
 }
 
 /// A box of fluid filled on a cubic lattice of the particle spacing at t = 0.
@@ -168,9 +197,56 @@ pub struct Emitter {
     pub max_count: usize,
 }
 
+/// How a wall holds the fluid that slides along it: the condition of its viscous stress
+/// (Adami, Hu & Adams 2012, §2.3). Without `solver.kinematic_viscosity` both hold the fluid
+/// alike (by pressure alone, and by `solver.boundary_viscosity` where that is set).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Wall {
+    /// The fluid sticks to the wall: the laminar viscosity acts against the velocity of Adami's
+    /// wall particles, v_w = 2 v_wall - v_tilde, v_tilde the fluid's velocity extrapolated to
+    /// them, so that the velocity vanishes relative to the wall at its surface.
+    #[default]
+    NoSlip,
+    /// The fluid slides freely (a symmetry plane, or a wall whose boundary layer is negligible):
+    /// no viscous stress from the wall.
+    FreeSlip,
+}
+
+/// Per-face overrides of a box's `wall`: `x_min` is the face at the smallest x, and so on.
+/// Boundary particles on an edge or corner take the no-slip condition if any of their faces
+/// has it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BoxFaces {
+    /// The face at the smallest x.
+    pub x_min: Option<Wall>,
+    /// The face at the largest x.
+    pub x_max: Option<Wall>,
+    /// The face at the smallest y (the floor under gravity along -y).
+    pub y_min: Option<Wall>,
+    /// The face at the largest y (closed unless `open_top`).
+    pub y_max: Option<Wall>,
+    /// The face at the smallest z.
+    pub z_min: Option<Wall>,
+    /// The face at the largest z.
+    pub z_max: Option<Wall>,
+}
+
+impl BoxFaces {
+    /// The faces in the order of [`crate::setup::sample_box`]'s face bits: x_min, x_max,
+    /// y_min, y_max, z_min, z_max.
+    pub fn in_order(&self) -> [Option<Wall>; 6] {
+        [
+            self.x_min, self.x_max, self.y_min, self.y_max, self.z_min, self.z_max,
+        ]
+    }
+}
+
 /// A solid boundary, sampled as one layer of boundary particles half a spacing behind the
 /// surface (inside the solid), so the first fluid layer, half a spacing in front of it, lies one
-/// spacing from them. Plane normals point into the fluid.
+/// spacing from them. Plane normals point into the fluid. Every kind takes `wall`, no-slip
+/// unless it says otherwise.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum Boundary {
@@ -183,6 +259,12 @@ pub enum Boundary {
         /// Leave the top face (largest y) open.
         #[serde(default = "yes")]
         open_top: bool,
+        /// The condition of every face that `faces` does not name.
+        #[serde(default)]
+        wall: Wall,
+        /// Faces whose condition differs from `wall`.
+        #[serde(default)]
+        faces: BoxFaces,
     },
     /// A finite rectangle through `point` with normal `normal`.
     Plane {
@@ -192,6 +274,9 @@ pub enum Boundary {
         normal: [f32; 3],
         /// Width and height of the rectangle (m).
         size: [f32; 2],
+        /// Its wall condition.
+        #[serde(default)]
+        wall: Wall,
     },
     /// A fixed sphere.
     Sphere {
@@ -199,6 +284,9 @@ pub enum Boundary {
         center: [f32; 3],
         /// Radius (m).
         radius: f32,
+        /// Its wall condition.
+        #[serde(default)]
+        wall: Wall,
     },
     /// A height field y = f(x, z) over a rectangle, from an expression or a greyscale PNG.
     Terrain {
@@ -216,6 +304,9 @@ pub enum Boundary {
         /// Heights of black and white pixels (m), for `image`.
         #[serde(default)]
         height_range: Option<[f32; 2]>,
+        /// Its wall condition.
+        #[serde(default)]
+        wall: Wall,
     },
     /// A kinematic sphere moving with a constant velocity or along a piecewise-linear path.
     MovingSphere {
@@ -230,7 +321,23 @@ pub enum Boundary {
         /// Keyframes `[t, x, y, z]`, increasing in t; held at the ends.
         #[serde(default)]
         path: Option<Vec<[f32; 4]>>,
+        /// Its wall condition.
+        #[serde(default)]
+        wall: Wall,
     },
+}
+
+impl Boundary {
+    /// The condition of the whole boundary (of a box, the faces `faces` does not name).
+    pub fn wall(&self) -> Wall {
+        match self {
+            Boundary::Box { wall, .. }
+            | Boundary::Plane { wall, .. }
+            | Boundary::Sphere { wall, .. }
+            | Boundary::Terrain { wall, .. }
+            | Boundary::MovingSphere { wall, .. } => *wall,
+        }
+    }
 }
 
 fn yes() -> bool {
@@ -395,6 +502,14 @@ impl Scene {
         v.vec3("solver.gravity", s.gravity)?;
         v.non_negative("solver.viscosity", s.viscosity)?;
         v.non_negative("solver.boundary_viscosity", s.boundary_viscosity)?;
+        v.non_negative("solver.kinematic_viscosity", s.kinematic_viscosity)?;
+        v.non_negative("solver.density_diffusion", s.density_diffusion)?;
+        if s.density_diffusion > 0.0 && s.density == DensityModel::Summation {
+            return Err(v.err(
+                "solver.density_diffusion",
+                "density diffusion acts on the continuity equation: set solver.density = \"continuity\" or remove it".into(),
+            ));
+        }
         v.non_negative("solver.sound_speed", s.sound_speed)?;
         v.positive("solver.gamma", s.gamma)?;
         v.positive("solver.cfl", s.cfl)?;
@@ -564,6 +679,7 @@ impl Scene {
                 point,
                 normal,
                 size,
+                ..
             } => {
                 v.vec3(&format!("{key}.point"), *point)?;
                 v.vec3(&format!("{key}.normal"), *normal)?;
@@ -576,7 +692,7 @@ impl Scene {
                 v.positive(&format!("{key}.size[0]"), size[0])?;
                 v.positive(&format!("{key}.size[1]"), size[1])
             }
-            Boundary::Sphere { center, radius } => {
+            Boundary::Sphere { center, radius, .. } => {
                 v.vec3(&format!("{key}.center"), *center)?;
                 v.positive(&format!("{key}.radius"), *radius)
             }
@@ -586,6 +702,7 @@ impl Scene {
                 height,
                 image,
                 height_range,
+                ..
             } => {
                 for k in 0..2 {
                     v.finite(&format!("{key}.min[{k}]"), min[k])?;
@@ -635,6 +752,7 @@ impl Scene {
                 radius,
                 velocity,
                 path,
+                ..
             } => {
                 v.positive(&format!("{key}.radius"), *radius)?;
                 match (center, velocity, path) {
@@ -879,5 +997,67 @@ mod tests {
         let e = scene.validate("t.toml").expect_err("no [turbulence]");
         assert_eq!(e.key, "subparticles");
         assert!(e.problem.contains("[turbulence]"), "{}", e.problem);
+    }
+
+    fn check_walls(solver: &str, boundary: &str) -> Result<Scene, SceneError> {
+        let text = format!(
+            "{TANK}\n[solver]\n{solver}\n[[boundary]]\ntype = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [0.2, 0.2, 0.2]\n{boundary}"
+        );
+        let scene = Scene::parse(&text, "t.toml")?;
+        scene.validate("t.toml")?;
+        Ok(scene)
+    }
+
+    #[test]
+    fn walls_and_viscosity_take_their_defaults() {
+        let scene = check_walls("", "").unwrap();
+        let s = &scene.solver;
+        assert_eq!(
+            (s.kinematic_viscosity, s.density_diffusion, s.density),
+            (0.0, 0.0, DensityModel::Summation)
+        );
+        assert_eq!(scene.boundary[0].wall(), Wall::NoSlip);
+        let scene = check_walls(
+            "kinematic_viscosity = 1e-6\ndensity = \"continuity\"\ndensity_diffusion = 0.1",
+            "wall = \"free-slip\"\nfaces = { y_min = \"no-slip\" }",
+        )
+        .unwrap();
+        let s = &scene.solver;
+        assert_eq!(
+            (s.kinematic_viscosity, s.density_diffusion, s.density),
+            (1e-6, 0.1, DensityModel::Continuity)
+        );
+        let Boundary::Box { wall, faces, .. } = &scene.boundary[0] else {
+            panic!("a box");
+        };
+        assert_eq!(*wall, Wall::FreeSlip);
+        assert_eq!(faces.y_min, Some(Wall::NoSlip));
+        assert_eq!(faces.x_min, None);
+    }
+
+    #[test]
+    fn bad_wall_and_viscosity_values_name_their_key() {
+        for key in ["kinematic_viscosity", "density_diffusion"] {
+            let (value, why) = ("nan", "not a finite number");
+            let e = check_walls(&format!("density = \"continuity\"\n{key} = {value}"), "")
+                .expect_err(key);
+            assert_eq!(e.key, format!("solver.{key}"));
+            assert!(e.problem.contains(why), "{}", e.problem);
+            let e = check_walls(&format!("density = \"continuity\"\n{key} = -1e-6"), "")
+                .expect_err(key);
+            assert_eq!(e.key, format!("solver.{key}"));
+            assert!(e.problem.contains("negative"), "{}", e.problem);
+        }
+        let e = check_walls("density_diffusion = 0.1", "").expect_err("summed density");
+        assert_eq!(e.key, "solver.density_diffusion");
+        assert!(e.problem.contains("continuity"), "{}", e.problem);
+        let e = check_walls("density = \"integrated\"", "").expect_err("density model");
+        assert_eq!(e.key, "solver.density");
+        let e = check_walls("", "wall = \"sticky\"").expect_err("wall");
+        assert!(e.key.starts_with("boundary[0]"), "{}", e.key);
+        assert!(e.problem.contains("sticky"), "{}", e.problem);
+        let e = check_walls("", "faces = { bottom = \"free-slip\" }").expect_err("face");
+        assert!(e.key.starts_with("boundary[0]"), "{}", e.key);
+        assert!(e.problem.contains("bottom"), "{}", e.problem);
     }
 }

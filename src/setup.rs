@@ -4,7 +4,7 @@
 
 use crate::params::SimParams;
 use crate::particles::{BoundaryParticles, FluidParticles};
-use crate::scene::{Boundary, Scene};
+use crate::scene::{Boundary, DensityModel, Scene, Wall};
 use crate::sph::{eos, grid, kernel};
 use glam::{Vec3, Vec3A};
 use std::path::Path;
@@ -244,15 +244,29 @@ pub fn build(scene: &Scene) -> anyhow::Result<Setup> {
     let mut solids: Vec<Solid> = Vec::new();
     for (i, b) in scene.boundary.iter().enumerate() {
         let (points, body) = match b {
-            Boundary::Box { min, max, open_top } => {
+            Boundary::Box {
+                min,
+                max,
+                open_top,
+                wall,
+                faces,
+            } => {
                 let behind = Vec3::splat(0.5 * dp);
                 let (lo, hi) = (Vec3::from(*min) - behind, Vec3::from(*max) + behind);
-                (sample_box(lo, hi, dp, *open_top), 0)
+                let faces = faces.in_order().map(|f| f.unwrap_or(*wall) == Wall::NoSlip);
+                let (points, on): (Vec<Vec3>, Vec<u8>) =
+                    sample_box(lo, hi, dp, *open_top).into_iter().unzip();
+                boundary.no_slip.extend(
+                    on.iter()
+                        .map(|&bits| (0..6).any(|f| bits & (1 << f) != 0 && faces[f])),
+                );
+                (points, 0)
             }
             Boundary::Plane {
                 point,
                 normal,
                 size,
+                ..
             } => {
                 let n = Vec3::from(*normal).normalize();
                 (
@@ -260,7 +274,7 @@ pub fn build(scene: &Scene) -> anyhow::Result<Setup> {
                     0,
                 )
             }
-            Boundary::Sphere { center, radius } => {
+            Boundary::Sphere { center, radius, .. } => {
                 solids.push(Solid::Sphere((*center).into(), *radius));
                 (sample_sphere((*center).into(), *radius - 0.5 * dp, dp), 0)
             }
@@ -270,6 +284,7 @@ pub fn build(scene: &Scene) -> anyhow::Result<Setup> {
                 height,
                 image,
                 height_range,
+                ..
             } => {
                 let field = match (height, image) {
                     (Some(e), _) => HeightField::from_expression(e, *min, *max),
@@ -298,6 +313,7 @@ pub fn build(scene: &Scene) -> anyhow::Result<Setup> {
                 radius,
                 velocity,
                 path,
+                ..
             } => {
                 let motion = match (center, velocity, path) {
                     (Some(c), Some(u), _) => Motion::Linear {
@@ -320,6 +336,9 @@ pub fn build(scene: &Scene) -> anyhow::Result<Setup> {
                 let body = bodies.len() as u32;
                 boundary.local.extend_from_slice(&local);
                 boundary
+                    .no_slip
+                    .extend(std::iter::repeat_n(b.wall() == Wall::NoSlip, local.len()));
+                boundary
                     .velocity
                     .extend(std::iter::repeat_n(u, local.len()));
                 boundary.body.extend(std::iter::repeat_n(body, local.len()));
@@ -327,6 +346,11 @@ pub fn build(scene: &Scene) -> anyhow::Result<Setup> {
                 continue;
             }
         };
+        if !matches!(b, Boundary::Box { .. }) {
+            boundary
+                .no_slip
+                .extend(std::iter::repeat_n(b.wall() == Wall::NoSlip, points.len()));
+        }
         boundary
             .velocity
             .extend(std::iter::repeat_n(Vec3::ZERO, points.len()));
@@ -399,6 +423,10 @@ pub fn build(scene: &Scene) -> anyhow::Result<Setup> {
         n_fluid: fluid.len() as u32,
         n_boundary: boundary.len() as u32,
         pad: [0; 2],
+        kinematic_viscosity: scene.solver.kinematic_viscosity,
+        density_diffusion: scene.solver.density_diffusion * 0.5 * h * c0,
+        continuity: (scene.solver.density == DensityModel::Continuity) as u32,
+        pad2: 0,
     };
     let speed_limit = if scene.solver.max_speed > 0.0 {
         scene.solver.max_speed
@@ -523,9 +551,10 @@ impl Solid {
     }
 }
 
-/// Points on the surface of the box `[min, max]` at spacing about `dp`; the top face (largest
-/// y) left out when `open_top`.
-pub fn sample_box(min: Vec3, max: Vec3, dp: f32, open_top: bool) -> Vec<Vec3> {
+/// Points on the surface of the box `[min, max]` at spacing about `dp`, the top face (largest
+/// y) left out when `open_top`; each with the faces it lies on as bits 0 to 5: x_min, x_max,
+/// y_min, y_max, z_min, z_max (several on edges and corners; an open top is no face).
+pub fn sample_box(min: Vec3, max: Vec3, dp: f32, open_top: bool) -> Vec<(Vec3, u8)> {
     let n = ((max - min) / dp).round().max(Vec3::ONE);
     let (nx, ny, nz) = (n.x as i32, n.y as i32, n.z as i32);
     let step = (max - min) / n;
@@ -533,10 +562,19 @@ pub fn sample_box(min: Vec3, max: Vec3, dp: f32, open_top: bool) -> Vec<Vec3> {
     for k in 0..=nz {
         for j in 0..=ny {
             for i in 0..=nx {
-                let on_side = i == 0 || i == nx || k == 0 || k == nz || j == 0;
-                let on_top = j == ny;
-                if on_side || (on_top && !open_top) {
-                    out.push(min + Vec3::new(i as f32, j as f32, k as f32) * step);
+                let faces = [
+                    i == 0,
+                    i == nx,
+                    j == 0,
+                    j == ny && !open_top,
+                    k == 0,
+                    k == nz,
+                ]
+                .iter()
+                .enumerate()
+                .fold(0u8, |bits, (f, &on)| bits | ((on as u8) << f));
+                if faces != 0 {
+                    out.push((min + Vec3::new(i as f32, j as f32, k as f32) * step, faces));
                 }
             }
         }
@@ -689,6 +727,7 @@ mod tests {
         let h = 2.0 * dp;
         let wall = sample_rectangle(Vec3::ZERO, Vec3::Y, [0.6, 0.6], dp);
         let b = BoundaryParticles {
+            no_slip: vec![true; wall.len()],
             velocity: vec![Vec3::ZERO; wall.len()],
             body: vec![0; wall.len()],
             local: vec![Vec3::ZERO; wall.len()],
@@ -769,5 +808,67 @@ mod tests {
         let second = s.emit(&e, 0.01, 0.03, 0.01, 1000.0, usize::MAX);
         assert_eq!(second.len(), 150, "capped at max_count");
         assert!(s.emit(&e, 0.04, 1.0, 0.01, 1000.0, usize::MAX).is_empty());
+    }
+
+    /// A box's boundary particles take the condition of their face; those on an edge between
+    /// a no-slip and a free-slip face are no-slip, and an open top is no face (the free-slip
+    /// side walls' top rim stays free-slip); other boundaries take their own `wall`.
+    #[test]
+    fn box_faces_give_their_particles_their_wall_condition() {
+        let text = r#"
+            [domain]
+            min = [0.0, 0.0, 0.0]
+            max = [0.2, 0.2, 0.1]
+            [particles]
+            spacing = 0.02
+            [[fluid]]
+            min = [0.0, 0.0, 0.0]
+            max = [0.1, 0.1, 0.1]
+            [[boundary]]
+            type = "box"
+            min = [0.0, 0.0, 0.0]
+            max = [0.2, 0.2, 0.1]
+            faces = { z_min = "free-slip", z_max = "free-slip" }
+            [[boundary]]
+            type = "sphere"
+            center = [0.15, 0.15, 0.05]
+            radius = 0.03
+            wall = "free-slip"
+        "#;
+        let scene = Scene::parse(text, "t.toml").unwrap();
+        scene.validate("t.toml").unwrap();
+        let b = build(&scene).unwrap().boundary;
+        assert_eq!(b.no_slip.len(), b.len());
+        let (dp, eps) = (0.02, 1e-4);
+        let on = |v: f32, plane: f32| (v - plane).abs() < eps;
+        let (mut floor, mut side, mut edge, mut ball) = (0, 0, 0, 0);
+        for (x, &no_slip) in b.position.iter().zip(&b.no_slip) {
+            let on_floor = on(x.y, -0.5 * dp);
+            let on_side = on(x.z, -0.5 * dp) || on(x.z, 0.1 + 0.5 * dp);
+            let on_end = on(x.x, -0.5 * dp) || on(x.x, 0.2 + 0.5 * dp);
+            let in_ball = (*x - Vec3::new(0.15, 0.15, 0.05)).length() < 0.03;
+            if in_ball {
+                assert!(!no_slip, "the free-slip sphere at {x}");
+                ball += 1;
+            } else if on_side && !on_floor && !on_end {
+                assert!(!no_slip, "a free-slip side wall particle at {x}");
+                side += 1;
+            } else if on_side {
+                assert!(no_slip, "an edge with a no-slip face at {x}");
+                edge += 1;
+            } else {
+                assert!(no_slip, "a no-slip face at {x}");
+                floor += on_floor as usize;
+            }
+        }
+        assert!(floor > 0 && side > 0 && edge > 0 && ball > 0);
+        let mut rim = b.position.iter().zip(&b.no_slip).filter(|(x, _)| {
+            let on_end = on(x.x, -0.5 * dp) || on(x.x, 0.2 + 0.5 * dp);
+            on(x.y, 0.2 + 0.5 * dp) && on(x.z, -0.5 * dp) && !on_end
+        });
+        assert!(
+            rim.clone().count() > 0 && rim.all(|(_, &no_slip)| !no_slip),
+            "the side walls' top rim is free-slip: the open top is no face"
+        );
     }
 }

@@ -223,7 +223,7 @@ impl<B: Backend> Simulation<B> {
             profile: false,
             device_clock: false,
         };
-        sim.backend.density(&mut sim.state, &sim.params)?;
+        sim.backend.density(&mut sim.state, &sim.params, 0.0)?;
         sim.backend.boundary_pressure(&mut sim.state, &sim.params)?;
         sim.backend.forces(&mut sim.state, &sim.params)?;
         if let Some(t) = &sim.turbulence {
@@ -349,7 +349,7 @@ impl<B: Backend> Simulation<B> {
             s.backend.sort_fluid(&mut s.state, &s.params)
         })?;
         self.timed(Stage::Density, |s| {
-            s.backend.density(&mut s.state, &s.params)
+            s.backend.density(&mut s.state, &s.params, dt)
         })?;
         self.timed(Stage::Forces, |s| {
             s.backend.boundary_pressure(&mut s.state, &s.params)?;

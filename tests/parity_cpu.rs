@@ -24,6 +24,21 @@ fn forces() {
 }
 
 #[test]
+fn continuity_density() {
+    parity::continuity_density_matches_cpu(&CpuBackend);
+}
+
+#[test]
+fn wall_forces() {
+    parity::wall_forces_match_cpu(&CpuBackend);
+}
+
+#[test]
+fn walls_run() {
+    parity::walls_run_matches_cpu(CpuBackend);
+}
+
+#[test]
 fn kick_drift() {
     parity::kick_drift_matches_cpu(&CpuBackend);
 }

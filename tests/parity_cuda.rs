@@ -46,6 +46,27 @@ fn forces() {
 }
 
 #[test]
+fn continuity_density() {
+    if let Some(b) = cuda() {
+        parity::continuity_density_matches_cpu(&b);
+    }
+}
+
+#[test]
+fn wall_forces() {
+    if let Some(b) = cuda() {
+        parity::wall_forces_match_cpu(&b);
+    }
+}
+
+#[test]
+fn walls_run() {
+    if let Some(b) = cuda() {
+        parity::walls_run_matches_cpu(b);
+    }
+}
+
+#[test]
 fn kick_drift() {
     if let Some(b) = cuda() {
         parity::kick_drift_matches_cpu(&b);

@@ -60,6 +60,27 @@ fn forces() {
 }
 
 #[test]
+fn continuity_density() {
+    if let Some(b) = backend() {
+        parity::continuity_density_matches_cpu(&b);
+    }
+}
+
+#[test]
+fn wall_forces() {
+    if let Some(b) = backend() {
+        parity::wall_forces_match_cpu(&b);
+    }
+}
+
+#[test]
+fn walls_run() {
+    if let Some(b) = backend() {
+        parity::walls_run_matches_cpu(b);
+    }
+}
+
+#[test]
 fn kick_drift() {
     if let Some(b) = backend() {
         parity::kick_drift_matches_cpu(&b);
@@ -141,7 +162,7 @@ fn reduced<B: Backend>(b: &B, state: &parity::Flowing) -> (Extremes, FluidPartic
     let mut s = b
         .create(p, &state.fluid, &state.boundary, state.capacity)
         .unwrap();
-    b.density(&mut s, p).unwrap();
+    b.density(&mut s, p, 0.0).unwrap();
     b.boundary_pressure(&mut s, p).unwrap();
     b.forces(&mut s, p).unwrap();
     (b.extremes(&s, p).unwrap(), b.download_fluid(&s).unwrap())
@@ -218,6 +239,7 @@ fn tagged_boundary(n: usize) -> BoundaryParticles {
         psi: (0..n).map(|i| 0.25 * i as f32).collect(),
         body: (0..n as u32).collect(),
         local: position.iter().map(|&x| x + Vec3::ONE).collect(),
+        no_slip: (0..n).map(|i| i % 3 == 0).collect(),
         position,
     }
 }
@@ -277,6 +299,7 @@ fn sort_on_a_large_grid() {
         assert_eq!(bd.position[k], boundary.position[i]);
         assert_eq!(bd.velocity[k], boundary.velocity[i]);
         assert_eq!(bd.local[k], boundary.local[i]);
+        assert_eq!(bd.no_slip[k], boundary.no_slip[i]);
         assert_eq!(bd.psi[k], boundary.psi[i]);
     }
 }

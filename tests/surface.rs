@@ -132,11 +132,12 @@ fn the_ball_surface_lies_half_a_spacing_outside_the_outermost_particles() {
     );
 }
 
-/// The dam break of paper-scenes/dam-break.toml after `steps` steps on the CPU: its surface
-/// spec at the defaults (the grid clipped to the domain), the surface field and the mesh.
+/// The CI-size dam break (tests/scenes/dam-break.toml) after `steps` steps on the CPU: its
+/// surface spec at the defaults (the grid clipped to the domain), the surface field and the
+/// mesh.
 fn dam_break_surface(steps: usize) -> (SurfaceSpec, ScalarGrid, Mesh) {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("paper-scenes/dam-break.toml");
-    let scene = Scene::load(&path).expect("paper-scenes/dam-break.toml loads");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/dam-break.toml");
+    let scene = Scene::load(&path).expect("tests/scenes/dam-break.toml loads");
     let dp = scene.particles.spacing;
     let mut sim = Simulation::new(CpuBackend, scene).expect("the dam break sets up");
     for _ in 0..steps {

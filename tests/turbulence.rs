@@ -65,7 +65,7 @@ fn particle_energy_follows_the_grid_reference() {
     fluid.velocity = fluid.position.iter().map(|&x| vortex(x)).collect();
     let b = CpuBackend;
     let mut s = b.create(&p, &fluid, &setup.boundary, fluid.len()).unwrap();
-    b.density(&mut s, &p).unwrap();
+    b.density(&mut s, &p, 0.0).unwrap();
     b.wavelet_energy(&mut s, &p, &t).unwrap();
     let f = b.download_fluid(&s).unwrap();
     let grid = VelocityGrid::project(&f, &p, 0.5 * dp).energy(&p, &t);

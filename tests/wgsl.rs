@@ -119,7 +119,7 @@ fn family_module(file: &str) -> naga::Module {
 fn sim_params_layout_matches_rust() {
     let rust = members!(SimParams: grid_origin, grid_dims, gravity, domain_min, domain_max, h,
         mass, rest_density, stiffness, gamma, sound_speed, viscosity, boundary_viscosity,
-        n_fluid, n_boundary, pad);
+        n_fluid, n_boundary, pad, kinematic_viscosity, density_diffusion, continuity, pad2);
     let module = common_module();
     assert_layout::<SimParams>(&module, "SimParams", SIM_PARAMS_SIZE, rust);
 }

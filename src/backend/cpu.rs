@@ -9,6 +9,7 @@ use super::{Backend, Extremes};
 use crate::params::{SimParams, TurbulenceModel, TurbulenceParams};
 use crate::particles::{BoundaryParticles, FluidParticles};
 use crate::sph::batch::{KernelBatch, Neighbour, PairForces, PairParams};
+use crate::sph::continuity::{self, Diffusion};
 use crate::sph::grid::{self, CellIndex};
 use crate::sph::search::{self, AxisPositions};
 use crate::sph::{eos, forces};
@@ -30,6 +31,8 @@ pub struct CpuState {
     vel: Vec<Vec3A>,
     acc: Vec<Vec3A>,
     density: Vec<f32>,
+    /// The densities the continuity equation advances to, swapped with `density`.
+    density_next: Vec<f32>,
     pressure: Vec<f32>,
     /// p / rho^2, the pressure term of the pair forces, once per particle.
     p_rho2: Vec<f32>,
@@ -47,6 +50,10 @@ pub struct CpuState {
     b_p_rho2: Vec<f32>,
     b_body: Vec<u32>,
     b_local: Vec<Vec3A>,
+    b_no_slip: Vec<bool>,
+    /// The velocity of each wall particle in the laminar term: Adami's v_w on a no-slip
+    /// wall, unused on a free-slip one.
+    b_wall_velocity: Vec<Vec3A>,
     boundary_index: CellIndex,
     /// `b_pos` by axis, refreshed whenever `b_pos` changes.
     boundary_axes: AxisPositions,
@@ -174,6 +181,8 @@ impl Backend for CpuBackend {
             b_pressure: vec![0.0; boundary.len()],
             b_body: boundary.body.clone(),
             b_local: to_a(&boundary.local),
+            b_no_slip: boundary.no_slip.clone(),
+            b_wall_velocity: to_a(&boundary.velocity),
             ..Default::default()
         };
         for v in [&mut s.pos, &mut s.vel, &mut s.acc] {
@@ -204,6 +213,7 @@ impl Backend for CpuBackend {
             psi: s.b_psi.clone(),
             body: s.b_body.clone(),
             local: from_a(&s.b_local),
+            no_slip: s.b_no_slip.clone(),
         })
     }
 
@@ -268,54 +278,18 @@ impl Backend for CpuBackend {
         grid::permute(&mut s.b_psi, &index.order);
         grid::permute(&mut s.b_body, &index.order);
         grid::permute(&mut s.b_local, &index.order);
+        grid::permute(&mut s.b_no_slip, &index.order);
         s.boundary_index = index;
         s.boundary_axes.fill(&s.b_pos);
         Ok(())
     }
 
-    fn density(&self, s: &mut CpuState, p: &SimParams) -> anyhow::Result<()> {
-        let spec = p.grid();
-        let h = p.h;
-        s.fluid_axes.fill(&s.pos);
-        let (pos, fi, fax, bi, bax, bpsi) = (
-            &s.pos,
-            &s.fluid_index,
-            &s.fluid_axes,
-            &s.boundary_index,
-            &s.boundary_axes,
-            &s.b_psi,
-        );
-        s.fluid_neighbours.resize(pos.len());
-        s.boundary_neighbours.resize(pos.len());
-        s.density
-            .par_iter_mut()
-            .zip(s.pressure.par_iter_mut())
-            .zip(s.fluid_neighbours.rows())
-            .zip(s.boundary_neighbours.rows())
-            .enumerate()
-            .for_each(|(i, (((rho, pr), mut fluid_row), mut wall_row))| {
-                let x_i = pos[i];
-                let mut fluid = 0.0;
-                let mut sum_fluid = |_, w| fluid += w;
-                let mut batch = KernelBatch::new(h);
-                search::for_each_neighbour(&spec, fi, fax, x_i, h, |j, r2| {
-                    fluid_row.push(j);
-                    batch.add(j, r2, &mut sum_fluid)
-                });
-                batch.finish(&mut sum_fluid);
-                fluid_row.finish();
-                let mut wall = 0.0;
-                let mut sum_wall = |b, w| wall += bpsi[b] * w;
-                let mut batch = KernelBatch::new(h);
-                search::for_each_neighbour(&spec, bi, bax, x_i, h, |b, r2| {
-                    wall_row.push(b);
-                    batch.add(b, r2, &mut sum_wall)
-                });
-                batch.finish(&mut sum_wall);
-                wall_row.finish();
-                *rho = p.mass * fluid + wall;
-                *pr = eos::pressure(*rho, p.rest_density, p.stiffness, p.gamma);
-            });
+    fn density(&self, s: &mut CpuState, p: &SimParams, dt: f32) -> anyhow::Result<()> {
+        if p.continuity() {
+            self.continuity_density(s, p, dt);
+        } else {
+            self.summed_density(s, p);
+        }
         Ok(())
     }
 
@@ -323,23 +297,27 @@ impl Backend for CpuBackend {
     fn boundary_pressure(&self, s: &mut CpuState, p: &SimParams) -> anyhow::Result<()> {
         let spec = p.grid();
         let (h, g) = (p.h, Vec3A::from(p.gravity()));
-        let (pos, fi, fax, rho, pr, bpos) = (
+        let (pos, vel, fi, fax, rho, pr) = (
             &s.pos,
+            &s.vel,
             &s.fluid_index,
             &s.fluid_axes,
             &s.density,
             &s.pressure,
-            &s.b_pos,
         );
+        let (bpos, bvel) = (&s.b_pos, &s.b_vel);
         s.b_pressure
             .par_iter_mut()
+            .zip(s.b_wall_velocity.par_iter_mut())
             .enumerate()
-            .for_each(|(b, out)| {
+            .for_each(|(b, (out, wall_velocity))| {
                 let x_b = bpos[b];
                 let (mut sum_pw, mut sum_rho_rw, mut sum_w) = (0.0, Vec3A::ZERO, 0.0);
+                let mut sum_vw = Vec3A::ZERO;
                 let mut sum = |f: usize, w: f32| {
                     sum_pw += pr[f] * w;
                     sum_rho_rw += (x_b - pos[f]) * (rho[f] * w);
+                    sum_vw += vel[f] * w;
                     sum_w += w;
                 };
                 let mut batch = KernelBatch::new(h);
@@ -348,6 +326,7 @@ impl Backend for CpuBackend {
                 });
                 batch.finish(&mut sum);
                 *out = forces::wall_pressure(sum_pw, sum_rho_rw, sum_w, g);
+                *wall_velocity = forces::wall_velocity(bvel[b], sum_vw, sum_w);
             });
         Ok(())
     }
@@ -378,6 +357,8 @@ impl Backend for CpuBackend {
             b_vel,
             b_psi,
             b_p_rho2,
+            b_no_slip,
+            b_wall_velocity,
             boundary_index,
             fluid_neighbours,
             boundary_neighbours,
@@ -391,13 +372,16 @@ impl Backend for CpuBackend {
                 pi_rho2: p_rho2[i],
                 alpha: p.viscosity,
                 c0: p.sound_speed,
+                nu: p.kinematic_viscosity,
             };
             let mut sum = PairForces::new(fluid, g);
             fluid_neighbours.for_each(i, (&spec, fluid_index, pos), x_i, p.h, |j, d, _| {
                 if j != i {
+                    let v = v_i - vel[j];
                     sum.add(Neighbour {
                         d,
-                        v: v_i - vel[j],
+                        v,
+                        v_laminar: v,
                         rho: density[j],
                         p_rho2: p_rho2[j],
                         scale: p.mass,
@@ -413,6 +397,11 @@ impl Backend for CpuBackend {
                 sum.add(Neighbour {
                     d,
                     v: v_i - b_vel[b],
+                    v_laminar: if b_no_slip[b] {
+                        v_i - b_wall_velocity[b]
+                    } else {
+                        Vec3A::ZERO
+                    },
                     rho: p.rest_density,
                     p_rho2: b_p_rho2[b],
                     scale: b_psi[b],
@@ -572,5 +561,111 @@ impl Backend for CpuBackend {
 
     fn sync(&self) -> anyhow::Result<()> {
         Ok(())
+    }
+}
+
+impl CpuBackend {
+    /// The summed density (paper Eq. 3 with phi = rho), filling the neighbour lists.
+    fn summed_density(&self, s: &mut CpuState, p: &SimParams) {
+        let spec = p.grid();
+        let h = p.h;
+        s.fluid_axes.fill(&s.pos);
+        let (pos, fi, fax, bi, bax, bpsi) = (
+            &s.pos,
+            &s.fluid_index,
+            &s.fluid_axes,
+            &s.boundary_index,
+            &s.boundary_axes,
+            &s.b_psi,
+        );
+        s.fluid_neighbours.resize(pos.len());
+        s.boundary_neighbours.resize(pos.len());
+        s.density
+            .par_iter_mut()
+            .zip(s.pressure.par_iter_mut())
+            .zip(s.fluid_neighbours.rows())
+            .zip(s.boundary_neighbours.rows())
+            .enumerate()
+            .for_each(|(i, (((rho, pr), mut fluid_row), mut wall_row))| {
+                let x_i = pos[i];
+                let mut fluid = 0.0;
+                let mut sum_fluid = |_, w| fluid += w;
+                let mut batch = KernelBatch::new(h);
+                search::for_each_neighbour(&spec, fi, fax, x_i, h, |j, r2| {
+                    fluid_row.push(j);
+                    batch.add(j, r2, &mut sum_fluid)
+                });
+                batch.finish(&mut sum_fluid);
+                fluid_row.finish();
+                let mut wall = 0.0;
+                let mut sum_wall = |b, w| wall += bpsi[b] * w;
+                let mut batch = KernelBatch::new(h);
+                search::for_each_neighbour(&spec, bi, bax, x_i, h, |b, r2| {
+                    wall_row.push(b);
+                    batch.add(b, r2, &mut sum_wall)
+                });
+                batch.finish(&mut sum_wall);
+                wall_row.finish();
+                *rho = p.mass * fluid + wall;
+                *pr = eos::pressure(*rho, p.rest_density, p.stiffness, p.gamma);
+            });
+    }
+
+    /// The density advanced over `dt` by the continuity equation with density diffusion
+    /// ([`continuity`]), filling the neighbour lists.
+    fn continuity_density(&self, s: &mut CpuState, p: &SimParams, dt: f32) {
+        let spec = p.grid();
+        let h = p.h;
+        let diffusion = Diffusion {
+            coefficient: p.density_diffusion,
+            hydrostatic: Vec3A::from(p.gravity())
+                * (p.rest_density / (p.sound_speed * p.sound_speed)),
+        };
+        s.fluid_axes.fill(&s.pos);
+        s.density_next.resize(s.pos.len(), 0.0);
+        let (pos, vel, rho, fi, fax) = (&s.pos, &s.vel, &s.density, &s.fluid_index, &s.fluid_axes);
+        let (bpos, bvel, bpsi, bi, bax) = (
+            &s.b_pos,
+            &s.b_vel,
+            &s.b_psi,
+            &s.boundary_index,
+            &s.boundary_axes,
+        );
+        s.fluid_neighbours.resize(pos.len());
+        s.boundary_neighbours.resize(pos.len());
+        s.density_next
+            .par_iter_mut()
+            .zip(s.pressure.par_iter_mut())
+            .zip(s.fluid_neighbours.rows())
+            .zip(s.boundary_neighbours.rows())
+            .enumerate()
+            .for_each(|(i, (((next, pr), mut fluid_row), mut wall_row))| {
+                let (x_i, v_i, rho_i) = (pos[i], vel[i], rho[i]);
+                let mut rate = 0.0;
+                search::for_each_neighbour(&spec, fi, fax, x_i, h, |j, _| {
+                    fluid_row.push(j);
+                    let d = x_i - pos[j];
+                    rate += continuity::fluid_rate(
+                        p.mass,
+                        rho_i,
+                        rho[j],
+                        v_i - vel[j],
+                        d,
+                        d.length(),
+                        h,
+                        diffusion,
+                    );
+                });
+                fluid_row.finish();
+                search::for_each_neighbour(&spec, bi, bax, x_i, h, |b, _| {
+                    wall_row.push(b);
+                    let d = x_i - bpos[b];
+                    rate += continuity::wall_rate(bpsi[b], v_i - bvel[b], d, d.length(), h);
+                });
+                wall_row.finish();
+                *next = rho_i + dt * rate;
+                *pr = eos::pressure(*next, p.rest_density, p.stiffness, p.gamma);
+            });
+        std::mem::swap(&mut s.density, &mut s.density_next);
     }
 }

@@ -124,6 +124,7 @@ struct Kernels {
     reorder_fluid: Kernel,
     reorder_boundary: Kernel,
     density_pressure: Kernel,
+    continuity_density: Kernel,
     boundary_pressure: Kernel,
     forces: Kernel,
     kick_drift: Kernel,
@@ -178,6 +179,7 @@ struct BoundaryBuffers {
     vel: DeviceBuffer<[f32; 4]>,
     psi: DeviceBuffer<f32>,
     body: DeviceBuffer<u32>,
+    /// Offsets from the body's centre, w the wall condition (`super::local_and_wall`).
     local: DeviceBuffer<[f32; 4]>,
 }
 
@@ -196,6 +198,8 @@ pub struct CudaState {
     boundary_spare: BoundaryBuffers,
     boundary_start: DeviceBuffer<u32>,
     b_pressure: DeviceBuffer<f32>,
+    /// Each wall particle's velocity in the laminar term, w its wall condition.
+    b_wall_velocity: DeviceBuffer<[f32; 4]>,
     counts: DeviceBuffer<u32>,
     /// The look-back state of the counts' prefix sum.
     grid_scan: ScanScratch,
@@ -289,6 +293,7 @@ impl CudaBackend {
             reorder_fluid: Kernel::find(&grid, "reorder_fluid")?,
             reorder_boundary: Kernel::find(&grid, "reorder_boundary")?,
             density_pressure: Kernel::find(&sph, "density_pressure")?,
+            continuity_density: Kernel::find(&sph, "continuity_density")?,
             boundary_pressure: Kernel::find(&sph, "boundary_pressure")?,
             forces: Kernel::find(&sph, "forces")?,
             kick_drift: Kernel::find(&integrate, "kick_drift")?,
@@ -491,6 +496,7 @@ impl Backend for CudaBackend {
             boundary_spare: BoundaryBuffers::new(nb)?,
             boundary_start: alloc(cells + 1)?,
             b_pressure: alloc(nb)?,
+            b_wall_velocity: alloc(nb)?,
             counts: alloc(cells)?,
             grid_scan: ScanScratch::new(self)?,
             keys: alloc(capacity.max(nb))?,
@@ -514,7 +520,7 @@ impl Backend for CudaBackend {
         self.upload(&s.boundary.vel, 0, &to_float4(&boundary.velocity))?;
         self.upload(&s.boundary.psi, 0, &boundary.psi)?;
         self.upload(&s.boundary.body, 0, &boundary.body)?;
-        self.upload(&s.boundary.local, 0, &to_float4(&boundary.local))?;
+        self.upload(&s.boundary.local, 0, &super::local_and_wall(boundary))?;
         self.upload(&s.b_pressure, 0, &vec![0.0; nb])?;
         self.upload(&s.counts, 0, &vec![0; cells])?;
         self.upload(&s.accumulator, 0, &ACCUMULATOR_EMPTY)?;
@@ -563,12 +569,14 @@ impl Backend for CudaBackend {
         );
         let (psi, body) = (self.download(&b.psi, n)?, self.download(&b.body, n)?);
         self.sync()?;
+        let (local, no_slip) = super::split_local_and_wall(&local);
         Ok(BoundaryParticles {
             position: from_float4(&pos),
             velocity: from_float4(&vel),
             psi,
             body,
-            local: from_float4(&local),
+            local,
+            no_slip,
         })
     }
 
@@ -712,9 +720,38 @@ impl Backend for CudaBackend {
         Ok(())
     }
 
-    fn density(&self, s: &mut CudaState, p: &SimParams) -> anyhow::Result<()> {
+    /// The continuity equation writes into the spare set's density buffer, free between
+    /// sorts, and the two are swapped.
+    fn density(&self, s: &mut CudaState, p: &SimParams, dt: f32) -> anyhow::Result<()> {
         let n = s.n_fluid;
         let (f, b) = (&s.fluid, &s.boundary);
+        if p.continuity() {
+            // SAFETY: matches `continuity_density` of kernels-cuda/sph.cu over n_fluid.
+            unsafe {
+                self.launch(
+                    self.kernels.continuity_density,
+                    n,
+                    NEIGHBOUR_BLOCK,
+                    &[
+                        arg(p),
+                        arg(&(n as u32)),
+                        arg(&dt),
+                        arg(&f.pos.as_device_ptr()),
+                        arg(&f.vel.as_device_ptr()),
+                        arg(&s.fluid_start.as_device_ptr()),
+                        arg(&b.pos.as_device_ptr()),
+                        arg(&b.vel.as_device_ptr()),
+                        arg(&s.boundary_start.as_device_ptr()),
+                        arg(&b.psi.as_device_ptr()),
+                        arg(&f.density.as_device_ptr()),
+                        arg(&s.fluid_spare.density.as_device_ptr()),
+                        arg(&f.pressure.as_device_ptr()),
+                    ],
+                )?;
+            }
+            std::mem::swap(&mut s.fluid.density, &mut s.fluid_spare.density);
+            return Ok(());
+        }
         // SAFETY: matches `density_pressure` of kernels-cuda/sph.cu over n_fluid.
         unsafe {
             self.launch(
@@ -749,11 +786,15 @@ impl Backend for CudaBackend {
                     arg(p),
                     arg(&(nb as u32)),
                     arg(&s.boundary.pos.as_device_ptr()),
+                    arg(&s.boundary.vel.as_device_ptr()),
+                    arg(&s.boundary.local.as_device_ptr()),
                     arg(&f.pos.as_device_ptr()),
+                    arg(&f.vel.as_device_ptr()),
                     arg(&s.fluid_start.as_device_ptr()),
                     arg(&f.density.as_device_ptr()),
                     arg(&f.pressure.as_device_ptr()),
                     arg(&s.b_pressure.as_device_ptr()),
+                    arg(&s.b_wall_velocity.as_device_ptr()),
                 ],
             )
         }
@@ -780,6 +821,7 @@ impl Backend for CudaBackend {
                     arg(&b.vel.as_device_ptr()),
                     arg(&b.psi.as_device_ptr()),
                     arg(&s.b_pressure.as_device_ptr()),
+                    arg(&s.b_wall_velocity.as_device_ptr()),
                     arg(&s.boundary_start.as_device_ptr()),
                     arg(&f.acc.as_device_ptr()),
                 ],

@@ -20,6 +20,26 @@ use crate::particles::{BoundaryParticles, FluidParticles};
 use crate::subparticles::SubParticleParams;
 use glam::Vec3;
 
+/// The boundary particles' offsets from their body's centre with their wall condition in w
+/// (1 no-slip, 0 free-slip), as the GPU backends hold them: one vec4 that the boundary sort
+/// already carries, and that only the wall kernel reads w of.
+#[cfg(any(feature = "wgpu", feature = "cuda"))]
+pub(crate) fn local_and_wall(b: &BoundaryParticles) -> Vec<[f32; 4]> {
+    b.local
+        .iter()
+        .zip(&b.no_slip)
+        .map(|(l, &no_slip)| [l.x, l.y, l.z, no_slip as u32 as f32])
+        .collect()
+}
+
+/// The offsets and wall conditions of [`local_and_wall`] back.
+#[cfg(any(feature = "wgpu", feature = "cuda"))]
+pub(crate) fn split_local_and_wall(v: &[[f32; 4]]) -> (Vec<Vec3>, Vec<bool>) {
+    v.iter()
+        .map(|l| (Vec3::new(l[0], l[1], l[2]), l[3] > 0.5))
+        .unzip()
+}
+
 /// Extremes of the fluid state, reduced on the backend after each step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Extremes {
@@ -82,11 +102,15 @@ pub trait Backend {
     /// Counting sort of the boundary particles by cell, every boundary field reordered.
     fn sort_boundary(&self, state: &mut Self::State, params: &SimParams) -> anyhow::Result<()>;
 
-    /// SPH density (paper Eq. 3 with phi = rho) from fluid and boundary neighbours, then the
-    /// Tait pressure.
-    fn density(&self, state: &mut Self::State, params: &SimParams) -> anyhow::Result<()>;
+    /// SPH density from fluid and boundary neighbours, then the Tait pressure: summed (paper
+    /// Eq. 3 with phi = rho), or, where `params.continuity()`, advanced over `dt` by the
+    /// continuity equation at the positions and velocities of the drift before it
+    /// ([`crate::sph::continuity`]).
+    fn density(&self, state: &mut Self::State, params: &SimParams, dt: f32) -> anyhow::Result<()>;
 
-    /// Wall pressures extrapolated from the fluid ([`crate::sph::forces::wall_pressure`]).
+    /// Wall pressures extrapolated from the fluid ([`crate::sph::forces::wall_pressure`]) and
+    /// the velocities of no-slip wall particles in the viscous term
+    /// ([`crate::sph::forces::wall_velocity`]).
     fn boundary_pressure(&self, state: &mut Self::State, params: &SimParams) -> anyhow::Result<()>;
 
     /// Acceleration: gravity, pressure and viscosity from fluid and boundary neighbours

@@ -2,10 +2,10 @@
 //! neighbours at a time from data gathered by axis in `wide`'s vectors, so that the square roots and quotients
 //! of the kernel and of the viscosity run as vector instructions, and the choices between
 //! kernel pieces as masks rather than branches that go either way from one neighbour to the
-//! next. Each lane computes exactly the float operations of [`kernel::w`], [`kernel::grad_w`], [`forces::artificial_viscosity`] and
-//! [`forces::fluid_pair`] / [`forces::boundary_pair`], and the lanes are summed one after the
-//! other in neighbour order, so the sums are those of a plain loop over these functions, to
-//! the bit.
+//! next. Each lane computes exactly the float operations of [`kernel::w`], [`kernel::grad_w`], [`forces::artificial_viscosity`],
+//! [`forces::fluid_pair`] / [`forces::boundary_pair`] and [`forces::laminar_viscosity`], and the
+//! lanes are summed one after the other in neighbour order, so the sums are those of a plain
+//! loop over these functions, to the bit.
 //!
 //! [`kernel::w`]: super::kernel::w
 //! [`kernel::grad_w`]: super::kernel::grad_w
@@ -13,6 +13,7 @@
 //! [`forces::artificial_viscosity`]: super::forces::artificial_viscosity
 //! [`forces::fluid_pair`]: super::forces::fluid_pair
 //! [`forces::boundary_pair`]: super::forces::boundary_pair
+//! [`forces::laminar_viscosity`]: super::forces::laminar_viscosity
 
 use glam::Vec3A;
 use std::f32::consts::PI;
@@ -105,6 +106,8 @@ pub struct PairParams {
     pub alpha: f32,
     /// Speed of sound.
     pub c0: f32,
+    /// The kinematic viscosity of the laminar term.
+    pub nu: f32,
 }
 
 /// One neighbour's part of a pair force.
@@ -112,8 +115,11 @@ pub struct PairParams {
 pub struct Neighbour {
     /// x_i - x_j.
     pub d: Vec3A,
-    /// v_i - v_j.
+    /// v_i - v_j, for the artificial viscosity.
     pub v: Vec3A,
+    /// The velocity the laminar term brakes: v_i - v_j for a fluid neighbour, v_i - v_w for
+    /// a no-slip wall particle ([`super::forces::wall_velocity`]), zero for a free-slip one.
+    pub v_laminar: Vec3A,
     /// rho_j (rho_0 for a boundary particle).
     pub rho: f32,
     /// p_j / rho_j^2 (p_b / rho_0^2 for a boundary particle).
@@ -123,12 +129,13 @@ pub struct Neighbour {
 }
 
 /// The acceleration of particle i summed over neighbours in the order they are added:
-/// -scale_j (p_i / rho_i^2 + p_j / rho_j^2 + Pi_ij) grad W_ij each.
+/// -scale_j (p_i / rho_i^2 + p_j / rho_j^2 + Pi_ij) grad W_ij plus the laminar term each.
 #[derive(Debug, Clone)]
 pub struct PairForces {
     p: PairParams,
     d: [[f32; BATCH]; 3],
     v: [[f32; BATCH]; 3],
+    v_laminar: [[f32; BATCH]; 3],
     rho: [f32; BATCH],
     p_rho2: [f32; BATCH],
     scale: [f32; BATCH],
@@ -143,6 +150,7 @@ impl PairForces {
             p,
             d: [[0.0; BATCH]; 3],
             v: [[0.0; BATCH]; 3],
+            v_laminar: [[0.0; BATCH]; 3],
             rho: [1.0; BATCH],
             p_rho2: [0.0; BATCH],
             scale: [0.0; BATCH],
@@ -158,6 +166,7 @@ impl PairForces {
         for axis in 0..3 {
             self.d[axis][l] = j.d[axis];
             self.v[axis][l] = j.v[axis];
+            self.v_laminar[axis][l] = j.v_laminar[axis];
         }
         self.rho[l] = j.rho;
         self.p_rho2[l] = j.p_rho2;
@@ -189,15 +198,17 @@ impl PairForces {
             pi_rho2,
             alpha,
             c0,
+            nu,
         } = self.p;
         let [dx, dy, dz] = [0, 1, 2].map(|axis| lanes(&self.d[axis], start));
         let [vx, vy, vz] = [0, 1, 2].map(|axis| lanes(&self.v[axis], start));
+        let laminar = [0, 1, 2].map(|axis| lanes(&self.v_laminar[axis], start));
         let splat = f32x8::splat;
         // forces::artificial_viscosity
         let vd = vx * dx + vy * dy + vz * dz;
         let r2 = dx * dx + dy * dy + dz * dz;
-        let nu = splat(2.0 * alpha * h * c0) / (splat(rho_i) + lanes(&self.rho, start));
-        let pi = -nu * vd / (r2 + splat(0.01 * h * h));
+        let nu_pi = splat(2.0 * alpha * h * c0) / (splat(rho_i) + lanes(&self.rho, start));
+        let pi = -nu_pi * vd / (r2 + splat(0.01 * h * h));
         let visc = vd.cmp_ge(f32x8::ZERO).blend(f32x8::ZERO, pi);
         // kernel::grad_w
         let r = r2.sqrt();
@@ -209,9 +220,20 @@ impl PairForces {
         let s = q.cmp_le(splat(0.5)).blend(inner, outer);
         let zero = r.cmp_le(splat(1.0e-9 * h)) | q.cmp_gt(splat(1.0));
         let rh = r * splat(h);
+        let [gx, gy, gz] = [dx, dy, dz].map(|d| zero.blend(f32x8::ZERO, d / rh * s));
         // forces::fluid_pair and forces::boundary_pair
-        let m = -lanes(&self.scale, start) * (splat(pi_rho2) + lanes(&self.p_rho2, start) + visc);
-        [dx, dy, dz].map(|d| (zero.blend(f32x8::ZERO, d / rh * s) * m).to_array())
+        let scale = lanes(&self.scale, start);
+        let m = -scale * (splat(pi_rho2) + lanes(&self.p_rho2, start) + visc);
+        // forces::laminar_viscosity
+        let rho_j = lanes(&self.rho, start);
+        let xg = dx * gx + dy * gy + dz * gz;
+        let lam = scale * splat(nu) * (splat(rho_i) + rho_j) / (splat(rho_i) * rho_j) * xg
+            / (r2 + splat(0.01 * h * h));
+        let mut out = [[0.0; LANES]; 3];
+        for (axis, g) in [gx, gy, gz].into_iter().enumerate() {
+            out[axis] = (g * m + laminar[axis] * lam).to_array();
+        }
+        out
     }
 
     /// The sum.
@@ -265,13 +287,14 @@ mod tests {
     }
 
     /// The batched pair forces equal the plain loop over forces::fluid_pair and
-    /// forces::boundary_pair to the bit, approaching and separating, with coincident
-    /// particles (r = 0) and neighbours at and beyond the support.
+    /// forces::boundary_pair plus forces::laminar_viscosity to the bit, approaching and
+    /// separating, with coincident particles (r = 0), neighbours at and beyond the support and
+    /// free-slip wall particles (no laminar velocity).
     #[test]
     fn pair_forces_equal_the_plain_loop_bit_for_bit() {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
         let h = 0.04;
-        let (alpha, c0, m) = (0.05, 30.0, 0.008);
+        let (alpha, c0, m, nu) = (0.05, 30.0, 0.008, 1e-3);
         for n in [1, 8, 13, 40] {
             let p = PairParams {
                 h,
@@ -279,6 +302,7 @@ mod tests {
                 pi_rho2: rng.random_range(0.0..0.02),
                 alpha,
                 c0,
+                nu,
             };
             let start = random_vec(&mut rng, 10.0);
             let mut batch = PairForces::new(p, start);
@@ -293,6 +317,11 @@ mod tests {
                 let j = Neighbour {
                     d,
                     v: random_vec(&mut rng, 2.0),
+                    v_laminar: if k % 4 == 3 {
+                        Vec3A::ZERO
+                    } else {
+                        random_vec(&mut rng, 2.0)
+                    },
                     rho: rng.random_range(900.0..1100.0),
                     p_rho2: rng.random_range(0.0..0.02),
                     scale: if k % 2 == 0 {
@@ -303,11 +332,14 @@ mod tests {
                 };
                 batch.add(j);
                 let visc = forces::artificial_viscosity(j.v, j.d, p.rho_i, j.rho, h, alpha, c0);
+                let r = d.length();
+                let laminar =
+                    forces::laminar_viscosity(j.scale, nu, p.rho_i, j.rho, j.v_laminar, d, r, h);
                 plain += if k % 2 == 0 {
-                    forces::fluid_pair(j.scale, p.pi_rho2, j.p_rho2, visc, d, d.length(), h)
+                    forces::fluid_pair(j.scale, p.pi_rho2, j.p_rho2, visc, d, r, h)
                 } else {
-                    forces::boundary_pair(j.scale, p.pi_rho2, j.p_rho2, visc, d, d.length(), h)
-                };
+                    forces::boundary_pair(j.scale, p.pi_rho2, j.p_rho2, visc, d, r, h)
+                } + laminar;
             }
             let batch = batch.total();
             for axis in 0..3 {

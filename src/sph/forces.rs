@@ -1,7 +1,8 @@
 //! Pair terms of the momentum equation (paper Eq. 2) in weakly compressible SPH
-//! (Becker & Teschner 2007): the symmetric pressure gradient and Monaghan's artificial
-//! viscosity, between fluid particles and against boundary particles (Akinci et al. 2012).
-//! Each function is one neighbour's contribution to the acceleration of particle i.
+//! (Becker & Teschner 2007): the symmetric pressure gradient, Monaghan's artificial viscosity
+//! and the laminar viscosity of Morris et al. (1997), between fluid particles and against
+//! boundary particles (Akinci et al. 2012), whose no-slip condition follows Adami, Hu & Adams
+//! (2012). Each pair function is one neighbour's contribution to the acceleration of particle i.
 
 use super::kernel::grad_w;
 use glam::Vec3A;
@@ -57,6 +58,41 @@ pub fn boundary_pair(
     grad_w(x_ib, r, h) * (-psi_b * (pi_rho2 + pb_rho2 + visc))
 }
 
+/// The laminar viscous acceleration of i from neighbour j (Morris, Fox & Zhu 1997, Eq. 10,
+/// with mu = rho nu): scale_j nu (rho_i + rho_j) / (rho_i rho_j) (x_ij . grad W_ij) /
+/// (|x_ij|^2 + 0.01 h^2) v_ij, with scale_j the mass m of a fluid neighbour or Psi_b of a
+/// wall particle (rho_j = rho_0, v_ij = v_i - v_w of [`wall_velocity`]). x_ij . grad W_ij is
+/// negative, so it brakes v_ij; summed, it approximates nu times the Laplacian of v.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub fn laminar_viscosity(
+    scale: f32,
+    nu: f32,
+    rho_i: f32,
+    rho_j: f32,
+    v_ij: Vec3A,
+    x_ij: Vec3A,
+    r: f32,
+    h: f32,
+) -> Vec3A {
+    let xg = x_ij.dot(grad_w(x_ij, r, h));
+    v_ij * (scale * nu * (rho_i + rho_j) / (rho_i * rho_j) * xg
+        / (x_ij.length_squared() + 0.01 * h * h))
+}
+
+/// The velocity of a no-slip wall particle in the viscous term (Adami, Hu & Adams 2012, Eq.
+/// 22-23): v_w = 2 v_b - v_tilde, with v_tilde = sum_f v_f W_bf / sum_f W_bf the fluid's
+/// velocity extrapolated to it from the sums over its fluid neighbours, so that the velocity
+/// relative to the wall changes sign across its surface; v_b where no fluid is near.
+#[inline]
+pub fn wall_velocity(v_b: Vec3A, sum_vw: Vec3A, sum_w: f32) -> Vec3A {
+    if sum_w > 0.0 {
+        2.0 * v_b - sum_vw / sum_w
+    } else {
+        v_b
+    }
+}
+
 /// The pressure of a wall particle extrapolated from the fluid around it (Adami, Hu & Adams
 /// 2012, Eq. 27, wall acceleration neglected): p_b = (sum_f p_f W_bf + g . sum_f rho_f (x_b -
 /// x_f) W_bf) / sum_f W_bf, or 0 with no fluid neighbour. The sums are the arguments, so that
@@ -84,6 +120,33 @@ mod tests {
         let a_j = fluid_pair(1.0, 2.0, 1.0, 0.0, -x_ij, x_ij.length(), 0.04);
         assert!(a_i.dot(x_ij) > 0.0);
         assert!((a_i + a_j).length() < 1e-6 * a_i.length());
+    }
+
+    /// The laminar term brakes the relative velocity of a pair, whichever its direction, and
+    /// equals Morris's for a pair along the axis: m nu 2 / rho (x . grad W) / (x^2 + 0.01 h^2).
+    #[test]
+    fn laminar_viscosity_brakes_relative_motion() {
+        let (h, nu, m, rho) = (0.04, 1e-3, 0.008, 1000.0);
+        let x_ij = Vec3A::new(0.01, 0.0, 0.0);
+        for v_ij in [Vec3A::X, -Vec3A::X, Vec3A::Y, Vec3A::new(0.3, -1.0, 2.0)] {
+            let a = laminar_viscosity(m, nu, rho, rho, v_ij, x_ij, 0.01, h);
+            assert!(a.dot(v_ij) < 0.0, "{a} against {v_ij}");
+            assert!(a.cross(v_ij).length() < 1e-6 * a.length(), "along v_ij");
+        }
+        let xg = x_ij.dot(grad_w(x_ij, 0.01, h));
+        let expected = m * nu * 2.0 / rho * xg / (1e-4 + 0.01 * h * h);
+        let a = laminar_viscosity(m, nu, rho, rho, Vec3A::Y, x_ij, 0.01, h);
+        assert!((a.y / expected - 1.0).abs() < 1e-6, "{} vs {expected}", a.y);
+    }
+
+    /// A no-slip wall mirrors the fluid's velocity relative to it: at rest under fluid moving
+    /// at u, its particles move at -u; moving with the fluid, at the fluid's velocity.
+    #[test]
+    fn no_slip_wall_velocity_mirrors_the_fluid() {
+        let u = Vec3A::new(1.0, 0.0, 0.5);
+        assert_eq!(wall_velocity(Vec3A::ZERO, u * 3.0, 3.0), -u);
+        assert_eq!(wall_velocity(u, u * 2.0, 2.0), u);
+        assert_eq!(wall_velocity(u, Vec3A::ZERO, 0.0), u);
     }
 
     /// Viscosity acts only between approaching particles and brakes their approach.

@@ -4,4 +4,6 @@
 #[allow(dead_code)]
 pub mod cli;
 #[allow(dead_code)]
+pub mod dam_break;
+#[allow(dead_code)]
 pub mod parity;

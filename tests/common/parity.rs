@@ -14,7 +14,7 @@ use wavesph::mesh::topology::{enclosed_volume, is_closed, is_consistently_orient
 use wavesph::mesh::{Mesh, SurfaceSpec, DEFAULT_CELL, DEFAULT_ISO};
 use wavesph::params::{SimParams, TurbulenceModel, TurbulenceParams};
 use wavesph::particles::{BoundaryParticles, FluidParticles};
-use wavesph::scene::Scene;
+use wavesph::scene::{Boundary, DensityModel, Scene, Wall};
 use wavesph::sim::Simulation;
 use wavesph::subparticles::cascade::{
     cascade_energy, pair_speed, particle_radius, radius, LEVEL_ENERGY_RATIO,
@@ -59,6 +59,13 @@ pub const SUB_ENERGY_TOL: f32 = 1e-5;
 pub const SUB_REDRAW_TOL: f64 = 0.005;
 /// Steps of the sub-particle parity test.
 pub const SUB_STEPS: usize = 20;
+/// The time step the suite's density stage advances the continuity equation by (s); the
+/// summed density ignores it.
+pub const DENSITY_DT: f32 = 1e-3;
+/// Tolerance for the density changes of the continuity equation in one [`DENSITY_DT`],
+/// relative to the largest: ~30 rates of either sign, each rounded differently, and the sum
+/// added to a density some 1e4 times larger.
+pub const DENSITY_CHANGE_TOL: f32 = 2e-3;
 
 /// A small dam break with a moving ball: a few thousand particles, fast enough for lavapipe.
 pub fn small_scene() -> Scene {
@@ -84,6 +91,25 @@ pub fn small_scene() -> Scene {
         velocity = [-0.2, 0.0, 0.0]
     "#;
     let scene = Scene::parse(text, "parity.toml").unwrap();
+    scene.validate("parity.toml").unwrap();
+    scene
+}
+
+/// The small scene with the physical walls and viscosity: the continuity equation with
+/// density diffusion, a laminar viscosity far above water's (so that its terms show above
+/// the suite's tolerances), a box whose z faces are free-slip and the rest no-slip, and a
+/// no-slip moving ball; no artificial wall friction.
+pub fn walls_scene() -> Scene {
+    let mut scene = small_scene();
+    scene.solver.boundary_viscosity = 0.0;
+    scene.solver.kinematic_viscosity = 1e-3;
+    scene.solver.density = DensityModel::Continuity;
+    scene.solver.density_diffusion = 0.1;
+    let Boundary::Box { faces, .. } = &mut scene.boundary[0] else {
+        panic!("the small scene's first boundary is its box");
+    };
+    faces.z_min = Some(Wall::FreeSlip);
+    faces.z_max = Some(Wall::FreeSlip);
     scene.validate("parity.toml").unwrap();
     scene
 }
@@ -124,6 +150,11 @@ pub fn turbulence(model: TurbulenceModel) -> TurbulenceParams {
 /// The small scene after `steps` CPU steps.
 pub fn flowing(steps: usize) -> Flowing {
     flowing_from(small_scene(), steps)
+}
+
+/// [`walls_scene`] after `steps` CPU steps.
+pub fn flowing_walls(steps: usize) -> Flowing {
+    flowing_from(walls_scene(), steps)
 }
 
 /// The small scene with synthesis turbulence after `steps` CPU steps: its particles carry
@@ -177,7 +208,7 @@ fn state_after<B: Backend>(b: &B, state: &Flowing, steps: &[Step]) -> B::State {
     for &st in steps {
         match st {
             Step::Sort => b.sort_fluid(&mut s, p).unwrap(),
-            Step::Density => b.density(&mut s, p).unwrap(),
+            Step::Density => b.density(&mut s, p, DENSITY_DT).unwrap(),
             Step::Forces => {
                 b.boundary_pressure(&mut s, p).unwrap();
                 b.forces(&mut s, p).unwrap()
@@ -267,13 +298,88 @@ pub fn density_matches_cpu<B: Backend>(b: &B) {
     }
 }
 
+/// The continuity equation with density diffusion ([`walls_scene`]): the change of every
+/// particle's density over [`DENSITY_DT`] within [`DENSITY_CHANGE_TOL`] of the largest, and
+/// the pressures as [`density_matches_cpu`] has them.
+pub fn continuity_density_matches_cpu<B: Backend>(b: &B) {
+    let state = flowing_walls(40);
+    let before = after(&CpuBackend, &state, &[Step::Sort]);
+    let cpu = after(&CpuBackend, &state, &[Step::Sort, Step::Density]);
+    let dev = after(b, &state, &[Step::Sort, Step::Density]);
+    let (ib, ic, id) = (by_position(&before), by_position(&cpu), by_position(&dev));
+    let change = |f: &FluidParticles, i: usize, k: usize| f.density[i] - before.density[ib[k]];
+    let scale = (0..ic.len())
+        .map(|k| change(&cpu, ic[k], k).abs())
+        .fold(0.0, f32::max);
+    assert!(scale > 0.0, "the densities change");
+    let p_scale = cpu.pressure.iter().cloned().fold(0.0, f32::max);
+    let mut worst = 0.0f32;
+    for k in 0..ic.len() {
+        let d = (change(&cpu, ic[k], k) - change(&dev, id[k], k)).abs();
+        worst = worst.max(d / scale);
+        assert!(
+            d <= DENSITY_CHANGE_TOL * scale,
+            "density change {} vs {} (scale {scale})",
+            change(&cpu, ic[k], k),
+            change(&dev, id[k], k)
+        );
+        assert!(
+            close(
+                cpu.pressure[ic[k]],
+                dev.pressure[id[k]],
+                10.0 * DENSITY_TOL,
+                1e-3 * p_scale
+            ),
+            "pressure {} vs {}",
+            cpu.pressure[ic[k]],
+            dev.pressure[id[k]]
+        );
+    }
+    println!(
+        "{}: density changes within {worst:e} of the largest",
+        b.name()
+    );
+}
+
 /// Accelerations (wall pressure, pressure, viscosity, gravity) within [`FORCE_TOL`] of the
 /// largest.
 pub fn forces_match_cpu<B: Backend>(b: &B) {
-    let state = flowing(40);
+    accelerations_match_cpu(b, &flowing(40));
+}
+
+/// [`forces_match_cpu`] in [`walls_scene`], whose laminar viscosity (with the no-slip walls'
+/// velocities) changes the accelerations by more than ten times the tolerance.
+pub fn wall_forces_match_cpu<B: Backend>(b: &B) {
+    let state = flowing_walls(40);
     let steps = [Step::Sort, Step::Density, Step::Forces];
-    let cpu = after(&CpuBackend, &state, &steps);
-    let dev = after(b, &state, &steps);
+    let inviscid = Flowing {
+        params: SimParams {
+            kinematic_viscosity: 0.0,
+            ..state.params
+        },
+        fluid: state.fluid.clone(),
+        boundary: state.boundary.clone(),
+        capacity: state.capacity,
+    };
+    let (cpu, plain) = (
+        after(&CpuBackend, &state, &steps),
+        after(&CpuBackend, &inviscid, &steps),
+    );
+    let scale = largest(&cpu.acceleration);
+    let laminar = largest_difference(&cpu.acceleration, &plain.acceleration);
+    assert!(
+        laminar > 10.0 * FORCE_TOL * scale,
+        "the laminar viscosity changes the accelerations by {laminar} m/s^2 (scale {scale})"
+    );
+    accelerations_match_cpu(b, &state);
+}
+
+/// The accelerations of `state` after `Sort, Density, Forces` within [`FORCE_TOL`] of the
+/// largest.
+fn accelerations_match_cpu<B: Backend>(b: &B, state: &Flowing) {
+    let steps = [Step::Sort, Step::Density, Step::Forces];
+    let cpu = after(&CpuBackend, state, &steps);
+    let dev = after(b, state, &steps);
     let scale = cpu
         .acceleration
         .iter()
@@ -443,8 +549,17 @@ pub fn turbulence_force_matches_cpu<B: Backend>(b: &B, model: TurbulenceModel) {
 
 /// 50-step runs from the same scene agree in kinetic energy within [`RUN_TOL`].
 pub fn run_matches_cpu<B: Backend>(b: B) {
-    let mut cpu = Simulation::new(CpuBackend, small_scene()).unwrap();
-    let mut dev = Simulation::new(b, small_scene()).unwrap();
+    scene_run_matches_cpu(b, small_scene());
+}
+
+/// [`run_matches_cpu`] in [`walls_scene`].
+pub fn walls_run_matches_cpu<B: Backend>(b: B) {
+    scene_run_matches_cpu(b, walls_scene());
+}
+
+fn scene_run_matches_cpu<B: Backend>(b: B, scene: Scene) {
+    let mut cpu = Simulation::new(CpuBackend, scene.clone()).unwrap();
+    let mut dev = Simulation::new(b, scene).unwrap();
     for _ in 0..50 {
         cpu.step().unwrap();
         dev.step().unwrap();

@@ -13,7 +13,7 @@ use wgpu::naga;
 const POLL_TIMEOUT: Duration = Duration::from_secs(60);
 
 /// Storage buffers one SPH kernel binds at most (the force kernel of `sph.wgsl`).
-const STORAGE_BUFFERS_NEEDED: u32 = 11;
+const STORAGE_BUFFERS_NEEDED: u32 = 12;
 
 /// The WGSL every stage family is concatenated with.
 const COMMON_WGSL: &str = include_str!("../../../shaders-wgsl/common.wgsl");

@@ -8,7 +8,7 @@
 //!
 //! | stage | dispatches |
 //! |---|---|
-//! | `kick_drift`, `move_bodies`, `density`, `boundary_pressure`, `forces` | 1 |
+//! | `kick_drift`, `move_bodies`, `density`, `boundary_pressure`, `forces` | 1 (`density` by the continuity equation: and a copy) |
 //! | `wavelet_energy`, `turbulence_force` | 1 |
 //! | `sort_boundary` | count, one block scan per level and one add-back per level but the coarsest, scatter, reorder: 4 below 1,024 cells, 6 below 1024^2, 8 beyond (with a buffer clear and five copies) |
 //! | `sort_fluid` | as `sort_boundary`, and a second reorder for the synthesised velocity and the wavelet energy (seven copies); with sub-particles, a gather of their rows (four copies) |
@@ -103,6 +103,8 @@ struct FluidBuffers {
     vel: Buffer,
     acc: Buffer,
     density: Buffer,
+    /// The densities the continuity equation advances to, copied into `density`.
+    density_next: Buffer,
     pressure: Buffer,
     /// The wavelet energy e_i (Eq. 4).
     energy: Buffer,
@@ -117,7 +119,10 @@ struct BoundaryBuffers {
     psi: Buffer,
     pressure: Buffer,
     body: Buffer,
+    /// Offsets from the body's centre, w the wall condition (`super::local_and_wall`).
     local: Buffer,
+    /// Velocities in the laminar term, w the wall condition (written by the wall kernel).
+    wall_velocity: Buffer,
 }
 
 /// Every buffer of a state.
@@ -126,6 +131,8 @@ struct Buffers {
     turbulence_params: Buffer,
     /// The turbulence force's dt (x).
     turbulence_step: Buffer,
+    /// The continuity equation's dt (x).
+    density_step: Buffer,
     leapfrog: Buffer,
     poses: Buffer,
     extremes: Buffer,
@@ -188,6 +195,7 @@ impl WgpuBackend {
             vel: g.storage("vel", 16 * n),
             acc: g.storage("acc", 16 * n),
             density: g.storage("density", 4 * n),
+            density_next: g.storage("density next", 4 * n),
             pressure: g.storage("pressure", 4 * n),
             energy: g.storage("energy", 4 * n),
             turbulence: g.storage("turbulence", 16 * n),
@@ -216,12 +224,17 @@ impl WgpuBackend {
             pressure: g.storage("b_pressure", 4 * n),
             body: g.storage("b_body", 4 * n),
             local: g.storage("b_local", 16 * n),
+            wall_velocity: g.storage("b_wall_velocity", 16 * n),
         };
         g.write(&b.pos, 0, bytemuck::cast_slice(&vec4s(&boundary.position)));
         g.write(&b.vel, 0, bytemuck::cast_slice(&vec4s(&boundary.velocity)));
         g.write(&b.psi, 0, bytemuck::cast_slice(&boundary.psi));
         g.write(&b.body, 0, bytemuck::cast_slice(&boundary.body));
-        g.write(&b.local, 0, bytemuck::cast_slice(&vec4s(&boundary.local)));
+        g.write(
+            &b.local,
+            0,
+            bytemuck::cast_slice(&super::local_and_wall(boundary)),
+        );
         b
     }
 }
@@ -282,6 +295,7 @@ impl Backend for WgpuBackend {
                 std::mem::size_of::<TurbulenceParams>() as u64,
             ),
             turbulence_step: g.uniform("turbulence step", 16),
+            density_step: g.uniform("density step", 16),
             leapfrog: g.uniform("leapfrog", 16),
             poses: g.storage("poses", 32 * bodies as u64),
             extremes: g.storage("extremes", 16),
@@ -365,12 +379,15 @@ impl Backend for WgpuBackend {
             (&b.local, 16 * n),
         ];
         let bytes = g.download("download boundary", &sources)?;
+        let (local, no_slip) =
+            super::split_local_and_wall(&bytemuck::pod_collect_to_vec(&bytes[4]));
         Ok(BoundaryParticles {
             position: vec3s(&bytes[0]),
             velocity: vec3s(&bytes[1]),
             psi: bytemuck::pod_collect_to_vec(&bytes[2]),
             body: bytemuck::pod_collect_to_vec(&bytes[3]),
-            local: vec3s(&bytes[4]),
+            local,
+            no_slip,
         })
     }
 
@@ -456,9 +473,23 @@ impl Backend for WgpuBackend {
             .sort(&self.gpu, &s.buffers.boundary_sort, s.n_boundary)
     }
 
-    fn density(&self, s: &mut WgpuState, params: &SimParams) -> anyhow::Result<()> {
+    fn density(&self, s: &mut WgpuState, params: &SimParams, dt: f32) -> anyhow::Result<()> {
         self.set_params(s, params)?;
-        self.gpu.dispatch(&s.sph.density, s.n_fluid)
+        if !params.continuity() {
+            return self.gpu.dispatch(&s.sph.density, s.n_fluid);
+        }
+        self.gpu.write(
+            &s.buffers.density_step,
+            0,
+            bytemuck::bytes_of(&[dt, 0.0, 0.0, 0.0]),
+        );
+        let f = &s.buffers.fluid;
+        let mut enc = self.gpu.encoder("continuity density");
+        s.sph
+            .continuity
+            .threads(&mut enc.begin_compute_pass(&Default::default()), s.n_fluid);
+        enc.copy_buffer_to_buffer(&f.density_next, 0, &f.density, 0, 4 * s.n_fluid as u64);
+        self.gpu.submit(enc)
     }
 
     fn boundary_pressure(&self, s: &mut WgpuState, params: &SimParams) -> anyhow::Result<()> {

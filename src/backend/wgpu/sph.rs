@@ -1,5 +1,5 @@
-//! The SPH sums on the device (`shaders-wgsl/sph.wgsl`): density and pressure, wall
-//! pressures, forces.
+//! The SPH sums on the device (`shaders-wgsl/sph.wgsl`): density (summed or by the
+//! continuity equation) and pressure, wall pressures and velocities, forces.
 
 use super::device::{Bound, Gpu, Kernel};
 use super::Buffers;
@@ -9,6 +9,7 @@ const SOURCE: &str = include_str!("../../../shaders-wgsl/sph.wgsl");
 /// The pipelines of `sph.wgsl`.
 pub(super) struct SphShader {
     density: Kernel,
+    continuity: Kernel,
     boundary_pressure: Kernel,
     forces: Kernel,
 }
@@ -16,6 +17,7 @@ pub(super) struct SphShader {
 /// The SPH kernels bound to one state's buffers.
 pub(super) struct SphStages {
     pub density: Bound,
+    pub continuity: Bound,
     pub boundary_pressure: Bound,
     pub forces: Bound,
 }
@@ -25,6 +27,7 @@ impl SphShader {
         let m = gpu.module("sph.wgsl", SOURCE)?;
         Ok(Self {
             density: m.kernel(gpu, "density_pressure")?,
+            continuity: m.kernel(gpu, "continuity_density")?,
             boundary_pressure: m.kernel(gpu, "boundary_pressure")?,
             forces: m.kernel(gpu, "forces")?,
         })
@@ -47,16 +50,37 @@ impl SphShader {
                     (9, &f.pressure),
                 ],
             )?,
+            continuity: self.continuity.bind(
+                gpu,
+                &[
+                    (0, &s.params),
+                    (1, &f.pos),
+                    (2, &f.vel),
+                    (3, f_start),
+                    (4, &b.pos),
+                    (5, &b.vel),
+                    (6, &b.psi),
+                    (7, b_start),
+                    (9, &f.pressure),
+                    (10, &f.density),
+                    (18, &f.density_next),
+                    (19, &s.density_step),
+                ],
+            )?,
             boundary_pressure: self.boundary_pressure.bind(
                 gpu,
                 &[
                     (0, &s.params),
                     (1, &f.pos),
+                    (2, &f.vel),
                     (3, f_start),
                     (4, &b.pos),
+                    (5, &b.vel),
                     (10, &f.density),
                     (11, &f.pressure),
                     (12, &b.pressure),
+                    (15, &b.local),
+                    (16, &b.wall_velocity),
                 ],
             )?,
             forces: self.forces.bind(
@@ -74,6 +98,7 @@ impl SphShader {
                     (11, &f.pressure),
                     (13, &b.pressure),
                     (14, &f.acc),
+                    (17, &b.wall_velocity),
                 ],
             )?,
         })
