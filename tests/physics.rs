@@ -1,26 +1,12 @@
 //! The physics the SPH solver must reproduce, on the CPU reference backend, at resolutions
-//! that run in CI. Each test names the section of docs/validation.md or VALIDATION.md it checks.
+//! that run in CI. Each test names the section of docs/validation.md it checks.
 
 mod common;
 
-use common::dam_break;
+use common::{dam_break, scenes};
 use glam::Vec3;
 use wavesph::backend::cpu::CpuBackend;
-use wavesph::scene::Scene;
 use wavesph::sim::Simulation;
-
-fn paper_scene(name: &str) -> Scene {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("paper-scenes")
-        .join(name);
-    Scene::load(&path).unwrap()
-}
-
-/// The CI-size dam break: paper-scenes/dam-break.toml at twice its spacing.
-fn ci_dam_break() -> Scene {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/dam-break.toml");
-    Scene::load(&path).unwrap()
-}
 
 fn run_until(sim: &mut Simulation<CpuBackend>, t: f64) {
     while sim.time() < t {
@@ -28,12 +14,12 @@ fn run_until(sim: &mut Simulation<CpuBackend>, t: f64) {
     }
 }
 
-/// VALIDATION.md "Hydrostatic tank": after settling, the mean pressure in thin layers at a
+/// docs/validation.md "Hydrostatic tank": after settling, the mean pressure in thin layers at a
 /// quarter, half and three quarters of the depth is rho g d within 5%, and the kinetic energy
 /// keeps falling once the settling damping is off (no spurious currents grow).
 #[test]
 fn settled_column_holds_hydrostatic_pressure() {
-    let scene = paper_scene("hydrostatic.toml");
+    let scene = scenes::paper("hydrostatic");
     let dp = scene.particles.spacing;
     let mut sim = Simulation::new(CpuBackend, scene).unwrap();
     let m = sim.params().mass;
@@ -85,7 +71,7 @@ fn settled_column_holds_hydrostatic_pressure() {
 #[test]
 fn dam_break_follows_martin_and_moyce() {
     const FRONT_TOL: f64 = 0.16;
-    let c = dam_break::compare(ci_dam_break());
+    let c = dam_break::compare(scenes::load("dam-break"));
     let points = |series: &[(f64, f64, f64)]| -> String {
         series
             .iter()
@@ -127,7 +113,7 @@ fn dam_break_follows_martin_and_moyce() {
 /// that what the test checks is the paper scene's physics.
 #[test]
 fn ci_dam_break_is_the_paper_scene_at_twice_the_spacing() {
-    let (paper, ci) = (paper_scene("dam-break.toml"), ci_dam_break());
+    let (paper, ci) = (scenes::paper("dam-break"), scenes::load("dam-break"));
     assert_eq!(ci.particles.spacing, 2.0 * paper.particles.spacing);
     let mut coarse = paper.clone();
     coarse.particles.spacing = ci.particles.spacing;
@@ -144,7 +130,7 @@ fn ci_dam_break_is_the_paper_scene_at_twice_the_spacing() {
 /// fewer neighbours and read low, so only compression is bounded).
 #[test]
 fn dam_break_conserves_particles_and_stays_in_the_tank() {
-    let scene = ci_dam_break();
+    let scene = scenes::load("dam-break");
     let dp = scene.particles.spacing;
     let (lo, hi) = (Vec3::from(scene.domain.min), Vec3::from(scene.domain.max));
     let mut sim = Simulation::new(CpuBackend, scene).unwrap();
@@ -178,7 +164,7 @@ fn dam_break_conserves_particles_and_stays_in_the_tank() {
 /// run (the CPU backend is deterministic).
 #[test]
 fn resumed_run_continues_exactly() {
-    let scene = ci_dam_break();
+    let scene = scenes::load("dam-break");
     let mut whole = Simulation::new(CpuBackend, scene.clone()).unwrap();
     for _ in 0..30 {
         whole.step().unwrap();
