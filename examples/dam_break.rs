@@ -4,7 +4,7 @@
 //! residual column"), each point and the mean relative errors.
 //!
 //! ```text
-//! cargo run --release --example dam_break -- paper-scenes/dam-break.toml [MORE.toml ...]
+//! cargo run --release --example dam_break -- tests/scenes/dam-break.toml [MORE.toml ...]
 //! ```
 
 #[path = "../tests/common/dam_break.rs"]

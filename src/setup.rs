@@ -243,7 +243,11 @@ pub fn build(scene: &Scene) -> anyhow::Result<Setup> {
     let mut bodies = Vec::new();
     let mut solids: Vec<Solid> = Vec::new();
     for (i, b) in scene.boundary.iter().enumerate() {
-        let (points, body) = match b {
+        let whole = |points: Vec<Vec3>| {
+            let no_slip = vec![b.wall() == Wall::NoSlip; points.len()];
+            (points, no_slip)
+        };
+        let (points, no_slip) = match b {
             Boundary::Box {
                 min,
                 max,
@@ -254,13 +258,10 @@ pub fn build(scene: &Scene) -> anyhow::Result<Setup> {
                 let behind = Vec3::splat(0.5 * dp);
                 let (lo, hi) = (Vec3::from(*min) - behind, Vec3::from(*max) + behind);
                 let faces = faces.in_order().map(|f| f.unwrap_or(*wall) == Wall::NoSlip);
-                let (points, on): (Vec<Vec3>, Vec<u8>) =
-                    sample_box(lo, hi, dp, *open_top).into_iter().unzip();
-                boundary.no_slip.extend(
-                    on.iter()
-                        .map(|&bits| (0..6).any(|f| bits & (1 << f) != 0 && faces[f])),
-                );
-                (points, 0)
+                sample_box(lo, hi, dp, *open_top)
+                    .into_iter()
+                    .map(|(x, on)| (x, (0..6).any(|f| on & (1 << f) != 0 && faces[f])))
+                    .unzip()
             }
             Boundary::Plane {
                 point,
@@ -269,14 +270,16 @@ pub fn build(scene: &Scene) -> anyhow::Result<Setup> {
                 ..
             } => {
                 let n = Vec3::from(*normal).normalize();
-                (
-                    sample_rectangle(Vec3::from(*point) - 0.5 * dp * n, n, *size, dp),
-                    0,
-                )
+                whole(sample_rectangle(
+                    Vec3::from(*point) - 0.5 * dp * n,
+                    n,
+                    *size,
+                    dp,
+                ))
             }
             Boundary::Sphere { center, radius, .. } => {
                 solids.push(Solid::Sphere((*center).into(), *radius));
-                (sample_sphere((*center).into(), *radius - 0.5 * dp, dp), 0)
+                whole(sample_sphere((*center).into(), *radius - 0.5 * dp, dp))
             }
             Boundary::Terrain {
                 min,
@@ -306,7 +309,7 @@ pub fn build(scene: &Scene) -> anyhow::Result<Setup> {
                     );
                 }
                 solids.push(Solid::Terrain(field));
-                (pts, 0)
+                whole(pts)
             }
             Boundary::MovingSphere {
                 center,
@@ -346,17 +349,11 @@ pub fn build(scene: &Scene) -> anyhow::Result<Setup> {
                 continue;
             }
         };
-        if !matches!(b, Boundary::Box { .. }) {
-            boundary
-                .no_slip
-                .extend(std::iter::repeat_n(b.wall() == Wall::NoSlip, points.len()));
-        }
+        boundary.no_slip.extend(no_slip);
         boundary
             .velocity
             .extend(std::iter::repeat_n(Vec3::ZERO, points.len()));
-        boundary
-            .body
-            .extend(std::iter::repeat_n(body, points.len()));
+        boundary.body.extend(std::iter::repeat_n(0, points.len()));
         boundary
             .local
             .extend(std::iter::repeat_n(Vec3::ZERO, points.len()));

@@ -44,6 +44,24 @@ pub fn check(args: CheckArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         p.sound_speed, p.stiffness, p.gamma
     )?;
     writeln!(out, "speed limit: {} m/s", s.speed_limit)?;
+    let sv = &scene.solver;
+    writeln!(
+        out,
+        "viscosity: artificial alpha {} (walls {}), laminar nu {:e} m^2/s",
+        sv.viscosity, sv.boundary_viscosity, sv.kinematic_viscosity
+    )?;
+    writeln!(
+        out,
+        "density: {}, diffusion delta {}",
+        format!("{:?}", sv.density).to_lowercase(),
+        sv.density_diffusion
+    )?;
+    let no_slip = s.boundary.no_slip.iter().filter(|&&n| n).count();
+    writeln!(
+        out,
+        "walls: {no_slip} no-slip and {} free-slip boundary particles",
+        s.boundary.len() - no_slip
+    )?;
     writeln!(out, "grid: {nx} x {ny} x {nz} = {cells} cells")?;
     if let Some(sub) = SubParticleParams::from_scene(&scene, p) {
         let tree = sub.hierarchy();
