@@ -6,12 +6,8 @@
 
 // Density (paper Eq. 3 with phi = rho) from fluid and boundary neighbours, then the Tait
 // pressure, in one pass.
-extern "C" __global__ void density_pressure(SimParams p, unsigned n, const float4* __restrict__ pos,
-                                            const unsigned* __restrict__ fluid_start,
-                                            const float4* __restrict__ b_pos,
-                                            const unsigned* __restrict__ boundary_start,
-                                            const float* __restrict__ b_psi, float* __restrict__ density,
-                                            float* __restrict__ pressure) {
+extern "C" __global__ void density_pressure(DensityPressureArgs args) {
+    DENSITY_PRESSURE_ARGS(args);
     unsigned i = thread_index();
     if (i >= n) {
         return;
@@ -33,17 +29,8 @@ extern "C" __global__ void density_pressure(SimParams p, unsigned n, const float
 
 // The density advanced over dt by the continuity equation with density diffusion
 // (src/sph/continuity.rs) into density_next, and its Tait pressure.
-extern "C" __global__ void continuity_density(SimParams p, unsigned n, float dt,
-                                              const float4* __restrict__ pos,
-                                              const float4* __restrict__ vel,
-                                              const unsigned* __restrict__ fluid_start,
-                                              const float4* __restrict__ b_pos,
-                                              const float4* __restrict__ b_vel,
-                                              const unsigned* __restrict__ boundary_start,
-                                              const float* __restrict__ b_psi,
-                                              const float* __restrict__ density,
-                                              float* __restrict__ density_next,
-                                              float* __restrict__ pressure) {
+extern "C" __global__ void continuity_density(ContinuityDensityArgs args) {
+    CONTINUITY_DENSITY_ARGS(args);
     unsigned i = thread_index();
     if (i >= n) {
         return;
@@ -68,17 +55,8 @@ extern "C" __global__ void continuity_density(SimParams p, unsigned n, float dt,
 
 // Pressure of each wall particle extrapolated from its fluid neighbours, and its velocity in
 // the laminar term with its wall condition in w (Adami et al. 2012).
-extern "C" __global__ void boundary_pressure(SimParams p, unsigned n_boundary,
-                                             const float4* __restrict__ b_pos,
-                                             const float4* __restrict__ b_vel,
-                                             const float4* __restrict__ b_local,
-                                             const float4* __restrict__ pos,
-                                             const float4* __restrict__ vel,
-                                             const unsigned* __restrict__ fluid_start,
-                                             const float* __restrict__ density,
-                                             const float* __restrict__ pressure,
-                                             float* __restrict__ b_pressure,
-                                             float4* __restrict__ b_wall_velocity) {
+extern "C" __global__ void boundary_pressure(BoundaryPressureArgs args) {
+    BOUNDARY_PRESSURE_ARGS(args);
     unsigned b = thread_index();
     if (b >= n_boundary) {
         return;
@@ -103,16 +81,8 @@ extern "C" __global__ void boundary_pressure(SimParams p, unsigned n_boundary,
 // Acceleration (paper Eq. 2): gravity, symmetric pressure gradient, artificial and laminar
 // viscosity from fluid neighbours, pressure, friction and the no-slip laminar term from
 // boundary particles.
-extern "C" __global__ void forces(SimParams p, unsigned n, const float4* __restrict__ pos,
-                                  const float4* __restrict__ vel, const float* __restrict__ density,
-                                  const float* __restrict__ pressure,
-                                  const unsigned* __restrict__ fluid_start,
-                                  const float4* __restrict__ b_pos, const float4* __restrict__ b_vel,
-                                  const float* __restrict__ b_psi,
-                                  const float* __restrict__ b_pressure,
-                                  const float4* __restrict__ b_wall_velocity,
-                                  const unsigned* __restrict__ boundary_start,
-                                  float4* __restrict__ acc) {
+extern "C" __global__ void forces(ForcesArgs args) {
+    FORCES_ARGS(args);
     unsigned i = thread_index();
     if (i >= n) {
         return;

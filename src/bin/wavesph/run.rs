@@ -1,5 +1,6 @@
-//! `wavesph run`: frame 0, then a frame every K steps and a checkpoint every C frames, until a
-//! step count or a simulated time; `--resume DIR` continues from DIR's newest checkpoint.
+//! `wavesph run`: the scene to DIR/scene.toml, frame 0, then a frame every K steps and a
+//! checkpoint every C frames, until a step count or a simulated time; `--resume DIR`
+//! continues from DIR's newest checkpoint.
 //! With `--mesh`, each frame's liquid surface (paper §3.5) goes to `DIR/mesh/NNNNNN.ply`:
 //! extracted by the backend (on the device for the GPU backends), or on the host from the
 //! vortex sub-particles (Eq. 13-14) when the scene has them.
@@ -15,9 +16,12 @@ use wavesph::io::checkpoint::{self, Saved};
 use wavesph::io::frames::OutputDir;
 use wavesph::io::points::Points;
 use wavesph::io::stats::{FrameStats, StageClock, StatsLog};
-use wavesph::mesh::{SurfaceSpec, DEFAULT_CELL, DEFAULT_ISO};
+use wavesph::memory;
+use wavesph::mesh::surface_field::Splat;
+use wavesph::mesh::{SurfaceSpec, BYTES_PER_NODE, DEFAULT_CELL, DEFAULT_ISO};
 use wavesph::scene::Scene;
 use wavesph::sim::{RunError, Simulation};
+use wavesph::subparticles::device::splat_slots;
 use wavesph::subparticles::surface::default_cell;
 
 /// Arguments of `wavesph run`.
@@ -88,7 +92,7 @@ fn parse_iso(s: &str) -> Result<f32, String> {
     }
 }
 
-fn parse_time(s: &str) -> Result<f64, String> {
+pub(crate) fn parse_time(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(t) if t.is_finite() && t >= 0.0 => Ok(t),
         Ok(t) => Err(format!(
@@ -112,6 +116,26 @@ impl Target {
             Target::Time(t) => sim.time() >= t,
         }
     }
+
+    /// An error, saying what to give instead, when `sim` (new or resumed) has already reached
+    /// the target, so that the run would take no step.
+    fn ahead<B: Backend>(self, sim: &Simulation<B>, resumed: bool) -> anyhow::Result<()> {
+        if !self.reached(sim) {
+            return Ok(());
+        }
+        let (flag, target) = match self {
+            Target::Steps(n) => ("--steps", n.to_string()),
+            Target::Time(t) => ("--time", t.to_string()),
+        };
+        if resumed {
+            bail!(
+                "{flag} {target}: the run is already at step {} (t = {:.6} s), and {flag} counts from t = 0; give a larger {flag} to continue it",
+                sim.steps(),
+                sim.time()
+            );
+        }
+        bail!("{flag} {target}: the run would take no step, since it starts at step 0 (t = 0 s); give a larger {flag}")
+    }
 }
 
 /// Runs a scene as the arguments say.
@@ -132,6 +156,9 @@ pub fn run(args: RunArgs, out: &mut dyn Write) -> anyhow::Result<()> {
             .as_ref()
             .map_or(DEFAULT_CELL, |t| default_cell(t.levels))
     });
+    if args.mesh {
+        surface_fits(&scene, mesh_cell, args.mesh_cell.is_some())?;
+    }
     let job = RunJob {
         every: args.every.unwrap_or(scene.output.every),
         checkpoint_every: args
@@ -150,6 +177,34 @@ pub fn run(args: RunArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     let summary = with_backend(args.backend, job)?;
     writeln!(out, "{summary}")?;
     Ok(())
+}
+
+/// Whether the surface extraction of every frame fits in memory: its grid of `cell` particle
+/// spacings over the domain and, with sub-particles, the splats of every particle's slots
+/// (Eq. 13-14). `given`: whether `cell` came from `--mesh-cell`.
+fn surface_fits(scene: &Scene, cell: f32, given: bool) -> anyhow::Result<()> {
+    let dp = scene.particles.spacing;
+    let (min, max) = (scene.domain.min.into(), scene.domain.max.into());
+    let nodes = memory::lattice_nodes(min, max, cell * dp);
+    let capacity = scene.capacity(scene.initial_fluid_count()) as f64;
+    let splats = scene.subparticles.as_ref().map_or(0.0, |t| {
+        capacity * (splat_slots(t.levels) as usize * std::mem::size_of::<Splat>()) as f64
+    });
+    memory::fits(nodes * BYTES_PER_NODE as f64 + splats).map_err(|e| {
+        let grid = format!("a grid of up to {nodes:.3e} nodes {cell} particle spacings apart");
+        let what = match &scene.subparticles {
+            Some(t) => format!(
+                "the sub-particle surface ({grid}{}, and {capacity:.3e} particles' splats at subparticles.levels = {})",
+                if given { "" } else { ", the default at these levels" },
+                t.levels
+            ),
+            None => format!("the surface ({grid})"),
+        };
+        anyhow::anyhow!(
+            "--mesh-cell {cell}: {what} would {e}; give a larger --mesh-cell{}",
+            if scene.subparticles.is_some() { " or fewer subparticles.levels" } else { "" }
+        )
+    })
 }
 
 /// A run, ready to go on any backend.
@@ -249,6 +304,7 @@ impl RunJob {
         let frame = saved.frame;
         let sim = Simulation::resume(backend, self.scene.clone(), saved.sim)
             .with_context(|| format!("cannot resume from {}", path.display()))?;
+        self.target.ahead(&sim, true)?;
         let removed = self.dir.start_resumed(frame)?;
         if removed > 0 {
             eprintln!(
@@ -268,9 +324,11 @@ impl OnBackend for RunJob {
             self.resume(backend)?
         } else {
             let sim = Simulation::new(backend, self.scene.clone())?;
+            self.target.ahead(&sim, false)?;
             self.dir.start_fresh()?;
             (sim, 0)
         };
+        self.dir.write_scene(&self.scene)?;
         let mut w = Writer {
             dir: &self.dir,
             stats: StatsLog::append(&self.dir.stats())?,
@@ -329,13 +387,14 @@ impl OnBackend for RunJob {
             n => format!("frames {}..={}", w.frame + 1 - n, w.frame),
         };
         Ok(format!(
-            "{} steps ({first_step} -> {}) to t = {:.6} s on {} in {wall:.2} s ({:.1} steps/s), {frames} in {}",
+            "{} steps ({first_step} -> {}) to t = {:.6} s on {} in {wall:.2} s ({:.1} steps/s), {frames} in {}; {} fluid particles left the domain and were removed",
             steps,
             sim.steps(),
             sim.time(),
             sim.backend().name(),
             steps as f64 / wall.max(1e-9),
-            self.dir.root().display()
+            self.dir.root().display(),
+            sim.removed()
         ))
     }
 }
@@ -377,9 +436,10 @@ impl Progress {
         }
         let rate = (sim.steps() - self.first_step) as f64 / self.started.elapsed().as_secs_f64();
         self.bar.set_message(format!(
-            "step {} | {rate:.1} steps/s | t = {:.5} s",
+            "step {} | {rate:.1} steps/s | t = {:.5} s | {} removed",
             sim.steps(),
-            sim.time()
+            sim.time(),
+            sim.removed()
         ));
     }
 }
