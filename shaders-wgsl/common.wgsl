@@ -81,6 +81,55 @@ fn boundary_pair(psi_b: f32, pi_rho2: f32, pb_rho2: f32, visc: f32, x_ib: vec3<f
     return grad_w(x_ib, h) * (-psi_b * (pi_rho2 + pb_rho2 + visc));
 }
 
+// The laminar viscous acceleration of i from neighbour j, Morris et al. (1997, Eq. 10) with
+// mu = rho nu (src/sph/forces.rs `laminar_viscosity`).
+fn laminar_viscosity(
+    scale: f32,
+    nu: f32,
+    rho_i: f32,
+    rho_j: f32,
+    v_ij: vec3<f32>,
+    x_ij: vec3<f32>,
+    h: f32,
+) -> vec3<f32> {
+    let xg = dot(x_ij, grad_w(x_ij, h));
+    return v_ij * (scale * nu * (rho_i + rho_j) / (rho_i * rho_j) * xg / (dot(x_ij, x_ij) + 0.01 * h * h));
+}
+
+// The velocity of a no-slip wall particle in the viscous term, Adami, Hu & Adams (2012,
+// Eq. 22-23), from the sums of v_f W and W over its fluid neighbours
+// (src/sph/forces.rs `wall_velocity`).
+fn wall_velocity(v_b: vec3<f32>, sum_vw: vec3<f32>, sum_w: f32) -> vec3<f32> {
+    if sum_w > 0.0 {
+        return 2.0 * v_b - sum_vw / sum_w;
+    }
+    return v_b;
+}
+
+// d rho_i / dt from fluid neighbour j: the continuity equation and the density diffusion of
+// Molteni & Colagrossi (2009) less its hydrostatic part (Fourtakas et al. 2019)
+// (src/sph/continuity.rs `fluid_rate`); `hydrostatic` is rho_0 g / c_0^2.
+fn continuity_fluid_rate(
+    m: f32,
+    rho_i: f32,
+    rho_j: f32,
+    v_ij: vec3<f32>,
+    x_ij: vec3<f32>,
+    h: f32,
+    coefficient: f32,
+    hydrostatic: vec3<f32>,
+) -> f32 {
+    let g = grad_w(x_ij, h);
+    let dynamic = rho_j - rho_i + dot(hydrostatic, x_ij);
+    let psi = 2.0 * dynamic * -dot(x_ij, g) / (dot(x_ij, x_ij) + 0.01 * h * h);
+    return m * dot(v_ij, g) + coefficient * psi * m / rho_j;
+}
+
+// d rho_i / dt from boundary particle b (src/sph/continuity.rs `wall_rate`).
+fn continuity_wall_rate(psi_b: f32, v_ib: vec3<f32>, x_ib: vec3<f32>, h: f32) -> f32 {
+    return psi_b * dot(v_ib, grad_w(x_ib, h));
+}
+
 // Wall pressure extrapolated from the fluid, Adami, Hu & Adams (2012, Eq. 27)
 // (src/sph/forces.rs `wall_pressure`).
 fn wall_pressure(sum_pw: f32, sum_rho_rw: vec3<f32>, sum_w: f32, gravity: vec3<f32>) -> f32 {

@@ -22,6 +22,11 @@ impl SimParams {
     pub fn gravity(&self) -> Vec3 {
         Vec3::from_slice(&self.gravity[..3])
     }
+
+    /// Whether the density follows the continuity equation.
+    pub fn continuity(&self) -> bool {
+        self.continuity != 0
+    }
 }
 
 impl TurbulenceParams {

@@ -5,7 +5,7 @@
 use crate::params::SimParams;
 use crate::particles::{BoundaryParticles, FluidParticles};
 use crate::scene::terrain::HeightField;
-use crate::scene::{Boundary, Scene};
+use crate::scene::{Boundary, DensityModel, Scene, Wall};
 use crate::sph::{eos, grid, kernel};
 use glam::{Vec3, Vec3A};
 
@@ -171,25 +171,45 @@ fn sample_boundaries(scene: &Scene) -> anyhow::Result<Walls> {
         solids: Vec::new(),
     };
     for (i, b) in scene.boundary.iter().enumerate() {
-        let points = match b {
-            Boundary::Box { min, max, open_top } => {
+        let whole = |points: Vec<Vec3>| {
+            let no_slip = vec![b.wall() == Wall::NoSlip; points.len()];
+            (points, no_slip)
+        };
+        let (points, no_slip) = match b {
+            Boundary::Box {
+                min,
+                max,
+                open_top,
+                wall,
+                faces,
+            } => {
                 let behind = Vec3::splat(0.5 * dp);
                 let (lo, hi) = (Vec3::from(*min) - behind, Vec3::from(*max) + behind);
+                let faces = faces.in_order().map(|f| f.unwrap_or(*wall) == Wall::NoSlip);
                 sample_box(lo, hi, dp, *open_top)
+                    .into_iter()
+                    .map(|(x, on)| (x, (0..6).any(|f| on & (1 << f) != 0 && faces[f])))
+                    .unzip()
             }
             Boundary::Plane {
                 point,
                 normal,
                 size,
+                ..
             } => {
                 let n = Vec3::from(*normal).normalize();
-                sample_rectangle(Vec3::from(*point) - 0.5 * dp * n, n, *size, dp)
+                whole(sample_rectangle(
+                    Vec3::from(*point) - 0.5 * dp * n,
+                    n,
+                    *size,
+                    dp,
+                ))
             }
-            Boundary::Sphere { center, radius } => {
+            Boundary::Sphere { center, radius, .. } => {
                 walls
                     .solids
                     .push((i, Solid::Sphere((*center).into(), *radius)));
-                sample_sphere((*center).into(), *radius - 0.5 * dp, dp)
+                whole(sample_sphere((*center).into(), *radius - 0.5 * dp, dp))
             }
             Boundary::Terrain {
                 min,
@@ -197,11 +217,12 @@ fn sample_boundaries(scene: &Scene) -> anyhow::Result<Walls> {
                 height,
                 image,
                 height_range,
+                ..
             } => {
                 let (field, points) = terrain(scene, [*min, *max], height, image, *height_range)
                     .map_err(|e| anyhow::anyhow!("boundary[{i}]: {e}"))?;
                 walls.solids.push((i, Solid::Terrain(field)));
-                points
+                whole(points)
             }
             Boundary::MovingSphere { radius, .. } => {
                 let motion = motion(i, b)?;
@@ -212,6 +233,8 @@ fn sample_boundaries(scene: &Scene) -> anyhow::Result<Walls> {
                 let body = walls.bodies.len() as u32;
                 let p = &mut walls.particles;
                 p.local.extend_from_slice(&local);
+                p.no_slip
+                    .extend(std::iter::repeat_n(b.wall() == Wall::NoSlip, local.len()));
                 p.velocity.extend(std::iter::repeat_n(u, local.len()));
                 p.body.extend(std::iter::repeat_n(body, local.len()));
                 p.position.extend(local.iter().map(|&l| c + l));
@@ -219,6 +242,7 @@ fn sample_boundaries(scene: &Scene) -> anyhow::Result<Walls> {
             }
         };
         let p = &mut walls.particles;
+        p.no_slip.extend(no_slip);
         p.velocity
             .extend(std::iter::repeat_n(Vec3::ZERO, points.len()));
         p.body.extend(std::iter::repeat_n(0, points.len()));
@@ -367,6 +391,10 @@ fn sim_params(
         n_boundary: n_boundary as u32,
         remove_outside: 1,
         pad: 0,
+        kinematic_viscosity: scene.solver.kinematic_viscosity,
+        density_diffusion: scene.solver.density_diffusion * 0.5 * h * c0,
+        continuity: (scene.solver.density == DensityModel::Continuity) as u32,
+        pad2: 0,
     })
 }
 
@@ -478,9 +506,10 @@ impl Solid {
     }
 }
 
-/// Points on the surface of the box `[min, max]` at spacing about `dp`; the top face (largest
-/// y) left out when `open_top`.
-pub fn sample_box(min: Vec3, max: Vec3, dp: f32, open_top: bool) -> Vec<Vec3> {
+/// Points on the surface of the box `[min, max]` at spacing about `dp`, the top face (largest
+/// y) left out when `open_top`; each with the faces it lies on as bits 0 to 5: x_min, x_max,
+/// y_min, y_max, z_min, z_max (several on edges and corners; an open top is no face).
+pub fn sample_box(min: Vec3, max: Vec3, dp: f32, open_top: bool) -> Vec<(Vec3, u8)> {
     let n = ((max - min) / dp).round().max(Vec3::ONE);
     let (nx, ny, nz) = (n.x as i32, n.y as i32, n.z as i32);
     let step = (max - min) / n;
@@ -488,10 +517,19 @@ pub fn sample_box(min: Vec3, max: Vec3, dp: f32, open_top: bool) -> Vec<Vec3> {
     for k in 0..=nz {
         for j in 0..=ny {
             for i in 0..=nx {
-                let on_side = i == 0 || i == nx || k == 0 || k == nz || j == 0;
-                let on_top = j == ny;
-                if on_side || (on_top && !open_top) {
-                    out.push(min + Vec3::new(i as f32, j as f32, k as f32) * step);
+                let faces = [
+                    i == 0,
+                    i == nx,
+                    j == 0,
+                    j == ny && !open_top,
+                    k == 0,
+                    k == nz,
+                ]
+                .iter()
+                .enumerate()
+                .fold(0u8, |bits, (f, &on)| bits | ((on as u8) << f));
+                if faces != 0 {
+                    out.push((min + Vec3::new(i as f32, j as f32, k as f32) * step, faces));
                 }
             }
         }
@@ -644,6 +682,7 @@ mod tests {
         let h = 2.0 * dp;
         let wall = sample_rectangle(Vec3::ZERO, Vec3::Y, [0.6, 0.6], dp);
         let b = BoundaryParticles {
+            no_slip: vec![true; wall.len()],
             velocity: vec![Vec3::ZERO; wall.len()],
             body: vec![0; wall.len()],
             local: vec![Vec3::ZERO; wall.len()],
@@ -724,5 +763,67 @@ mod tests {
         let second = s.emit(&e, 0.01, 0.03, 0.01, 1000.0, usize::MAX);
         assert_eq!(second.len(), 150, "capped at max_count");
         assert!(s.emit(&e, 0.04, 1.0, 0.01, 1000.0, usize::MAX).is_empty());
+    }
+
+    /// A box's boundary particles take the condition of their face; those on an edge between
+    /// a no-slip and a free-slip face are no-slip, and an open top is no face (the free-slip
+    /// side walls' top rim stays free-slip); other boundaries take their own `wall`.
+    #[test]
+    fn box_faces_give_their_particles_their_wall_condition() {
+        let text = r#"
+            [domain]
+            min = [0.0, 0.0, 0.0]
+            max = [0.2, 0.2, 0.1]
+            [particles]
+            spacing = 0.02
+            [[fluid]]
+            min = [0.0, 0.0, 0.0]
+            max = [0.1, 0.1, 0.1]
+            [[boundary]]
+            type = "box"
+            min = [0.0, 0.0, 0.0]
+            max = [0.2, 0.2, 0.1]
+            faces = { z_min = "free-slip", z_max = "free-slip" }
+            [[boundary]]
+            type = "sphere"
+            center = [0.15, 0.15, 0.05]
+            radius = 0.03
+            wall = "free-slip"
+        "#;
+        let scene = Scene::parse(text, "t.toml").unwrap();
+        scene.validate("t.toml").unwrap();
+        let b = build(&scene).unwrap().boundary;
+        assert_eq!(b.no_slip.len(), b.len());
+        let (dp, eps) = (0.02, 1e-4);
+        let on = |v: f32, plane: f32| (v - plane).abs() < eps;
+        let (mut floor, mut side, mut edge, mut ball) = (0, 0, 0, 0);
+        for (x, &no_slip) in b.position.iter().zip(&b.no_slip) {
+            let on_floor = on(x.y, -0.5 * dp);
+            let on_side = on(x.z, -0.5 * dp) || on(x.z, 0.1 + 0.5 * dp);
+            let on_end = on(x.x, -0.5 * dp) || on(x.x, 0.2 + 0.5 * dp);
+            let in_ball = (*x - Vec3::new(0.15, 0.15, 0.05)).length() < 0.03;
+            if in_ball {
+                assert!(!no_slip, "the free-slip sphere at {x}");
+                ball += 1;
+            } else if on_side && !on_floor && !on_end {
+                assert!(!no_slip, "a free-slip side wall particle at {x}");
+                side += 1;
+            } else if on_side {
+                assert!(no_slip, "an edge with a no-slip face at {x}");
+                edge += 1;
+            } else {
+                assert!(no_slip, "a no-slip face at {x}");
+                floor += on_floor as usize;
+            }
+        }
+        assert!(floor > 0 && side > 0 && edge > 0 && ball > 0);
+        let mut rim = b.position.iter().zip(&b.no_slip).filter(|(x, _)| {
+            let on_end = on(x.x, -0.5 * dp) || on(x.x, 0.2 + 0.5 * dp);
+            on(x.y, 0.2 + 0.5 * dp) && on(x.z, -0.5 * dp) && !on_end
+        });
+        assert!(
+            rim.clone().count() > 0 && rim.all(|(_, &no_slip)| !no_slip),
+            "the side walls' top rim is free-slip: the open top is no face"
+        );
     }
 }

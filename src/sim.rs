@@ -246,7 +246,7 @@ impl<B: Backend> Simulation<B> {
             profile: false,
             device_clock: false,
         };
-        sim.backend.density(&mut sim.state, &sim.params)?;
+        sim.backend.density(&mut sim.state, &sim.params, 0.0)?;
         sim.backend.boundary_pressure(&mut sim.state, &sim.params)?;
         sim.backend.forces(&mut sim.state, &sim.params)?;
         if let Some(t) = &sim.turbulence {
@@ -374,7 +374,7 @@ impl<B: Backend> Simulation<B> {
             s.backend.sort_fluid(&mut s.state, &s.params)
         })?;
         self.timed(Stage::Density, |s| {
-            s.backend.density(&mut s.state, &s.params)
+            s.backend.density(&mut s.state, &s.params, dt)
         })?;
         self.timed(Stage::Forces, |s| {
             s.backend.boundary_pressure(&mut s.state, &s.params)?;
@@ -479,13 +479,16 @@ impl<B: Backend> Simulation<B> {
         Ok(())
     }
 
-    /// dt = min(cfl h / (c_0 + v_max), 0.25 sqrt(h / a_max), max_dt) (Monaghan 1992 and
-    /// Becker & Teschner 2007 conditions).
+    /// dt = min(cfl h / (c_0 + v_max), 0.25 sqrt(h / a_max), 0.125 h_s^2 / nu, max_dt)
+    /// (Monaghan 1992 and Becker & Teschner 2007 conditions; the viscous one of Morris et al.
+    /// 1997 with h_s = h / 2, the cubic spline's smoothing length, where there is a laminar
+    /// viscosity nu).
     fn next_dt(&self) -> f32 {
         let p = &self.params;
         let cfl = self.scene.solver.cfl * p.h / (p.sound_speed + self.extremes.max_speed);
         let force = 0.25 * (p.h / self.extremes.max_acceleration.max(1e-6)).sqrt();
-        cfl.min(force).min(self.scene.solver.max_dt)
+        let viscous = 0.125 * (0.5 * p.h) * (0.5 * p.h) / p.kinematic_viscosity;
+        cfl.min(force).min(viscous).min(self.scene.solver.max_dt)
     }
 
     /// The state needed to resume (downloads from the backend).

@@ -46,7 +46,7 @@ fn particle_energy_follows_the_grid_reference() {
     fluid.velocity = fluid.position.iter().map(|&x| vortex(x)).collect();
     let b = CpuBackend;
     let mut s = b.create(&p, &fluid, &setup.boundary, fluid.len()).unwrap();
-    b.density(&mut s, &p).unwrap();
+    b.density(&mut s, &p, 0.0).unwrap();
     b.wavelet_energy(&mut s, &p, &t).unwrap();
     let f = b.download_fluid(&s).unwrap();
     let c = Comparison::new(&f, &p, &t, 0.5 * dp);
@@ -79,7 +79,7 @@ fn the_fig1_slice_shows_both_energies_on_one_scale() {
     fluid.velocity = fluid.position.iter().map(|&x| vortex(x)).collect();
     let b = CpuBackend;
     let mut s = b.create(&p, &fluid, &setup.boundary, fluid.len()).unwrap();
-    b.density(&mut s, &p).unwrap();
+    b.density(&mut s, &p, 0.0).unwrap();
     b.wavelet_energy(&mut s, &p, &t).unwrap();
     let f = b.download_fluid(&s).unwrap();
     let slice = Comparison::new(&f, &p, &t, 0.5 * dp).mid_slice(&f, &p);

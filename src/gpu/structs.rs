@@ -48,12 +48,21 @@ gpu_structs! {
         /// 1: the fluid sort removes the particles outside `[domain_min, domain_max]`, which left
         /// the domain; 0: it keeps them, in the grid's border cells.
         pub remove_outside: u32,
-        /// Padding to a 16-byte multiple.
+        /// Padding of the first 128 bytes.
         pub pad: u32,
+        /// The fluid's kinematic viscosity nu of the laminar term (m^2/s).
+        pub kinematic_viscosity: f32,
+        /// delta h_s c_0 of the density diffusion (m^2/s), h_s = h / 2 the smoothing length of
+        /// the cubic spline; 0 without it.
+        pub density_diffusion: f32,
+        /// 1 when the density follows the continuity equation, 0 when it is summed.
+        pub continuity: u32,
+        /// Padding to a 16-byte multiple.
+        pub pad2: u32,
     }
 
     /// The wavelet turbulence of a run (paper §3.2-3.3), apart from [`SimParams`] so that plain
-    /// SPH kernels keep their 128-byte struct.
+    /// SPH kernels need not carry it.
     pub struct TurbulenceParams {
         /// A of Eq. 9: s/m for [`crate::params::TurbulenceModel::Paper`], a pure number for
         /// [`crate::params::TurbulenceModel::Synthesis`]; 0 computes the wavelet energy only.

@@ -16,7 +16,9 @@ const MAGIC: &[u8; 8] = b"WSPHCKPT";
 /// 4: fluid particles carry the synthesised velocity of the turbulence's synthesis model.
 /// 5: the payload is postcard instead of bincode 2 (unmaintained, RUSTSEC-2025-0141).
 /// 6: the simulation counts the fluid particles removed for leaving the domain.
-const VERSION: u32 = 6;
+/// 7: boundary particles carry their wall condition, and the parameters grew the laminar
+/// viscosity and the continuity equation's.
+const VERSION: u32 = 7;
 const HEADER: usize = 8 + 4 + 8 + 4;
 /// Checkpoints kept in the folder; the older one survives if the newer turns out damaged.
 pub const KEEP: usize = 2;

@@ -62,21 +62,23 @@ impl Solids {
         let mut s = Solids::default();
         for (i, b) in scene.boundary.iter().enumerate() {
             match b {
-                Boundary::Box { min, max, open_top } => {
-                    s.tank((*min).into(), (*max).into(), *open_top)
-                }
+                Boundary::Box {
+                    min, max, open_top, ..
+                } => s.tank((*min).into(), (*max).into(), *open_top),
                 Boundary::Plane {
                     point,
                     normal,
                     size,
+                    ..
                 } => s.plane((*point).into(), Vec3::from(*normal).normalize(), *size),
-                Boundary::Sphere { center, radius } => s.sphere((*center).into(), *radius),
+                Boundary::Sphere { center, radius, .. } => s.sphere((*center).into(), *radius),
                 Boundary::Terrain {
                     min,
                     max,
                     height,
                     image,
                     height_range,
+                    ..
                 } => {
                     let field = HeightField::of_terrain(
                         height.as_deref(),
@@ -94,6 +96,7 @@ impl Solids {
                     radius,
                     velocity,
                     path,
+                    ..
                 } => {
                     if let Some(m) = Motion::of_sphere(*center, *velocity, path.as_deref()) {
                         s.sphere(m.pose(time).0, *radius);

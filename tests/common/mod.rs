@@ -3,6 +3,8 @@
 //! each uses what its own tests need, so parts of this go unused in some of them.
 #[allow(dead_code)]
 pub mod cli;
+#[allow(dead_code)]
+pub mod dam_break;
 #[allow(dead_code, unused_imports, unused_macros)]
 pub mod parity;
 #[allow(dead_code)]

@@ -142,17 +142,41 @@ kernel_args! {
         pub pressure: PtrMut<f32>,
     }
 
-    /// `boundary_pressure`: the wall pressure of every boundary particle.
+    /// `continuity_density`: the density of every fluid particle advanced over `dt` by the
+    /// continuity equation into `density_next`, and its Tait pressure.
+    #[kernel(continuity_density)]
+    pub struct ContinuityDensityArgs {
+        pub p: SimParams,
+        pub n: u32,
+        pub dt: f32,
+        pub pos: Ptr<[f32; 4]>,
+        pub vel: Ptr<[f32; 4]>,
+        pub fluid_start: Ptr<u32>,
+        pub b_pos: Ptr<[f32; 4]>,
+        pub b_vel: Ptr<[f32; 4]>,
+        pub boundary_start: Ptr<u32>,
+        pub b_psi: Ptr<f32>,
+        pub density: Ptr<f32>,
+        pub density_next: PtrMut<f32>,
+        pub pressure: PtrMut<f32>,
+    }
+
+    /// `boundary_pressure`: the wall pressure of every boundary particle, and its velocity in
+    /// the laminar term with its wall condition (from `b_local`'s w) in w.
     #[kernel(boundary_pressure)]
     pub struct BoundaryPressureArgs {
         pub p: SimParams,
         pub n_boundary: u32,
         pub b_pos: Ptr<[f32; 4]>,
+        pub b_vel: Ptr<[f32; 4]>,
+        pub b_local: Ptr<[f32; 4]>,
         pub pos: Ptr<[f32; 4]>,
+        pub vel: Ptr<[f32; 4]>,
         pub fluid_start: Ptr<u32>,
         pub density: Ptr<f32>,
         pub pressure: Ptr<f32>,
         pub b_pressure: PtrMut<f32>,
+        pub b_wall_velocity: PtrMut<[f32; 4]>,
     }
 
     /// `forces`: the acceleration of every fluid particle.
@@ -169,6 +193,7 @@ kernel_args! {
         pub b_vel: Ptr<[f32; 4]>,
         pub b_psi: Ptr<f32>,
         pub b_pressure: Ptr<f32>,
+        pub b_wall_velocity: Ptr<[f32; 4]>,
         pub boundary_start: Ptr<u32>,
         pub acc: PtrMut<[f32; 4]>,
     }

@@ -111,6 +111,7 @@ struct BoundaryBuffers {
     vel: DeviceBuffer<[f32; 4]>,
     psi: DeviceBuffer<f32>,
     body: DeviceBuffer<u32>,
+    /// Offsets from the body's centre, w the wall condition (`super::local_and_wall`).
     local: DeviceBuffer<[f32; 4]>,
 }
 
@@ -133,6 +134,8 @@ pub struct CudaState {
     boundary_spare: BoundaryBuffers,
     boundary_start: DeviceBuffer<u32>,
     b_pressure: DeviceBuffer<f32>,
+    /// Each wall particle's velocity in the laminar term, w its wall condition.
+    b_wall_velocity: DeviceBuffer<[f32; 4]>,
     counts: DeviceBuffer<u32>,
     /// The look-back state of the counts' prefix sum.
     grid_scan: ScanScratch,
@@ -285,6 +288,7 @@ impl Backend for CudaBackend {
             boundary_spare: BoundaryBuffers::new(nb)?,
             boundary_start: alloc(cells + 2)?,
             b_pressure: alloc(nb)?,
+            b_wall_velocity: alloc(nb)?,
             counts: alloc(cells + 1)?,
             grid_scan: ScanScratch::new(self)?,
             keys: alloc(capacity.max(nb))?,
@@ -308,7 +312,7 @@ impl Backend for CudaBackend {
         self.upload(&s.boundary.vel, 0, &to_float4(&boundary.velocity))?;
         self.upload(&s.boundary.psi, 0, &boundary.psi)?;
         self.upload(&s.boundary.body, 0, &boundary.body)?;
-        self.upload(&s.boundary.local, 0, &to_float4(&boundary.local))?;
+        self.upload(&s.boundary.local, 0, &super::local_and_wall(boundary))?;
         self.upload(&s.b_pressure, 0, &vec![0.0; nb])?;
         self.upload(&s.counts, 0, &vec![0; cells + 1])?;
         self.upload(&s.accumulator, 0, &[ACCUMULATOR_EMPTY])?;
@@ -357,12 +361,14 @@ impl Backend for CudaBackend {
         );
         let (psi, body) = (self.download(&b.psi, n)?, self.download(&b.body, n)?);
         self.sync()?;
+        let (local, no_slip) = super::split_local_and_wall(&local);
         Ok(BoundaryParticles {
             position: from_float4(&pos),
             velocity: from_float4(&vel),
             psi,
             body,
-            local: from_float4(&local),
+            local,
+            no_slip,
         })
     }
 
@@ -415,8 +421,8 @@ impl Backend for CudaBackend {
         self.enqueue_sort_boundary(s, params)
     }
 
-    fn density(&self, s: &mut CudaState, p: &SimParams) -> anyhow::Result<()> {
-        self.enqueue_density(s, p)
+    fn density(&self, s: &mut CudaState, p: &SimParams, dt: f32) -> anyhow::Result<()> {
+        self.enqueue_density(s, p, dt)
     }
 
     fn boundary_pressure(&self, s: &mut CudaState, p: &SimParams) -> anyhow::Result<()> {
