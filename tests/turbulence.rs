@@ -8,7 +8,7 @@ use common::scenes::{self, run_on_cpu as run};
 use glam::Vec3;
 use wavesph::backend::cpu::CpuBackend;
 use wavesph::backend::Backend;
-use wavesph::params::TurbulenceParams;
+use wavesph::params::{SimParams, TurbulenceParams};
 use wavesph::particles::FluidParticles;
 use wavesph::scene::{Scene, Turbulence};
 use wavesph::setup;
@@ -31,13 +31,9 @@ fn vortex(x: Vec3) -> Vec3 {
     Vec3::new(s[0] * c[1] * c[2], -c[0] * s[1] * c[2], 0.0) * envelope
 }
 
-/// docs/validation.md "Wavelet turbulence", paper Fig. 1: on particles carrying the analytic
-/// vortex, the particle wavelet energy (Eq. 6) and the grid reference (the velocities
-/// projected onto a grid of half a spacing, Eq. 3, and transformed there, Eq. 5) correlate at
-/// r >= 0.9 over the particles, and the two fields peak within one support radius h of each
-/// other.
-#[test]
-fn particle_energy_follows_the_grid_reference() {
+/// The still block carrying the analytic vortex, its particle wavelet energy (Eq. 6) computed
+/// on the CPU: the particles, the run's and the turbulence's parameters, and the spacing.
+fn vortex_energy() -> (FluidParticles, SimParams, TurbulenceParams, f32) {
     let scene = scenes::load("still-block");
     let dp = scene.particles.spacing;
     let setup = setup::build(&scene).unwrap();
@@ -49,6 +45,17 @@ fn particle_energy_follows_the_grid_reference() {
     b.density(&mut s, &p, 0.0).unwrap();
     b.wavelet_energy(&mut s, &p, &t).unwrap();
     let f = b.download_fluid(&s).unwrap();
+    (f, p, t, dp)
+}
+
+/// docs/validation.md "Wavelet turbulence", paper Fig. 1: on particles carrying the analytic
+/// vortex, the particle wavelet energy (Eq. 6) and the grid reference (the velocities
+/// projected onto a grid of half a spacing, Eq. 3, and transformed there, Eq. 5) correlate at
+/// r >= 0.9 over the particles, and the two fields peak within one support radius h of each
+/// other.
+#[test]
+fn particle_energy_follows_the_grid_reference() {
+    let (f, p, t, dp) = vortex_energy();
     let c = Comparison::new(&f, &p, &t, 0.5 * dp);
     assert_eq!(
         c.inside,
@@ -71,17 +78,7 @@ fn particle_energy_follows_the_grid_reference() {
 /// grid has fluid, on one scale whose top is the larger of the two slices' maxima.
 #[test]
 fn the_fig1_slice_shows_both_energies_on_one_scale() {
-    let scene = scenes::load("still-block");
-    let dp = scene.particles.spacing;
-    let setup = setup::build(&scene).unwrap();
-    let (p, t) = (setup.params, TurbulenceParams::from_scene(&scene).unwrap());
-    let mut fluid = setup.fluid;
-    fluid.velocity = fluid.position.iter().map(|&x| vortex(x)).collect();
-    let b = CpuBackend;
-    let mut s = b.create(&p, &fluid, &setup.boundary, fluid.len()).unwrap();
-    b.density(&mut s, &p, 0.0).unwrap();
-    b.wavelet_energy(&mut s, &p, &t).unwrap();
-    let f = b.download_fluid(&s).unwrap();
+    let (f, p, t, dp) = vortex_energy();
     let slice = Comparison::new(&f, &p, &t, 0.5 * dp).mid_slice(&f, &p);
     let [nx, ny] = slice.dims;
     assert_eq!(

@@ -20,6 +20,18 @@ use anyhow::Context;
 use std::io::{BufWriter, Write};
 use std::path::Path;
 
+/// Whether a mesh to write has normals: none, or one per vertex (an error otherwise).
+fn has_normals(mesh: &crate::mesh::Mesh) -> std::io::Result<bool> {
+    let (normals, vertices) = (mesh.normals.len(), mesh.vertices.len());
+    if normals != 0 && normals != vertices {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!("the mesh has {normals} normals for {vertices} vertices"),
+        ));
+    }
+    Ok(normals != 0)
+}
+
 /// Writes `path` through a temporary file beside it that is renamed over `path` only once
 /// `write` has succeeded and the data is on disk, so that a crash never leaves half a file.
 pub fn write_atomically(

@@ -14,17 +14,7 @@ pub fn write_mesh(path: &Path, mesh: &Mesh) -> anyhow::Result<()> {
 /// Writes a mesh as OBJ text; a mesh with no normals is written without `vn` lines and with
 /// faces `f a b c`. Coordinates are written in full `f32` precision.
 pub fn write_mesh_to(w: &mut dyn Write, mesh: &Mesh) -> io::Result<()> {
-    let with_normals = !mesh.normals.is_empty();
-    if with_normals && mesh.normals.len() != mesh.vertices.len() {
-        return Err(io::Error::new(
-            io::ErrorKind::InvalidInput,
-            format!(
-                "the mesh has {} normals for {} vertices",
-                mesh.normals.len(),
-                mesh.vertices.len()
-            ),
-        ));
-    }
+    let with_normals = super::has_normals(mesh)?;
     writeln!(
         w,
         "# wavesph liquid surface: {} vertices, {} triangles",

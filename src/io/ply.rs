@@ -47,17 +47,7 @@ pub fn write_mesh(path: &Path, mesh: &Mesh) -> anyhow::Result<()> {
 /// Writes a mesh: vertices with normals, triangles as `list uchar uint vertex_indices`.
 /// A mesh with no normals is written without the `nx ny nz` properties.
 pub fn write_mesh_to(w: &mut dyn Write, mesh: &Mesh) -> io::Result<()> {
-    let with_normals = !mesh.normals.is_empty();
-    if with_normals && mesh.normals.len() != mesh.vertices.len() {
-        return Err(io::Error::new(
-            io::ErrorKind::InvalidInput,
-            format!(
-                "the mesh has {} normals for {} vertices",
-                mesh.normals.len(),
-                mesh.vertices.len()
-            ),
-        ));
-    }
+    let with_normals = super::has_normals(mesh)?;
     let mut header = format!(
         "ply\nformat binary_little_endian 1.0\nelement vertex {}\n\
          property float x\nproperty float y\nproperty float z\n",

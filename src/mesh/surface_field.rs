@@ -347,16 +347,8 @@ mod tests {
         );
     }
 
-    /// The bucketed plane sum equals the plain sum over every splat at every node, for splats
-    /// of mixed supports (as the levels of Eq. 14 mix them).
-    #[test]
-    fn field_equals_the_sum_over_all_splats_at_every_node() {
-        let splats = random_splats(300, 1);
-        let grid = FieldGrid {
-            cell: 0.013,
-            walls: None,
-        };
-        let field = surface_field(&splats, &grid);
+    /// Every node of `field` holds the plain sum over every splat of `splats`.
+    fn assert_field_is_the_plain_sum(field: &ScalarGrid, splats: &[Splat]) {
         let [nx, ny, nz] = field.dims;
         for k in 0..nz {
             for j in 0..ny {
@@ -370,6 +362,19 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The bucketed plane sum equals the plain sum over every splat at every node, for splats
+    /// of mixed supports (as the levels of Eq. 14 mix them).
+    #[test]
+    fn field_equals_the_sum_over_all_splats_at_every_node() {
+        let splats = random_splats(300, 1);
+        let grid = FieldGrid {
+            cell: 0.013,
+            walls: None,
+        };
+        let field = surface_field(&splats, &grid);
+        assert_field_is_the_plain_sum(&field, &splats);
     }
 
     /// The grid covers every splat's reach with one zero layer beyond, on the lattice of the
@@ -496,19 +501,7 @@ mod tests {
             }
         }
         assert!(images.len() > splats.len() + 50);
-        let [nx, ny, nz] = field.dims;
-        for k in 0..nz {
-            for j in 0..ny {
-                for i in 0..nx {
-                    let x = field.position(i, j, k);
-                    assert_close(
-                        field.value(i, j, k),
-                        brute_force(&images, x),
-                        &format!("{x}"),
-                    );
-                }
-            }
-        }
+        assert_field_is_the_plain_sum(&field, &images);
     }
 
     /// Fluid filling the corner of a walled box keeps phi near 1 up to the walls.

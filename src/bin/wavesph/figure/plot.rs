@@ -1,5 +1,5 @@
-//! What the figures share: the font of their text (Ubuntu Light, compiled in from
-//! `epaint_default_fonts`, so that no system font is needed), a picture drawn into a buffer
+//! What the figures share: the font of their text (DejaVu Sans, compiled in from `dejavu`,
+//! the font of `wavesph render`'s labels, so that no system font is needed), a picture drawn into a buffer
 //! and saved as PNG, and the numbers files beside it.
 
 use anyhow::Context;
@@ -16,7 +16,7 @@ pub fn png(
     (w, h): (u32, u32),
     draw: impl FnOnce(&DrawingArea<BitMapBackend, Shift>) -> anyhow::Result<()>,
 ) -> anyhow::Result<()> {
-    plotters::style::register_font(FONT, FontStyle::Normal, epaint_default_fonts::UBUNTU_LIGHT)
+    plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular())
         .map_err(|_| anyhow::anyhow!("the compiled-in font is not a TrueType font"))?;
     let mut buffer = vec![0u8; (w * h * 3) as usize];
     {
