@@ -12,14 +12,8 @@
 // sort is stable). Every other stage sums over whole cells, so only the order of additions
 // differs; the parity suite matches particles by position.
 
-// The particle set being sorted: n = particles in use; remove_outside = 1 sorts the particles
-// outside the domain past the last cell (src/sph/grid.rs `counting_sort_within`), so that they
-// end up after every cell's range and leave the set.
-struct ParticleSet {
-    n: u32,
-    remove_outside: u32,
-}
-
+// The particle set being sorted (ParticleSet): with remove_outside the particles outside the
+// domain sort past the last cell, so that they end up after every cell's range and leave the set.
 @group(0) @binding(1) var<uniform> particle_set: ParticleSet;
 @group(0) @binding(2) var<storage, read> positions: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read_write> keys: array<u32>;

@@ -1,14 +1,6 @@
 // integrate.wgsl: the per-particle updates and the reduction of a step: the leapfrog kick and
 // drift, kinematic bodies, and the extremes that stop a run on NaN and choose the next dt.
 
-// kick_drift's coefficients: v = (v + a kick) keep, then x += v drift.
-struct Leapfrog {
-    kick: f32,
-    drift: f32,
-    keep: f32,
-    pad: f32,
-}
-
 @group(0) @binding(1) var<uniform> leapfrog: Leapfrog;
 @group(0) @binding(2) var<storage, read_write> pos: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read_write> vel: array<vec4<f32>>;

@@ -31,7 +31,7 @@
 @group(0) @binding(18) var<storage, read_write> density_next: array<f32>;
 
 // The time step of the continuity equation (x; the rest unused).
-@group(0) @binding(19) var<uniform> density_step: vec4<f32>;
+@group(0) @binding(19) var<uniform> density_step: StepLength;
 
 // rho_i = m sum_j W_ij + sum_b Psi_b W_ib (paper Eq. 3 with phi = rho; Akinci et al. 2012,
 // Eq. 6), then p_i from the Tait equation.
@@ -169,7 +169,7 @@ fn forces(
     acc_out[i] = vec4<f32>(a, 0.0);
 }
 
-// The density advanced over density_step.x by the continuity equation with density
+// The density advanced over density_step.dt by the continuity equation with density
 // diffusion (src/sph/continuity.rs), into density_next, and the Tait pressure of it.
 @compute @workgroup_size(PARTICLE_WG)
 fn continuity_density(
@@ -212,7 +212,7 @@ fn continuity_density(
             }
         }
     }
-    let rho = rho_i + density_step.x * rate;
+    let rho = rho_i + density_step.dt * rate;
     density_next[i] = rho;
     pressure_out[i] = tait_pressure(rho, params.rest_density, params.stiffness, params.gamma);
 }

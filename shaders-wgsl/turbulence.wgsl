@@ -6,7 +6,7 @@
 
 @group(0) @binding(1) var<uniform> turbulence: TurbulenceParams;
 // dt of the step the force is added in (x; yzw unused).
-@group(0) @binding(2) var<uniform> force_step: vec4<f32>;
+@group(0) @binding(2) var<uniform> force_step: StepLength;
 @group(0) @binding(3) var<storage, read> pos: array<vec4<f32>>;
 @group(0) @binding(4) var<storage, read> vel: array<vec4<f32>>;
 @group(0) @binding(5) var<storage, read> fluid_start: array<u32>;
@@ -218,7 +218,7 @@ fn turbulence_force(
     let e = energy[i];
     let y = turbulence_field_tile(pos[i].xyz);
     if turbulence.model == 0u {
-        let a = acc[i].xyz + paper_acceleration(turbulence.amplitude, force_step.x, e, y);
+        let a = acc[i].xyz + paper_acceleration(turbulence.amplitude, force_step.dt, e, y);
         acc[i] = vec4<f32>(a, 0.0);
     } else {
         let ramp = wall_ramp(nearest_wall(pos[i].xyz) / params.h);

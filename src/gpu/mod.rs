@@ -1,7 +1,9 @@
 //! The structs and constants that cross to the GPU kernels, each defined once in Rust.
 //!
 //! `structs.rs` defines what both GPU backends share ([`SimParams`], [`TurbulenceParams`],
-//! [`SubParticleParams`], [`SplatParams`], [`SplatHead`], [`SurfaceParams`], [`MAX_LEVELS`]);
+//! [`SubParticleParams`], [`SplatParams`], [`SplatHead`], [`SurfaceParams`], [`MAX_LEVELS`]),
+//! and the uniforms only the wgpu backend's shaders read ([`Leapfrog`], [`ParticleSet`],
+//! [`StepLength`]);
 //! `src/backend/cuda/args.rs` the CUDA backend's own: one argument struct per kernel and the
 //! structs only its kernels read. build.rs `include!`s both files with [`declare`], the
 //! generator, and writes into the build's output folder:

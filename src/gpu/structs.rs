@@ -163,4 +163,37 @@ gpu_structs! {
         /// Padding to a 16-byte multiple.
         pub pad: [u32; 3],
     }
+
+    /// The coefficients of one leapfrog update (`kick_drift`; the wgpu backend's uniform, the
+    /// CUDA kernel takes them as arguments): v = (v + a kick) keep, then x += (v + d) drift.
+    pub struct Leapfrog {
+        /// The kick's time (s).
+        pub kick: f32,
+        /// The drift's time (s).
+        pub drift: f32,
+        /// The velocity's damping factor, 1 but while a scene settles.
+        pub keep: f32,
+        /// Padding to a 16-byte multiple.
+        pub pad: f32,
+    }
+
+    /// The particle set a counting sort orders (the wgpu backend's uniform).
+    pub struct ParticleSet {
+        /// Particles in use.
+        pub n: u32,
+        /// 1: the particles outside the domain sort past the last cell and leave the set
+        /// ([`crate::sph::grid`] `counting_sort_within`).
+        pub remove_outside: u32,
+        /// Padding to a 16-byte multiple.
+        pub pad: [u32; 2],
+    }
+
+    /// The length of the step a stage integrates over (the wgpu backend's uniform: the
+    /// continuity equation's density and the paper model's turbulence force).
+    pub struct StepLength {
+        /// The step (s).
+        pub dt: f32,
+        /// Padding to a 16-byte multiple.
+        pub pad: [f32; 3],
+    }
 }

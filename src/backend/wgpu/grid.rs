@@ -2,6 +2,7 @@
 //! per cell, a multi-pass block scan of the counts, scatter, and a gather of every field.
 
 use super::device::{Bound, Gpu, Kernel};
+use crate::gpu::ParticleSet;
 use wgpu::Buffer;
 
 const SOURCE: &str = include_str!("../../../shaders-wgsl/grid.wgsl");
@@ -68,7 +69,7 @@ impl GridShader {
         cells: usize,
     ) -> anyhow::Result<CellSort> {
         let n = capacity as u64;
-        let set = gpu.uniform("set", 16);
+        let set = gpu.uniform("set", std::mem::size_of::<ParticleSet>() as u64);
         let keys = gpu.storage("keys", 4 * n);
         let ranks = gpu.storage("ranks", 4 * n);
         let order = gpu.storage("order", 4 * n);
@@ -184,7 +185,11 @@ impl GridShader {
         gpu.write(
             &sort.set,
             0,
-            bytemuck::bytes_of(&[n, u32::from(remove_outside), 0, 0]),
+            bytemuck::bytes_of(&ParticleSet {
+                n,
+                remove_outside: u32::from(remove_outside),
+                pad: [0; 2],
+            }),
         );
         let mut enc = gpu.encoder("sort");
         enc.clear_buffer(&sort.start, 0, None);

@@ -32,6 +32,7 @@ pub use device::{adapters, NoAdapter};
 pub(crate) use device::{backends, instance};
 
 use super::{Backend, Extremes};
+use crate::gpu::{Leapfrog, StepLength};
 use crate::mesh::{Mesh, SurfaceSpec};
 use crate::params::{SimParams, TurbulenceParams};
 use crate::particles::{BoundaryParticles, FluidParticles};
@@ -294,9 +295,9 @@ impl Backend for WgpuBackend {
                 "turbulence params",
                 std::mem::size_of::<TurbulenceParams>() as u64,
             ),
-            turbulence_step: g.uniform("turbulence step", 16),
-            density_step: g.uniform("density step", 16),
-            leapfrog: g.uniform("leapfrog", 16),
+            turbulence_step: g.uniform("turbulence step", std::mem::size_of::<StepLength>() as u64),
+            density_step: g.uniform("density step", std::mem::size_of::<StepLength>() as u64),
+            leapfrog: g.uniform("leapfrog", std::mem::size_of::<Leapfrog>() as u64),
             poses: g.storage("poses", 32 * bodies as u64),
             extremes: g.storage("extremes", 32),
             extremes_readback: g.staging("extremes readback", 32),
@@ -488,7 +489,7 @@ impl Backend for WgpuBackend {
         self.gpu.write(
             &s.buffers.density_step,
             0,
-            bytemuck::bytes_of(&[dt, 0.0, 0.0, 0.0]),
+            bytemuck::bytes_of(&StepLength { dt, pad: [0.0; 3] }),
         );
         let f = &s.buffers.fluid;
         let mut enc = self.gpu.encoder("continuity density");
@@ -546,7 +547,7 @@ impl Backend for WgpuBackend {
         self.gpu.write(
             &s.buffers.turbulence_step,
             0,
-            bytemuck::bytes_of(&[dt, 0.0, 0.0, 0.0]),
+            bytemuck::bytes_of(&StepLength { dt, pad: [0.0; 3] }),
         );
         self.gpu.dispatch(force, s.n_fluid)
     }
@@ -580,7 +581,12 @@ impl Backend for WgpuBackend {
         self.gpu.write(
             &s.buffers.leapfrog,
             0,
-            bytemuck::bytes_of(&[kick, drift, keep, 0.0]),
+            bytemuck::bytes_of(&Leapfrog {
+                kick,
+                drift,
+                keep,
+                pad: 0.0,
+            }),
         );
         self.gpu.dispatch(&s.integrate.kick_drift, s.n_fluid)
     }
