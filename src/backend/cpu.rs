@@ -4,13 +4,19 @@
 //! find neighbours with [`search`] and evaluate the kernel and the pair forces with
 //! [`crate::sph::batch`], a few neighbours at a time in vector registers; both give the
 //! sums of a plain loop over [`crate::sph::kernel`] and [`forces`] to the bit.
+//!
+//! A step allocates nothing once the buffers have grown to the particle counts: the sort
+//! reorders into spare arrays that it swaps in, and each rayon task keeps one kernel batch
+//! or pair-force sum for all its particles. Values needed per neighbour (p / rho^2 of the
+//! fluid and of the walls) are computed by the pass that produces them, and the extremes
+//! are one reduction, so that a plain step is seven parallel loops.
 
 use super::{Backend, Extremes};
 use crate::params::{SimParams, TurbulenceModel, TurbulenceParams};
 use crate::particles::{BoundaryParticles, FluidParticles};
 use crate::sph::batch::{KernelBatch, Neighbour, PairForces, PairParams};
 use crate::sph::grid::{self, CellIndex};
-use crate::sph::search::{self, AxisPositions};
+use crate::sph::search::{Probe, SearchSet};
 use crate::sph::{eos, forces};
 use crate::subparticles::{advance, SubParticleParams, SubParticles};
 use crate::turbulence::band::turbulence_field_tile;
@@ -31,29 +37,44 @@ pub struct CpuState {
     acc: Vec<Vec3A>,
     density: Vec<f32>,
     pressure: Vec<f32>,
-    /// p / rho^2, the pressure term of the pair forces, once per particle.
+    /// p / rho^2, the pressure term of the pair forces, once per particle (density pass).
     p_rho2: Vec<f32>,
     energy: Vec<f32>,
     turbulence: Vec<Vec3A>,
     subparticles: SubParticles,
     fluid_index: CellIndex,
-    /// `pos` by axis for the neighbour search, refreshed by the density pass.
-    fluid_axes: AxisPositions,
+    /// `pos` for the neighbour search, refreshed by the density pass.
+    fluid_set: SearchSet,
+    /// The arrays the fluid sort reorders into.
+    spare: SortSpare,
     b_pos: Vec<Vec3A>,
     b_vel: Vec<Vec3A>,
     b_psi: Vec<f32>,
     b_pressure: Vec<f32>,
-    /// p_b / rho_0^2, once per boundary particle.
+    /// p_b / rho_0^2, once per boundary particle (wall pressure pass).
     b_p_rho2: Vec<f32>,
     b_body: Vec<u32>,
     b_local: Vec<Vec3A>,
     boundary_index: CellIndex,
-    /// `b_pos` by axis, refreshed whenever `b_pos` changes.
-    boundary_axes: AxisPositions,
+    /// `b_pos` for the neighbour search, refreshed whenever `b_pos` changes.
+    boundary_set: SearchSet,
     fluid_neighbours: NeighbourLists,
     boundary_neighbours: NeighbourLists,
     noise: Vec<f32>,
     noise_size: usize,
+}
+
+/// The fluid arrays that the sort reorders, written in sorted order and swapped with the
+/// state's, so that neither is allocated per step.
+#[derive(Debug, Clone, Default)]
+struct SortSpare {
+    pos: Vec<Vec3A>,
+    vel: Vec<Vec3A>,
+    acc: Vec<Vec3A>,
+    turbulence: Vec<Vec3A>,
+    density: Vec<f32>,
+    pressure: Vec<f32>,
+    energy: Vec<f32>,
 }
 
 /// Neighbour lists found by the density pass and reused by the force pass of the same step,
@@ -229,7 +250,7 @@ impl Backend for CpuBackend {
     fn move_bodies(
         &self,
         s: &mut CpuState,
-        _params: &SimParams,
+        params: &SimParams,
         poses: &[(Vec3, Vec3)],
     ) -> anyhow::Result<()> {
         s.b_pos
@@ -243,21 +264,47 @@ impl Backend for CpuBackend {
                     *v = u.into();
                 }
             });
-        s.boundary_axes.fill(&s.b_pos);
+        s.boundary_set
+            .fill(&params.grid(), &s.boundary_index, &s.b_pos);
         Ok(())
     }
 
     fn sort_fluid(&self, s: &mut CpuState, params: &SimParams) -> anyhow::Result<()> {
-        let index = grid::counting_sort(&params.grid(), &s.pos);
-        grid::permute(&mut s.pos, &index.order);
-        grid::permute(&mut s.vel, &index.order);
-        grid::permute(&mut s.acc, &index.order);
-        grid::permute(&mut s.density, &index.order);
-        grid::permute(&mut s.pressure, &index.order);
-        grid::permute(&mut s.energy, &index.order);
-        grid::permute(&mut s.turbulence, &index.order);
-        s.subparticles.permute(&index.order);
-        s.fluid_index = index;
+        s.fluid_index.sort(&params.grid(), &s.pos);
+        let order = &s.fluid_index.order;
+        let sp = &mut s.spare;
+        for v in [&mut sp.pos, &mut sp.vel, &mut sp.acc, &mut sp.turbulence] {
+            v.resize(order.len(), Vec3A::ZERO);
+        }
+        for v in [&mut sp.density, &mut sp.pressure, &mut sp.energy] {
+            v.resize(order.len(), 0.0);
+        }
+        let (pos, vel, acc, turbulence) = (&s.pos, &s.vel, &s.acc, &s.turbulence);
+        let (density, pressure, energy) = (&s.density, &s.pressure, &s.energy);
+        (
+            sp.pos.par_iter_mut(),
+            sp.vel.par_iter_mut(),
+            sp.acc.par_iter_mut(),
+            sp.turbulence.par_iter_mut(),
+            sp.density.par_iter_mut(),
+            sp.pressure.par_iter_mut(),
+            sp.energy.par_iter_mut(),
+            order.par_iter(),
+        )
+            .into_par_iter()
+            .for_each(|(x, v, a, d, rho, pr, e, &old)| {
+                let old = old as usize;
+                (*x, *v, *a, *d) = (pos[old], vel[old], acc[old], turbulence[old]);
+                (*rho, *pr, *e) = (density[old], pressure[old], energy[old]);
+            });
+        std::mem::swap(&mut s.pos, &mut sp.pos);
+        std::mem::swap(&mut s.vel, &mut sp.vel);
+        std::mem::swap(&mut s.acc, &mut sp.acc);
+        std::mem::swap(&mut s.turbulence, &mut sp.turbulence);
+        std::mem::swap(&mut s.density, &mut sp.density);
+        std::mem::swap(&mut s.pressure, &mut sp.pressure);
+        std::mem::swap(&mut s.energy, &mut sp.energy);
+        s.subparticles.permute(order);
         Ok(())
     }
 
@@ -269,53 +316,58 @@ impl Backend for CpuBackend {
         grid::permute(&mut s.b_body, &index.order);
         grid::permute(&mut s.b_local, &index.order);
         s.boundary_index = index;
-        s.boundary_axes.fill(&s.b_pos);
+        s.boundary_set
+            .fill(&params.grid(), &s.boundary_index, &s.b_pos);
         Ok(())
     }
 
     fn density(&self, s: &mut CpuState, p: &SimParams) -> anyhow::Result<()> {
         let spec = p.grid();
         let h = p.h;
-        s.fluid_axes.fill(&s.pos);
-        let (pos, fi, fax, bi, bax, bpsi) = (
+        s.fluid_set.fill(&spec, &s.fluid_index, &s.pos);
+        let (pos, fi, fset, bi, bset, bpsi) = (
             &s.pos,
             &s.fluid_index,
-            &s.fluid_axes,
+            &s.fluid_set,
             &s.boundary_index,
-            &s.boundary_axes,
+            &s.boundary_set,
             &s.b_psi,
         );
+        s.p_rho2.resize(pos.len(), 0.0);
         s.fluid_neighbours.resize(pos.len());
         s.boundary_neighbours.resize(pos.len());
         s.density
             .par_iter_mut()
             .zip(s.pressure.par_iter_mut())
+            .zip(s.p_rho2.par_iter_mut())
             .zip(s.fluid_neighbours.rows())
             .zip(s.boundary_neighbours.rows())
             .enumerate()
-            .for_each(|(i, (((rho, pr), mut fluid_row), mut wall_row))| {
-                let x_i = pos[i];
-                let mut fluid = 0.0;
-                let mut sum_fluid = |_, w| fluid += w;
-                let mut batch = KernelBatch::new(h);
-                search::for_each_neighbour(&spec, fi, fax, x_i, h, |j, r2| {
-                    fluid_row.push(j);
-                    batch.add(j, r2, &mut sum_fluid)
-                });
-                batch.finish(&mut sum_fluid);
-                fluid_row.finish();
-                let mut wall = 0.0;
-                let mut sum_wall = |b, w| wall += bpsi[b] * w;
-                let mut batch = KernelBatch::new(h);
-                search::for_each_neighbour(&spec, bi, bax, x_i, h, |b, r2| {
-                    wall_row.push(b);
-                    batch.add(b, r2, &mut sum_wall)
-                });
-                batch.finish(&mut sum_wall);
-                wall_row.finish();
-                *rho = p.mass * fluid + wall;
-                *pr = eos::pressure(*rho, p.rest_density, p.stiffness, p.gamma);
-            });
+            .for_each_init(
+                || KernelBatch::new(h),
+                |batch, (i, ((((rho, pr), p_rho2), mut fluid_row), mut wall_row))| {
+                    let probe = Probe::new(&spec, pos[i], h);
+                    let mut fluid = 0.0;
+                    let mut sum_fluid = |_, w| fluid += w;
+                    probe.for_each(fi, fset, |j, r2| {
+                        fluid_row.push(j);
+                        batch.add(j, r2, &mut sum_fluid)
+                    });
+                    batch.finish(&mut sum_fluid);
+                    fluid_row.finish();
+                    let mut wall = 0.0;
+                    let mut sum_wall = |b, w| wall += bpsi[b] * w;
+                    probe.for_each(bi, bset, |b, r2| {
+                        wall_row.push(b);
+                        batch.add(b, r2, &mut sum_wall)
+                    });
+                    batch.finish(&mut sum_wall);
+                    wall_row.finish();
+                    *rho = p.mass * fluid + wall;
+                    *pr = eos::pressure(*rho, p.rest_density, p.stiffness, p.gamma);
+                    *p_rho2 = *pr / (*rho * *rho);
+                },
+            );
         Ok(())
     }
 
@@ -323,49 +375,45 @@ impl Backend for CpuBackend {
     fn boundary_pressure(&self, s: &mut CpuState, p: &SimParams) -> anyhow::Result<()> {
         let spec = p.grid();
         let (h, g) = (p.h, Vec3A::from(p.gravity()));
-        let (pos, fi, fax, rho, pr, bpos) = (
+        let rho0_2 = p.rest_density * p.rest_density;
+        let (pos, fi, fset, rho, pr, bpos) = (
             &s.pos,
             &s.fluid_index,
-            &s.fluid_axes,
+            &s.fluid_set,
             &s.density,
             &s.pressure,
             &s.b_pos,
         );
+        s.b_p_rho2.resize(bpos.len(), 0.0);
         s.b_pressure
             .par_iter_mut()
+            .zip(s.b_p_rho2.par_iter_mut())
             .enumerate()
-            .for_each(|(b, out)| {
-                let x_b = bpos[b];
-                let (mut sum_pw, mut sum_rho_rw, mut sum_w) = (0.0, Vec3A::ZERO, 0.0);
-                let mut sum = |f: usize, w: f32| {
-                    sum_pw += pr[f] * w;
-                    sum_rho_rw += (x_b - pos[f]) * (rho[f] * w);
-                    sum_w += w;
-                };
-                let mut batch = KernelBatch::new(h);
-                search::for_each_neighbour(&spec, fi, fax, x_b, h, |f, r2| {
-                    batch.add(f, r2, &mut sum)
-                });
-                batch.finish(&mut sum);
-                *out = forces::wall_pressure(sum_pw, sum_rho_rw, sum_w, g);
-            });
+            .for_each_init(
+                || KernelBatch::new(h),
+                |batch, (b, (out, p_rho2))| {
+                    let x_b = bpos[b];
+                    let (mut sum_pw, mut sum_rho_rw, mut sum_w) = (0.0, Vec3A::ZERO, 0.0);
+                    let mut sum = |f: usize, w: f32| {
+                        sum_pw += pr[f] * w;
+                        sum_rho_rw += (x_b - pos[f]) * (rho[f] * w);
+                        sum_w += w;
+                    };
+                    Probe::new(&spec, x_b, h)
+                        .for_each(fi, fset, |f, r2| batch.add(f, r2, &mut sum));
+                    batch.finish(&mut sum);
+                    *out = forces::wall_pressure(sum_pw, sum_rho_rw, sum_w, g);
+                    *p_rho2 = *out / rho0_2;
+                },
+            );
         Ok(())
     }
 
+    /// Needs the density and wall pressure passes of the same step (their neighbour lists and
+    /// p / rho^2).
     fn forces(&self, s: &mut CpuState, p: &SimParams) -> anyhow::Result<()> {
         let spec = p.grid();
         let g = Vec3A::from(p.gravity());
-        let rho0_2 = p.rest_density * p.rest_density;
-        s.p_rho2.clear();
-        s.p_rho2.extend(
-            s.pressure
-                .iter()
-                .zip(&s.density)
-                .map(|(&pr, &rho)| pr / (rho * rho)),
-        );
-        s.b_p_rho2.clear();
-        s.b_p_rho2
-            .extend(s.b_pressure.iter().map(|&pr| pr / rho0_2));
         s.acc.resize(s.pos.len(), Vec3A::ZERO);
         let CpuState {
             pos,
@@ -383,43 +431,53 @@ impl Backend for CpuBackend {
             boundary_neighbours,
             ..
         } = s;
-        acc.par_iter_mut().enumerate().for_each(|(i, a)| {
-            let (x_i, v_i) = (pos[i], vel[i]);
-            let fluid = PairParams {
-                h: p.h,
-                rho_i: density[i],
-                pi_rho2: p_rho2[i],
-                alpha: p.viscosity,
-                c0: p.sound_speed,
-            };
-            let mut sum = PairForces::new(fluid, g);
-            fluid_neighbours.for_each(i, (&spec, fluid_index, pos), x_i, p.h, |j, d, _| {
-                if j != i {
-                    sum.add(Neighbour {
-                        d,
-                        v: v_i - vel[j],
-                        rho: density[j],
-                        p_rho2: p_rho2[j],
-                        scale: p.mass,
-                    });
-                }
-            });
-            let wall = PairParams {
-                alpha: p.boundary_viscosity,
-                ..fluid
-            };
-            let mut sum = PairForces::new(wall, sum.total());
-            boundary_neighbours.for_each(i, (&spec, boundary_index, b_pos), x_i, p.h, |b, d, _| {
-                sum.add(Neighbour {
-                    d,
-                    v: v_i - b_vel[b],
-                    rho: p.rest_density,
-                    p_rho2: b_p_rho2[b],
-                    scale: b_psi[b],
+        acc.par_iter_mut().enumerate().for_each_init(
+            || PairForces::new(PairParams::default(), Vec3A::ZERO),
+            |sum, (i, a)| {
+                let (x_i, v_i) = (pos[i], vel[i]);
+                let fluid = PairParams {
+                    h: p.h,
+                    rho_i: density[i],
+                    pi_rho2: p_rho2[i],
+                    alpha: p.viscosity,
+                    c0: p.sound_speed,
+                };
+                sum.restart(fluid, g);
+                fluid_neighbours.for_each(i, (&spec, fluid_index, pos), x_i, p.h, |j, d, _| {
+                    if j != i {
+                        sum.add(Neighbour {
+                            d,
+                            v: v_i - vel[j],
+                            rho: density[j],
+                            p_rho2: p_rho2[j],
+                            scale: p.mass,
+                        });
+                    }
                 });
-            });
-            *a = sum.total();
-        });
+                let wall = PairParams {
+                    alpha: p.boundary_viscosity,
+                    ..fluid
+                };
+                let fluid_total = sum.total();
+                sum.restart(wall, fluid_total);
+                boundary_neighbours.for_each(
+                    i,
+                    (&spec, boundary_index, b_pos),
+                    x_i,
+                    p.h,
+                    |b, d, _| {
+                        sum.add(Neighbour {
+                            d,
+                            v: v_i - b_vel[b],
+                            rho: p.rest_density,
+                            p_rho2: b_p_rho2[b],
+                            scale: b_psi[b],
+                        });
+                    },
+                );
+                *a = sum.total();
+            },
+        );
         Ok(())
     }
 
@@ -537,37 +595,41 @@ impl Backend for CpuBackend {
     }
 
     fn extremes(&self, s: &CpuState, _p: &SimParams) -> anyhow::Result<Extremes> {
-        let n = s.pos.len();
-        let (max_speed, fastest) = (0..n)
+        let none = Extremes {
+            max_speed: 0.0,
+            max_acceleration: 0.0,
+            first_non_finite: None,
+            fastest: 0,
+        };
+        Ok((s.pos.par_iter(), s.vel.par_iter(), s.acc.par_iter())
             .into_par_iter()
-            .map(|i| (s.vel[i].length(), i as u32))
+            .enumerate()
+            .map(|(i, (x, v, a))| Extremes {
+                max_speed: v.length(),
+                max_acceleration: a.length(),
+                first_non_finite: (!(x.is_finite() && v.is_finite() && a.is_finite()))
+                    .then_some(i as u32),
+                fastest: i as u32,
+            })
             .reduce(
-                || (0.0, 0),
+                || none,
                 |a, b| {
-                    if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) {
-                        b
+                    // The fastest, the first of equals; partial results come in index order.
+                    let faster = b.max_speed > a.max_speed
+                        || (b.max_speed == a.max_speed && b.fastest < a.fastest);
+                    let (max_speed, fastest) = if faster {
+                        (b.max_speed, b.fastest)
                     } else {
-                        a
+                        (a.max_speed, a.fastest)
+                    };
+                    Extremes {
+                        max_speed,
+                        fastest,
+                        max_acceleration: a.max_acceleration.max(b.max_acceleration),
+                        first_non_finite: a.first_non_finite.or(b.first_non_finite),
                     }
                 },
-            );
-        let max_acceleration = s
-            .acc
-            .par_iter()
-            .map(|a| a.length())
-            .reduce(|| 0.0, f32::max);
-        let first_non_finite = (0..n)
-            .into_par_iter()
-            .find_first(|&i| {
-                !(s.pos[i].is_finite() && s.vel[i].is_finite() && s.acc[i].is_finite())
-            })
-            .map(|i| i as u32);
-        Ok(Extremes {
-            max_speed,
-            max_acceleration,
-            first_non_finite,
-            fastest,
-        })
+            ))
     }
 
     fn sync(&self) -> anyhow::Result<()> {

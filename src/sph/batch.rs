@@ -65,9 +65,10 @@ impl KernelBatch {
         }
     }
 
-    /// Calls `f` for the neighbours still waiting.
+    /// Calls `f` for the neighbours still waiting, leaving the batch empty for the next
+    /// particle's neighbours.
     #[inline]
-    pub fn finish(mut self, f: &mut impl FnMut(usize, f32)) {
+    pub fn finish(&mut self, f: &mut impl FnMut(usize, f32)) {
         self.flush(f);
     }
 
@@ -93,7 +94,7 @@ impl KernelBatch {
 }
 
 /// What the pair forces on particle i share across its neighbours.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 pub struct PairParams {
     /// Support radius.
     pub h: f32,
@@ -123,7 +124,9 @@ pub struct Neighbour {
 }
 
 /// The acceleration of particle i summed over neighbours in the order they are added:
-/// -scale_j (p_i / rho_i^2 + p_j / rho_j^2 + Pi_ij) grad W_ij each.
+/// -scale_j (p_i / rho_i^2 + p_j / rho_j^2 + Pi_ij) grad W_ij each. One sum serves particle
+/// after particle ([`Self::restart`]), so that its buffers are neither cleared nor moved per
+/// particle.
 #[derive(Debug, Clone)]
 pub struct PairForces {
     p: PairParams,
@@ -151,6 +154,14 @@ impl PairForces {
         }
     }
 
+    /// Starts a new sum at `acc` with the parameters `p`, after adding up what was waiting.
+    #[inline]
+    pub fn restart(&mut self, p: PairParams, acc: Vec3A) {
+        self.flush();
+        self.p = p;
+        self.acc = acc;
+    }
+
     /// Adds neighbour `j`'s pair force.
     #[inline]
     pub fn add(&mut self, j: Neighbour) {
@@ -168,15 +179,20 @@ impl PairForces {
         }
     }
 
-    /// The pair force on every lane, then the sum of the filled lanes in order.
+    /// The pair force on every lane, then the sum of the filled lanes in order, axis by axis
+    /// (the same float additions as adding the lanes' vectors).
     #[inline]
     fn flush(&mut self) {
+        let [mut x, mut y, mut z] = self.acc.to_array();
         for start in (0..self.n).step_by(LANES) {
             let [ax, ay, az] = self.pair_forces(start);
             for l in 0..LANES.min(self.n - start) {
-                self.acc += Vec3A::new(ax[l], ay[l], az[l]);
+                x += ax[l];
+                y += ay[l];
+                z += az[l];
             }
         }
+        self.acc = Vec3A::new(x, y, z);
         self.n = 0;
     }
 
@@ -216,7 +232,7 @@ impl PairForces {
 
     /// The sum.
     #[inline]
-    pub fn total(mut self) -> Vec3A {
+    pub fn total(&mut self) -> Vec3A {
         self.flush();
         self.acc
     }
@@ -238,19 +254,19 @@ mod tests {
 
     /// The batched kernel values equal kernel::w to the bit and come in the order added, for
     /// fewer and more neighbours than a batch, with the kernel's edge cases: r = 0, q = 1/2,
-    /// r = h, r > h.
+    /// r = h, r > h; one batch serves one particle after another.
     #[test]
     fn kernel_batch_equals_kernel_w_bit_for_bit_in_order() {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
         let h = 0.04;
-        for n in [0, 1, 7, 8, 9, 30, 64, 100] {
+        let mut batch = KernelBatch::new(h);
+        for n in [0, 1, 7, 8, 9, 30, 64, 100, 3] {
             let mut r2: Vec<f32> = (0..n)
                 .map(|_| (rng.random_range(0.0..1.05f32) * h).powi(2))
                 .collect();
             r2.extend([0.0, (0.5 * h) * (0.5 * h), h * h]);
             let mut seen = Vec::new();
             let mut record = |j: usize, w: f32| seen.push((j, w.to_bits()));
-            let mut batch = KernelBatch::new(h);
             for (j, &r2) in r2.iter().enumerate() {
                 batch.add(j, r2, &mut record);
             }
@@ -266,13 +282,16 @@ mod tests {
 
     /// The batched pair forces equal the plain loop over forces::fluid_pair and
     /// forces::boundary_pair to the bit, approaching and separating, with coincident
-    /// particles (r = 0) and neighbours at and beyond the support.
+    /// particles (r = 0) and neighbours at and beyond the support; one sum serves one
+    /// particle after another, and goes on from its fluid neighbours to its walls with the
+    /// walls' viscosity, as the force pass uses it.
     #[test]
     fn pair_forces_equal_the_plain_loop_bit_for_bit() {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
         let h = 0.04;
-        let (alpha, c0, m) = (0.05, 30.0, 0.008);
-        for n in [1, 8, 13, 40] {
+        let (alpha, wall_alpha, c0, m) = (0.05, 0.2, 30.0, 0.008);
+        let mut batch = PairForces::new(PairParams::default(), Vec3A::ZERO);
+        for n in [1, 8, 13, 40, 5] {
             let p = PairParams {
                 h,
                 rho_i: rng.random_range(900.0..1100.0),
@@ -280,8 +299,12 @@ mod tests {
                 alpha,
                 c0,
             };
+            let wall = PairParams {
+                alpha: wall_alpha,
+                ..p
+            };
             let start = random_vec(&mut rng, 10.0);
-            let mut batch = PairForces::new(p, start);
+            batch.restart(p, start);
             let mut plain = start;
             for k in 0..n {
                 let d = match k % 10 {
@@ -301,20 +324,26 @@ mod tests {
                         rng.random_range(0.001..0.01)
                     },
                 };
+                let on_wall = k >= n / 2;
+                if k == n / 2 {
+                    let fluid = batch.total();
+                    batch.restart(wall, fluid);
+                }
                 batch.add(j);
-                let visc = forces::artificial_viscosity(j.v, j.d, p.rho_i, j.rho, h, alpha, c0);
+                let a = if on_wall { wall_alpha } else { alpha };
+                let visc = forces::artificial_viscosity(j.v, j.d, p.rho_i, j.rho, h, a, c0);
                 plain += if k % 2 == 0 {
                     forces::fluid_pair(j.scale, p.pi_rho2, j.p_rho2, visc, d, d.length(), h)
                 } else {
                     forces::boundary_pair(j.scale, p.pi_rho2, j.p_rho2, visc, d, d.length(), h)
                 };
             }
-            let batch = batch.total();
+            let total = batch.total();
             for axis in 0..3 {
                 assert_eq!(
-                    batch[axis].to_bits(),
+                    total[axis].to_bits(),
                     plain[axis].to_bits(),
-                    "{n} neighbours: {batch} vs {plain}"
+                    "{n} neighbours: {total} vs {plain}"
                 );
             }
         }

@@ -33,14 +33,17 @@ impl GridSpec {
     }
 
     /// Integer cell coordinates of `p`, clamped into the grid (positions outside the domain
-    /// fall in its border cells, so they still find their neighbours).
+    /// fall in its border cells, so they still find their neighbours): the floor of the
+    /// offset in cells, clamped. The cast truncates towards zero, which is the floor from 0
+    /// up and lands below the grid on 0 as the clamped floor does (NaN on 0 too); it is one
+    /// instruction where `floor` is a library call on x86-64 without SSE4.1.
     #[inline]
     pub fn coords(&self, p: Vec3A) -> [i32; 3] {
         let c = (p - Vec3A::from(self.origin)) / self.cell;
         [
-            (c.x.floor() as i32).clamp(0, self.dims[0] as i32 - 1),
-            (c.y.floor() as i32).clamp(0, self.dims[1] as i32 - 1),
-            (c.z.floor() as i32).clamp(0, self.dims[2] as i32 - 1),
+            (c.x as i32).clamp(0, self.dims[0] as i32 - 1),
+            (c.y as i32).clamp(0, self.dims[1] as i32 - 1),
+            (c.z as i32).clamp(0, self.dims[2] as i32 - 1),
         ]
     }
 
@@ -65,28 +68,43 @@ pub struct CellIndex {
     pub order: Vec<u32>,
     /// Start of each cell's range in sorted order; `cell_count + 1` entries.
     pub start: Vec<u32>,
+    /// The sort's working buffers: each particle's cell key, each cell's next free slot.
+    keys: Vec<u32>,
+    next: Vec<u32>,
+}
+
+impl CellIndex {
+    /// Sorts `positions` into this index ([`counting_sort`]), reusing its buffers.
+    pub fn sort(&mut self, spec: &GridSpec, positions: &[Vec3A]) {
+        use rayon::prelude::*;
+        let cells = spec.cell_count();
+        self.keys.clear();
+        self.keys
+            .par_extend(positions.par_iter().map(|&p| spec.key_of(p)));
+        self.start.clear();
+        self.start.resize(cells + 1, 0);
+        for &k in &self.keys {
+            self.start[k as usize + 1] += 1;
+        }
+        for c in 0..cells {
+            self.start[c + 1] += self.start[c];
+        }
+        self.next.clone_from(&self.start);
+        self.order.resize(positions.len(), 0);
+        for (i, &k) in self.keys.iter().enumerate() {
+            let slot = &mut self.next[k as usize];
+            self.order[*slot as usize] = i as u32;
+            *slot += 1;
+        }
+    }
 }
 
 /// Counting sort of `positions` by cell key: count, exclusive prefix sum, stable scatter.
 /// Stable, so the result does not depend on thread scheduling.
 pub fn counting_sort(spec: &GridSpec, positions: &[Vec3A]) -> CellIndex {
-    use rayon::prelude::*;
-    let keys: Vec<u32> = positions.par_iter().map(|&p| spec.key_of(p)).collect();
-    let mut start = vec![0u32; spec.cell_count() + 1];
-    for &k in &keys {
-        start[k as usize + 1] += 1;
-    }
-    for c in 0..spec.cell_count() {
-        start[c + 1] += start[c];
-    }
-    let mut next = start.clone();
-    let mut order = vec![0u32; positions.len()];
-    for (i, &k) in keys.iter().enumerate() {
-        let slot = &mut next[k as usize];
-        order[*slot as usize] = i as u32;
-        *slot += 1;
-    }
-    CellIndex { order, start }
+    let mut index = CellIndex::default();
+    index.sort(spec, positions);
+    index
 }
 
 /// Reorders `v` so that `v_new[k] = v_old[order[k]]`.
@@ -159,6 +177,30 @@ mod tests {
                 .filter(|&j| (x_i - pts[j]).length_squared() < h * h)
                 .collect();
             assert_eq!(grid, brute, "particle {i}");
+        }
+    }
+
+    /// The cell coordinates are the floor of the offset in cells, clamped into the grid: for
+    /// points inside, on cell faces, just below and above the grid, far outside and NaN.
+    #[test]
+    fn coords_are_the_clamped_floor() {
+        let spec = GridSpec::covering(Vec3::new(-1.0, 0.5, 2.0), Vec3::new(1.0, 1.5, 2.5), 0.1);
+        let floor = |p: Vec3A| {
+            let c = (p - Vec3A::from(spec.origin)) / spec.cell;
+            [0, 1, 2].map(|a| (c[a].floor() as i32).clamp(0, spec.dims[a] as i32 - 1))
+        };
+        let mut pts = random_points(2000, Vec3::new(-1.3, 0.2, 1.7), Vec3::new(1.3, 1.8, 2.8), 9);
+        for k in -3..25 {
+            let on_face = spec.origin + Vec3::splat(k as f32 * spec.cell);
+            pts.extend([-1e-7, 0.0, 1e-7].map(|e| Vec3A::from(on_face + Vec3::splat(e))));
+        }
+        pts.extend([
+            Vec3A::splat(f32::NAN),
+            Vec3A::splat(1e30),
+            Vec3A::splat(-1e30),
+        ]);
+        for p in pts {
+            assert_eq!(spec.coords(p), floor(p), "cell of {p}");
         }
     }
 

@@ -10,27 +10,36 @@
 //! - the candidates of a row are tested [`LANES`] at a time from positions stored by axis,
 //!   in `wide`'s vectors: the distance test runs as vector instructions and yields a bit
 //!   mask of the neighbours, rather than a branch per candidate that goes either way (about
-//!   one candidate in six is a neighbour).
+//!   one candidate in six is a neighbour);
+//! - the rows are worked out once per particle ([`Probe`]) for the searches of the fluid and
+//!   of the walls, which share the grid, and a search is skipped whole where the block of
+//!   cells around the particle holds no particle of the set ([`SearchSet`]).
 
 use super::grid::{CellIndex, GridSpec};
 use glam::Vec3A;
+use rayon::prelude::*;
 use wide::{f32x8, CmpLt};
 
 /// Candidates tested together.
 pub const LANES: usize = 8;
 
-/// Sorted positions stored by axis, followed by [`LANES`] points at infinity, so that the
-/// last group of a range can be read whole; the lanes past the range are masked off.
+/// A sorted set as the search reads it: the positions stored by axis, followed by [`LANES`]
+/// points at infinity, so that the last group of a range can be read whole (the lanes past
+/// the range are masked off); and for each cell of the grid whether the 3 x 3 x 3 block of
+/// cells around it holds a particle of the set, so that a particle with no candidate in the
+/// set (a fluid particle far from the walls, a wall particle far from the fluid) skips its
+/// search whole.
 #[derive(Debug, Clone, Default)]
-pub struct AxisPositions {
+pub struct SearchSet {
     x: Vec<f32>,
     y: Vec<f32>,
     z: Vec<f32>,
+    occupied: Vec<bool>,
 }
 
-impl AxisPositions {
-    /// Copies `sorted` by axis, reusing the buffers.
-    pub fn fill(&mut self, sorted: &[Vec3A]) {
+impl SearchSet {
+    /// Copies `sorted` by axis and marks the occupied blocks of `index`, reusing the buffers.
+    pub fn fill(&mut self, spec: &GridSpec, index: &CellIndex, sorted: &[Vec3A]) {
         let far = std::iter::repeat_n(f32::INFINITY, LANES);
         for (axis, out) in [&mut self.x, &mut self.y, &mut self.z]
             .into_iter()
@@ -40,6 +49,26 @@ impl AxisPositions {
             out.extend(sorted.iter().map(|p| p[axis]));
             out.extend(far.clone());
         }
+        let [nx, ny, nz] = spec.dims.map(|d| d as i32);
+        let start = &index.start;
+        self.occupied.resize(spec.cell_count(), false);
+        self.occupied
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(key, occupied)| {
+                let (x, y, z) = (
+                    key as i32 % nx,
+                    key as i32 / nx % ny,
+                    key as i32 / (nx * ny),
+                );
+                let (x0, x1) = ((x - 1).max(0), (x + 1).min(nx - 1));
+                *occupied = ((z - 1).max(0)..=(z + 1).min(nz - 1)).any(|z| {
+                    ((y - 1).max(0)..=(y + 1).min(ny - 1)).any(|y| {
+                        start[spec.key([x0, y, z]) as usize]
+                            < start[spec.key([x1, y, z]) as usize + 1]
+                    })
+                });
+            });
     }
 }
 
@@ -49,90 +78,133 @@ impl AxisPositions {
 const SLACK_H: f32 = 1e-3;
 const SLACK_COORD: f32 = 1e-5;
 
-/// Calls `f(j, |x_i - x_j|^2)` for every particle `j` of the sorted set within distance `h`
-/// of `x_i` (strictly less than `h`, itself included if it is in the set), in ascending `j`:
-/// the set and order of [`grid::for_each_neighbour`], with the same squared distances.
-#[inline]
-pub fn for_each_neighbour(
-    spec: &GridSpec,
-    index: &CellIndex,
-    axes: &AxisPositions,
+/// The rows of cells around a point that can hold its neighbours, worked out once for the
+/// searches of every set sorted on the same grid (a fluid particle searches the fluid and
+/// the walls).
+#[derive(Debug, Clone)]
+pub struct Probe {
     x_i: Vec3A,
-    h: f32,
-    mut f: impl FnMut(usize, f32),
-) {
-    let c = spec.coords(x_i);
-    let origin = Vec3A::from(spec.origin);
-    let corner = origin + Vec3A::new(c[0] as f32, c[1] as f32, c[2] as f32) * spec.cell;
-    // Distances from x_i to the cells below and above its own along each axis: lower bounds
-    // on the distance to their particles, also for the border cells that hold the particles
-    // outside the domain (those lie farther out).
-    let below = (x_i - corner).max(Vec3A::ZERO);
-    let above = (corner + spec.cell - x_i).max(Vec3A::ZERO);
-    let gap2 = |axis: usize| [below[axis].powi(2), 0.0, above[axis].powi(2)];
-    let (gx, gy, gz) = (gap2(0), gap2(1), gap2(2));
-    let extent = x_i.abs().max(origin.abs()).max_element()
-        + spec.cell * spec.dims.iter().copied().max().unwrap_or(0) as f32;
-    let reach2 = (h * (1.0 + SLACK_H) + extent * SLACK_COORD).powi(2);
-    let h2 = h * h;
-    let last = |axis: usize| spec.dims[axis] as i32 - 1;
-    for dz in -1..=1 {
-        let z = c[2] + dz;
-        let gz = gz[(dz + 1) as usize];
-        if z < 0 || z > last(2) || gz >= reach2 {
-            continue;
-        }
-        for dy in -1..=1 {
-            let y = c[1] + dy;
-            let gyz = gz + gy[(dy + 1) as usize];
-            if y < 0 || y > last(1) || gyz >= reach2 {
+    h2: f32,
+    /// The cell of `x_i`.
+    cell: usize,
+    /// Each row as the cell keys `first..past` of its cells.
+    rows: [(u32, u32); 9],
+    n_rows: usize,
+}
+
+impl Probe {
+    /// The rows of the cells within `h` of `x_i`: a cell is left out when its box lies at
+    /// least `h` from `x_i`, which its offset inside its own cell tells.
+    #[inline]
+    pub fn new(spec: &GridSpec, x_i: Vec3A, h: f32) -> Self {
+        let c = spec.coords(x_i);
+        let origin = Vec3A::from(spec.origin);
+        let corner = origin + Vec3A::new(c[0] as f32, c[1] as f32, c[2] as f32) * spec.cell;
+        // Distances from x_i to the cells below and above its own along each axis: lower
+        // bounds on the distance to their particles, also for the border cells that hold the
+        // particles outside the domain (those lie farther out).
+        let below = (x_i - corner).max(Vec3A::ZERO);
+        let above = (corner + spec.cell - x_i).max(Vec3A::ZERO);
+        let gap2 = |axis: usize| [below[axis].powi(2), 0.0, above[axis].powi(2)];
+        let (gx, gy, gz) = (gap2(0), gap2(1), gap2(2));
+        let extent = x_i.abs().max(origin.abs()).max_element()
+            + spec.cell * spec.dims.iter().copied().max().unwrap_or(0) as f32;
+        let reach2 = (h * (1.0 + SLACK_H) + extent * SLACK_COORD).powi(2);
+        let last = |axis: usize| spec.dims[axis] as i32 - 1;
+        let mut rows = [(0, 0); 9];
+        let mut n_rows = 0;
+        for dz in -1..=1 {
+            let z = c[2] + dz;
+            let gz = gz[(dz + 1) as usize];
+            if z < 0 || z > last(2) || gz >= reach2 {
                 continue;
             }
-            let x0 = if c[0] > 0 && gyz + gx[0] < reach2 {
-                c[0] - 1
-            } else {
-                c[0]
-            };
-            let x1 = if c[0] < last(0) && gyz + gx[2] < reach2 {
-                c[0] + 1
-            } else {
-                c[0]
-            };
-            let a = index.start[spec.key([x0, y, z]) as usize] as usize;
-            let b = index.start[spec.key([x1, y, z]) as usize + 1] as usize;
-            scan(axes, a..b, x_i, h2, &mut f);
+            for dy in -1..=1 {
+                let y = c[1] + dy;
+                let gyz = gz + gy[(dy + 1) as usize];
+                if y < 0 || y > last(1) || gyz >= reach2 {
+                    continue;
+                }
+                let x0 = if c[0] > 0 && gyz + gx[0] < reach2 {
+                    c[0] - 1
+                } else {
+                    c[0]
+                };
+                let x1 = if c[0] < last(0) && gyz + gx[2] < reach2 {
+                    c[0] + 1
+                } else {
+                    c[0]
+                };
+                rows[n_rows] = (spec.key([x0, y, z]), spec.key([x1, y, z]) + 1);
+                n_rows += 1;
+            }
+        }
+        Self {
+            x_i,
+            h2: h * h,
+            cell: spec.key(c) as usize,
+            rows,
+            n_rows,
+        }
+    }
+
+    /// Calls `f(j, |x_i - x_j|^2)` for every particle `j` of the set within distance `h` of
+    /// `x_i` (strictly less than `h`, itself included if it is in the set), in ascending `j`:
+    /// the set and order of [`grid::for_each_neighbour`], with the same squared distances.
+    /// `set` is filled from `index` and the positions it sorted.
+    ///
+    /// [`grid::for_each_neighbour`]: super::grid::for_each_neighbour
+    #[inline]
+    pub fn for_each(&self, index: &CellIndex, set: &SearchSet, mut f: impl FnMut(usize, f32)) {
+        if !set.occupied.get(self.cell).copied().unwrap_or(true) {
+            return;
+        }
+        for &(first, past) in &self.rows[..self.n_rows] {
+            let a = index.start[first as usize] as usize;
+            let b = index.start[past as usize] as usize;
+            scan(set, a, b, self.x_i, self.h2, &mut f);
         }
     }
 }
 
-/// Tests the candidates `range`, [`LANES`] at a time, and calls `f` for those closer than
+/// Calls `f(j, |x_i - x_j|^2)` for every particle `j` of the sorted set within distance `h`
+/// of `x_i`, in ascending `j` ([`Probe::for_each`] for one set).
+#[inline]
+pub fn for_each_neighbour(
+    spec: &GridSpec,
+    index: &CellIndex,
+    set: &SearchSet,
+    x_i: Vec3A,
+    h: f32,
+    f: impl FnMut(usize, f32),
+) {
+    Probe::new(spec, x_i, h).for_each(index, set, f);
+}
+
+/// Tests the candidates `a..b`, [`LANES`] at a time, and calls `f` for those closer than
 /// `sqrt(h2)`. The squared distance is summed as glam's `length_squared` sums it,
 /// (dx^2 + dy^2) + dz^2, so that it is the same float.
 #[inline(always)]
-fn scan(
-    axes: &AxisPositions,
-    range: std::ops::Range<usize>,
-    x_i: Vec3A,
-    h2: f32,
-    f: &mut impl FnMut(usize, f32),
-) {
+fn scan(set: &SearchSet, a: usize, b: usize, x_i: Vec3A, h2: f32, f: &mut impl FnMut(usize, f32)) {
+    if a >= b {
+        return;
+    }
     let splat = f32x8::splat;
     let (xi, yi, zi) = (splat(x_i.x), splat(x_i.y), splat(x_i.z));
     let h2 = splat(h2);
-    let mut k = range.start;
-    while k < range.end {
-        let group = |v: &[f32]| -> f32x8 {
-            let lanes: [f32; LANES] = v[k..k + LANES].try_into().unwrap();
-            f32x8::from(lanes)
-        };
-        let (dx, dy, dz) = (
-            xi - group(&axes.x),
-            yi - group(&axes.y),
-            zi - group(&axes.z),
-        );
+    // Whole groups from a: the last may reach past b into the padding.
+    let end = a + (b - a).div_ceil(LANES) * LANES;
+    let group = |v: &[f32]| f32x8::from(<[f32; LANES]>::try_from(v).unwrap());
+    let groups = set.x[a..end]
+        .chunks_exact(LANES)
+        .zip(set.y[a..end].chunks_exact(LANES))
+        .zip(set.z[a..end].chunks_exact(LANES));
+    for (g, ((x, y), z)) in groups.enumerate() {
+        let k = a + g * LANES;
+        let (dx, dy, dz) = (xi - group(x), yi - group(y), zi - group(z));
         let r2 = dx * dx + dy * dy + dz * dz;
         let mut mask = r2.cmp_lt(h2).move_mask() as u32;
-        let left = range.end - k;
+        let left = b - k;
         if left < LANES {
             mask &= (1 << left) - 1;
         }
@@ -142,7 +214,6 @@ fn scan(
             f(k + l, r2[l]);
             mask &= mask - 1;
         }
-        k += LANES;
     }
 }
 
@@ -183,7 +254,9 @@ mod tests {
     }
 
     /// The same neighbours in the same order, with the same squared distances, as the grid's
-    /// plain search, and the same set as a brute-force O(N^2) search.
+    /// plain search, and the same set as a brute-force O(N^2) search: for the points of the
+    /// set itself, and for points of another set, many of them in blocks of cells that the
+    /// searched set leaves empty (it fills only the lower half of the box in x).
     #[test]
     fn same_neighbours_in_the_same_order_as_the_plain_grid_search() {
         for (seed, origin, h) in [
@@ -195,21 +268,41 @@ mod tests {
             let mut pts = points(&spec, 2500, seed);
             let index = counting_sort(&spec, &pts);
             permute(&mut pts, &index.order);
-            let mut axes = AxisPositions::default();
-            axes.fill(&pts);
-            for &x_i in &pts {
-                let mut fast = Vec::new();
-                for_each_neighbour(&spec, &index, &axes, x_i, h, |j, r2| fast.push((j, r2)));
-                let mut plain = Vec::new();
-                grid::for_each_neighbour(&spec, &index, &pts, x_i, h, |j, d, _| {
-                    plain.push((j, d.length_squared()))
-                });
-                assert_eq!(fast, plain, "neighbours of {x_i} (seed {seed})");
-                let brute = (0..pts.len())
-                    .filter(|&j| (x_i - pts[j]).length_squared() < h * h)
-                    .count();
-                assert_eq!(fast.len(), brute, "neighbours of {x_i} (seed {seed})");
+            let mut set = SearchSet::default();
+            set.fill(&spec, &index, &pts);
+            let mid = origin.x + 0.5;
+            let mut half: Vec<Vec3A> = pts.iter().copied().filter(|p| p.x < mid).collect();
+            let half_index = counting_sort(&spec, &half);
+            permute(&mut half, &half_index.order);
+            let mut half_set = SearchSet::default();
+            half_set.fill(&spec, &half_index, &half);
+            let others = points(&spec, 1000, seed + 10);
+            for (queries, set, index, sorted) in [
+                (&pts, &set, &index, &pts),
+                (&others, &half_set, &half_index, &half),
+            ] {
+                for &x_i in queries {
+                    let mut fast = Vec::new();
+                    for_each_neighbour(&spec, index, set, x_i, h, |j, r2| fast.push((j, r2)));
+                    let mut plain = Vec::new();
+                    grid::for_each_neighbour(&spec, index, sorted, x_i, h, |j, d, _| {
+                        plain.push((j, d.length_squared()))
+                    });
+                    assert_eq!(fast, plain, "neighbours of {x_i} (seed {seed})");
+                    let brute = (0..sorted.len())
+                        .filter(|&j| (x_i - sorted[j]).length_squared() < h * h)
+                        .count();
+                    assert_eq!(fast.len(), brute, "neighbours of {x_i} (seed {seed})");
+                }
             }
+            let skipped = others
+                .iter()
+                .filter(|&&x| !half_set.occupied[spec.key_of(x) as usize])
+                .count();
+            assert!(
+                skipped > 100,
+                "only {skipped} searches skipped (seed {seed})"
+            );
         }
     }
 }
