@@ -399,8 +399,10 @@ impl Backend for CpuBackend {
                         sum_rho_rw += (x_b - pos[f]) * (rho[f] * w);
                         sum_w += w;
                     };
-                    Probe::new(&spec, x_b, h)
-                        .for_each(fi, fset, |f, r2| batch.add(f, r2, &mut sum));
+                    if fset.near(&spec, x_b) {
+                        Probe::new(&spec, x_b, h)
+                            .for_each(fi, fset, |f, r2| batch.add(f, r2, &mut sum));
+                    }
                     batch.finish(&mut sum);
                     *out = forces::wall_pressure(sum_pw, sum_rho_rw, sum_w, g);
                     *p_rho2 = *out / rho0_2;

@@ -11,9 +11,9 @@
 //!   in `wide`'s vectors: the distance test runs as vector instructions and yields a bit
 //!   mask of the neighbours, rather than a branch per candidate that goes either way (about
 //!   one candidate in six is a neighbour);
-//! - the rows are worked out once per particle ([`Probe`]) for the searches of the fluid and
-//!   of the walls, which share the grid, and a search is skipped whole where the block of
-//!   cells around the particle holds no particle of the set ([`SearchSet`]).
+//! - a search is skipped whole where the block of cells around the particle holds no particle
+//!   of the set ([`SearchSet`]), and the rows are worked out once per particle ([`Probe`])
+//!   for its searches of the fluid and of the walls, which share the grid.
 
 use super::grid::{CellIndex, GridSpec};
 use glam::Vec3A;
@@ -35,6 +35,8 @@ pub struct SearchSet {
     y: Vec<f32>,
     z: Vec<f32>,
     occupied: Vec<bool>,
+    /// Whether the 3 x 3 block of cells around each cell in its z plane holds a particle.
+    occupied_in_plane: Vec<bool>,
 }
 
 impl SearchSet {
@@ -49,26 +51,47 @@ impl SearchSet {
             out.extend(sorted.iter().map(|p| p[axis]));
             out.extend(far.clone());
         }
-        let [nx, ny, nz] = spec.dims.map(|d| d as i32);
-        let start = &index.start;
+        let [nx, ny, nz] = spec.dims.map(|d| d as usize);
+        let (plane, start) = (nx * ny, &index.start);
+        // A row of three cells along x is one range of the sorted set: three such rows per
+        // cell make the block in its plane, and three planes the whole block.
+        self.occupied_in_plane.resize(spec.cell_count(), false);
+        self.occupied_in_plane
+            .par_chunks_mut(plane)
+            .enumerate()
+            .for_each(|(z, out)| {
+                for (k, occupied) in out.iter_mut().enumerate() {
+                    let (x, y) = (k % nx, k / nx);
+                    let (x0, x1) = (x.saturating_sub(1), (x + 1).min(nx - 1));
+                    *occupied = (y.saturating_sub(1)..=(y + 1).min(ny - 1)).any(|y| {
+                        let row = (y + ny * z) * nx;
+                        start[row + x0] < start[row + x1 + 1]
+                    });
+                }
+            });
+        let in_plane = &self.occupied_in_plane;
         self.occupied.resize(spec.cell_count(), false);
         self.occupied
-            .par_iter_mut()
+            .par_chunks_mut(plane)
             .enumerate()
-            .for_each(|(key, occupied)| {
-                let (x, y, z) = (
-                    key as i32 % nx,
-                    key as i32 / nx % ny,
-                    key as i32 / (nx * ny),
-                );
-                let (x0, x1) = ((x - 1).max(0), (x + 1).min(nx - 1));
-                *occupied = ((z - 1).max(0)..=(z + 1).min(nz - 1)).any(|z| {
-                    ((y - 1).max(0)..=(y + 1).min(ny - 1)).any(|y| {
-                        start[spec.key([x0, y, z]) as usize]
-                            < start[spec.key([x1, y, z]) as usize + 1]
-                    })
-                });
+            .for_each(|(z, out)| {
+                let planes = z.saturating_sub(1)..=(z + 1).min(nz - 1);
+                for (k, occupied) in out.iter_mut().enumerate() {
+                    *occupied = planes.clone().any(|z| in_plane[z * plane + k]);
+                }
             });
+    }
+
+    /// Whether the block of cells around the cell of `x` holds a particle of the set (true
+    /// before the set is filled).
+    #[inline]
+    pub fn near(&self, spec: &GridSpec, x: Vec3A) -> bool {
+        self.occupied_at(spec.key_of(x) as usize)
+    }
+
+    #[inline]
+    fn occupied_at(&self, cell: usize) -> bool {
+        self.occupied.get(cell).copied().unwrap_or(true)
     }
 }
 
@@ -78,67 +101,26 @@ impl SearchSet {
 const SLACK_H: f32 = 1e-3;
 const SLACK_COORD: f32 = 1e-5;
 
-/// The rows of cells around a point that can hold its neighbours, worked out once for the
-/// searches of every set sorted on the same grid (a fluid particle searches the fluid and
-/// the walls).
+/// A point's searches of the sets sorted on one grid (a fluid particle searches the fluid
+/// and the walls): the rows of cells that can hold its neighbours, worked out once.
 #[derive(Debug, Clone)]
 pub struct Probe {
     x_i: Vec3A,
     h2: f32,
-    /// The cell of `x_i`.
+    /// The key of the cell of `x_i`.
     cell: usize,
-    /// Each row as the cell keys `first..past` of its cells.
+    /// Each row as the cell keys `first..past` of its cells, in key order.
     rows: [(u32, u32); 9],
     n_rows: usize,
 }
 
 impl Probe {
-    /// The rows of the cells within `h` of `x_i`: a cell is left out when its box lies at
-    /// least `h` from `x_i`, which its offset inside its own cell tells.
+    /// The rows of the cells within `h` of `x_i` on the grid `spec`: a cell is left out when
+    /// its box lies at least `h` from `x_i`, which its offset inside its own cell tells.
     #[inline]
     pub fn new(spec: &GridSpec, x_i: Vec3A, h: f32) -> Self {
         let c = spec.coords(x_i);
-        let origin = Vec3A::from(spec.origin);
-        let corner = origin + Vec3A::new(c[0] as f32, c[1] as f32, c[2] as f32) * spec.cell;
-        // Distances from x_i to the cells below and above its own along each axis: lower
-        // bounds on the distance to their particles, also for the border cells that hold the
-        // particles outside the domain (those lie farther out).
-        let below = (x_i - corner).max(Vec3A::ZERO);
-        let above = (corner + spec.cell - x_i).max(Vec3A::ZERO);
-        let gap2 = |axis: usize| [below[axis].powi(2), 0.0, above[axis].powi(2)];
-        let (gx, gy, gz) = (gap2(0), gap2(1), gap2(2));
-        let extent = x_i.abs().max(origin.abs()).max_element()
-            + spec.cell * spec.dims.iter().copied().max().unwrap_or(0) as f32;
-        let reach2 = (h * (1.0 + SLACK_H) + extent * SLACK_COORD).powi(2);
-        let last = |axis: usize| spec.dims[axis] as i32 - 1;
-        let mut rows = [(0, 0); 9];
-        let mut n_rows = 0;
-        for dz in -1..=1 {
-            let z = c[2] + dz;
-            let gz = gz[(dz + 1) as usize];
-            if z < 0 || z > last(2) || gz >= reach2 {
-                continue;
-            }
-            for dy in -1..=1 {
-                let y = c[1] + dy;
-                let gyz = gz + gy[(dy + 1) as usize];
-                if y < 0 || y > last(1) || gyz >= reach2 {
-                    continue;
-                }
-                let x0 = if c[0] > 0 && gyz + gx[0] < reach2 {
-                    c[0] - 1
-                } else {
-                    c[0]
-                };
-                let x1 = if c[0] < last(0) && gyz + gx[2] < reach2 {
-                    c[0] + 1
-                } else {
-                    c[0]
-                };
-                rows[n_rows] = (spec.key([x0, y, z]), spec.key([x1, y, z]) + 1);
-                n_rows += 1;
-            }
-        }
+        let (rows, n_rows) = rows(spec, c, x_i, h);
         Self {
             x_i,
             h2: h * h,
@@ -156,7 +138,7 @@ impl Probe {
     /// [`grid::for_each_neighbour`]: super::grid::for_each_neighbour
     #[inline]
     pub fn for_each(&self, index: &CellIndex, set: &SearchSet, mut f: impl FnMut(usize, f32)) {
-        if !set.occupied.get(self.cell).copied().unwrap_or(true) {
+        if !set.occupied_at(self.cell) {
             return;
         }
         for &(first, past) in &self.rows[..self.n_rows] {
@@ -165,6 +147,38 @@ impl Probe {
             scan(set, a, b, self.x_i, self.h2, &mut f);
         }
     }
+}
+
+/// The rows of cells of [`Probe::new`] around `x_i` in cell `c`, as cell keys
+/// `first..past`, and their number.
+fn rows(spec: &GridSpec, c: [i32; 3], x_i: Vec3A, h: f32) -> ([(u32, u32); 9], usize) {
+    let origin = Vec3A::from(spec.origin);
+    let corner = origin + Vec3A::new(c[0] as f32, c[1] as f32, c[2] as f32) * spec.cell;
+    // Squared distances from x_i to the cells below and above its own along each axis: lower
+    // bounds on the distance to their particles, also for the border cells that hold the
+    // particles outside the domain (those lie farther out).
+    let below = (x_i - corner).max(Vec3A::ZERO);
+    let above = (corner + spec.cell - x_i).max(Vec3A::ZERO);
+    let (below, above) = (below * below, above * above);
+    let extent = x_i.abs().max(origin.abs()).max_element()
+        + spec.cell * spec.dims.iter().copied().max().unwrap_or(0) as f32;
+    let reach2 = (h * (1.0 + SLACK_H) + extent * SLACK_COORD).powi(2);
+    let [nx, ny, nz] = spec.dims.map(|d| d as i32);
+    let zs = [(c[2] - 1, below.z), (c[2], 0.0), (c[2] + 1, above.z)];
+    let ys = [(c[1] - 1, below.y), (c[1], 0.0), (c[1] + 1, above.y)];
+    let (mut rows, mut n) = ([(0, 0); 9], 0);
+    for (z, gz) in zs {
+        for (y, gy) in ys {
+            // Each row is written, and kept when it lies in the grid and within reach.
+            let gyz = gz + gy;
+            let x0 = c[0] - i32::from(c[0] > 0 && gyz + below.x < reach2);
+            let x1 = c[0] + i32::from(c[0] < nx - 1 && gyz + above.x < reach2);
+            let row = nx * (y + ny * z);
+            rows[n] = ((row + x0) as u32, (row + x1 + 1) as u32);
+            n += usize::from((0..nz).contains(&z) && (0..ny).contains(&y) && gyz < reach2);
+        }
+    }
+    (rows, n)
 }
 
 /// Calls `f(j, |x_i - x_j|^2)` for every particle `j` of the sorted set within distance `h`
