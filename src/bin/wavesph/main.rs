@@ -43,6 +43,16 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // The main thread is the first of rayon's workers (RAYON_NUM_THREADS or one per core in
+    // all), so that the CPU backend's parallel loops start on it, rather than each being
+    // handed to a pool thread while the main thread sleeps until it is done.
+    if let Err(e) = rayon::ThreadPoolBuilder::new()
+        .use_current_thread()
+        .build_global()
+    {
+        eprintln!("error: cannot start the worker threads: {e}");
+        return ExitCode::FAILURE;
+    }
     let mut out = std::io::stdout().lock();
     let result = match cli.command {
         Command::Run(args) => run::run(args, &mut out),
