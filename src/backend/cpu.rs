@@ -118,8 +118,8 @@ impl ListRow<'_> {
 }
 
 impl NeighbourLists {
+    /// Room for `n` particles' lists; the density pass writes every count.
     fn resize(&mut self, n: usize) {
-        self.count.clear();
         self.count.resize(n, 0);
         self.index.resize(n * LIST_STRIDE, 0);
     }
@@ -433,6 +433,11 @@ impl Backend for CpuBackend {
             boundary_neighbours,
             ..
         } = s;
+        // The neighbours' fields cut to the length of their positions: once a neighbour's
+        // index has been checked against that, the other reads need no bounds check.
+        let (n, nb) = (pos.len(), b_pos.len());
+        let (vel, density, p_rho2) = (&vel[..n], &density[..n], &p_rho2[..n]);
+        let (b_vel, b_psi, b_p_rho2) = (&b_vel[..nb], &b_psi[..nb], &b_p_rho2[..nb]);
         acc.par_iter_mut().enumerate().for_each_init(
             || PairForces::new(PairParams::default(), Vec3A::ZERO),
             |sum, (i, a)| {

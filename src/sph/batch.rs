@@ -57,10 +57,11 @@ impl KernelBatch {
     /// Adds neighbour `j` at squared distance `r2`; calls `f` for the batch when it is full.
     #[inline]
     pub fn add(&mut self, j: usize, r2: f32, f: &mut impl FnMut(usize, f32)) {
-        self.r2[self.n] = r2;
-        self.j[self.n] = j as u32;
-        self.n += 1;
-        if self.n == BATCH {
+        let n = self.n;
+        self.r2[n] = r2;
+        self.j[n] = j as u32;
+        self.n = n + 1;
+        if n + 1 == BATCH {
             self.flush(f);
         }
     }
@@ -173,8 +174,8 @@ impl PairForces {
         self.rho[l] = j.rho;
         self.p_rho2[l] = j.p_rho2;
         self.scale[l] = j.scale;
-        self.n += 1;
-        if self.n == BATCH {
+        self.n = l + 1;
+        if l + 1 == BATCH {
             self.flush();
         }
     }
