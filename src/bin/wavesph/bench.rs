@@ -1,10 +1,13 @@
 //! `wavesph bench`: W warm-up steps, then N profiled steps (each stage timed alone: by the
 //! device's clock between the stages, CUDA events or wgpu timestamp queries, or on the host
-//! with a wait after every stage), reporting medians per step and per stage; then N more steps
+//! with a wait after every stage), reporting medians per step and per stage, and N steps
 //! unprofiled: the speed a run gets, since GPU backends overlap stages when nobody waits
-//! between them. `--resume DIR` starts from the newest checkpoint of a run's folder, so that
-//! a scene is measured in the state it reaches later (the valley's emitter needs ~1500 steps
-//! to fill it to its 40,000 particles).
+//! between them. The two kinds of step take turns, so that both figures come from the same
+//! stretch of the run: the scene in the same state, the machine as busy and as warm (when
+//! all the profiled steps came first, a short bench's later, unprofiled steps ran slower for
+//! no reason of their own). `--resume DIR` starts from the newest checkpoint of a run's
+//! folder, so that a scene is measured in the state it reaches later (the valley's emitter
+//! needs ~1500 steps to fill it to its 40,000 particles).
 
 use crate::backends::{with_backend, BackendChoice, OnBackend};
 use anyhow::Context;
@@ -25,7 +28,7 @@ pub struct BenchArgs {
     /// The backend to measure.
     #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
     backend: BackendChoice,
-    /// Steps measured.
+    /// Steps measured, profiled and as many unprofiled.
     #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..))]
     steps: u64,
     /// Steps run first and not measured.
@@ -62,7 +65,7 @@ struct Report {
     /// waits between the stages) or "host, waiting after each".
     stage_clock: &'static str,
     /// The median and the mean of the unprofiled steps (each ends in the extremes' read-back,
-    /// so each is timed whole).
+    /// so each is timed whole), which take turns with the profiled ones.
     unprofiled_median_step_ms: f64,
     unprofiled_step_ms: f64,
 }
@@ -103,29 +106,26 @@ impl OnBackend for Bench {
         let mut step_ms = Vec::with_capacity(self.steps as usize);
         let mut stage_ms: Vec<Vec<f64>> =
             vec![Vec::with_capacity(self.steps as usize); Stage::ALL.len()];
+        let mut unprofiled_ms = Vec::with_capacity(self.steps as usize);
+        let mut stage_clock = "host, waiting after each";
         for _ in 0..self.steps {
+            sim.set_profiling(true);
             let t0 = Instant::now();
             sim.step()?;
             step_ms.push(t0.elapsed().as_secs_f64() * 1e3);
             for (v, &t) in stage_ms.iter_mut().zip(&sim.stage_times().0) {
                 v.push(t);
             }
-        }
-        let stage_clock = if sim.stage_times_on_device() {
-            "device clock"
-        } else {
-            "host, waiting after each"
-        };
-        sim.set_profiling(false);
-        let mut unprofiled_ms = Vec::with_capacity(self.steps as usize);
-        let t0 = Instant::now();
-        for _ in 0..self.steps {
-            let t = Instant::now();
+            if sim.stage_times_on_device() {
+                stage_clock = "device clock";
+            }
+            sim.set_profiling(false);
+            let t0 = Instant::now();
             sim.step()?;
-            unprofiled_ms.push(t.elapsed().as_secs_f64() * 1e3);
+            sim.backend().sync()?;
+            unprofiled_ms.push(t0.elapsed().as_secs_f64() * 1e3);
         }
-        sim.backend().sync()?;
-        let unprofiled_step_ms = t0.elapsed().as_secs_f64() * 1e3 / self.steps as f64;
+        let unprofiled_step_ms = unprofiled_ms.iter().sum::<f64>() / self.steps as f64;
         let p = sim.params();
         let mut stages = StageMs::default();
         for (m, v) in stages.0.iter_mut().zip(stage_ms) {
