@@ -1,17 +1,22 @@
 //! Build script for wavesph.
 //!
-//! Only does work when the `cuda` feature is on (`CARGO_FEATURE_CUDA`): every
-//! `kernels-cuda/*.cu` is compiled to PTX with nvcc into `$OUT_DIR/<stem>.ptx`,
-//! and `$OUT_DIR/kernels.rs` is generated with one
-//! `pub const <STEM>_PTX: &str = include_str!(...)` per kernel file (plus a
-//! `KERNELS` table), for the crate to `include!(concat!(env!("OUT_DIR"), "/kernels.rs"))`.
+//! Always: writes the declarations of the structs and constants that cross to the GPU, from
+//! their one Rust definition (`src/gpu/structs.rs`, `src/backend/cuda/args.rs`, with the
+//! generator `src/gpu/declare.rs`; `src/gpu/mod.rs` tells the story), into `$OUT_DIR`:
+//! `gpu_structs.wgsl` for the wgpu backend, `gpu_structs.cuh` and `kernel_args.cuh` for the
+//! CUDA kernels.
 //!
-//! Without the feature it does nothing, so CPU/wgpu builds never need nvcc.
+//! With the `cuda` feature (`CARGO_FEATURE_CUDA`): every `kernels-cuda/*.cu` is compiled to
+//! PTX with nvcc into `$OUT_DIR/<stem>.ptx`; every kernel of the PTX must take exactly one
+//! parameter, its argument struct of `src/backend/cuda/args.rs` (size and alignment checked),
+//! and every argument struct must have its kernel. `$OUT_DIR/kernels.rs` gets one
+//! `pub const <STEM>_PTX: &str = include_str!(...)` per kernel file, for the crate to
+//! `include!(concat!(env!("OUT_DIR"), "/kernels.rs"))`. Without the feature nothing needs nvcc.
 //!
 //! nvcc is looked up as: `$NVCC`, else `$CUDA_PATH/bin/nvcc`, else `nvcc` on `PATH`.
 //! `.ci/cuda-tools.sh` installs one (pip) and prints the matching exports.
 //!
-//! Flags: `-ptx -O3 -arch=compute_80 -std=c++17 -I kernels-cuda`, no
+//! Flags: `-ptx -O3 -arch=compute_80 -std=c++17 -I kernels-cuda -I $OUT_DIR`, no
 //! `--use_fast_math` (results are compared against the CPU reference).
 //! compute_80 PTX is JIT-compiled by the driver for any sm_80+ GPU, the H100/H200
 //! (sm_90) included; nvcc 13.0 writes PTX ISA `.version 9.0`, which driver 580
@@ -26,11 +31,41 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+// The definitions, compiled here for their layouts; the crate compiles the same files as
+// `crate::gpu::{declare, structs}` and `crate::backend::cuda::args`.
+#[allow(dead_code)]
+mod gpu {
+    pub mod declare {
+        include!("src/gpu/declare.rs");
+    }
+    pub mod structs {
+        include!("src/gpu/structs.rs");
+    }
+}
+#[allow(dead_code)]
+mod backend {
+    pub mod cuda {
+        pub mod args {
+            include!("src/backend/cuda/args.rs");
+        }
+    }
+}
+
+use backend::cuda::args;
+use gpu::declare::{cuda_header, wgsl_declarations, Layout};
+
 const KERNEL_DIR: &str = "kernels-cuda";
 const DEFAULT_ARCH: &str = "compute_80";
+const STRUCTS: &str = "src/gpu/structs.rs";
+const ARGS: &str = "src/backend/cuda/args.rs";
 
 fn main() {
     println!("cargo:rerun-if-changed=build.rs");
+    println!("cargo:rerun-if-changed=src/gpu/declare.rs");
+    println!("cargo:rerun-if-changed={STRUCTS}");
+    println!("cargo:rerun-if-changed={ARGS}");
+    let out_dir = PathBuf::from(env::var_os("OUT_DIR").unwrap());
+    write_declarations(&out_dir);
     if env::var_os("CARGO_FEATURE_CUDA").is_none() {
         return;
     }
@@ -44,7 +79,6 @@ fn main() {
     }
 
     let manifest_dir = PathBuf::from(env::var_os("CARGO_MANIFEST_DIR").unwrap());
-    let out_dir = PathBuf::from(env::var_os("OUT_DIR").unwrap());
     let kernel_dir = manifest_dir.join(KERNEL_DIR);
     // Directory entry: catches kernel files being added or removed.
     println!("cargo:rerun-if-changed={}", kernel_dir.display());
@@ -88,8 +122,9 @@ fn main() {
             .iter()
             .map(|(stem, src)| {
                 let out = out_dir.join(format!("{stem}.ptx"));
-                let (nvcc, arch, extra, kernel_dir) = (&nvcc, &arch, &extra, &kernel_dir);
-                s.spawn(move || compile(nvcc, src, &out, arch, extra, kernel_dir))
+                let includes = [kernel_dir.as_path(), out_dir.as_path()];
+                let (nvcc, arch, extra) = (&nvcc, &arch, &extra);
+                s.spawn(move || compile(nvcc, src, &out, arch, extra, &includes))
             })
             .collect();
         handles.into_iter().map(|h| h.join().unwrap()).collect()
@@ -98,6 +133,7 @@ fn main() {
     if !errors.is_empty() {
         panic!("\n{}", errors.join("\n\n"));
     }
+    check_kernel_parameters(&out_dir, &kernels);
 
     fs::write(out_dir.join("kernels.rs"), generate_rs(&kernels)).expect("writing kernels.rs");
 }
@@ -146,19 +182,17 @@ fn compile(
     out: &Path,
     arch: &str,
     extra: &[String],
-    include: &Path,
+    includes: &[&Path],
 ) -> Result<(), String> {
     let mut cmd = Command::new(nvcc);
     cmd.arg("-ptx")
         .arg("-O3")
         .arg(format!("-arch={arch}"))
-        .arg("-std=c++17")
-        .arg("-I")
-        .arg(include)
-        .args(extra)
-        .arg("-o")
-        .arg(out)
-        .arg(src);
+        .arg("-std=c++17");
+    for include in includes {
+        cmd.arg("-I").arg(include);
+    }
+    cmd.args(extra).arg("-o").arg(out).arg(src);
     let shown = format!("{cmd:?}");
     let output = cmd
         .output()
@@ -210,17 +244,103 @@ fn generate_rs(kernels: &[(String, PathBuf)]) -> String {
         writeln!(
             rs,
             "/// PTX compiled from `kernels-cuda/{stem}.cu`.\n\
-             #[allow(dead_code)]\n\
              pub const {name}: &str = include_str!(concat!(env!(\"OUT_DIR\"), \"/{stem}.ptx\"));"
         )
         .unwrap();
     }
-    rs.push_str(
-        "/// Every kernel file as (file stem, PTX).\n#[allow(dead_code)]\npub const KERNELS: &[(&str, &str)] = &[\n",
-    );
-    for (stem, _) in kernels {
-        writeln!(rs, "    ({stem:?}, {}),", const_name(stem)).unwrap();
-    }
-    rs.push_str("];\n");
     rs
+}
+
+/// Writes `gpu_structs.wgsl`, `gpu_structs.cuh` and `kernel_args.cuh` into `out_dir`.
+fn write_declarations(out_dir: &Path) {
+    let write = |file: &str, text: String| {
+        fs::write(out_dir.join(file), text).unwrap_or_else(|e| panic!("writing {file}: {e}"))
+    };
+    let (constants, structs) = (gpu::structs::constants(), gpu::structs::layouts());
+    write(
+        "gpu_structs.wgsl",
+        wgsl_declarations(STRUCTS, &constants, &structs),
+    );
+    write(
+        "gpu_structs.cuh",
+        cuda_header(STRUCTS, &[], &constants, &structs, &[]),
+    );
+    write(
+        "kernel_args.cuh",
+        cuda_header(
+            ARGS,
+            &["gpu_structs.cuh"],
+            &args::constants(),
+            &args::layouts(),
+            &args::kernels(),
+        ),
+    );
+}
+
+/// Fails the build unless every kernel of the PTX files in `out_dir` takes exactly one
+/// parameter of the size and alignment of its argument struct in `src/backend/cuda/args.rs`,
+/// and every argument struct has its kernel.
+fn check_kernel_parameters(out_dir: &Path, kernels: &[(String, PathBuf)]) {
+    let structs: std::collections::HashMap<&str, Layout> = args::kernels().into_iter().collect();
+    let mut defined = std::collections::HashSet::new();
+    let mut errors = Vec::new();
+    for (stem, _) in kernels {
+        let path = out_dir.join(format!("{stem}.ptx"));
+        let ptx =
+            fs::read_to_string(&path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
+        for (name, params) in ptx_entries(&ptx) {
+            let file = format!("{KERNEL_DIR}/{stem}.cu");
+            let Some(layout) = structs.get(name.as_str()) else {
+                errors.push(format!(
+                    "kernel `{name}` of {file} has no argument struct in {ARGS}"
+                ));
+                continue;
+            };
+            let expected = format!(
+                ".param .align {} .b8 {name}_param_0[{}]",
+                layout.align, layout.size
+            );
+            if params != [expected.as_str()] {
+                errors.push(format!(
+                    "kernel `{name}` of {file} takes {params:?} in its PTX, not its {} of \
+                     {ARGS} ({expected})",
+                    layout.name
+                ));
+            }
+            defined.insert(name);
+        }
+    }
+    for name in structs.keys() {
+        if !defined.contains(*name) {
+            errors.push(format!(
+                "kernel `{name}` of {ARGS} is in no {KERNEL_DIR}/*.cu"
+            ));
+        }
+    }
+    if !errors.is_empty() {
+        panic!("\n{}", errors.join("\n"));
+    }
+}
+
+/// Every `.entry` of a PTX file with the declarations of its parameters.
+fn ptx_entries(ptx: &str) -> Vec<(String, Vec<String>)> {
+    let mut entries = Vec::new();
+    let mut lines = ptx.lines().map(str::trim);
+    while let Some(line) = lines.next() {
+        let Some(head) = line.strip_prefix(".visible .entry ") else {
+            continue;
+        };
+        let (name, rest) = head.split_once('(').unwrap_or((head, ""));
+        let mut params = Vec::new();
+        if !rest.starts_with(')') {
+            for line in lines.by_ref() {
+                if line.starts_with(')') {
+                    break;
+                }
+                params.push(line.trim_end_matches(',').to_string());
+            }
+        }
+        entries.push((name.to_string(), params));
+    }
+    entries
 }

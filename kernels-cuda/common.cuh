@@ -1,77 +1,13 @@
-// Shared by every kernel file: the parameter structs of src/params.rs and the scalar SPH
-// math of src/sph/{kernel,eos,forces,grid}.rs, written line by line as the Rust reference
-// writes it, so that the CUDA backend and the CPU backend compute the same sums.
+// Shared by every kernel file: the structs of src/gpu/structs.rs and the scalar SPH math of
+// src/sph/{kernel,eos,forces,grid}.rs, written line by line as the Rust reference writes it,
+// so that the CUDA backend and the CPU backend compute the same sums.
 #pragma once
 
-#include <cstddef>
-
-// `SimParams` of src/params.rs (#[repr(C)]); float4/uint4 stand for its [f32; 4]/[u32; 4].
-struct SimParams {
-    float4 grid_origin;
-    uint4 grid_dims;
-    float4 gravity;
-    float4 domain_min;
-    float4 domain_max;
-    float h;
-    float mass;
-    float rest_density;
-    float stiffness;
-    float gamma;
-    float sound_speed;
-    float viscosity;
-    float boundary_viscosity;
-    unsigned n_fluid;
-    unsigned n_boundary;
-    unsigned pad[2];
-};
-static_assert(sizeof(SimParams) == 128, "SimParams must match SIM_PARAMS_SIZE in src/params.rs");
-static_assert(offsetof(SimParams, h) == 80, "SimParams layout differs from src/params.rs");
-static_assert(offsetof(SimParams, n_fluid) == 112, "SimParams layout differs from src/params.rs");
-
-// `TurbulenceParams` of src/params.rs (#[repr(C)]).
-struct TurbulenceParams {
-    float amplitude;
-    float scale;
-    float norm;
-    float base_cell;
-    int i_min;
-    int i_max;
-    unsigned tile_size;
-    unsigned seed;
-    unsigned model;
-    unsigned pad[3];
-};
-static_assert(sizeof(TurbulenceParams) == 48,
-              "TurbulenceParams must match TURBULENCE_PARAMS_SIZE in src/params.rs");
-static_assert(offsetof(TurbulenceParams, i_min) == 16, "TurbulenceParams layout differs from src/params.rs");
-static_assert(offsetof(TurbulenceParams, model) == 32, "TurbulenceParams layout differs from src/params.rs");
-
-// The most levels of vortex sub-particles (src/subparticles/hierarchy.rs `MAX_LEVELS`).
-constexpr unsigned MAX_LEVELS = 5;
-
-// `SplatParams` of src/subparticles/device.rs (#[repr(C)]): per level L, x = r_L, y = the
-// support 2^(-L/3) h of its splats, z = 2^L.
-struct SplatParams {
-    float4 level[MAX_LEVELS + 1];
-    unsigned levels;
-    float e_cri;
-    float volume;
-    float reach;
-    unsigned slots;
-    unsigned pad[3];
-};
-static_assert(sizeof(SplatParams) == 128, "SplatParams must match SPLAT_PARAMS_SIZE in src/subparticles/device.rs");
-static_assert(offsetof(SplatParams, levels) == 96, "SplatParams layout differs from src/subparticles/device.rs");
-static_assert(offsetof(SplatParams, slots) == 112, "SplatParams layout differs from src/subparticles/device.rs");
-
-// The head of a particle's splats (subparticles.cu `subparticle_splats`, mesh.cu
-// `splat_field`): the first count[0] of its slots hold splats of weight weight[0], the next
-// count[1] splats of weight weight[1].
-struct SplatHead {
-    float weight[2];
-    unsigned count[2];
-};
-static_assert(sizeof(SplatHead) == 16, "a SplatHead is one float4 of the host's buffers");
+// The structs and constants of src/gpu/structs.rs and src/backend/cuda/args.rs, which build.rs
+// declares (in the build's output folder) with static_asserts of their layout against Rust's.
+// Each kernel k takes one struct of its arguments, KArgs of args.rs, whose members its first
+// statement K_ARGS(args) declares as locals of their names (kernel_args.cuh).
+#include "kernel_args.cuh"
 
 // std::f32::consts::PI.
 constexpr float PI_F = 3.14159265358979323846f;
@@ -147,6 +83,39 @@ __device__ inline float3 fluid_pair(float m, float pi_rho2, float pj_rho2, float
 __device__ inline float3 boundary_pair(float psi_b, float pi_rho2, float pb_rho2, float visc,
                                        float3 x_ib, float r, float h) {
     return kernel_grad_w(x_ib, r, h) * (-psi_b * (pi_rho2 + pb_rho2 + visc));
+}
+
+// The laminar viscous acceleration of i from neighbour j (Morris et al. 1997, Eq. 10, with
+// mu = rho nu): scale_j nu (rho_i + rho_j) / (rho_i rho_j) (x_ij . grad W) / (x^2 + 0.01 h^2) v_ij.
+__device__ inline float3 laminar_viscosity(float scale, float nu, float rho_i, float rho_j, float3 v_ij,
+                                           float3 x_ij, float r, float h) {
+    float xg = dot(x_ij, kernel_grad_w(x_ij, r, h));
+    return v_ij * (scale * nu * (rho_i + rho_j) / (rho_i * rho_j) * xg / (dot(x_ij, x_ij) + 0.01f * h * h));
+}
+
+// The velocity of a no-slip wall particle in the viscous term (Adami, Hu & Adams 2012, Eq.
+// 22-23), 2 v_b - v_tilde, from the sums of v_f W and W over its fluid neighbours.
+__device__ inline float3 wall_velocity(float3 v_b, float3 sum_vw, float sum_w) {
+    if (sum_w > 0.0f) {
+        return v_b * 2.0f - sum_vw / sum_w;
+    }
+    return v_b;
+}
+
+// ------------------------------------------------------------- src/sph/continuity.rs
+// d rho_i / dt from fluid neighbour j: m v_ij . grad W plus the density diffusion of Molteni &
+// Colagrossi (2009) less its hydrostatic part (Fourtakas et al. 2019); hydrostatic = rho_0 g / c_0^2.
+__device__ inline float continuity_fluid_rate(float m, float rho_i, float rho_j, float3 v_ij, float3 x_ij,
+                                              float r, float h, float coefficient, float3 hydrostatic) {
+    float3 g = kernel_grad_w(x_ij, r, h);
+    float dynamic = rho_j - rho_i + dot(hydrostatic, x_ij);
+    float psi = 2.0f * dynamic * -dot(x_ij, g) / (dot(x_ij, x_ij) + 0.01f * h * h);
+    return m * dot(v_ij, g) + coefficient * psi * m / rho_j;
+}
+
+// d rho_i / dt from boundary particle b: Psi_b (v_i - v_b) . grad W.
+__device__ inline float continuity_wall_rate(float psi_b, float3 v_ib, float3 x_ib, float r, float h) {
+    return psi_b * dot(v_ib, kernel_grad_w(x_ib, r, h));
 }
 
 // Wall pressure extrapolated from the fluid (Adami, Hu & Adams 2012, Eq. 27) from the sums

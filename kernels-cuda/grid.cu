@@ -5,36 +5,31 @@
 #include "common.cuh"
 
 // Key of each particle, its rank among the particles of its cell, and the cell counts
-// (which must be zero before; the scan leaves them zero again).
-extern "C" __global__ void cell_count(SimParams p, unsigned n, const float4* __restrict__ pos,
-                                      unsigned* __restrict__ counts, unsigned* __restrict__ key,
-                                      unsigned* __restrict__ rank) {
+// (which must be zero before; the scan leaves them zero again). With p.remove_outside, a
+// particle outside the domain takes the key past the last cell (src/sph/grid.rs
+// `counting_sort_within`), so that it sorts after every cell and leaves the set; NaN compares
+// as inside, as on the CPU.
+extern "C" __global__ void cell_count(CellCountArgs args) {
+    CELL_COUNT_ARGS(args);
     unsigned i = thread_index();
     if (i >= n) {
         return;
     }
-    int3 c = cell_coords(p, xyz(pos[i]));
+    float3 x = xyz(pos[i]);
+    int3 c = cell_coords(p, x);
     unsigned k = cell_key(p, c.x, c.y, c.z);
+    bool outside = x.x < p.domain_min.x || x.y < p.domain_min.y || x.z < p.domain_min.z ||
+                   x.x > p.domain_max.x || x.y > p.domain_max.y || x.z > p.domain_max.z;
+    if (p.remove_outside != 0u && outside) {
+        k = p.grid_dims.w;
+    }
     key[i] = k;
     rank[i] = atomicAdd(&counts[k], 1u);
 }
 
 // Moves fluid particle i to start[key] + rank, every field with it.
-extern "C" __global__ void reorder_fluid(unsigned n, const unsigned* __restrict__ key,
-                                         const unsigned* __restrict__ rank,
-                                         const unsigned* __restrict__ start,
-                                         const float4* __restrict__ pos, const float4* __restrict__ vel,
-                                         const float4* __restrict__ acc,
-                                         const float* __restrict__ density,
-                                         const float* __restrict__ pressure,
-                                         const float* __restrict__ energy,
-                                         const float4* __restrict__ carried,
-                                         float4* __restrict__ pos_out, float4* __restrict__ vel_out,
-                                         float4* __restrict__ acc_out,
-                                         float* __restrict__ density_out,
-                                         float* __restrict__ pressure_out,
-                                         float* __restrict__ energy_out,
-                                         float4* __restrict__ carried_out) {
+extern "C" __global__ void reorder_fluid(ReorderFluidArgs args) {
+    REORDER_FLUID_ARGS(args);
     unsigned i = thread_index();
     if (i >= n) {
         return;
@@ -50,17 +45,8 @@ extern "C" __global__ void reorder_fluid(unsigned n, const unsigned* __restrict_
 }
 
 // Moves boundary particle i to start[key] + rank, every field with it.
-extern "C" __global__ void reorder_boundary(unsigned n, const unsigned* __restrict__ key,
-                                            const unsigned* __restrict__ rank,
-                                            const unsigned* __restrict__ start,
-                                            const float4* __restrict__ pos,
-                                            const float4* __restrict__ vel,
-                                            const float* __restrict__ psi,
-                                            const unsigned* __restrict__ body,
-                                            const float4* __restrict__ local,
-                                            float4* __restrict__ pos_out, float4* __restrict__ vel_out,
-                                            float* __restrict__ psi_out, unsigned* __restrict__ body_out,
-                                            float4* __restrict__ local_out) {
+extern "C" __global__ void reorder_boundary(ReorderBoundaryArgs args) {
+    REORDER_BOUNDARY_ARGS(args);
     unsigned i = thread_index();
     if (i >= n) {
         return;

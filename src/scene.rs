@@ -3,8 +3,12 @@
 //! key's path); [`Scene::validate`] rejects impossible values before a run starts, naming the
 //! key and the problem.
 
+pub mod terrain;
+
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+
+pub mod camera;
 
 /// A scene error: the file, the key path and what is wrong with it.
 #[derive(Debug, thiserror::Error)]
@@ -51,6 +55,9 @@ pub struct Scene {
     /// energy of `[turbulence]`; absent means none.
     #[serde(default)]
     pub subparticles: Option<SubParticleTable>,
+    /// Where pictures of the scene look from by default (`wavesph render`, `wavesph figure`).
+    #[serde(default)]
+    pub camera: Option<camera::CameraPreset>,
     /// The folder relative paths in the scene (terrain images) are read from.
     #[serde(skip)]
     pub base_dir: PathBuf,
@@ -93,10 +100,22 @@ fn default_rest_density() -> f32 {
 pub struct Solver {
     /// Gravity (m/s^2).
     pub gravity: [f32; 3],
-    /// Monaghan's artificial viscosity alpha between fluid particles.
+    /// Monaghan's artificial viscosity alpha between fluid particles (a pure number): a
+    /// numerical viscosity for stability, nu = alpha h c_0 / 10.
     pub viscosity: f32,
-    /// Artificial viscosity alpha against boundary particles (wall friction).
+    /// The artificial viscosity alpha against boundary particles (a pure number), whatever
+    /// their wall condition.
     pub boundary_viscosity: f32,
+    /// The fluid's kinematic viscosity nu (m^2/s; water at 20 C: 1.0e-6): the laminar viscous
+    /// term of Morris et al. (1997) between fluid particles and against no-slip walls.
+    pub kinematic_viscosity: f32,
+    /// delta of the density diffusion (Molteni & Colagrossi 2009, with the hydrostatic part
+    /// taken out as Fourtakas et al. 2019 do; a pure number, 0.1 is the usual value); it
+    /// acts on the continuity equation, so it needs `density = "continuity"`.
+    pub density_diffusion: f32,
+    /// How the density is found: by summation over the neighbours or by integrating the
+    /// continuity equation.
+    pub density: DensityModel,
     /// Numerical speed of sound c_0 (m/s); 0 picks 10x the largest expected speed.
     pub sound_speed: f32,
     /// Tait exponent gamma.
@@ -114,6 +133,20 @@ pub struct Solver {
     pub settle_damping: f32,
     /// End of the settling phase (s).
     pub settle_time: f32,
+    /// What happens to a fluid particle that leaves the domain (a splash over an open top, a
+    /// leak past a wall).
+    pub on_exit: OnExit,
+}
+
+/// What happens to a fluid particle that leaves the domain (`solver.on_exit`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OnExit {
+    /// It is removed at the next sort and counted (`removed` in the statistics).
+    #[default]
+    Remove,
+    /// The run stops, naming the step and the particle.
+    Error,
 }
 
 impl Default for Solver {
@@ -122,6 +155,9 @@ impl Default for Solver {
             gravity: [0.0, -9.81, 0.0],
             viscosity: 0.05,
             boundary_viscosity: 0.0,
+            kinematic_viscosity: 0.0,
+            density_diffusion: 0.0,
+            density: DensityModel::Summation,
             sound_speed: 0.0,
             gamma: 7.0,
             cfl: 0.4,
@@ -130,8 +166,23 @@ impl Default for Solver {
             max_particles: 0,
             settle_damping: 0.0,
             settle_time: 0.0,
+            on_exit: OnExit::Remove,
         }
     }
+}
+
+/// How the density of a fluid particle is found each step.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DensityModel {
+    /// rho_i = sum_j m W_ij + sum_b Psi_b W_ib (Akinci et al. 2012): a function of the
+    /// positions; free-surface particles read low, and the Tait pressure is clamped at zero.
+    #[default]
+    Summation,
+    /// d rho_i / dt = sum_j m v_ij . grad W_ij + sum_b Psi_b v_ib . grad W_ib (Monaghan 1992),
+    /// integrated with the positions, from rest density at t = 0; with `density_diffusion`
+    /// (delta-SPH) against its acoustic noise.
+    Continuity,
 }
 
 /// A box of fluid filled on a cubic lattice of the particle spacing at t = 0.
@@ -145,6 +196,14 @@ pub struct FluidBlock {
     /// Initial velocity (m/s).
     #[serde(default)]
     pub velocity: [f32; 3],
+}
+
+impl FluidBlock {
+    /// Lattice sites per axis in `[min, max)` at spacing `dp`.
+    pub fn lattice_counts(&self, dp: f32) -> [usize; 3] {
+        let n = |k: usize| ((self.max[k] - self.min[k]) / dp + 1e-3).floor().max(0.0) as usize;
+        [n(0), n(1), n(2)]
+    }
 }
 
 /// A rectangular inflow: layers of particles leave it with its velocity until `max_count`
@@ -168,9 +227,56 @@ pub struct Emitter {
     pub max_count: usize,
 }
 
+/// How a wall holds the fluid that slides along it: the condition of its viscous stress
+/// (Adami, Hu & Adams 2012, §2.3). Without `solver.kinematic_viscosity` both hold the fluid
+/// alike (by pressure alone, and by `solver.boundary_viscosity` where that is set).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Wall {
+    /// The fluid sticks to the wall: the laminar viscosity acts against the velocity of Adami's
+    /// wall particles, v_w = 2 v_wall - v_tilde, v_tilde the fluid's velocity extrapolated to
+    /// them, so that the velocity vanishes relative to the wall at its surface.
+    #[default]
+    NoSlip,
+    /// The fluid slides freely (a symmetry plane, or a wall whose boundary layer is negligible):
+    /// no viscous stress from the wall.
+    FreeSlip,
+}
+
+/// Per-face overrides of a box's `wall`: `x_min` is the face at the smallest x, and so on.
+/// Boundary particles on an edge or corner take the no-slip condition if any of their faces
+/// has it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BoxFaces {
+    /// The face at the smallest x.
+    pub x_min: Option<Wall>,
+    /// The face at the largest x.
+    pub x_max: Option<Wall>,
+    /// The face at the smallest y (the floor under gravity along -y).
+    pub y_min: Option<Wall>,
+    /// The face at the largest y (closed unless `open_top`).
+    pub y_max: Option<Wall>,
+    /// The face at the smallest z.
+    pub z_min: Option<Wall>,
+    /// The face at the largest z.
+    pub z_max: Option<Wall>,
+}
+
+impl BoxFaces {
+    /// The faces in the order of [`crate::setup::sample_box`]'s face bits: x_min, x_max,
+    /// y_min, y_max, z_min, z_max.
+    pub fn in_order(&self) -> [Option<Wall>; 6] {
+        [
+            self.x_min, self.x_max, self.y_min, self.y_max, self.z_min, self.z_max,
+        ]
+    }
+}
+
 /// A solid boundary, sampled as one layer of boundary particles half a spacing behind the
 /// surface (inside the solid), so the first fluid layer, half a spacing in front of it, lies one
-/// spacing from them. Plane normals point into the fluid.
+/// spacing from them. Plane normals point into the fluid. Every kind takes `wall`, no-slip
+/// unless it says otherwise.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum Boundary {
@@ -183,6 +289,12 @@ pub enum Boundary {
         /// Leave the top face (largest y) open.
         #[serde(default = "yes")]
         open_top: bool,
+        /// The condition of every face that `faces` does not name.
+        #[serde(default)]
+        wall: Wall,
+        /// Faces whose condition differs from `wall`.
+        #[serde(default)]
+        faces: BoxFaces,
     },
     /// A finite rectangle through `point` with normal `normal`.
     Plane {
@@ -192,6 +304,9 @@ pub enum Boundary {
         normal: [f32; 3],
         /// Width and height of the rectangle (m).
         size: [f32; 2],
+        /// Its wall condition.
+        #[serde(default)]
+        wall: Wall,
     },
     /// A fixed sphere.
     Sphere {
@@ -199,6 +314,9 @@ pub enum Boundary {
         center: [f32; 3],
         /// Radius (m).
         radius: f32,
+        /// Its wall condition.
+        #[serde(default)]
+        wall: Wall,
     },
     /// A height field y = f(x, z) over a rectangle, from an expression or a greyscale PNG.
     Terrain {
@@ -216,6 +334,9 @@ pub enum Boundary {
         /// Heights of black and white pixels (m), for `image`.
         #[serde(default)]
         height_range: Option<[f32; 2]>,
+        /// Its wall condition.
+        #[serde(default)]
+        wall: Wall,
     },
     /// A kinematic sphere moving with a constant velocity or along a piecewise-linear path.
     MovingSphere {
@@ -230,7 +351,23 @@ pub enum Boundary {
         /// Keyframes `[t, x, y, z]`, increasing in t; held at the ends.
         #[serde(default)]
         path: Option<Vec<[f32; 4]>>,
+        /// Its wall condition.
+        #[serde(default)]
+        wall: Wall,
     },
+}
+
+impl Boundary {
+    /// The condition of the whole boundary (of a box, the faces `faces` does not name).
+    pub fn wall(&self) -> Wall {
+        match self {
+            Boundary::Box { wall, .. }
+            | Boundary::Plane { wall, .. }
+            | Boundary::Sphere { wall, .. }
+            | Boundary::Terrain { wall, .. }
+            | Boundary::MovingSphere { wall, .. } => *wall,
+        }
+    }
 }
 
 fn yes() -> bool {
@@ -306,7 +443,7 @@ pub struct SubParticleTable {
     pub e_cri: f32,
     /// `"paper"`: forward scattering only (a level keeps the most energy it was given);
     /// `"dissipative"`: viscous decay at each level's scale and backward scattering.
-    pub model: crate::subparticles::Model,
+    pub model: crate::subparticles::level_energy::Model,
     /// Seed of the random directions and rotation axes.
     pub seed: u32,
 }
@@ -316,7 +453,7 @@ impl Default for SubParticleTable {
         Self {
             levels: 3,
             e_cri: 1e-3,
-            model: crate::subparticles::Model::Paper,
+            model: crate::subparticles::level_energy::Model::Paper,
             seed: 0,
         }
     }
@@ -327,6 +464,15 @@ impl Default for SubParticleTable {
 pub const BYTES_PER_PARTICLE: u64 = 192;
 /// Bytes of memory one cell of the neighbour grid needs (cell start, counts).
 pub const BYTES_PER_CELL: u64 = 12;
+/// Bytes of memory one boundary particle needs on the host (state, sort buffers, a copy).
+pub const BYTES_PER_BOUNDARY_PARTICLE: u64 = 96;
+
+/// The speed of light (m/s): every speed a scene sets (the speed of sound, fluid, inflow and
+/// body velocities) must stay below it.
+pub const SPEED_OF_LIGHT: f32 = 299_792_458.0;
+
+/// The largest rest density a scene may set (kg/m^3), above any material's.
+pub const MAX_REST_DENSITY: f32 = 1e5;
 
 impl Scene {
     /// Reads, parses and validates a scene file.
@@ -365,10 +511,89 @@ impl Scene {
         self.particles.support * self.particles.spacing
     }
 
+    /// An upper bound on the boundary particles the scene's solids are sampled with
+    /// (`setup`'s samplers at the particle spacing); terrains count two layers per column, the
+    /// least they get, and their slopes are checked when they are sampled.
+    pub fn boundary_particle_bound(&self) -> f64 {
+        let dp = self.particles.spacing as f64;
+        let along = |extent: f32| (extent as f64 / dp).round().max(1.0) + 1.0;
+        let sphere = |r: f32| (4.0 * std::f64::consts::PI * (r as f64 / dp).powi(2)).max(12.0);
+        self.boundary
+            .iter()
+            .map(|b| match b {
+                Boundary::Box { min, max, .. } => {
+                    let n: Vec<f64> = (0..3).map(|k| along(max[k] - min[k] + dp as f32)).collect();
+                    2.0 * (n[0] * n[1] + n[1] * n[2] + n[2] * n[0])
+                }
+                Boundary::Plane { size, .. } => along(size[0]) * along(size[1]),
+                Boundary::Sphere { radius, .. } | Boundary::MovingSphere { radius, .. } => {
+                    sphere(*radius)
+                }
+                Boundary::Terrain { min, max, .. } => {
+                    2.0 * along(max[0] - min[0]) * along(max[1] - min[1])
+                }
+            })
+            .sum()
+    }
+
+    /// An upper bound on the fluid particles the scene's blocks hold at t = 0 (before the
+    /// sites inside solids are left out); cheap, so validation can check memory before the
+    /// setup samples anything.
+    pub fn initial_fluid_count(&self) -> usize {
+        self.fluid
+            .iter()
+            .map(|b| {
+                b.lattice_counts(self.particles.spacing)
+                    .iter()
+                    .fold(1usize, |n, &k| n.saturating_mul(k))
+            })
+            .fold(0, usize::saturating_add)
+    }
+
+    /// The particle capacity of a run starting with `initial` fluid particles:
+    /// `solver.max_particles`, or the initial count plus everything the emitters may add.
+    pub fn capacity(&self, initial: usize) -> usize {
+        if self.solver.max_particles > 0 {
+            self.solver.max_particles
+        } else {
+            self.emitter
+                .iter()
+                .map(|e| e.max_count)
+                .fold(initial, usize::saturating_add)
+        }
+    }
+
     /// Checks every value for the problems a run cannot survive: non-finite numbers, negative
     /// sizes, an empty domain, objects outside it, grids or particle counts beyond memory.
     pub fn validate(&self, file: &str) -> Result<(), SceneError> {
         let v = Validator { file };
+        if let Some(c) = &self.camera {
+            c.validate(file)?;
+        }
+        self.validate_domain(&v)?;
+        self.validate_particles(&v)?;
+        self.validate_solver(&v)?;
+        for (i, b) in self.fluid.iter().enumerate() {
+            self.validate_fluid(&v, &format!("fluid[{i}]"), b)?;
+        }
+        for (i, e) in self.emitter.iter().enumerate() {
+            self.validate_emitter(&v, &format!("emitter[{i}]"), e)?;
+        }
+        for (i, b) in self.boundary.iter().enumerate() {
+            self.validate_boundary(&v, &format!("boundary[{i}]"), b)?;
+        }
+        if let Some(t) = &self.turbulence {
+            self.validate_turbulence(&v, t)?;
+        }
+        if let Some(t) = &self.subparticles {
+            self.validate_subparticles(&v, t)?;
+        }
+        v.positive_int("output.every", self.output.every)?;
+        v.positive_int("output.checkpoint_every", self.output.checkpoint_every)?;
+        self.validate_size(&v)
+    }
+
+    fn validate_domain(&self, v: &Validator) -> Result<(), SceneError> {
         v.vec3("domain.min", self.domain.min)?;
         v.vec3("domain.max", self.domain.max)?;
         for k in 0..3 {
@@ -382,6 +607,10 @@ impl Scene {
                 ));
             }
         }
+        Ok(())
+    }
+
+    fn validate_particles(&self, v: &Validator) -> Result<(), SceneError> {
         v.positive("particles.spacing", self.particles.spacing)?;
         v.positive("particles.support", self.particles.support)?;
         if self.particles.support < 1.0 || self.particles.support > 4.0 {
@@ -391,11 +620,33 @@ impl Scene {
             ));
         }
         v.positive("particles.rest_density", self.particles.rest_density)?;
+        if self.particles.rest_density > MAX_REST_DENSITY {
+            return Err(v.err(
+                "particles.rest_density",
+                format!(
+                    "{:e} kg/m^3 is denser than any material (osmium, the densest element, is 22,590 kg/m^3); the limit is {MAX_REST_DENSITY:e}",
+                    self.particles.rest_density
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    fn validate_solver(&self, v: &Validator) -> Result<(), SceneError> {
         let s = &self.solver;
         v.vec3("solver.gravity", s.gravity)?;
         v.non_negative("solver.viscosity", s.viscosity)?;
         v.non_negative("solver.boundary_viscosity", s.boundary_viscosity)?;
+        v.non_negative("solver.kinematic_viscosity", s.kinematic_viscosity)?;
+        v.non_negative("solver.density_diffusion", s.density_diffusion)?;
+        if s.density_diffusion > 0.0 && s.density == DensityModel::Summation {
+            return Err(v.err(
+                "solver.density_diffusion",
+                "density diffusion acts on the continuity equation: set solver.density = \"continuity\" or remove it".into(),
+            ));
+        }
         v.non_negative("solver.sound_speed", s.sound_speed)?;
+        v.below_light("solver.sound_speed", s.sound_speed)?;
         v.positive("solver.gamma", s.gamma)?;
         v.positive("solver.cfl", s.cfl)?;
         if s.cfl > 1.0 {
@@ -407,8 +658,65 @@ impl Scene {
         v.positive("solver.max_dt", s.max_dt)?;
         v.non_negative("solver.max_speed", s.max_speed)?;
         v.non_negative("solver.settle_damping", s.settle_damping)?;
-        v.non_negative("solver.settle_time", s.settle_time)?;
+        v.non_negative("solver.settle_time", s.settle_time)
+    }
 
+    fn validate_fluid(&self, v: &Validator, key: &str, b: &FluidBlock) -> Result<(), SceneError> {
+        v.vec3(&format!("{key}.min"), b.min)?;
+        v.vec3(&format!("{key}.max"), b.max)?;
+        v.vec3(&format!("{key}.velocity"), b.velocity)?;
+        v.speed(&format!("{key}.velocity"), b.velocity)?;
+        v.non_empty_box(key, b.min, b.max)?;
+        v.inside(key, &self.domain, b.min, b.max)?;
+        let dp = self.particles.spacing;
+        let sites = b.lattice_counts(dp);
+        match (0..3).find(|&k| sites[k] == 0) {
+            Some(k) => Err(v.err(
+                key,
+                format!(
+                    "the block is {:e} m along axis {k}, less than one particle spacing ({dp:e} m), so it holds no particle",
+                    b.max[k] - b.min[k]
+                ),
+            )),
+            None => Ok(()),
+        }
+    }
+
+    fn validate_emitter(&self, v: &Validator, key: &str, e: &Emitter) -> Result<(), SceneError> {
+        v.vec3(&format!("{key}.center"), e.center)?;
+        v.vec3(&format!("{key}.velocity"), e.velocity)?;
+        v.speed(&format!("{key}.velocity"), e.velocity)?;
+        if glam::Vec3::from(e.velocity).length() <= 0.0 {
+            return Err(v.err(
+                &format!("{key}.velocity"),
+                "an emitter needs a non-zero velocity".into(),
+            ));
+        }
+        v.positive(&format!("{key}.size[0]"), e.size[0])?;
+        v.positive(&format!("{key}.size[1]"), e.size[1])?;
+        v.non_negative(&format!("{key}.start"), e.start)?;
+        if let Some(stop) = e.stop {
+            v.finite(&format!("{key}.stop"), stop)?;
+            if stop <= e.start {
+                return Err(v.err(
+                    &format!("{key}.stop"),
+                    format!("{stop} is not after start = {}", e.start),
+                ));
+            }
+        }
+        v.inside(&format!("{key}.center"), &self.domain, e.center, e.center)
+    }
+
+    /// The particle count and the neighbour grid: something to simulate, within memory and
+    /// the grid's 2^31 cells.
+    fn validate_size(&self, v: &Validator) -> Result<(), SceneError> {
+        let capacity = self.capacity(self.initial_fluid_count());
+        if capacity == 0 {
+            return Err(v.err(
+                "fluid",
+                "the scene has no fluid block and no emitter".into(),
+            ));
+        }
         let h = self.support_radius();
         let cells: f64 = (0..3)
             .map(|k| {
@@ -417,75 +725,23 @@ impl Scene {
                     .max(1.0)
             })
             .product();
-        for (i, b) in self.fluid.iter().enumerate() {
-            let key = format!("fluid[{i}]");
-            v.vec3(&format!("{key}.min"), b.min)?;
-            v.vec3(&format!("{key}.max"), b.max)?;
-            v.vec3(&format!("{key}.velocity"), b.velocity)?;
-            v.non_empty_box(&key, b.min, b.max)?;
-            v.inside(&key, &self.domain, b.min, b.max)?;
-        }
-        for (i, e) in self.emitter.iter().enumerate() {
-            let key = format!("emitter[{i}]");
-            v.vec3(&format!("{key}.center"), e.center)?;
-            v.vec3(&format!("{key}.velocity"), e.velocity)?;
-            if glam::Vec3::from(e.velocity).length() <= 0.0 {
-                return Err(v.err(
-                    &format!("{key}.velocity"),
-                    "an emitter needs a non-zero velocity".into(),
-                ));
-            }
-            v.positive(&format!("{key}.size[0]"), e.size[0])?;
-            v.positive(&format!("{key}.size[1]"), e.size[1])?;
-            v.non_negative(&format!("{key}.start"), e.start)?;
-            if let Some(stop) = e.stop {
-                v.finite(&format!("{key}.stop"), stop)?;
-                if stop <= e.start {
-                    return Err(v.err(
-                        &format!("{key}.stop"),
-                        format!("{stop} is not after start = {}", e.start),
-                    ));
-                }
-            }
-            v.inside(&format!("{key}.center"), &self.domain, e.center, e.center)?;
-        }
-        for (i, b) in self.boundary.iter().enumerate() {
-            self.validate_boundary(&v, &format!("boundary[{i}]"), b)?;
-        }
-        if let Some(t) = &self.turbulence {
-            self.validate_turbulence(&v, t)?;
-        }
-        if let Some(t) = &self.subparticles {
-            self.validate_subparticles(&v, t)?;
-        }
-        v.positive_int("output.every", self.output.every)?;
-        v.positive_int("output.checkpoint_every", self.output.checkpoint_every)?;
-
-        let fluid_count = crate::setup::initial_fluid_count(self);
-        let capacity = crate::setup::capacity(self, fluid_count);
-        if capacity == 0 {
-            return Err(v.err(
-                "fluid",
-                "the scene has no fluid block and no emitter".into(),
-            ));
-        }
         let per_particle = BYTES_PER_PARTICLE
             + self.subparticles.as_ref().map_or(0, |t| {
                 let pairs = crate::subparticles::hierarchy::pair_count(t.levels) as u64;
                 3 * (pairs * 28 + t.levels as u64 * 4)
             });
-        let need = capacity as f64 * per_particle as f64 + cells * BYTES_PER_CELL as f64;
-        let have = available_memory() as f64;
-        if need > have {
-            return Err(v.err(
+        let walls = self.boundary_particle_bound();
+        let need = capacity as f64 * per_particle as f64
+            + walls * BYTES_PER_BOUNDARY_PARTICLE as f64
+            + cells * BYTES_PER_CELL as f64;
+        crate::memory::fits(need).map_err(|e| {
+            v.err(
                 "particles.spacing",
                 format!(
-                    "{capacity} particles on a grid of {cells:.3e} cells need about {:.3e} MiB, more than the {:.0} MiB of memory available",
-                    need / 1048576.0,
-                    have / 1048576.0
+                    "{capacity} fluid and about {walls:.3e} boundary particles on a grid of {cells:.3e} cells {e}"
                 ),
-            ));
-        }
+            )
+        })?;
         if cells > (u32::MAX / 2) as f64 {
             return Err(v.err(
                 "domain",
@@ -564,6 +820,7 @@ impl Scene {
                 point,
                 normal,
                 size,
+                ..
             } => {
                 v.vec3(&format!("{key}.point"), *point)?;
                 v.vec3(&format!("{key}.normal"), *normal)?;
@@ -576,7 +833,7 @@ impl Scene {
                 v.positive(&format!("{key}.size[0]"), size[0])?;
                 v.positive(&format!("{key}.size[1]"), size[1])
             }
-            Boundary::Sphere { center, radius } => {
+            Boundary::Sphere { center, radius, .. } => {
                 v.vec3(&format!("{key}.center"), *center)?;
                 v.positive(&format!("{key}.radius"), *radius)
             }
@@ -586,6 +843,7 @@ impl Scene {
                 height,
                 image,
                 height_range,
+                ..
             } => {
                 for k in 0..2 {
                     v.finite(&format!("{key}.min[{k}]"), min[k])?;
@@ -605,11 +863,9 @@ impl Scene {
                         key,
                         "a terrain needs `height` (an expression) or `image` (a PNG)".into(),
                     )),
-                    (Some(expr), None) => {
-                        crate::setup::HeightField::from_expression(expr, *min, *max)
-                            .map(|_| ())
-                            .map_err(|e| v.err(&format!("{key}.height"), e))
-                    }
+                    (Some(expr), None) => terrain::HeightField::from_expression(expr, *min, *max)
+                        .map(|_| ())
+                        .map_err(|e| v.err(&format!("{key}.height"), e)),
                     (None, Some(path)) => {
                         let Some(range) = height_range else {
                             return Err(v.err(
@@ -619,7 +875,7 @@ impl Scene {
                         };
                         v.finite(&format!("{key}.height_range[0]"), range[0])?;
                         v.finite(&format!("{key}.height_range[1]"), range[1])?;
-                        crate::setup::HeightField::from_image(
+                        terrain::HeightField::from_image(
                             &self.base_dir.join(path),
                             *range,
                             *min,
@@ -635,12 +891,14 @@ impl Scene {
                 radius,
                 velocity,
                 path,
+                ..
             } => {
                 v.positive(&format!("{key}.radius"), *radius)?;
                 match (center, velocity, path) {
                     (Some(c), Some(u), None) => {
                         v.vec3(&format!("{key}.center"), *c)?;
-                        v.vec3(&format!("{key}.velocity"), *u)
+                        v.vec3(&format!("{key}.velocity"), *u)?;
+                        v.speed(&format!("{key}.velocity"), *u)
                     }
                     (None, None, Some(p)) => {
                         if p.is_empty() {
@@ -658,6 +916,12 @@ impl Scene {
                                     "keyframe times must increase".into(),
                                 ));
                             }
+                            if j > 0 {
+                                let q = p[j - 1];
+                                let t = k[0] - q[0];
+                                let u = [k[1] - q[1], k[2] - q[2], k[3] - q[3]].map(|d| d / t);
+                                v.speed(&format!("{key}.path[{j}]"), u)?;
+                            }
                         }
                         Ok(())
                     }
@@ -669,20 +933,6 @@ impl Scene {
             }
         }
     }
-}
-
-/// Memory the run may use: MemAvailable from /proc/meminfo, else 8 GiB.
-fn available_memory() -> u64 {
-    std::fs::read_to_string("/proc/meminfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("MemAvailable:"))
-                .and_then(|l| l.split_whitespace().nth(1))
-                .and_then(|kb| kb.parse::<u64>().ok())
-        })
-        .map(|kb| kb * 1024)
-        .unwrap_or(8 << 30)
 }
 
 struct Validator<'a> {
@@ -719,6 +969,24 @@ impl Validator<'_> {
         } else {
             Err(self.err(key, format!("must not be negative, got {x}")))
         }
+    }
+    fn below_light(&self, key: &str, speed: f32) -> Result<(), SceneError> {
+        if speed < SPEED_OF_LIGHT {
+            Ok(())
+        } else {
+            Err(self.err(
+                key,
+                format!("{speed:e} m/s is not below the speed of light ({SPEED_OF_LIGHT:e} m/s)"),
+            ))
+        }
+    }
+    fn speed(&self, key: &str, velocity: [f32; 3]) -> Result<(), SceneError> {
+        let speed = velocity
+            .iter()
+            .map(|&c| c as f64 * c as f64)
+            .sum::<f64>()
+            .sqrt();
+        self.below_light(key, speed as f32)
     }
     fn positive_int(&self, key: &str, x: u64) -> Result<(), SceneError> {
         if x > 0 {
@@ -839,6 +1107,20 @@ mod tests {
         assert_eq!(e.key, "turbulence.seed");
     }
 
+    /// A block thinner than a particle spacing along any axis holds no lattice site.
+    #[test]
+    fn a_fluid_block_thinner_than_a_spacing_is_refused() {
+        let thin = TANK.replace("max = [0.1, 0.1, 0.1]", "max = [0.1, 0.015, 0.1]");
+        let scene = Scene::parse(&thin, "t.toml").unwrap();
+        let e = scene
+            .validate("t.toml")
+            .expect_err("a block 0.75 spacings thick");
+        assert_eq!(e.key, "fluid[0]");
+        assert!(e.problem.contains("along axis 1"), "{}", e.problem);
+        let scene = Scene::parse(&TANK.replace("0.1, 0.1]", "0.1, 0.02]"), "t.toml").unwrap();
+        scene.validate("t.toml").expect("one spacing holds a layer");
+    }
+
     fn check_sub(table: &str) -> Result<Scene, SceneError> {
         let scene = Scene::parse(
             &format!("{TANK}\n[turbulence]\n[subparticles]\n{table}"),
@@ -853,14 +1135,22 @@ mod tests {
         assert!(Scene::parse(TANK, "t.toml").unwrap().subparticles.is_none());
         let t = check_sub("").unwrap().subparticles.unwrap();
         assert_eq!(t, SubParticleTable::default());
-        assert_eq!((t.levels, t.model), (3, crate::subparticles::Model::Paper));
+        assert_eq!(
+            (t.levels, t.model),
+            (3, crate::subparticles::level_energy::Model::Paper)
+        );
         let t = check_sub("levels = 2\ne_cri = 0.01\nmodel = \"dissipative\"\nseed = 4")
             .unwrap()
             .subparticles
             .unwrap();
         assert_eq!(
             (t.levels, t.e_cri, t.model, t.seed),
-            (2, 0.01, crate::subparticles::Model::Dissipative, 4)
+            (
+                2,
+                0.01,
+                crate::subparticles::level_energy::Model::Dissipative,
+                4
+            )
         );
     }
 
@@ -879,5 +1169,67 @@ mod tests {
         let e = scene.validate("t.toml").expect_err("no [turbulence]");
         assert_eq!(e.key, "subparticles");
         assert!(e.problem.contains("[turbulence]"), "{}", e.problem);
+    }
+
+    fn check_walls(solver: &str, boundary: &str) -> Result<Scene, SceneError> {
+        let text = format!(
+            "{TANK}\n[solver]\n{solver}\n[[boundary]]\ntype = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [0.2, 0.2, 0.2]\n{boundary}"
+        );
+        let scene = Scene::parse(&text, "t.toml")?;
+        scene.validate("t.toml")?;
+        Ok(scene)
+    }
+
+    #[test]
+    fn walls_and_viscosity_take_their_defaults() {
+        let scene = check_walls("", "").unwrap();
+        let s = &scene.solver;
+        assert_eq!(
+            (s.kinematic_viscosity, s.density_diffusion, s.density),
+            (0.0, 0.0, DensityModel::Summation)
+        );
+        assert_eq!(scene.boundary[0].wall(), Wall::NoSlip);
+        let scene = check_walls(
+            "kinematic_viscosity = 1e-6\ndensity = \"continuity\"\ndensity_diffusion = 0.1",
+            "wall = \"free-slip\"\nfaces = { y_min = \"no-slip\" }",
+        )
+        .unwrap();
+        let s = &scene.solver;
+        assert_eq!(
+            (s.kinematic_viscosity, s.density_diffusion, s.density),
+            (1e-6, 0.1, DensityModel::Continuity)
+        );
+        let Boundary::Box { wall, faces, .. } = &scene.boundary[0] else {
+            panic!("a box");
+        };
+        assert_eq!(*wall, Wall::FreeSlip);
+        assert_eq!(faces.y_min, Some(Wall::NoSlip));
+        assert_eq!(faces.x_min, None);
+    }
+
+    #[test]
+    fn bad_wall_and_viscosity_values_name_their_key() {
+        for key in ["kinematic_viscosity", "density_diffusion"] {
+            let (value, why) = ("nan", "not a finite number");
+            let e = check_walls(&format!("density = \"continuity\"\n{key} = {value}"), "")
+                .expect_err(key);
+            assert_eq!(e.key, format!("solver.{key}"));
+            assert!(e.problem.contains(why), "{}", e.problem);
+            let e = check_walls(&format!("density = \"continuity\"\n{key} = -1e-6"), "")
+                .expect_err(key);
+            assert_eq!(e.key, format!("solver.{key}"));
+            assert!(e.problem.contains("negative"), "{}", e.problem);
+        }
+        let e = check_walls("density_diffusion = 0.1", "").expect_err("summed density");
+        assert_eq!(e.key, "solver.density_diffusion");
+        assert!(e.problem.contains("continuity"), "{}", e.problem);
+        let e = check_walls("density = \"integrated\"", "").expect_err("density model");
+        assert_eq!(e.key, "solver.density");
+        let e = check_walls("", "wall = \"sticky\"").expect_err("wall");
+        assert!(e.key.starts_with("boundary[0]"), "{}", e.key);
+        assert!(e.problem.contains("sticky"), "{}", e.problem);
+        let e = check_walls("", "faces = { bottom = \"free-slip\" }").expect_err("face");
+        assert!(e.key.starts_with("boundary[0]"), "{}", e.key);
+        assert!(e.problem.contains("bottom"), "{}", e.problem);
     }
 }

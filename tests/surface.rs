@@ -1,11 +1,13 @@
-//! VALIDATION.md "Surface" for plain SPH particles (paper §3.5, Eq. 12 with the `L_i <= 0`
+//! docs/validation.md "Surface" for plain SPH particles (paper §3.5, Eq. 12 with the `L_i <= 0`
 //! branch of Eq. 14): a still ball of fluid meshes to a closed surface enclosing its volume, a
 //! dam-break frame meshes to a surface that is open only where it meets the domain's walls,
 //! and the mesh is deterministic.
 
+mod common;
+
+use common::scenes;
 use glam::Vec3;
 use std::f32::consts::PI;
-use std::path::Path;
 use wavesph::backend::cpu::CpuBackend;
 use wavesph::mesh::grid_field::ScalarGrid;
 use wavesph::mesh::marching_cubes::marching_cubes;
@@ -14,7 +16,6 @@ use wavesph::mesh::topology::{
     boundary_edges, degenerate_triangles, enclosed_volume, is_closed, is_consistently_oriented,
 };
 use wavesph::mesh::{Mesh, SurfaceSpec, DEFAULT_CELL, DEFAULT_ISO};
-use wavesph::scene::Scene;
 use wavesph::setup::lattice_mass;
 use wavesph::sim::Simulation;
 
@@ -80,7 +81,7 @@ fn a_still_ball_meshes_to_a_closed_surface_enclosing_its_volume() {
     for radius_dp in [5.0, 10.0, 20.0] {
         let radius = radius_dp * DP;
         let ball = lattice_ball(radius);
-        let mesh = spec.fluid_surface(&ball);
+        let mesh = spec.fluid_surface(&ball).unwrap();
         let what = format!("R = {radius_dp} dp");
         assert_clean(&mesh, spec.grid.cell, &what);
         assert!(is_closed(&mesh), "{what}: not closed");
@@ -117,7 +118,7 @@ fn the_ball_surface_lies_half_a_spacing_outside_the_outermost_particles() {
     let radius = 10.0 * DP;
     let ball = lattice_ball(radius);
     let centre = ball.iter().sum::<Vec3>() / ball.len() as f32;
-    let mesh = spec.fluid_surface(&ball);
+    let mesh = spec.fluid_surface(&ball).unwrap();
     let mut sum = 0.0;
     for (v, n) in mesh.vertices.iter().zip(&mesh.normals) {
         let r = (*v - centre).length();
@@ -132,11 +133,11 @@ fn the_ball_surface_lies_half_a_spacing_outside_the_outermost_particles() {
     );
 }
 
-/// The dam break of paper-scenes/dam-break.toml after `steps` steps on the CPU: its surface
-/// spec at the defaults (the grid clipped to the domain), the surface field and the mesh.
+/// The CI-size dam break (tests/scenes/dam-break.toml) after `steps` steps on the CPU: its
+/// surface spec at the defaults (the grid clipped to the domain), the surface field and the
+/// mesh.
 fn dam_break_surface(steps: usize) -> (SurfaceSpec, ScalarGrid, Mesh) {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("paper-scenes/dam-break.toml");
-    let scene = Scene::load(&path).expect("paper-scenes/dam-break.toml loads");
+    let scene = scenes::load("dam-break");
     let dp = scene.particles.spacing;
     let mut sim = Simulation::new(CpuBackend, scene).expect("the dam break sets up");
     for _ in 0..steps {
@@ -146,8 +147,8 @@ fn dam_break_surface(steps: usize) -> (SurfaceSpec, ScalarGrid, Mesh) {
     let fluid = sim.fluid().expect("the fluid downloads");
     let splats = particle_splats(&fluid.position, spec.support, spec.volume);
     let field = surface_field(&splats, &spec.grid);
-    let mesh = marching_cubes(&field, spec.iso);
-    assert_eq!(mesh, spec.fluid_surface(&fluid.position));
+    let mesh = marching_cubes(&field, spec.iso).unwrap();
+    assert_eq!(mesh, spec.fluid_surface(&fluid.position).unwrap());
     (spec, field, mesh)
 }
 
@@ -201,7 +202,7 @@ fn the_surface_is_deterministic() {
             .num_threads(threads)
             .build()
             .expect("thread pool")
-            .install(|| free_surface().fluid_surface(&ball))
+            .install(|| free_surface().fluid_surface(&ball).unwrap())
     };
     assert_eq!(on(1), on(3), "one and three threads");
 }

@@ -2,6 +2,9 @@
 //! wavelet energy against the grid reference of Fig. 1, and runs with the turbulence force on
 //! against plain SPH. The noise, curl and band sum are tested with their modules.
 
+mod common;
+
+use common::scenes::{self, run_on_cpu as run};
 use glam::Vec3;
 use wavesph::backend::cpu::CpuBackend;
 use wavesph::backend::Backend;
@@ -10,31 +13,9 @@ use wavesph::particles::FluidParticles;
 use wavesph::scene::{Scene, Turbulence};
 use wavesph::setup;
 use wavesph::sim::Simulation;
+use wavesph::turbulence::comparison::Comparison;
 use wavesph::turbulence::force::TurbulenceModel;
-use wavesph::turbulence::grid_reference::{pearson, VelocityGrid};
 use wavesph::turbulence::vorticity;
-
-fn parse(text: &str) -> Scene {
-    let scene = Scene::parse(text, "test.toml").unwrap();
-    scene.validate("test.toml").unwrap();
-    scene
-}
-
-/// A 20^3 block of still particles, no gravity, no walls, at the default wavelet scale.
-const BLOCK: &str = r#"
-    [domain]
-    min = [0.0, 0.0, 0.0]
-    max = [0.48, 0.48, 0.48]
-    [particles]
-    spacing = 0.02
-    [solver]
-    gravity = [0.0, 0.0, 0.0]
-    sound_speed = 10.0
-    [[fluid]]
-    min = [0.04, 0.04, 0.04]
-    max = [0.44, 0.44, 0.44]
-    [turbulence]
-"#;
 
 /// The analytic field: a Taylor-Green vortex of wavelength 4 spacings (near the wavelet's
 /// peak wavelength of 3) under a Gaussian envelope of width 3 spacings centred off the block's
@@ -50,14 +31,14 @@ fn vortex(x: Vec3) -> Vec3 {
     Vec3::new(s[0] * c[1] * c[2], -c[0] * s[1] * c[2], 0.0) * envelope
 }
 
-/// VALIDATION.md "Wavelet turbulence", paper Fig. 1: on particles carrying the analytic
+/// docs/validation.md "Wavelet turbulence", paper Fig. 1: on particles carrying the analytic
 /// vortex, the particle wavelet energy (Eq. 6) and the grid reference (the velocities
 /// projected onto a grid of half a spacing, Eq. 3, and transformed there, Eq. 5) correlate at
 /// r >= 0.9 over the particles, and the two fields peak within one support radius h of each
 /// other.
 #[test]
 fn particle_energy_follows_the_grid_reference() {
-    let scene = parse(BLOCK);
+    let scene = scenes::load("still-block");
     let dp = scene.particles.spacing;
     let setup = setup::build(&scene).unwrap();
     let (p, t) = (setup.params, TurbulenceParams::from_scene(&scene).unwrap());
@@ -65,65 +46,68 @@ fn particle_energy_follows_the_grid_reference() {
     fluid.velocity = fluid.position.iter().map(|&x| vortex(x)).collect();
     let b = CpuBackend;
     let mut s = b.create(&p, &fluid, &setup.boundary, fluid.len()).unwrap();
-    b.density(&mut s, &p).unwrap();
+    b.density(&mut s, &p, 0.0).unwrap();
     b.wavelet_energy(&mut s, &p, &t).unwrap();
     let f = b.download_fluid(&s).unwrap();
-    let grid = VelocityGrid::project(&f, &p, 0.5 * dp).energy(&p, &t);
-    let on_grid: Vec<f32> = f
-        .position
-        .iter()
-        .map(|&x| {
-            grid.at(x)
-                .expect("every particle is inside the grid's fluid")
-        })
-        .collect();
-    let as_f64 = |v: &[f32]| v.iter().map(|&e| e as f64).collect::<Vec<_>>();
-    let r = pearson(&as_f64(&f.energy), &as_f64(&on_grid));
-    let peak = |v: &[f32]| {
-        let i = (0..v.len()).max_by(|&a, &b| v[a].total_cmp(&v[b])).unwrap();
-        f.position[i]
-    };
-    let (pp, pg) = (peak(&f.energy), peak(&on_grid));
-    let (mp, mg) = (
-        f.energy.iter().sum::<f32>() / f.len() as f32,
-        on_grid.iter().sum::<f32>() / f.len() as f32,
+    let c = Comparison::new(&f, &p, &t, 0.5 * dp);
+    assert_eq!(
+        c.inside,
+        f.len(),
+        "every particle is inside the grid's fluid"
     );
+    let apart = c.peaks_apart(&f).unwrap();
     println!(
-        "r = {r:.4}; peaks at {pp} (particles) and {pg} (grid), {:.2} h apart; mean energy {mp:e} vs {mg:e}",
-        pp.distance(pg) / p.h
+        "r = {:.4}; peaks {:.2} h apart; mean energy {:e} (particles) vs {:e} (grid)",
+        c.r,
+        apart / p.h,
+        c.mean_particles,
+        c.mean_grid
     );
-    assert!(r >= 0.9, "Pearson r = {r}");
-    assert!(pp.distance(pg) <= p.h, "peaks {pp} and {pg}");
+    assert!(c.r >= 0.9, "Pearson r = {}", c.r);
+    assert!(apart <= p.h, "peaks {apart} m apart");
 }
 
-/// A small dam break with a moving ball (the parity suite's scene) and, optionally, a
-/// turbulence table.
-fn small(turbulence: Option<Turbulence>) -> Scene {
-    let mut scene = parse(
-        r#"
-        [domain]
-        min = [0.0, 0.0, 0.0]
-        max = [0.6, 0.4, 0.12]
-        [particles]
-        spacing = 0.02
-        [solver]
-        boundary_viscosity = 0.1
-        [[fluid]]
-        min = [0.0, 0.0, 0.0]
-        max = [0.2, 0.3, 0.12]
-        [[boundary]]
-        type = "box"
-        min = [0.0, 0.0, 0.0]
-        max = [0.6, 0.4, 0.12]
-        [[boundary]]
-        type = "moving-sphere"
-        center = [0.4, 0.08, 0.06]
-        radius = 0.05
-        velocity = [-0.2, 0.0, 0.0]
-    "#,
+/// The pictures of Fig. 1: the mid-plane slice shows the particle energy exactly where the
+/// grid has fluid, on one scale whose top is the larger of the two slices' maxima.
+#[test]
+fn the_fig1_slice_shows_both_energies_on_one_scale() {
+    let scene = scenes::load("still-block");
+    let dp = scene.particles.spacing;
+    let setup = setup::build(&scene).unwrap();
+    let (p, t) = (setup.params, TurbulenceParams::from_scene(&scene).unwrap());
+    let mut fluid = setup.fluid;
+    fluid.velocity = fluid.position.iter().map(|&x| vortex(x)).collect();
+    let b = CpuBackend;
+    let mut s = b.create(&p, &fluid, &setup.boundary, fluid.len()).unwrap();
+    b.density(&mut s, &p, 0.0).unwrap();
+    b.wavelet_energy(&mut s, &p, &t).unwrap();
+    let f = b.download_fluid(&s).unwrap();
+    let slice = Comparison::new(&f, &p, &t, 0.5 * dp).mid_slice(&f, &p);
+    let [nx, ny] = slice.dims;
+    assert_eq!(
+        (slice.grid.len(), slice.particles.len()),
+        (nx * ny, nx * ny)
     );
+    for (g, q) in slice.grid.iter().zip(&slice.particles) {
+        assert_eq!(g.is_some(), q.is_some(), "both show the same fluid");
+    }
+    let most = |v: &[Option<f32>]| v.iter().flatten().fold(0.0f32, |m, &e| m.max(e));
+    assert_eq!(slice.top, most(&slice.grid).max(most(&slice.particles)));
+    assert!(slice.top > 0.0);
+    let inside = slice.grid.iter().flatten().count();
+    assert!(
+        inside > nx * ny / 4,
+        "the block fills the middle of the plane: {inside} of {} nodes",
+        nx * ny
+    );
+}
+
+/// The dam break with a ball of tests/scenes/dam-break-with-ball.toml (the parity suite's
+/// scene) and, optionally, a turbulence table.
+fn small(turbulence: Option<Turbulence>) -> Scene {
+    let mut scene = scenes::load("dam-break-with-ball");
     scene.turbulence = turbulence;
-    scene.validate("test.toml").unwrap();
+    scene.validate("dam-break-with-ball.toml").unwrap();
     scene
 }
 
@@ -135,14 +119,6 @@ fn turbulent(amplitude: f32, seed: u32) -> Option<Turbulence> {
         seed,
         ..Default::default()
     })
-}
-
-fn run(scene: Scene, steps: usize) -> Simulation<CpuBackend> {
-    let mut sim = Simulation::new(CpuBackend, scene).unwrap();
-    for _ in 0..steps {
-        sim.step().unwrap();
-    }
-    sim
 }
 
 /// Everything but the wavelet energy and the synthesised velocity.
@@ -171,10 +147,9 @@ fn amplitude_zero_is_the_plain_run_bit_for_bit() {
 }
 
 /// The noise tile comes from the seed alone: two runs with the same seed agree bit for bit,
-/// another seed gives another run, and the turbulence force adds small-scale motion: the
-/// mean SPH vorticity rises above the plain run's (by 4% after 80 steps at A = 0.5 s/m, near
-/// this scene's stability limit: the run blows up after about 120 steps, see
-/// `wavesph::turbulence::force`).
+/// another seed gives another run, and the turbulence force adds small-scale motion: after 80
+/// steps at A = 0.5 s/m, near this scene's stability limit (`wavesph::turbulence::force`), the
+/// mean SPH vorticity exceeds the plain run's by more than 2%.
 #[test]
 fn the_same_seed_gives_the_same_run_and_the_force_adds_vorticity() {
     let steps = 80;
@@ -221,30 +196,12 @@ fn a_turbulent_run_resumes_exactly() {
 #[test]
 fn spectrum_writes_both_slices_and_prints_the_agreement() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = dir.path().join("scene.toml");
-    std::fs::write(
-        &scene,
-        r#"
-        [domain]
-        min = [0.0, 0.0, 0.0]
-        max = [0.6, 0.4, 0.12]
-        [particles]
-        spacing = 0.02
-        [[fluid]]
-        min = [0.0, 0.0, 0.0]
-        max = [0.2, 0.3, 0.12]
-        [[boundary]]
-        type = "box"
-        min = [0.0, 0.0, 0.0]
-        max = [0.6, 0.4, 0.12]
-    "#,
-    )
-    .unwrap();
+    let scene = scenes::path("dam-break-with-ball");
     let out = dir.path().join("spectrum");
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_wavesph"))
         .args([
             "spectrum",
-            "scene.toml",
+            scene.to_str().unwrap(),
             "--step",
             "20",
             "--out",
@@ -290,9 +247,8 @@ fn synthesis(amplitude: f32) -> Option<Turbulence> {
 
 /// The synthesis model adds small-scale motion without the paper's runaway: where Eq. 9
 /// taken literally at A = 0.5 s/m blows up within 240 steps, the synthesis at A = 0.5 runs
-/// them, and the particles' motion u + d turns faster than plain SPH's: mean |omega| 7.50 1/s
-/// against 5.92 (the test asks for 20% more). A particle without wavelet energy is given no
-/// synthesised velocity.
+/// them, and the particles' motion u + d turns faster than plain SPH's, its mean |omega| more
+/// than 20% above. A particle without wavelet energy is given no synthesised velocity.
 #[test]
 fn the_synthesis_adds_vorticity_where_the_paper_force_runs_away() {
     let steps = 240;

@@ -15,6 +15,7 @@ use super::{Backend, Extremes};
 use crate::params::{SimParams, TurbulenceModel, TurbulenceParams};
 use crate::particles::{BoundaryParticles, FluidParticles};
 use crate::sph::batch::{KernelBatch, Neighbour, PairForces, PairParams};
+use crate::sph::continuity::{self, Diffusion};
 use crate::sph::grid::{self, CellIndex};
 use crate::sph::search::{Probe, SearchSet};
 use crate::sph::{eos, forces};
@@ -36,6 +37,8 @@ pub struct CpuState {
     vel: Vec<Vec3A>,
     acc: Vec<Vec3A>,
     density: Vec<f32>,
+    /// The densities the continuity equation advances to, swapped with `density`.
+    density_next: Vec<f32>,
     pressure: Vec<f32>,
     /// p / rho^2, the pressure term of the pair forces, once per particle (density pass).
     p_rho2: Vec<f32>,
@@ -55,6 +58,10 @@ pub struct CpuState {
     b_p_rho2: Vec<f32>,
     b_body: Vec<u32>,
     b_local: Vec<Vec3A>,
+    b_no_slip: Vec<bool>,
+    /// The velocity of each wall particle in the laminar term: Adami's v_w on a no-slip
+    /// wall, unused on a free-slip one.
+    b_wall_velocity: Vec<Vec3A>,
     boundary_index: CellIndex,
     /// `b_pos` for the neighbour search, refreshed whenever `b_pos` changes.
     boundary_set: SearchSet,
@@ -62,6 +69,10 @@ pub struct CpuState {
     boundary_neighbours: NeighbourLists,
     noise: Vec<f32>,
     noise_size: usize,
+    /// The particles the last fluid sort removed: index before it, position.
+    left: Vec<(u32, Vec3)>,
+    /// Particles the fluid sorts removed since the last reduction.
+    removed: u32,
 }
 
 /// The fluid arrays that the sort reorders, written in sorted order and swapped with the
@@ -195,6 +206,8 @@ impl Backend for CpuBackend {
             b_pressure: vec![0.0; boundary.len()],
             b_body: boundary.body.clone(),
             b_local: to_a(&boundary.local),
+            b_no_slip: boundary.no_slip.clone(),
+            b_wall_velocity: to_a(&boundary.velocity),
             ..Default::default()
         };
         for v in [&mut s.pos, &mut s.vel, &mut s.acc] {
@@ -225,6 +238,7 @@ impl Backend for CpuBackend {
             psi: s.b_psi.clone(),
             body: s.b_body.clone(),
             local: from_a(&s.b_local),
+            no_slip: s.b_no_slip.clone(),
         })
     }
 
@@ -270,7 +284,19 @@ impl Backend for CpuBackend {
     }
 
     fn sort_fluid(&self, s: &mut CpuState, params: &SimParams) -> anyhow::Result<()> {
-        s.fluid_index.sort(&params.grid(), &s.pos);
+        let spec = params.grid();
+        if params.remove_outside != 0 {
+            let corner = |c: [f32; 4]| Vec3A::from_slice(&c[..3]);
+            let (min, max) = (corner(params.domain_min), corner(params.domain_max));
+            let left = s.fluid_index.sort_within(&spec, &s.pos, min, max);
+            s.left.clear();
+            s.left
+                .extend(left.iter().map(|&i| (i, s.pos[i as usize].into())));
+            s.removed += left.len() as u32;
+        } else {
+            s.fluid_index.sort(&spec, &s.pos);
+            s.left.clear();
+        }
         let order = &s.fluid_index.order;
         let sp = &mut s.spare;
         for v in [&mut sp.pos, &mut sp.vel, &mut sp.acc, &mut sp.turbulence] {
@@ -315,59 +341,19 @@ impl Backend for CpuBackend {
         grid::permute(&mut s.b_psi, &index.order);
         grid::permute(&mut s.b_body, &index.order);
         grid::permute(&mut s.b_local, &index.order);
+        grid::permute(&mut s.b_no_slip, &index.order);
         s.boundary_index = index;
         s.boundary_set
             .fill(&params.grid(), &s.boundary_index, &s.b_pos);
         Ok(())
     }
 
-    fn density(&self, s: &mut CpuState, p: &SimParams) -> anyhow::Result<()> {
-        let spec = p.grid();
-        let h = p.h;
-        s.fluid_set.fill(&spec, &s.fluid_index, &s.pos);
-        let (pos, fi, fset, bi, bset, bpsi) = (
-            &s.pos,
-            &s.fluid_index,
-            &s.fluid_set,
-            &s.boundary_index,
-            &s.boundary_set,
-            &s.b_psi,
-        );
-        s.p_rho2.resize(pos.len(), 0.0);
-        s.fluid_neighbours.resize(pos.len());
-        s.boundary_neighbours.resize(pos.len());
-        s.density
-            .par_iter_mut()
-            .zip(s.pressure.par_iter_mut())
-            .zip(s.p_rho2.par_iter_mut())
-            .zip(s.fluid_neighbours.rows())
-            .zip(s.boundary_neighbours.rows())
-            .enumerate()
-            .for_each_init(
-                || KernelBatch::new(h),
-                |batch, (i, ((((rho, pr), p_rho2), mut fluid_row), mut wall_row))| {
-                    let probe = Probe::new(&spec, pos[i], h);
-                    let mut fluid = 0.0;
-                    let mut sum_fluid = |_, w| fluid += w;
-                    probe.for_each(fi, fset, |j, r2| {
-                        fluid_row.push(j);
-                        batch.add(j, r2, &mut sum_fluid)
-                    });
-                    batch.finish(&mut sum_fluid);
-                    fluid_row.finish();
-                    let mut wall = 0.0;
-                    let mut sum_wall = |b, w| wall += bpsi[b] * w;
-                    probe.for_each(bi, bset, |b, r2| {
-                        wall_row.push(b);
-                        batch.add(b, r2, &mut sum_wall)
-                    });
-                    batch.finish(&mut sum_wall);
-                    wall_row.finish();
-                    *rho = p.mass * fluid + wall;
-                    *pr = eos::pressure(*rho, p.rest_density, p.stiffness, p.gamma);
-                    *p_rho2 = *pr / (*rho * *rho);
-                },
-            );
+    fn density(&self, s: &mut CpuState, p: &SimParams, dt: f32) -> anyhow::Result<()> {
+        if p.continuity() {
+            self.continuity_density(s, p, dt);
+        } else {
+            self.summed_density(s, p);
+        }
         Ok(())
     }
 
@@ -376,27 +362,31 @@ impl Backend for CpuBackend {
         let spec = p.grid();
         let (h, g) = (p.h, Vec3A::from(p.gravity()));
         let rho0_2 = p.rest_density * p.rest_density;
-        let (pos, fi, fset, rho, pr, bpos) = (
+        let (pos, vel, fi, fset, rho, pr) = (
             &s.pos,
+            &s.vel,
             &s.fluid_index,
             &s.fluid_set,
             &s.density,
             &s.pressure,
-            &s.b_pos,
         );
+        let (bpos, bvel) = (&s.b_pos, &s.b_vel);
         s.b_p_rho2.resize(bpos.len(), 0.0);
         s.b_pressure
             .par_iter_mut()
             .zip(s.b_p_rho2.par_iter_mut())
+            .zip(s.b_wall_velocity.par_iter_mut())
             .enumerate()
             .for_each_init(
                 || KernelBatch::new(h),
-                |batch, (b, (out, p_rho2))| {
+                |batch, (b, ((out, p_rho2), wall_velocity))| {
                     let x_b = bpos[b];
                     let (mut sum_pw, mut sum_rho_rw, mut sum_w) = (0.0, Vec3A::ZERO, 0.0);
+                    let mut sum_vw = Vec3A::ZERO;
                     let mut sum = |f: usize, w: f32| {
                         sum_pw += pr[f] * w;
                         sum_rho_rw += (x_b - pos[f]) * (rho[f] * w);
+                        sum_vw += vel[f] * w;
                         sum_w += w;
                     };
                     if fset.near(&spec, x_b) {
@@ -406,6 +396,7 @@ impl Backend for CpuBackend {
                     batch.finish(&mut sum);
                     *out = forces::wall_pressure(sum_pw, sum_rho_rw, sum_w, g);
                     *p_rho2 = *out / rho0_2;
+                    *wall_velocity = forces::wall_velocity(bvel[b], sum_vw, sum_w);
                 },
             );
         Ok(())
@@ -428,6 +419,8 @@ impl Backend for CpuBackend {
             b_vel,
             b_psi,
             b_p_rho2,
+            b_no_slip,
+            b_wall_velocity,
             boundary_index,
             fluid_neighbours,
             boundary_neighbours,
@@ -438,6 +431,7 @@ impl Backend for CpuBackend {
         let (n, nb) = (pos.len(), b_pos.len());
         let (vel, density, p_rho2) = (&vel[..n], &density[..n], &p_rho2[..n]);
         let (b_vel, b_psi, b_p_rho2) = (&b_vel[..nb], &b_psi[..nb], &b_p_rho2[..nb]);
+        let (b_no_slip, b_wall_velocity) = (&b_no_slip[..nb], &b_wall_velocity[..nb]);
         acc.par_iter_mut().enumerate().for_each_init(
             || PairForces::new(PairParams::default(), Vec3A::ZERO),
             |sum, (i, a)| {
@@ -448,13 +442,16 @@ impl Backend for CpuBackend {
                     pi_rho2: p_rho2[i],
                     alpha: p.viscosity,
                     c0: p.sound_speed,
+                    nu: p.kinematic_viscosity,
                 };
                 sum.restart(fluid, g);
                 fluid_neighbours.for_each(i, (&spec, fluid_index, pos), x_i, p.h, |j, d, _| {
                     if j != i {
+                        let v = v_i - vel[j];
                         sum.add(Neighbour {
                             d,
-                            v: v_i - vel[j],
+                            v,
+                            v_laminar: v,
                             rho: density[j],
                             p_rho2: p_rho2[j],
                             scale: p.mass,
@@ -476,6 +473,11 @@ impl Backend for CpuBackend {
                         sum.add(Neighbour {
                             d,
                             v: v_i - b_vel[b],
+                            v_laminar: if b_no_slip[b] {
+                                v_i - b_wall_velocity[b]
+                            } else {
+                                Vec3A::ZERO
+                            },
                             rho: p.rest_density,
                             p_rho2: b_p_rho2[b],
                             scale: b_psi[b],
@@ -601,14 +603,19 @@ impl Backend for CpuBackend {
         Ok(())
     }
 
-    fn extremes(&self, s: &CpuState, _p: &SimParams) -> anyhow::Result<Extremes> {
+    fn removed_fluid(&self, s: &CpuState) -> anyhow::Result<Vec<(u32, Vec3)>> {
+        Ok(s.left.clone())
+    }
+
+    fn extremes(&self, s: &mut CpuState, _p: &SimParams) -> anyhow::Result<Extremes> {
         let none = Extremes {
             max_speed: 0.0,
             max_acceleration: 0.0,
             first_non_finite: None,
             fastest: 0,
+            removed: 0,
         };
-        Ok((s.pos.par_iter(), s.vel.par_iter(), s.acc.par_iter())
+        let extremes = (s.pos.par_iter(), s.vel.par_iter(), s.acc.par_iter())
             .into_par_iter()
             .enumerate()
             .map(|(i, (x, v, a))| Extremes {
@@ -617,6 +624,7 @@ impl Backend for CpuBackend {
                 first_non_finite: (!(x.is_finite() && v.is_finite() && a.is_finite()))
                     .then_some(i as u32),
                 fastest: i as u32,
+                removed: 0,
             })
             .reduce(
                 || none,
@@ -634,12 +642,132 @@ impl Backend for CpuBackend {
                         fastest,
                         max_acceleration: a.max_acceleration.max(b.max_acceleration),
                         first_non_finite: a.first_non_finite.or(b.first_non_finite),
+                        removed: 0,
                     }
                 },
-            ))
+            );
+        Ok(Extremes {
+            removed: std::mem::take(&mut s.removed),
+            ..extremes
+        })
     }
 
     fn sync(&self) -> anyhow::Result<()> {
         Ok(())
+    }
+}
+
+impl CpuBackend {
+    /// The summed density (paper Eq. 3 with phi = rho), filling the neighbour lists.
+    fn summed_density(&self, s: &mut CpuState, p: &SimParams) {
+        let spec = p.grid();
+        let h = p.h;
+        s.fluid_set.fill(&spec, &s.fluid_index, &s.pos);
+        let (pos, fi, fset, bi, bset, bpsi) = (
+            &s.pos,
+            &s.fluid_index,
+            &s.fluid_set,
+            &s.boundary_index,
+            &s.boundary_set,
+            &s.b_psi,
+        );
+        s.p_rho2.resize(pos.len(), 0.0);
+        s.fluid_neighbours.resize(pos.len());
+        s.boundary_neighbours.resize(pos.len());
+        s.density
+            .par_iter_mut()
+            .zip(s.pressure.par_iter_mut())
+            .zip(s.p_rho2.par_iter_mut())
+            .zip(s.fluid_neighbours.rows())
+            .zip(s.boundary_neighbours.rows())
+            .enumerate()
+            .for_each_init(
+                || KernelBatch::new(h),
+                |batch, (i, ((((rho, pr), p_rho2), mut fluid_row), mut wall_row))| {
+                    let probe = Probe::new(&spec, pos[i], h);
+                    let mut fluid = 0.0;
+                    let mut sum_fluid = |_, w| fluid += w;
+                    probe.for_each(fi, fset, |j, r2| {
+                        fluid_row.push(j);
+                        batch.add(j, r2, &mut sum_fluid)
+                    });
+                    batch.finish(&mut sum_fluid);
+                    fluid_row.finish();
+                    let mut wall = 0.0;
+                    let mut sum_wall = |b, w| wall += bpsi[b] * w;
+                    probe.for_each(bi, bset, |b, r2| {
+                        wall_row.push(b);
+                        batch.add(b, r2, &mut sum_wall)
+                    });
+                    batch.finish(&mut sum_wall);
+                    wall_row.finish();
+                    *rho = p.mass * fluid + wall;
+                    *pr = eos::pressure(*rho, p.rest_density, p.stiffness, p.gamma);
+                    *p_rho2 = *pr / (*rho * *rho);
+                },
+            );
+    }
+
+    /// The density advanced over `dt` by the continuity equation with density diffusion
+    /// ([`continuity`]), filling the neighbour lists.
+    fn continuity_density(&self, s: &mut CpuState, p: &SimParams, dt: f32) {
+        let spec = p.grid();
+        let h = p.h;
+        let diffusion = Diffusion {
+            coefficient: p.density_diffusion,
+            hydrostatic: Vec3A::from(p.gravity())
+                * (p.rest_density / (p.sound_speed * p.sound_speed)),
+        };
+        s.fluid_set.fill(&spec, &s.fluid_index, &s.pos);
+        let n = s.pos.len();
+        s.density_next.resize(n, 0.0);
+        s.p_rho2.resize(n, 0.0);
+        // The neighbours' fields cut to the length of their positions, as in the force pass.
+        let (pos, vel, rho) = (&s.pos, &s.vel[..n], &s.density[..n]);
+        let (fi, fset) = (&s.fluid_index, &s.fluid_set);
+        let nb = s.b_pos.len();
+        let (bpos, bvel, bpsi) = (&s.b_pos, &s.b_vel[..nb], &s.b_psi[..nb]);
+        let (bi, bset) = (&s.boundary_index, &s.boundary_set);
+        s.fluid_neighbours.resize(n);
+        s.boundary_neighbours.resize(n);
+        s.density_next
+            .par_iter_mut()
+            .zip(s.pressure.par_iter_mut())
+            .zip(s.p_rho2.par_iter_mut())
+            .zip(s.fluid_neighbours.rows())
+            .zip(s.boundary_neighbours.rows())
+            .enumerate()
+            .for_each(
+                |(i, ((((next, pr), p_rho2), mut fluid_row), mut wall_row))| {
+                    let (x_i, v_i, rho_i) = (pos[i], vel[i], rho[i]);
+                    let probe = Probe::new(&spec, x_i, h);
+                    let mut rate = 0.0;
+                    probe.for_each(fi, fset, |j, _| {
+                        fluid_row.push(j);
+                        let d = x_i - pos[j];
+                        rate += continuity::fluid_rate(
+                            p.mass,
+                            rho_i,
+                            rho[j],
+                            v_i - vel[j],
+                            d,
+                            d.length(),
+                            h,
+                            diffusion,
+                        );
+                    });
+                    fluid_row.finish();
+                    probe.for_each(bi, bset, |b, _| {
+                        wall_row.push(b);
+                        let d = x_i - bpos[b];
+                        rate += continuity::wall_rate(bpsi[b], v_i - bvel[b], d, d.length(), h);
+                    });
+                    wall_row.finish();
+                    *next = rho_i + dt * rate;
+                    *pr = eos::pressure(*next, p.rest_density, p.stiffness, p.gamma);
+                    *p_rho2 = *pr / (*next * *next);
+                },
+            );
+        std::mem::swap(&mut s.density, &mut s.density_next);
     }
 }

@@ -20,6 +20,26 @@ use crate::particles::{BoundaryParticles, FluidParticles};
 use crate::subparticles::SubParticleParams;
 use glam::Vec3;
 
+/// The boundary particles' offsets from their body's centre with their wall condition in w
+/// (1 no-slip, 0 free-slip), as the GPU backends hold them: one vec4 that the boundary sort
+/// already carries, and that only the wall kernel reads w of.
+#[cfg(any(feature = "wgpu", feature = "cuda"))]
+pub(crate) fn local_and_wall(b: &BoundaryParticles) -> Vec<[f32; 4]> {
+    b.local
+        .iter()
+        .zip(&b.no_slip)
+        .map(|(l, &no_slip)| [l.x, l.y, l.z, no_slip as u32 as f32])
+        .collect()
+}
+
+/// The offsets and wall conditions of [`local_and_wall`] back.
+#[cfg(any(feature = "wgpu", feature = "cuda"))]
+pub(crate) fn split_local_and_wall(v: &[[f32; 4]]) -> (Vec<Vec3>, Vec<bool>) {
+    v.iter()
+        .map(|l| (Vec3::new(l[0], l[1], l[2]), l[3] > 0.5))
+        .unzip()
+}
+
 /// Extremes of the fluid state, reduced on the backend after each step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Extremes {
@@ -31,6 +51,9 @@ pub struct Extremes {
     pub first_non_finite: Option<u32>,
     /// The index of the fastest particle.
     pub fastest: u32,
+    /// Fluid particles the sorts since the last reduction removed: they had left the domain
+    /// ([`Backend::sort_fluid`]).
+    pub removed: u32,
 }
 
 /// A compute backend running the stages of weakly compressible SPH.
@@ -76,17 +99,30 @@ pub trait Backend {
         poses: &[(Vec3, Vec3)],
     ) -> anyhow::Result<()>;
 
-    /// Counting sort of the fluid particles by cell, every fluid field reordered.
+    /// Counting sort of the fluid particles by cell, every fluid field reordered. With
+    /// `params.remove_outside`, the particles outside the domain are removed: they sort past
+    /// the last cell, to the end of the arrays, and leave the state, which the GPU backends
+    /// learn at the next [`Backend::extremes`] (until then their count and downloads hold the
+    /// removed particles at the end); the next reduction counts them, and
+    /// [`Backend::removed_fluid`] names them.
     fn sort_fluid(&self, state: &mut Self::State, params: &SimParams) -> anyhow::Result<()>;
+
+    /// The fluid particles the last [`Backend::sort_fluid`] removed, each as its index before
+    /// that sort and its position, in increasing index; valid until the next append or sort.
+    fn removed_fluid(&self, state: &Self::State) -> anyhow::Result<Vec<(u32, Vec3)>>;
 
     /// Counting sort of the boundary particles by cell, every boundary field reordered.
     fn sort_boundary(&self, state: &mut Self::State, params: &SimParams) -> anyhow::Result<()>;
 
-    /// SPH density (paper Eq. 3 with phi = rho) from fluid and boundary neighbours, then the
-    /// Tait pressure.
-    fn density(&self, state: &mut Self::State, params: &SimParams) -> anyhow::Result<()>;
+    /// SPH density from fluid and boundary neighbours, then the Tait pressure: summed (paper
+    /// Eq. 3 with phi = rho), or, where `params.continuity()`, advanced over `dt` by the
+    /// continuity equation at the positions and velocities of the drift before it
+    /// ([`crate::sph::continuity`]).
+    fn density(&self, state: &mut Self::State, params: &SimParams, dt: f32) -> anyhow::Result<()>;
 
-    /// Wall pressures extrapolated from the fluid ([`crate::sph::forces::wall_pressure`]).
+    /// Wall pressures extrapolated from the fluid ([`crate::sph::forces::wall_pressure`]) and
+    /// the velocities of no-slip wall particles in the viscous term
+    /// ([`crate::sph::forces::wall_velocity`]).
     fn boundary_pressure(&self, state: &mut Self::State, params: &SimParams) -> anyhow::Result<()>;
 
     /// Acceleration: gravity, pressure and viscosity from fluid and boundary neighbours
@@ -132,13 +168,7 @@ pub trait Backend {
         params: &SimParams,
         subparticles: &SubParticleParams,
         dt: f32,
-    ) -> anyhow::Result<()> {
-        let _ = (state, params, subparticles, dt);
-        anyhow::bail!(
-            "the {} backend does not run vortex sub-particles yet; remove the scene's [subparticles] table or use --backend cpu",
-            self.name()
-        )
-    }
+    ) -> anyhow::Result<()>;
 
     /// Leapfrog update: v = (v + a * kick) * keep, then x += (v + d) * drift, d the synthesised
     /// velocity of [`Backend::turbulence_force`] (zero without it); `keep` < 1 only while a
@@ -165,7 +195,7 @@ pub trait Backend {
         spec: &SurfaceSpec,
     ) -> anyhow::Result<Mesh> {
         let _ = params;
-        Ok(spec.fluid_surface(&self.download_fluid(state)?.position))
+        Ok(spec.fluid_surface(&self.download_fluid(state)?.position)?)
     }
 
     /// The turbulence-aware surface of the fluid (paper §3.5, Eq. 12-14): phi over the splats
@@ -187,11 +217,12 @@ pub trait Backend {
             &fluid.position,
             &fluid.subparticles,
             sub,
-        )))
+        ))?)
     }
 
-    /// Reduces the fluid state to its extremes (one small download).
-    fn extremes(&self, state: &Self::State, params: &SimParams) -> anyhow::Result<Extremes>;
+    /// Reduces the fluid state to its extremes (one small download), over the particles the
+    /// sorts kept, and commits the removals of the sorts since the last reduction.
+    fn extremes(&self, state: &mut Self::State, params: &SimParams) -> anyhow::Result<Extremes>;
 
     /// Waits until all enqueued work has finished.
     fn sync(&self) -> anyhow::Result<()>;

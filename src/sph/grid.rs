@@ -68,25 +68,60 @@ pub struct CellIndex {
     pub order: Vec<u32>,
     /// Start of each cell's range in sorted order; `cell_count + 1` entries.
     pub start: Vec<u32>,
-    /// The sort's working buffers: each particle's cell key, each cell's next free slot.
+    /// The sort's working buffers: each particle's cell key, each cell's next free slot, the
+    /// particles [`Self::sort_within`] left out.
     keys: Vec<u32>,
     next: Vec<u32>,
+    left: Vec<u32>,
 }
 
 impl CellIndex {
     /// Sorts `positions` into this index ([`counting_sort`]), reusing its buffers.
     pub fn sort(&mut self, spec: &GridSpec, positions: &[Vec3A]) {
-        use rayon::prelude::*;
+        self.sort_keys(spec.cell_count(), positions, |p| spec.key_of(p));
+    }
+
+    /// As [`Self::sort`], leaving out the particles outside the box `[min, max]` (the domain
+    /// they left): they take the key one past the last cell, so they sort after every cell
+    /// and `order` ends before them, as the GPU backends' sorts place them at the end of their
+    /// arrays. Returns the left-out particles' indices, in increasing order. A NaN position
+    /// compares as inside, so that the step's non-finite check still finds it.
+    pub fn sort_within(
+        &mut self,
+        spec: &GridSpec,
+        positions: &[Vec3A],
+        min: Vec3A,
+        max: Vec3A,
+    ) -> &[u32] {
         let cells = spec.cell_count();
+        self.sort_keys(cells, positions, |p| {
+            if p.cmplt(min).any() || p.cmpgt(max).any() {
+                cells as u32
+            } else {
+                spec.key_of(p)
+            }
+        });
+        &self.left
+    }
+
+    /// The counting sort by `key`, below `cells` for the particles kept and `cells` itself
+    /// for those left out: those are counted in a bin past the last cell, where the stable
+    /// scatter places them in increasing order; they are moved from the order to `left`.
+    fn sort_keys(
+        &mut self,
+        cells: usize,
+        positions: &[Vec3A],
+        key: impl Fn(Vec3A) -> u32 + Sync + Send,
+    ) {
+        use rayon::prelude::*;
         self.keys.clear();
-        self.keys
-            .par_extend(positions.par_iter().map(|&p| spec.key_of(p)));
+        self.keys.par_extend(positions.par_iter().map(|&p| key(p)));
         self.start.clear();
-        self.start.resize(cells + 1, 0);
+        self.start.resize(cells + 2, 0);
         for &k in &self.keys {
             self.start[k as usize + 1] += 1;
         }
-        for c in 0..cells {
+        for c in 0..=cells {
             self.start[c + 1] += self.start[c];
         }
         self.next.clone_from(&self.start);
@@ -96,6 +131,11 @@ impl CellIndex {
             self.order[*slot as usize] = i as u32;
             *slot += 1;
         }
+        let kept = self.start[cells] as usize;
+        self.left.clear();
+        self.left.extend_from_slice(&self.order[kept..]);
+        self.order.truncate(kept);
+        self.start.truncate(cells + 1);
     }
 }
 
@@ -202,6 +242,33 @@ mod tests {
         for p in pts {
             assert_eq!(spec.coords(p), floor(p), "cell of {p}");
         }
+    }
+
+    /// The sort within a box keeps the particles inside it in the order of the plain sort and
+    /// names the rest; positions on the box's faces are inside. The index has sorted other
+    /// points before, as the step's index has.
+    #[test]
+    fn sort_within_leaves_out_the_particles_outside_the_box() {
+        let spec = GridSpec::covering(Vec3::ZERO, Vec3::ONE, 0.25);
+        let mut pts = random_points(400, Vec3::splat(-0.2), Vec3::splat(1.2), 5);
+        pts.push(Vec3A::ONE);
+        pts.push(Vec3A::ZERO);
+        let mut index = counting_sort(&spec, &random_points(900, Vec3::ZERO, Vec3::ONE, 6));
+        let left = index
+            .sort_within(&spec, &pts, Vec3A::ZERO, Vec3A::ONE)
+            .to_vec();
+        let outside = |p: Vec3A| p.cmplt(Vec3A::ZERO).any() || p.cmpgt(Vec3A::ONE).any();
+        let expected: Vec<u32> = (0..pts.len() as u32)
+            .filter(|&i| outside(pts[i as usize]))
+            .collect();
+        assert!(!expected.is_empty() && expected.len() < pts.len() - 2);
+        assert_eq!(left, expected);
+        let inside: Vec<Vec3A> = pts.iter().copied().filter(|&p| !outside(p)).collect();
+        let plain = counting_sort(&spec, &inside);
+        let kept: Vec<Vec3A> = index.order.iter().map(|&i| pts[i as usize]).collect();
+        let plain_kept: Vec<Vec3A> = plain.order.iter().map(|&i| inside[i as usize]).collect();
+        assert_eq!(kept, plain_kept);
+        assert_eq!(index.start, plain.start);
     }
 
     /// After the sort, each cell's range holds exactly the particles whose key is that cell,

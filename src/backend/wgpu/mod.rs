@@ -2,23 +2,17 @@
 //! adapter wgpu finds (Vulkan, Metal, DX12; Mesa lavapipe in CI).
 //!
 //! The state stays on the device; the host reads it only in the downloads and in
-//! [`Backend::extremes`] (16 bytes). Stages record their dispatches, and the queue gets them
+//! [`Backend::extremes`] (32 bytes, with the count the fluid sort kept). Stages record their dispatches, and the queue gets them
 //! when the host waits (device.rs `Gpu`): a step, which ends in the extremes' read-back, is one
 //! submission.
 //!
-//! | stage | dispatches |
-//! |---|---|
-//! | `kick_drift`, `move_bodies`, `density`, `boundary_pressure`, `forces` | 1 |
-//! | `wavelet_energy`, `turbulence_force` | 1 |
-//! | `sort_boundary` | count, one block scan per level and one add-back per level but the coarsest, scatter, reorder: 4 below 1,024 cells, 6 below 1024^2, 8 beyond (with a buffer clear and five copies) |
-//! | `sort_fluid` | as `sort_boundary`, and a second reorder for the synthesised velocity and the wavelet energy (seven copies); with sub-particles, a gather of their rows (four copies) |
-//! | `subparticles` | 1 |
-//! | `extremes` | 2, then a 16-byte copy back |
-//! | `fluid_surface` | bounds, then field, classify and two block scans, then the vertices and triangles, each with a read-back ([`crate::mesh::device`]) |
-//! | `subparticle_surface` | the splats ([`crate::subparticles::device`]), then as `fluid_surface` with the splats' field |
-//!
-//! A step of a grid of 1,024 to 1024^2 cells is thus 14 dispatches, 21 with moving bodies,
-//! and 2 more with wavelet turbulence, in one submission.
+//! Each SPH, integration, turbulence and sub-particle stage is one dispatch of a thread per
+//! particle (the continuity equation's density with a copy after it). The counting sorts count the particles per cell, prefix-sum the counts with block
+//! scans level by level (more levels on larger grids), scatter and reorder the fields;
+//! `extremes` reduces and copies the result back; the surfaces compute bounds, field,
+//! classification, scans, vertices and triangles, reading back between them
+//! ([`crate::mesh::device`]), the sub-particle surface from its splats
+//! ([`crate::subparticles::device`]).
 //!
 //! Buffers and bind groups are made once per state, pipelines once per backend. Fields are
 //! structure-of-arrays; vec3 fields are stored as vec4 (WGSL's array stride of vec3 is 16).
@@ -103,6 +97,8 @@ struct FluidBuffers {
     vel: Buffer,
     acc: Buffer,
     density: Buffer,
+    /// The densities the continuity equation advances to, copied into `density`.
+    density_next: Buffer,
     pressure: Buffer,
     /// The wavelet energy e_i (Eq. 4).
     energy: Buffer,
@@ -117,7 +113,10 @@ struct BoundaryBuffers {
     psi: Buffer,
     pressure: Buffer,
     body: Buffer,
+    /// Offsets from the body's centre, w the wall condition (`super::local_and_wall`).
     local: Buffer,
+    /// Velocities in the laminar term, w the wall condition (written by the wall kernel).
+    wall_velocity: Buffer,
 }
 
 /// Every buffer of a state.
@@ -126,6 +125,8 @@ struct Buffers {
     turbulence_params: Buffer,
     /// The turbulence force's dt (x).
     turbulence_step: Buffer,
+    /// The continuity equation's dt (x).
+    density_step: Buffer,
     leapfrog: Buffer,
     poses: Buffer,
     extremes: Buffer,
@@ -146,6 +147,12 @@ pub struct WgpuState {
     subparticles: Option<SubParticleStages>,
     n_fluid: u32,
     n_boundary: u32,
+    /// The fluid count before the sorts since the last reduction, which may have removed
+    /// particles that left the domain: the device knows the count they kept, the host learns
+    /// it in [`Backend::extremes`].
+    unreduced: Option<u32>,
+    /// The sorted range `kept..before` of the particles the last committed removal took out.
+    left: Option<(u32, u32)>,
     capacity: usize,
     bodies: usize,
     grid_dims: [u32; 4],
@@ -188,6 +195,7 @@ impl WgpuBackend {
             vel: g.storage("vel", 16 * n),
             acc: g.storage("acc", 16 * n),
             density: g.storage("density", 4 * n),
+            density_next: g.storage("density next", 4 * n),
             pressure: g.storage("pressure", 4 * n),
             energy: g.storage("energy", 4 * n),
             turbulence: g.storage("turbulence", 16 * n),
@@ -216,12 +224,17 @@ impl WgpuBackend {
             pressure: g.storage("b_pressure", 4 * n),
             body: g.storage("b_body", 4 * n),
             local: g.storage("b_local", 16 * n),
+            wall_velocity: g.storage("b_wall_velocity", 16 * n),
         };
         g.write(&b.pos, 0, bytemuck::cast_slice(&vec4s(&boundary.position)));
         g.write(&b.vel, 0, bytemuck::cast_slice(&vec4s(&boundary.velocity)));
         g.write(&b.psi, 0, bytemuck::cast_slice(&boundary.psi));
         g.write(&b.body, 0, bytemuck::cast_slice(&boundary.body));
-        g.write(&b.local, 0, bytemuck::cast_slice(&vec4s(&boundary.local)));
+        g.write(
+            &b.local,
+            0,
+            bytemuck::cast_slice(&super::local_and_wall(boundary)),
+        );
         b
     }
 }
@@ -282,10 +295,11 @@ impl Backend for WgpuBackend {
                 std::mem::size_of::<TurbulenceParams>() as u64,
             ),
             turbulence_step: g.uniform("turbulence step", 16),
+            density_step: g.uniform("density step", 16),
             leapfrog: g.uniform("leapfrog", 16),
             poses: g.storage("poses", 32 * bodies as u64),
-            extremes: g.storage("extremes", 16),
-            extremes_readback: g.staging("extremes readback", 16),
+            extremes: g.storage("extremes", 32),
+            extremes_readback: g.staging("extremes readback", 32),
             fluid: fluid_buffers,
             boundary: boundary_buffers,
             fluid_sort,
@@ -315,6 +329,8 @@ impl Backend for WgpuBackend {
             buffers,
             n_fluid: fluid.len() as u32,
             n_boundary: boundary.len() as u32,
+            unreduced: None,
+            left: None,
             capacity,
             bodies,
             grid_dims: params.grid_dims,
@@ -365,12 +381,15 @@ impl Backend for WgpuBackend {
             (&b.local, 16 * n),
         ];
         let bytes = g.download("download boundary", &sources)?;
+        let (local, no_slip) =
+            super::split_local_and_wall(&bytemuck::pod_collect_to_vec(&bytes[4]));
         Ok(BoundaryParticles {
             position: vec3s(&bytes[0]),
             velocity: vec3s(&bytes[1]),
             psi: bytemuck::pod_collect_to_vec(&bytes[2]),
             body: bytemuck::pod_collect_to_vec(&bytes[3]),
-            local: vec3s(&bytes[4]),
+            local,
+            no_slip,
         })
     }
 
@@ -442,8 +461,13 @@ impl Backend for WgpuBackend {
 
     fn sort_fluid(&self, s: &mut WgpuState, params: &SimParams) -> anyhow::Result<()> {
         self.set_params(s, params)?;
+        let remove = params.remove_outside != 0;
         self.grid
-            .sort(&self.gpu, &s.buffers.fluid_sort, s.n_fluid)?;
+            .sort(&self.gpu, &s.buffers.fluid_sort, s.n_fluid, remove)?;
+        s.left = None;
+        if remove {
+            s.unreduced.get_or_insert(s.n_fluid);
+        }
         match &s.subparticles {
             Some(sub) => sub.reorder(&self.gpu, s.n_fluid),
             None => Ok(()),
@@ -453,12 +477,26 @@ impl Backend for WgpuBackend {
     fn sort_boundary(&self, s: &mut WgpuState, params: &SimParams) -> anyhow::Result<()> {
         self.set_params(s, params)?;
         self.grid
-            .sort(&self.gpu, &s.buffers.boundary_sort, s.n_boundary)
+            .sort(&self.gpu, &s.buffers.boundary_sort, s.n_boundary, false)
     }
 
-    fn density(&self, s: &mut WgpuState, params: &SimParams) -> anyhow::Result<()> {
+    fn density(&self, s: &mut WgpuState, params: &SimParams, dt: f32) -> anyhow::Result<()> {
         self.set_params(s, params)?;
-        self.gpu.dispatch(&s.sph.density, s.n_fluid)
+        if !params.continuity() {
+            return self.gpu.dispatch(&s.sph.density, s.n_fluid);
+        }
+        self.gpu.write(
+            &s.buffers.density_step,
+            0,
+            bytemuck::bytes_of(&[dt, 0.0, 0.0, 0.0]),
+        );
+        let f = &s.buffers.fluid;
+        let mut enc = self.gpu.encoder("continuity density");
+        s.sph
+            .continuity
+            .threads(&mut enc.begin_compute_pass(&Default::default()), s.n_fluid);
+        enc.copy_buffer_to_buffer(&f.density_next, 0, &f.density, 0, 4 * s.n_fluid as u64);
+        self.gpu.submit(enc)
     }
 
     fn boundary_pressure(&self, s: &mut WgpuState, params: &SimParams) -> anyhow::Result<()> {
@@ -588,9 +626,37 @@ impl Backend for WgpuBackend {
             .splat_surface(&self.gpu, &self.grid, b, s.n_fluid, spec, &splats)
     }
 
-    fn extremes(&self, s: &WgpuState, params: &SimParams) -> anyhow::Result<Extremes> {
+    fn removed_fluid(&self, s: &WgpuState) -> anyhow::Result<Vec<(u32, Vec3)>> {
+        let Some((kept, before)) = s.left else {
+            return Ok(Vec::new());
+        };
+        let n = before as u64;
+        let b = &s.buffers;
+        let bytes = self.gpu.download(
+            "removed fluid",
+            &[(b.fluid_sort.order(), 4 * n), (&b.fluid.pos, 16 * n)],
+        )?;
+        let order: Vec<u32> = bytemuck::pod_collect_to_vec(&bytes[0]);
+        let pos = vec3s(&bytes[1]);
+        let mut left: Vec<(u32, Vec3)> = (kept..before)
+            .map(|k| (order[k as usize], pos[k as usize]))
+            .collect();
+        left.sort_by_key(|&(i, _)| i);
+        Ok(left)
+    }
+
+    fn extremes(&self, s: &mut WgpuState, params: &SimParams) -> anyhow::Result<Extremes> {
         self.set_params(s, params)?;
-        s.integrate.extremes(&self.gpu, &s.buffers, s.n_fluid)
+        let unreduced = s.unreduced.take();
+        let (mut e, kept) =
+            s.integrate
+                .extremes(&self.gpu, &s.buffers, s.n_fluid, unreduced.is_some())?;
+        if let Some(before) = unreduced {
+            e.removed = before - kept;
+            s.n_fluid = kept;
+            s.left = (kept < before).then_some((kept, before));
+        }
+        Ok(e)
     }
 
     fn sync(&self) -> anyhow::Result<()> {

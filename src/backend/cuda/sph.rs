@@ -1,0 +1,157 @@
+//! The SPH sums on the device (`kernels-cuda/sph.cu`): density (summed or by the continuity
+//! equation) and pressure, wall pressure and no-slip wall velocity, forces, one thread per
+//! particle over the sorted neighbour grid.
+
+use super::args::{BoundaryPressureArgs, ContinuityDensityArgs, DensityPressureArgs, ForcesArgs};
+use super::launch::{ptr, Kernel, NEIGHBOUR_BLOCK};
+use super::{CudaBackend, CudaState};
+use crate::params::SimParams;
+use cust::module::Module;
+
+/// The kernels of `kernels-cuda/sph.cu`.
+#[derive(Debug)]
+pub(super) struct SphKernels {
+    density_pressure: Kernel<DensityPressureArgs>,
+    continuity_density: Kernel<ContinuityDensityArgs>,
+    boundary_pressure: Kernel<BoundaryPressureArgs>,
+    forces: Kernel<ForcesArgs>,
+}
+
+impl SphKernels {
+    pub fn find(module: &Module) -> anyhow::Result<Self> {
+        Ok(Self {
+            density_pressure: Kernel::find(module)?,
+            continuity_density: Kernel::find(module)?,
+            boundary_pressure: Kernel::find(module)?,
+            forces: Kernel::find(module)?,
+        })
+    }
+}
+
+impl CudaBackend {
+    /// Density and Tait pressure of every fluid particle (the stage `density`): summed, or
+    /// advanced over `dt` by the continuity equation into the spare set's density buffer (free
+    /// between sorts), which then takes the place of the density.
+    pub(super) fn enqueue_density(
+        &self,
+        s: &mut CudaState,
+        p: &SimParams,
+        dt: f32,
+    ) -> anyhow::Result<()> {
+        let n = s.n_fluid;
+        let (f, b) = (&s.fluid, &s.boundary);
+        if p.continuity() {
+            // SAFETY: the fluid buffers (the spare's too) hold n_fluid, the boundary's
+            // n_boundary, the cell starts of both `cells + 1`.
+            unsafe {
+                self.launch(
+                    &self.sph.continuity_density,
+                    n,
+                    NEIGHBOUR_BLOCK,
+                    &ContinuityDensityArgs {
+                        p: *p,
+                        n: n as u32,
+                        dt,
+                        pos: ptr(&f.pos),
+                        vel: ptr(&f.vel),
+                        fluid_start: ptr(&s.fluid_start),
+                        b_pos: ptr(&b.pos),
+                        b_vel: ptr(&b.vel),
+                        boundary_start: ptr(&s.boundary_start),
+                        b_psi: ptr(&b.psi),
+                        density: ptr(&f.density),
+                        density_next: ptr(&s.fluid_spare.density),
+                        pressure: ptr(&f.pressure),
+                    },
+                )?;
+            }
+            std::mem::swap(&mut s.fluid.density, &mut s.fluid_spare.density);
+            return Ok(());
+        }
+        // SAFETY: the fluid buffers hold n_fluid, the boundary's n_boundary, the cell starts
+        // of both `cells + 1`.
+        unsafe {
+            self.launch(
+                &self.sph.density_pressure,
+                n,
+                NEIGHBOUR_BLOCK,
+                &DensityPressureArgs {
+                    p: *p,
+                    n: n as u32,
+                    pos: ptr(&f.pos),
+                    fluid_start: ptr(&s.fluid_start),
+                    b_pos: ptr(&b.pos),
+                    boundary_start: ptr(&s.boundary_start),
+                    b_psi: ptr(&b.psi),
+                    density: ptr(&f.density),
+                    pressure: ptr(&f.pressure),
+                },
+            )
+        }
+    }
+
+    /// The wall pressure and no-slip wall velocity of every boundary particle (the stage
+    /// `boundary_pressure`).
+    pub(super) fn enqueue_boundary_pressure(
+        &self,
+        s: &CudaState,
+        p: &SimParams,
+    ) -> anyhow::Result<()> {
+        let nb = s.n_boundary;
+        let f = &s.fluid;
+        // SAFETY: the boundary buffers hold n_boundary, the fluid's n_fluid, the cell starts
+        // `cells + 1`.
+        unsafe {
+            self.launch(
+                &self.sph.boundary_pressure,
+                nb,
+                NEIGHBOUR_BLOCK,
+                &BoundaryPressureArgs {
+                    p: *p,
+                    n_boundary: nb as u32,
+                    b_pos: ptr(&s.boundary.pos),
+                    b_vel: ptr(&s.boundary.vel),
+                    b_local: ptr(&s.boundary.local),
+                    pos: ptr(&f.pos),
+                    vel: ptr(&f.vel),
+                    fluid_start: ptr(&s.fluid_start),
+                    density: ptr(&f.density),
+                    pressure: ptr(&f.pressure),
+                    b_pressure: ptr(&s.b_pressure),
+                    b_wall_velocity: ptr(&s.b_wall_velocity),
+                },
+            )
+        }
+    }
+
+    /// The acceleration of every fluid particle (the stage `forces`).
+    pub(super) fn enqueue_forces(&self, s: &CudaState, p: &SimParams) -> anyhow::Result<()> {
+        let n = s.n_fluid;
+        let (f, b) = (&s.fluid, &s.boundary);
+        // SAFETY: the fluid buffers hold n_fluid, the boundary's n_boundary, the cell starts
+        // of both `cells + 1`.
+        unsafe {
+            self.launch(
+                &self.sph.forces,
+                n,
+                NEIGHBOUR_BLOCK,
+                &ForcesArgs {
+                    p: *p,
+                    n: n as u32,
+                    pos: ptr(&f.pos),
+                    vel: ptr(&f.vel),
+                    density: ptr(&f.density),
+                    pressure: ptr(&f.pressure),
+                    fluid_start: ptr(&s.fluid_start),
+                    b_pos: ptr(&b.pos),
+                    b_vel: ptr(&b.vel),
+                    b_psi: ptr(&b.psi),
+                    b_pressure: ptr(&s.b_pressure),
+                    b_wall_velocity: ptr(&s.b_wall_velocity),
+                    boundary_start: ptr(&s.boundary_start),
+                    acc: ptr(&f.acc),
+                },
+            )
+        }
+    }
+}
