@@ -4,6 +4,12 @@
 //! find neighbours with [`search`] and evaluate the kernel and the pair forces with
 //! [`crate::sph::batch`], a few neighbours at a time in vector registers; both give the
 //! sums of a plain loop over [`crate::sph::kernel`] and [`forces`] to the bit.
+//!
+//! A step allocates nothing once the buffers have grown to the particle counts: the sort
+//! reorders into spare arrays that it swaps in, and each rayon task keeps one kernel batch
+//! or pair-force sum for all its particles. Values needed per neighbour (p / rho^2 of the
+//! fluid and of the walls) are computed by the pass that produces them, and the extremes
+//! are one reduction, so that a plain step is seven parallel loops.
 
 use super::{Backend, Extremes};
 use crate::params::{SimParams, TurbulenceModel, TurbulenceParams};
@@ -11,7 +17,7 @@ use crate::particles::{BoundaryParticles, FluidParticles};
 use crate::sph::batch::{KernelBatch, Neighbour, PairForces, PairParams};
 use crate::sph::continuity::{self, Diffusion};
 use crate::sph::grid::{self, CellIndex};
-use crate::sph::search::{self, AxisPositions};
+use crate::sph::search::{Probe, SearchSet};
 use crate::sph::{eos, forces};
 use crate::subparticles::{advance, SubParticleParams, SubParticles};
 use crate::turbulence::band::turbulence_field_tile;
@@ -34,19 +40,21 @@ pub struct CpuState {
     /// The densities the continuity equation advances to, swapped with `density`.
     density_next: Vec<f32>,
     pressure: Vec<f32>,
-    /// p / rho^2, the pressure term of the pair forces, once per particle.
+    /// p / rho^2, the pressure term of the pair forces, once per particle (density pass).
     p_rho2: Vec<f32>,
     energy: Vec<f32>,
     turbulence: Vec<Vec3A>,
     subparticles: SubParticles,
     fluid_index: CellIndex,
-    /// `pos` by axis for the neighbour search, refreshed by the density pass.
-    fluid_axes: AxisPositions,
+    /// `pos` for the neighbour search, refreshed by the density pass.
+    fluid_set: SearchSet,
+    /// The arrays the fluid sort reorders into.
+    spare: SortSpare,
     b_pos: Vec<Vec3A>,
     b_vel: Vec<Vec3A>,
     b_psi: Vec<f32>,
     b_pressure: Vec<f32>,
-    /// p_b / rho_0^2, once per boundary particle.
+    /// p_b / rho_0^2, once per boundary particle (wall pressure pass).
     b_p_rho2: Vec<f32>,
     b_body: Vec<u32>,
     b_local: Vec<Vec3A>,
@@ -55,8 +63,8 @@ pub struct CpuState {
     /// wall, unused on a free-slip one.
     b_wall_velocity: Vec<Vec3A>,
     boundary_index: CellIndex,
-    /// `b_pos` by axis, refreshed whenever `b_pos` changes.
-    boundary_axes: AxisPositions,
+    /// `b_pos` for the neighbour search, refreshed whenever `b_pos` changes.
+    boundary_set: SearchSet,
     fluid_neighbours: NeighbourLists,
     boundary_neighbours: NeighbourLists,
     noise: Vec<f32>,
@@ -65,6 +73,19 @@ pub struct CpuState {
     left: Vec<(u32, Vec3)>,
     /// Particles the fluid sorts removed since the last reduction.
     removed: u32,
+}
+
+/// The fluid arrays that the sort reorders, written in sorted order and swapped with the
+/// state's, so that neither is allocated per step.
+#[derive(Debug, Clone, Default)]
+struct SortSpare {
+    pos: Vec<Vec3A>,
+    vel: Vec<Vec3A>,
+    acc: Vec<Vec3A>,
+    turbulence: Vec<Vec3A>,
+    density: Vec<f32>,
+    pressure: Vec<f32>,
+    energy: Vec<f32>,
 }
 
 /// Neighbour lists found by the density pass and reused by the force pass of the same step,
@@ -108,8 +129,8 @@ impl ListRow<'_> {
 }
 
 impl NeighbourLists {
+    /// Room for `n` particles' lists; the density pass writes every count.
     fn resize(&mut self, n: usize) {
-        self.count.clear();
         self.count.resize(n, 0);
         self.index.resize(n * LIST_STRIDE, 0);
     }
@@ -243,7 +264,7 @@ impl Backend for CpuBackend {
     fn move_bodies(
         &self,
         s: &mut CpuState,
-        _params: &SimParams,
+        params: &SimParams,
         poses: &[(Vec3, Vec3)],
     ) -> anyhow::Result<()> {
         s.b_pos
@@ -257,34 +278,59 @@ impl Backend for CpuBackend {
                     *v = u.into();
                 }
             });
-        s.boundary_axes.fill(&s.b_pos);
+        s.boundary_set
+            .fill(&params.grid(), &s.boundary_index, &s.b_pos);
         Ok(())
     }
 
     fn sort_fluid(&self, s: &mut CpuState, params: &SimParams) -> anyhow::Result<()> {
-        let index = if params.remove_outside != 0 {
+        let spec = params.grid();
+        if params.remove_outside != 0 {
             let corner = |c: [f32; 4]| Vec3A::from_slice(&c[..3]);
             let (min, max) = (corner(params.domain_min), corner(params.domain_max));
-            let (index, left) = grid::counting_sort_within(&params.grid(), &s.pos, min, max);
-            s.left = left
-                .into_iter()
-                .map(|i| (i, s.pos[i as usize].into()))
-                .collect();
-            s.removed += s.left.len() as u32;
-            index
-        } else {
+            let left = s.fluid_index.sort_within(&spec, &s.pos, min, max);
             s.left.clear();
-            grid::counting_sort(&params.grid(), &s.pos)
-        };
-        grid::permute(&mut s.pos, &index.order);
-        grid::permute(&mut s.vel, &index.order);
-        grid::permute(&mut s.acc, &index.order);
-        grid::permute(&mut s.density, &index.order);
-        grid::permute(&mut s.pressure, &index.order);
-        grid::permute(&mut s.energy, &index.order);
-        grid::permute(&mut s.turbulence, &index.order);
-        s.subparticles.permute(&index.order);
-        s.fluid_index = index;
+            s.left
+                .extend(left.iter().map(|&i| (i, s.pos[i as usize].into())));
+            s.removed += left.len() as u32;
+        } else {
+            s.fluid_index.sort(&spec, &s.pos);
+            s.left.clear();
+        }
+        let order = &s.fluid_index.order;
+        let sp = &mut s.spare;
+        for v in [&mut sp.pos, &mut sp.vel, &mut sp.acc, &mut sp.turbulence] {
+            v.resize(order.len(), Vec3A::ZERO);
+        }
+        for v in [&mut sp.density, &mut sp.pressure, &mut sp.energy] {
+            v.resize(order.len(), 0.0);
+        }
+        let (pos, vel, acc, turbulence) = (&s.pos, &s.vel, &s.acc, &s.turbulence);
+        let (density, pressure, energy) = (&s.density, &s.pressure, &s.energy);
+        (
+            sp.pos.par_iter_mut(),
+            sp.vel.par_iter_mut(),
+            sp.acc.par_iter_mut(),
+            sp.turbulence.par_iter_mut(),
+            sp.density.par_iter_mut(),
+            sp.pressure.par_iter_mut(),
+            sp.energy.par_iter_mut(),
+            order.par_iter(),
+        )
+            .into_par_iter()
+            .for_each(|(x, v, a, d, rho, pr, e, &old)| {
+                let old = old as usize;
+                (*x, *v, *a, *d) = (pos[old], vel[old], acc[old], turbulence[old]);
+                (*rho, *pr, *e) = (density[old], pressure[old], energy[old]);
+            });
+        std::mem::swap(&mut s.pos, &mut sp.pos);
+        std::mem::swap(&mut s.vel, &mut sp.vel);
+        std::mem::swap(&mut s.acc, &mut sp.acc);
+        std::mem::swap(&mut s.turbulence, &mut sp.turbulence);
+        std::mem::swap(&mut s.density, &mut sp.density);
+        std::mem::swap(&mut s.pressure, &mut sp.pressure);
+        std::mem::swap(&mut s.energy, &mut sp.energy);
+        s.subparticles.permute(order);
         Ok(())
     }
 
@@ -297,7 +343,8 @@ impl Backend for CpuBackend {
         grid::permute(&mut s.b_local, &index.order);
         grid::permute(&mut s.b_no_slip, &index.order);
         s.boundary_index = index;
-        s.boundary_axes.fill(&s.b_pos);
+        s.boundary_set
+            .fill(&params.grid(), &s.boundary_index, &s.b_pos);
         Ok(())
     }
 
@@ -314,54 +361,52 @@ impl Backend for CpuBackend {
     fn boundary_pressure(&self, s: &mut CpuState, p: &SimParams) -> anyhow::Result<()> {
         let spec = p.grid();
         let (h, g) = (p.h, Vec3A::from(p.gravity()));
-        let (pos, vel, fi, fax, rho, pr) = (
+        let rho0_2 = p.rest_density * p.rest_density;
+        let (pos, vel, fi, fset, rho, pr) = (
             &s.pos,
             &s.vel,
             &s.fluid_index,
-            &s.fluid_axes,
+            &s.fluid_set,
             &s.density,
             &s.pressure,
         );
         let (bpos, bvel) = (&s.b_pos, &s.b_vel);
+        s.b_p_rho2.resize(bpos.len(), 0.0);
         s.b_pressure
             .par_iter_mut()
+            .zip(s.b_p_rho2.par_iter_mut())
             .zip(s.b_wall_velocity.par_iter_mut())
             .enumerate()
-            .for_each(|(b, (out, wall_velocity))| {
-                let x_b = bpos[b];
-                let (mut sum_pw, mut sum_rho_rw, mut sum_w) = (0.0, Vec3A::ZERO, 0.0);
-                let mut sum_vw = Vec3A::ZERO;
-                let mut sum = |f: usize, w: f32| {
-                    sum_pw += pr[f] * w;
-                    sum_rho_rw += (x_b - pos[f]) * (rho[f] * w);
-                    sum_vw += vel[f] * w;
-                    sum_w += w;
-                };
-                let mut batch = KernelBatch::new(h);
-                search::for_each_neighbour(&spec, fi, fax, x_b, h, |f, r2| {
-                    batch.add(f, r2, &mut sum)
-                });
-                batch.finish(&mut sum);
-                *out = forces::wall_pressure(sum_pw, sum_rho_rw, sum_w, g);
-                *wall_velocity = forces::wall_velocity(bvel[b], sum_vw, sum_w);
-            });
+            .for_each_init(
+                || KernelBatch::new(h),
+                |batch, (b, ((out, p_rho2), wall_velocity))| {
+                    let x_b = bpos[b];
+                    let (mut sum_pw, mut sum_rho_rw, mut sum_w) = (0.0, Vec3A::ZERO, 0.0);
+                    let mut sum_vw = Vec3A::ZERO;
+                    let mut sum = |f: usize, w: f32| {
+                        sum_pw += pr[f] * w;
+                        sum_rho_rw += (x_b - pos[f]) * (rho[f] * w);
+                        sum_vw += vel[f] * w;
+                        sum_w += w;
+                    };
+                    if fset.near(&spec, x_b) {
+                        Probe::new(&spec, x_b, h)
+                            .for_each(fi, fset, |f, r2| batch.add(f, r2, &mut sum));
+                    }
+                    batch.finish(&mut sum);
+                    *out = forces::wall_pressure(sum_pw, sum_rho_rw, sum_w, g);
+                    *p_rho2 = *out / rho0_2;
+                    *wall_velocity = forces::wall_velocity(bvel[b], sum_vw, sum_w);
+                },
+            );
         Ok(())
     }
 
+    /// Needs the density and wall pressure passes of the same step (their neighbour lists and
+    /// p / rho^2).
     fn forces(&self, s: &mut CpuState, p: &SimParams) -> anyhow::Result<()> {
         let spec = p.grid();
         let g = Vec3A::from(p.gravity());
-        let rho0_2 = p.rest_density * p.rest_density;
-        s.p_rho2.clear();
-        s.p_rho2.extend(
-            s.pressure
-                .iter()
-                .zip(&s.density)
-                .map(|(&pr, &rho)| pr / (rho * rho)),
-        );
-        s.b_p_rho2.clear();
-        s.b_p_rho2
-            .extend(s.b_pressure.iter().map(|&pr| pr / rho0_2));
         s.acc.resize(s.pos.len(), Vec3A::ZERO);
         let CpuState {
             pos,
@@ -381,51 +426,67 @@ impl Backend for CpuBackend {
             boundary_neighbours,
             ..
         } = s;
-        acc.par_iter_mut().enumerate().for_each(|(i, a)| {
-            let (x_i, v_i) = (pos[i], vel[i]);
-            let fluid = PairParams {
-                h: p.h,
-                rho_i: density[i],
-                pi_rho2: p_rho2[i],
-                alpha: p.viscosity,
-                c0: p.sound_speed,
-                nu: p.kinematic_viscosity,
-            };
-            let mut sum = PairForces::new(fluid, g);
-            fluid_neighbours.for_each(i, (&spec, fluid_index, pos), x_i, p.h, |j, d, _| {
-                if j != i {
-                    let v = v_i - vel[j];
-                    sum.add(Neighbour {
-                        d,
-                        v,
-                        v_laminar: v,
-                        rho: density[j],
-                        p_rho2: p_rho2[j],
-                        scale: p.mass,
-                    });
-                }
-            });
-            let wall = PairParams {
-                alpha: p.boundary_viscosity,
-                ..fluid
-            };
-            let mut sum = PairForces::new(wall, sum.total());
-            boundary_neighbours.for_each(i, (&spec, boundary_index, b_pos), x_i, p.h, |b, d, _| {
-                sum.add(Neighbour {
-                    d,
-                    v: v_i - b_vel[b],
-                    v_laminar: if b_no_slip[b] {
-                        v_i - b_wall_velocity[b]
-                    } else {
-                        Vec3A::ZERO
-                    },
-                    rho: p.rest_density,
-                    p_rho2: b_p_rho2[b],
-                    scale: b_psi[b],
+        // The neighbours' fields cut to the length of their positions: once a neighbour's
+        // index has been checked against that, the other reads need no bounds check.
+        let (n, nb) = (pos.len(), b_pos.len());
+        let (vel, density, p_rho2) = (&vel[..n], &density[..n], &p_rho2[..n]);
+        let (b_vel, b_psi, b_p_rho2) = (&b_vel[..nb], &b_psi[..nb], &b_p_rho2[..nb]);
+        let (b_no_slip, b_wall_velocity) = (&b_no_slip[..nb], &b_wall_velocity[..nb]);
+        acc.par_iter_mut().enumerate().for_each_init(
+            || PairForces::new(PairParams::default(), Vec3A::ZERO),
+            |sum, (i, a)| {
+                let (x_i, v_i) = (pos[i], vel[i]);
+                let fluid = PairParams {
+                    h: p.h,
+                    rho_i: density[i],
+                    pi_rho2: p_rho2[i],
+                    alpha: p.viscosity,
+                    c0: p.sound_speed,
+                    nu: p.kinematic_viscosity,
+                };
+                sum.restart(fluid, g);
+                fluid_neighbours.for_each(i, (&spec, fluid_index, pos), x_i, p.h, |j, d, _| {
+                    if j != i {
+                        let v = v_i - vel[j];
+                        sum.add(Neighbour {
+                            d,
+                            v,
+                            v_laminar: v,
+                            rho: density[j],
+                            p_rho2: p_rho2[j],
+                            scale: p.mass,
+                        });
+                    }
                 });
-            });
-            *a = sum.total();
-        });
+                let wall = PairParams {
+                    alpha: p.boundary_viscosity,
+                    ..fluid
+                };
+                let fluid_total = sum.total();
+                sum.restart(wall, fluid_total);
+                boundary_neighbours.for_each(
+                    i,
+                    (&spec, boundary_index, b_pos),
+                    x_i,
+                    p.h,
+                    |b, d, _| {
+                        sum.add(Neighbour {
+                            d,
+                            v: v_i - b_vel[b],
+                            v_laminar: if b_no_slip[b] {
+                                v_i - b_wall_velocity[b]
+                            } else {
+                                Vec3A::ZERO
+                            },
+                            rho: p.rest_density,
+                            p_rho2: b_p_rho2[b],
+                            scale: b_psi[b],
+                        });
+                    },
+                );
+                *a = sum.total();
+            },
+        );
         Ok(())
     }
 
@@ -547,37 +608,47 @@ impl Backend for CpuBackend {
     }
 
     fn extremes(&self, s: &mut CpuState, _p: &SimParams) -> anyhow::Result<Extremes> {
-        let n = s.pos.len();
-        let (max_speed, fastest) = (0..n)
+        let none = Extremes {
+            max_speed: 0.0,
+            max_acceleration: 0.0,
+            first_non_finite: None,
+            fastest: 0,
+            removed: 0,
+        };
+        let extremes = (s.pos.par_iter(), s.vel.par_iter(), s.acc.par_iter())
             .into_par_iter()
-            .map(|i| (s.vel[i].length(), i as u32))
+            .enumerate()
+            .map(|(i, (x, v, a))| Extremes {
+                max_speed: v.length(),
+                max_acceleration: a.length(),
+                first_non_finite: (!(x.is_finite() && v.is_finite() && a.is_finite()))
+                    .then_some(i as u32),
+                fastest: i as u32,
+                removed: 0,
+            })
             .reduce(
-                || (0.0, 0),
+                || none,
                 |a, b| {
-                    if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) {
-                        b
+                    // The fastest, the first of equals; partial results come in index order.
+                    let faster = b.max_speed > a.max_speed
+                        || (b.max_speed == a.max_speed && b.fastest < a.fastest);
+                    let (max_speed, fastest) = if faster {
+                        (b.max_speed, b.fastest)
                     } else {
-                        a
+                        (a.max_speed, a.fastest)
+                    };
+                    Extremes {
+                        max_speed,
+                        fastest,
+                        max_acceleration: a.max_acceleration.max(b.max_acceleration),
+                        first_non_finite: a.first_non_finite.or(b.first_non_finite),
+                        removed: 0,
                     }
                 },
             );
-        let max_acceleration = s
-            .acc
-            .par_iter()
-            .map(|a| a.length())
-            .reduce(|| 0.0, f32::max);
-        let first_non_finite = (0..n)
-            .into_par_iter()
-            .find_first(|&i| {
-                !(s.pos[i].is_finite() && s.vel[i].is_finite() && s.acc[i].is_finite())
-            })
-            .map(|i| i as u32);
         Ok(Extremes {
-            max_speed,
-            max_acceleration,
-            first_non_finite,
-            fastest,
             removed: std::mem::take(&mut s.removed),
+            ..extremes
         })
     }
 
@@ -591,46 +662,50 @@ impl CpuBackend {
     fn summed_density(&self, s: &mut CpuState, p: &SimParams) {
         let spec = p.grid();
         let h = p.h;
-        s.fluid_axes.fill(&s.pos);
-        let (pos, fi, fax, bi, bax, bpsi) = (
+        s.fluid_set.fill(&spec, &s.fluid_index, &s.pos);
+        let (pos, fi, fset, bi, bset, bpsi) = (
             &s.pos,
             &s.fluid_index,
-            &s.fluid_axes,
+            &s.fluid_set,
             &s.boundary_index,
-            &s.boundary_axes,
+            &s.boundary_set,
             &s.b_psi,
         );
+        s.p_rho2.resize(pos.len(), 0.0);
         s.fluid_neighbours.resize(pos.len());
         s.boundary_neighbours.resize(pos.len());
         s.density
             .par_iter_mut()
             .zip(s.pressure.par_iter_mut())
+            .zip(s.p_rho2.par_iter_mut())
             .zip(s.fluid_neighbours.rows())
             .zip(s.boundary_neighbours.rows())
             .enumerate()
-            .for_each(|(i, (((rho, pr), mut fluid_row), mut wall_row))| {
-                let x_i = pos[i];
-                let mut fluid = 0.0;
-                let mut sum_fluid = |_, w| fluid += w;
-                let mut batch = KernelBatch::new(h);
-                search::for_each_neighbour(&spec, fi, fax, x_i, h, |j, r2| {
-                    fluid_row.push(j);
-                    batch.add(j, r2, &mut sum_fluid)
-                });
-                batch.finish(&mut sum_fluid);
-                fluid_row.finish();
-                let mut wall = 0.0;
-                let mut sum_wall = |b, w| wall += bpsi[b] * w;
-                let mut batch = KernelBatch::new(h);
-                search::for_each_neighbour(&spec, bi, bax, x_i, h, |b, r2| {
-                    wall_row.push(b);
-                    batch.add(b, r2, &mut sum_wall)
-                });
-                batch.finish(&mut sum_wall);
-                wall_row.finish();
-                *rho = p.mass * fluid + wall;
-                *pr = eos::pressure(*rho, p.rest_density, p.stiffness, p.gamma);
-            });
+            .for_each_init(
+                || KernelBatch::new(h),
+                |batch, (i, ((((rho, pr), p_rho2), mut fluid_row), mut wall_row))| {
+                    let probe = Probe::new(&spec, pos[i], h);
+                    let mut fluid = 0.0;
+                    let mut sum_fluid = |_, w| fluid += w;
+                    probe.for_each(fi, fset, |j, r2| {
+                        fluid_row.push(j);
+                        batch.add(j, r2, &mut sum_fluid)
+                    });
+                    batch.finish(&mut sum_fluid);
+                    fluid_row.finish();
+                    let mut wall = 0.0;
+                    let mut sum_wall = |b, w| wall += bpsi[b] * w;
+                    probe.for_each(bi, bset, |b, r2| {
+                        wall_row.push(b);
+                        batch.add(b, r2, &mut sum_wall)
+                    });
+                    batch.finish(&mut sum_wall);
+                    wall_row.finish();
+                    *rho = p.mass * fluid + wall;
+                    *pr = eos::pressure(*rho, p.rest_density, p.stiffness, p.gamma);
+                    *p_rho2 = *pr / (*rho * *rho);
+                },
+            );
     }
 
     /// The density advanced over `dt` by the continuity equation with density diffusion
@@ -643,51 +718,56 @@ impl CpuBackend {
             hydrostatic: Vec3A::from(p.gravity())
                 * (p.rest_density / (p.sound_speed * p.sound_speed)),
         };
-        s.fluid_axes.fill(&s.pos);
-        s.density_next.resize(s.pos.len(), 0.0);
-        let (pos, vel, rho, fi, fax) = (&s.pos, &s.vel, &s.density, &s.fluid_index, &s.fluid_axes);
-        let (bpos, bvel, bpsi, bi, bax) = (
-            &s.b_pos,
-            &s.b_vel,
-            &s.b_psi,
-            &s.boundary_index,
-            &s.boundary_axes,
-        );
-        s.fluid_neighbours.resize(pos.len());
-        s.boundary_neighbours.resize(pos.len());
+        s.fluid_set.fill(&spec, &s.fluid_index, &s.pos);
+        let n = s.pos.len();
+        s.density_next.resize(n, 0.0);
+        s.p_rho2.resize(n, 0.0);
+        // The neighbours' fields cut to the length of their positions, as in the force pass.
+        let (pos, vel, rho) = (&s.pos, &s.vel[..n], &s.density[..n]);
+        let (fi, fset) = (&s.fluid_index, &s.fluid_set);
+        let nb = s.b_pos.len();
+        let (bpos, bvel, bpsi) = (&s.b_pos, &s.b_vel[..nb], &s.b_psi[..nb]);
+        let (bi, bset) = (&s.boundary_index, &s.boundary_set);
+        s.fluid_neighbours.resize(n);
+        s.boundary_neighbours.resize(n);
         s.density_next
             .par_iter_mut()
             .zip(s.pressure.par_iter_mut())
+            .zip(s.p_rho2.par_iter_mut())
             .zip(s.fluid_neighbours.rows())
             .zip(s.boundary_neighbours.rows())
             .enumerate()
-            .for_each(|(i, (((next, pr), mut fluid_row), mut wall_row))| {
-                let (x_i, v_i, rho_i) = (pos[i], vel[i], rho[i]);
-                let mut rate = 0.0;
-                search::for_each_neighbour(&spec, fi, fax, x_i, h, |j, _| {
-                    fluid_row.push(j);
-                    let d = x_i - pos[j];
-                    rate += continuity::fluid_rate(
-                        p.mass,
-                        rho_i,
-                        rho[j],
-                        v_i - vel[j],
-                        d,
-                        d.length(),
-                        h,
-                        diffusion,
-                    );
-                });
-                fluid_row.finish();
-                search::for_each_neighbour(&spec, bi, bax, x_i, h, |b, _| {
-                    wall_row.push(b);
-                    let d = x_i - bpos[b];
-                    rate += continuity::wall_rate(bpsi[b], v_i - bvel[b], d, d.length(), h);
-                });
-                wall_row.finish();
-                *next = rho_i + dt * rate;
-                *pr = eos::pressure(*next, p.rest_density, p.stiffness, p.gamma);
-            });
+            .for_each(
+                |(i, ((((next, pr), p_rho2), mut fluid_row), mut wall_row))| {
+                    let (x_i, v_i, rho_i) = (pos[i], vel[i], rho[i]);
+                    let probe = Probe::new(&spec, x_i, h);
+                    let mut rate = 0.0;
+                    probe.for_each(fi, fset, |j, _| {
+                        fluid_row.push(j);
+                        let d = x_i - pos[j];
+                        rate += continuity::fluid_rate(
+                            p.mass,
+                            rho_i,
+                            rho[j],
+                            v_i - vel[j],
+                            d,
+                            d.length(),
+                            h,
+                            diffusion,
+                        );
+                    });
+                    fluid_row.finish();
+                    probe.for_each(bi, bset, |b, _| {
+                        wall_row.push(b);
+                        let d = x_i - bpos[b];
+                        rate += continuity::wall_rate(bpsi[b], v_i - bvel[b], d, d.length(), h);
+                    });
+                    wall_row.finish();
+                    *next = rho_i + dt * rate;
+                    *pr = eos::pressure(*next, p.rest_density, p.stiffness, p.gamma);
+                    *p_rho2 = *pr / (*next * *next);
+                },
+            );
         std::mem::swap(&mut s.density, &mut s.density_next);
     }
 }

@@ -1,11 +1,14 @@
 //! `wavesph bench`: W warm-up steps, then N profiled steps (each stage timed alone: by the
 //! device's clock between the stages, CUDA events or wgpu timestamp queries, or on the host
-//! with a wait after every stage), reporting medians per step and per stage; then N more steps
+//! with a wait after every stage), reporting medians per step and per stage, and N steps
 //! unprofiled: the speed a run gets, since GPU backends overlap stages when nobody waits
-//! between them. `--resume DIR` starts from the newest checkpoint of a run's folder, so that
-//! a scene is measured in the state it reaches later (the valley's emitter needs ~1500 steps
-//! to fill it to its 40,000 particles). `--paper` runs the paper's cases instead
-//! ([`paper`]).
+//! between them. The two kinds of step take turns, so that both figures come from the same
+//! stretch of the run: the scene in the same state, the machine as busy and as warm (when
+//! all the profiled steps came first, a short bench's later, unprofiled steps ran slower for
+//! no reason of their own). `--resume DIR` starts from the newest checkpoint of a run's
+//! folder, so that a scene is measured in the state it reaches later (the valley's emitter
+//! needs ~1500 steps to fill it to its 40,000 particles). `--paper` runs the paper's cases
+//! instead ([`paper`]).
 
 mod paper;
 
@@ -31,7 +34,7 @@ pub struct BenchArgs {
     /// given more than once, for a column per backend.
     #[arg(long, value_enum)]
     backend: Vec<BackendChoice>,
-    /// Steps measured.
+    /// Steps measured, profiled and as many unprofiled.
     #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..), conflicts_with = "paper")]
     steps: u64,
     /// Steps run first and not measured.
@@ -137,43 +140,54 @@ pub fn warm_up<B: Backend>(
     Ok(())
 }
 
-/// Times `steps` steps with each stage timed alone ([`Simulation::set_profiling`]).
-pub fn profile<B: Backend>(
+/// Times `steps` profiled steps, each stage timed alone ([`Simulation::set_profiling`]), and
+/// `steps` unprofiled ones as a run takes them, the two kinds taking turns.
+pub fn measure<B: Backend>(
     sim: &mut Simulation<B>,
     steps: u64,
     bar: &ProgressBar,
-) -> anyhow::Result<Profile> {
-    sim.set_profiling(true);
+) -> anyhow::Result<(Profile, Speed)> {
     let mut step_ms = Vec::with_capacity(steps as usize);
     let mut stage_ms: Vec<Vec<f64>> = vec![Vec::with_capacity(steps as usize); Stage::ALL.len()];
+    let mut unprofiled_ms = Vec::with_capacity(steps as usize);
+    let mut stage_clock = "host, waiting after each";
     for _ in 0..steps {
+        sim.set_profiling(true);
         let t0 = Instant::now();
         sim.step()?;
         step_ms.push(ms_since(t0));
         for (v, &t) in stage_ms.iter_mut().zip(&sim.stage_times().0) {
             v.push(t);
         }
+        if sim.stage_times_on_device() {
+            stage_clock = "device clock";
+        }
+        bar.inc(1);
+        sim.set_profiling(false);
+        let t0 = Instant::now();
+        sim.step()?;
+        sim.backend().sync()?;
+        unprofiled_ms.push(ms_since(t0));
         bar.inc(1);
     }
-    let stage_clock = if sim.stage_times_on_device() {
-        "device clock"
-    } else {
-        "host, waiting after each"
-    };
-    sim.set_profiling(false);
     let mut stages = StageMs::default();
     for (m, v) in stages.0.iter_mut().zip(stage_ms) {
         *m = median(v);
     }
-    Ok(Profile {
+    let profile = Profile {
         min_step_ms: step_ms.iter().copied().fold(f64::INFINITY, f64::min),
         median_step_ms: median(step_ms),
         median_stage_ms: stages,
         stage_clock,
-    })
+    };
+    let speed = Speed {
+        unprofiled_step_ms: unprofiled_ms.iter().sum::<f64>() / steps.max(1) as f64,
+        unprofiled_median_step_ms: median(unprofiled_ms),
+    };
+    Ok((profile, speed))
 }
 
-/// Times `steps` steps as a run takes them, unprofiled.
+/// Times `steps` steps as a run takes them, unprofiled (no profiled steps between them).
 pub fn speed<B: Backend>(
     sim: &mut Simulation<B>,
     steps: u64,
@@ -206,8 +220,7 @@ impl OnBackend for Bench {
         let quiet = ProgressBar::hidden();
         sim.set_profiling(true);
         warm_up(&mut sim, self.warmup, &quiet)?;
-        let profile = profile(&mut sim, self.steps, &quiet)?;
-        let speed = speed(&mut sim, self.steps, &quiet)?;
+        let (profile, speed) = measure(&mut sim, self.steps, &quiet)?;
         let p = sim.params();
         Ok(Report {
             scene: self.name,

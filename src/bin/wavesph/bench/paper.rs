@@ -21,7 +21,7 @@
 //! that was not run says so instead of a number. `--quick` runs the same cases at three times
 //! the spacing (1/27 of the particles) and a few steps, to check that they run.
 
-use super::{median, ms_since, profile, speed, warm_up, Profile};
+use super::{measure, median, ms_since, warm_up, Profile};
 use crate::backends::{with_backend, BackendChoice, OnBackend};
 use crate::paper_scenes::{MOVING_BALL, MOVING_BALL_184K, VALLEY};
 use crate::progress;
@@ -70,7 +70,7 @@ struct Sizes {
     spacing_factor: f32,
     /// Steps run before the measured ones.
     warmup: u64,
-    /// Steps profiled and then steps timed unprofiled, each.
+    /// Steps profiled and steps timed unprofiled (taking turns), each.
     steps: u64,
     /// Surfaces timed, and steps with their surface timed.
     surfaces: u64,
@@ -225,15 +225,14 @@ struct PaperReport {
     columns: Vec<Column>,
 }
 
-/// Steps a simulation: warm-up, the profile, the unprofiled speed.
+/// Steps a simulation: warm-up, then the profile and the unprofiled speed in turns.
 fn step_case<B: Backend>(
     sim: &mut Simulation<B>,
     sizes: &Sizes,
     bar: &ProgressBar,
 ) -> anyhow::Result<StepResult> {
     warm_up(sim, sizes.warmup, bar)?;
-    let profile = profile(sim, sizes.steps, bar)?;
-    let speed = speed(sim, sizes.steps, bar)?;
+    let (profile, speed) = measure(sim, sizes.steps, bar)?;
     Ok(StepResult {
         fluid_particles: sim.params().n_fluid,
         boundary_particles: sim.params().n_boundary,
