@@ -247,7 +247,6 @@ impl<B: Backend> Simulation<B> {
             device_clock: false,
         };
         sim.backend.density(&mut sim.state, &sim.params, 0.0)?;
-        sim.backend.boundary_pressure(&mut sim.state, &sim.params)?;
         sim.backend.forces(&mut sim.state, &sim.params)?;
         if let Some(t) = &sim.turbulence {
             sim.backend.wavelet_energy(&mut sim.state, &sim.params, t)?;
@@ -376,10 +375,7 @@ impl<B: Backend> Simulation<B> {
         self.timed(Stage::Density, |s| {
             s.backend.density(&mut s.state, &s.params, dt)
         })?;
-        self.timed(Stage::Forces, |s| {
-            s.backend.boundary_pressure(&mut s.state, &s.params)?;
-            s.backend.forces(&mut s.state, &s.params)
-        })?;
+        self.timed(Stage::Forces, |s| s.backend.forces(&mut s.state, &s.params))?;
         self.timed(Stage::WaveletEnergy, |s| match &s.turbulence {
             Some(t) => s.backend.wavelet_energy(&mut s.state, &s.params, t),
             None => Ok(()),
@@ -427,15 +423,15 @@ impl<B: Backend> Simulation<B> {
             }
             self.backend
                 .append_fluid(&mut self.state, &self.params, &new)?;
-            self.params.n_fluid += new.len() as u32;
+            self.params.n_fluid = self.backend.fluid_count(&self.state);
         }
         Ok(())
     }
 
-    /// The backend's extremes, and the particles its sorts removed taken off the count.
+    /// The backend's extremes, and the count of the particles its sorts kept.
     fn reduce(&mut self) -> anyhow::Result<()> {
         self.extremes = self.backend.extremes(&mut self.state, &self.params)?;
-        self.params.n_fluid -= self.extremes.removed;
+        self.params.n_fluid = self.backend.fluid_count(&self.state);
         self.removed += self.extremes.removed as u64;
         Ok(())
     }

@@ -218,6 +218,10 @@ impl Backend for CpuBackend {
         Ok(s)
     }
 
+    fn fluid_count(&self, s: &CpuState) -> u32 {
+        s.pos.len() as u32
+    }
+
     fn download_fluid(&self, s: &CpuState) -> anyhow::Result<FluidParticles> {
         Ok(FluidParticles {
             position: from_a(&s.pos),
@@ -357,54 +361,9 @@ impl Backend for CpuBackend {
         Ok(())
     }
 
-    /// Needs the density pass of the same step (its fluid positions by axis).
-    fn boundary_pressure(&self, s: &mut CpuState, p: &SimParams) -> anyhow::Result<()> {
-        let spec = p.grid();
-        let (h, g) = (p.h, Vec3A::from(p.gravity()));
-        let rho0_2 = p.rest_density * p.rest_density;
-        let (pos, vel, fi, fset, rho, pr) = (
-            &s.pos,
-            &s.vel,
-            &s.fluid_index,
-            &s.fluid_set,
-            &s.density,
-            &s.pressure,
-        );
-        let (bpos, bvel) = (&s.b_pos, &s.b_vel);
-        s.b_p_rho2.resize(bpos.len(), 0.0);
-        s.b_pressure
-            .par_iter_mut()
-            .zip(s.b_p_rho2.par_iter_mut())
-            .zip(s.b_wall_velocity.par_iter_mut())
-            .enumerate()
-            .for_each_init(
-                || KernelBatch::new(h),
-                |batch, (b, ((out, p_rho2), wall_velocity))| {
-                    let x_b = bpos[b];
-                    let (mut sum_pw, mut sum_rho_rw, mut sum_w) = (0.0, Vec3A::ZERO, 0.0);
-                    let mut sum_vw = Vec3A::ZERO;
-                    let mut sum = |f: usize, w: f32| {
-                        sum_pw += pr[f] * w;
-                        sum_rho_rw += (x_b - pos[f]) * (rho[f] * w);
-                        sum_vw += vel[f] * w;
-                        sum_w += w;
-                    };
-                    if fset.near(&spec, x_b) {
-                        Probe::new(&spec, x_b, h)
-                            .for_each(fi, fset, |f, r2| batch.add(f, r2, &mut sum));
-                    }
-                    batch.finish(&mut sum);
-                    *out = forces::wall_pressure(sum_pw, sum_rho_rw, sum_w, g);
-                    *p_rho2 = *out / rho0_2;
-                    *wall_velocity = forces::wall_velocity(bvel[b], sum_vw, sum_w);
-                },
-            );
-        Ok(())
-    }
-
-    /// Needs the density and wall pressure passes of the same step (their neighbour lists and
-    /// p / rho^2).
+    /// Needs the density pass of the same step (its neighbour lists).
     fn forces(&self, s: &mut CpuState, p: &SimParams) -> anyhow::Result<()> {
+        self.wall_pressure(s, p);
         let spec = p.grid();
         let g = Vec3A::from(p.gravity());
         s.acc.resize(s.pos.len(), Vec3A::ZERO);
@@ -658,6 +617,51 @@ impl Backend for CpuBackend {
 }
 
 impl CpuBackend {
+    /// The wall pressures and no-slip wall velocities of [`Backend::forces`]; needs the
+    /// density pass of the same step (its fluid positions by axis).
+    fn wall_pressure(&self, s: &mut CpuState, p: &SimParams) {
+        let spec = p.grid();
+        let (h, g) = (p.h, Vec3A::from(p.gravity()));
+        let rho0_2 = p.rest_density * p.rest_density;
+        let (pos, vel, fi, fset, rho, pr) = (
+            &s.pos,
+            &s.vel,
+            &s.fluid_index,
+            &s.fluid_set,
+            &s.density,
+            &s.pressure,
+        );
+        let (bpos, bvel) = (&s.b_pos, &s.b_vel);
+        s.b_p_rho2.resize(bpos.len(), 0.0);
+        s.b_pressure
+            .par_iter_mut()
+            .zip(s.b_p_rho2.par_iter_mut())
+            .zip(s.b_wall_velocity.par_iter_mut())
+            .enumerate()
+            .for_each_init(
+                || KernelBatch::new(h),
+                |batch, (b, ((out, p_rho2), wall_velocity))| {
+                    let x_b = bpos[b];
+                    let (mut sum_pw, mut sum_rho_rw, mut sum_w) = (0.0, Vec3A::ZERO, 0.0);
+                    let mut sum_vw = Vec3A::ZERO;
+                    let mut sum = |f: usize, w: f32| {
+                        sum_pw += pr[f] * w;
+                        sum_rho_rw += (x_b - pos[f]) * (rho[f] * w);
+                        sum_vw += vel[f] * w;
+                        sum_w += w;
+                    };
+                    if fset.near(&spec, x_b) {
+                        Probe::new(&spec, x_b, h)
+                            .for_each(fi, fset, |f, r2| batch.add(f, r2, &mut sum));
+                    }
+                    batch.finish(&mut sum);
+                    *out = forces::wall_pressure(sum_pw, sum_rho_rw, sum_w, g);
+                    *p_rho2 = *out / rho0_2;
+                    *wall_velocity = forces::wall_velocity(bvel[b], sum_vw, sum_w);
+                },
+            );
+    }
+
     /// The summed density (paper Eq. 3 with phi = rho), filling the neighbour lists.
     fn summed_density(&self, s: &mut CpuState, p: &SimParams) {
         let spec = p.grid();

@@ -76,6 +76,10 @@ pub trait Backend {
         capacity: usize,
     ) -> anyhow::Result<Self::State>;
 
+    /// The fluid particles in use: the one count of them, which [`SimParams::n_fluid`] copies
+    /// after each change (an append; a reduction that commits the sorts' removals).
+    fn fluid_count(&self, state: &Self::State) -> u32;
+
     /// Copies the fluid particles to the host, in the backend's current order.
     fn download_fluid(&self, state: &Self::State) -> anyhow::Result<FluidParticles>;
 
@@ -120,13 +124,12 @@ pub trait Backend {
     /// ([`crate::sph::continuity`]).
     fn density(&self, state: &mut Self::State, params: &SimParams, dt: f32) -> anyhow::Result<()>;
 
-    /// Wall pressures extrapolated from the fluid ([`crate::sph::forces::wall_pressure`]) and
-    /// the velocities of no-slip wall particles in the viscous term
-    /// ([`crate::sph::forces::wall_velocity`]).
-    fn boundary_pressure(&self, state: &mut Self::State, params: &SimParams) -> anyhow::Result<()>;
-
     /// Acceleration: gravity, pressure and viscosity from fluid and boundary neighbours
-    /// (paper Eq. 2).
+    /// (paper Eq. 2), after [`Backend::density`]. It first extrapolates each wall particle's
+    /// pressure from the fluid ([`crate::sph::forces::wall_pressure`]) and the velocity of the
+    /// no-slip ones in the viscous term ([`crate::sph::forces::wall_velocity`]), which the
+    /// boundary terms then read: one call, so that no caller can take the forces with the
+    /// walls of an earlier step.
     fn forces(&self, state: &mut Self::State, params: &SimParams) -> anyhow::Result<()>;
 
     /// Uploads the periodic wavelet noise tile of Eq. 8 (`n`^3 coefficients, x fastest) that

@@ -184,10 +184,7 @@ fn state_after<B: Backend>(b: &B, state: &Flowing, steps: &[Step]) -> B::State {
         match st {
             Step::Sort => b.sort_fluid(&mut s, p).unwrap(),
             Step::Density => b.density(&mut s, p, DENSITY_DT).unwrap(),
-            Step::Forces => {
-                b.boundary_pressure(&mut s, p).unwrap();
-                b.forces(&mut s, p).unwrap()
-            }
+            Step::Forces => b.forces(&mut s, p).unwrap(),
             Step::WaveletEnergy => {
                 let t = turbulence(TurbulenceModel::default());
                 b.wavelet_energy(&mut s, p, &t).unwrap()
@@ -972,7 +969,6 @@ fn reduced<B: Backend>(b: &B, state: &Flowing) -> (Extremes, FluidParticles) {
         .create(p, &state.fluid, &state.boundary, state.capacity)
         .unwrap();
     b.density(&mut s, p, 0.0).unwrap();
-    b.boundary_pressure(&mut s, p).unwrap();
     b.forces(&mut s, p).unwrap();
     (
         b.extremes(&mut s, p).unwrap(),

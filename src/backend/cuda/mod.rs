@@ -321,6 +321,10 @@ impl Backend for CudaBackend {
         Ok(s)
     }
 
+    fn fluid_count(&self, s: &CudaState) -> u32 {
+        s.n_fluid as u32
+    }
+
     fn download_fluid(&self, s: &CudaState) -> anyhow::Result<FluidParticles> {
         let n = s.n_fluid;
         let f = &s.fluid;
@@ -425,11 +429,8 @@ impl Backend for CudaBackend {
         self.enqueue_density(s, p, dt)
     }
 
-    fn boundary_pressure(&self, s: &mut CudaState, p: &SimParams) -> anyhow::Result<()> {
-        self.enqueue_boundary_pressure(s, p)
-    }
-
     fn forces(&self, s: &mut CudaState, p: &SimParams) -> anyhow::Result<()> {
+        self.enqueue_boundary_pressure(s, p)?;
         self.enqueue_forces(s, p)
     }
 

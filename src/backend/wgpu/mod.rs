@@ -341,6 +341,10 @@ impl Backend for WgpuBackend {
         Ok(s)
     }
 
+    fn fluid_count(&self, s: &WgpuState) -> u32 {
+        s.n_fluid
+    }
+
     fn download_fluid(&self, s: &WgpuState) -> anyhow::Result<FluidParticles> {
         let g = &self.gpu;
         let f = &s.buffers.fluid;
@@ -500,13 +504,9 @@ impl Backend for WgpuBackend {
         self.gpu.submit(enc)
     }
 
-    fn boundary_pressure(&self, s: &mut WgpuState, params: &SimParams) -> anyhow::Result<()> {
-        self.set_params(s, params)?;
-        self.gpu.dispatch(&s.sph.boundary_pressure, s.n_boundary)
-    }
-
     fn forces(&self, s: &mut WgpuState, params: &SimParams) -> anyhow::Result<()> {
         self.set_params(s, params)?;
+        self.gpu.dispatch(&s.sph.boundary_pressure, s.n_boundary)?;
         self.gpu.dispatch(&s.sph.forces, s.n_fluid)
     }
 
