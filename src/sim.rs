@@ -262,6 +262,19 @@ impl<B: Backend> Simulation<B> {
         Ok(sim)
     }
 
+    /// The same scene set up again at t = 0 on the same backend (`wavesph view`'s restart);
+    /// this run's state is freed first.
+    pub fn restart(self) -> anyhow::Result<Self> {
+        let Simulation {
+            backend,
+            state,
+            scene,
+            ..
+        } = self;
+        drop(state);
+        Self::new(backend, scene)
+    }
+
     /// Continues from a checkpoint of the same scene.
     pub fn resume(backend: B, scene: Scene, ck: Checkpoint) -> anyhow::Result<Self> {
         let setup = setup::build(&scene)?;

@@ -8,6 +8,7 @@
 //!   --solids::Solids::of (the scene at the frame's time)--> Solids
 //!   --frame_camera (--eye/--target, the scene's [camera], or auto framing)--> Camera
 //!   --pipeline::Renderer::render--> RgbImage --annotate--> colour bar, notes
+//!   (--window::WindowSurface::present--> a window, for `wavesph view`)
 //! ```
 
 pub mod annotate;
@@ -17,6 +18,8 @@ pub mod input;
 #[cfg(feature = "wgpu")]
 pub mod pipeline;
 pub mod solids;
+#[cfg(feature = "wgpu")]
+pub mod window;
 
 use anyhow::bail;
 use field::{Field, Scale};

@@ -148,15 +148,17 @@ struct Recipe<'a> {
 
 /// A device with the pipelines, made once and used for every frame.
 pub struct Renderer {
-    device: wgpu::Device,
-    queue: wgpu::Queue,
+    /// The adapter, whose capabilities a window's surface is configured by.
+    pub(super) adapter_handle: wgpu::Adapter,
+    pub(super) device: wgpu::Device,
+    pub(super) queue: wgpu::Queue,
     layout: wgpu::BindGroupLayout,
     solid: wgpu::RenderPipeline,
     faint: wgpu::RenderPipeline,
     water: wgpu::RenderPipeline,
     lines: wgpu::RenderPipeline,
     sprites: wgpu::RenderPipeline,
-    max_size: u32,
+    pub(super) max_size: u32,
     adapter: String,
 }
 
@@ -173,11 +175,22 @@ impl Renderer {
     /// Opens the preferred adapter (`WGPU_BACKEND` restricts the APIs tried) and builds the
     /// pipelines; fails with [`NoAdapter`] where there is none.
     pub fn new() -> anyhow::Result<Self> {
+        Self::open(&instance(), None)
+    }
+
+    /// As [`Self::new`], on an adapter of `instance` that can present to `surface` where
+    /// given (a window's, [`super::window::WindowSurface`]).
+    pub fn open(
+        instance: &wgpu::Instance,
+        surface: Option<&wgpu::Surface>,
+    ) -> anyhow::Result<Self> {
+        let options = wgpu::RequestAdapterOptions {
+            compatible_surface: surface,
+            ..Default::default()
+        };
         let adapter =
-            pollster::block_on(instance().request_adapter(&Default::default())).map_err(|e| {
-                NoAdapter {
-                    reason: format!("{e} (backends {:?})", backends()),
-                }
+            pollster::block_on(instance.request_adapter(&options)).map_err(|e| NoAdapter {
+                reason: format!("{e} (backends {:?})", backends()),
             })?;
         let info = adapter.get_info();
         let adapter_name = format!("{} ({})", info.name, info.backend);
@@ -271,6 +284,7 @@ impl Renderer {
         .context("building the render pipelines")?;
         let (layout, solid, faint, water, lines, sprites) = built;
         Ok(Self {
+            adapter_handle: adapter,
             device,
             queue,
             layout,
@@ -618,7 +632,7 @@ fn pipeline(
 }
 
 /// Runs `f` with wgpu's validation and out-of-memory errors caught, returning the first.
-fn scoped<T>(device: &wgpu::Device, f: impl FnOnce() -> T) -> anyhow::Result<T> {
+pub(super) fn scoped<T>(device: &wgpu::Device, f: impl FnOnce() -> T) -> anyhow::Result<T> {
     let memory = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
     let validation = device.push_error_scope(wgpu::ErrorFilter::Validation);
     let out = f();

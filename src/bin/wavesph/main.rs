@@ -1,5 +1,6 @@
 //! The `wavesph` command line: run a scene to frames and checkpoints, benchmark a backend,
-//! check a scene, list what this build has, render frames to PNG, remake the paper's figures.
+//! check a scene, list what this build has, render frames to PNG, watch a run in a window,
+//! remake the paper's figures.
 //! Every failure is reported as `error: ...` with its causes, and exit code 1.
 
 mod backends;
@@ -14,6 +15,25 @@ mod provenance;
 mod render;
 mod run;
 mod spectrum;
+#[cfg(feature = "wgpu")]
+mod view;
+
+/// Without the wgpu feature there is no window to draw in.
+#[cfg(not(feature = "wgpu"))]
+mod view {
+    /// Whatever `wavesph view` was given: it is not built.
+    #[derive(clap::Args)]
+    pub struct ViewArgs {
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true, hide = true)]
+        _args: Vec<String>,
+    }
+
+    pub fn view(_: ViewArgs, _: &mut dyn std::io::Write) -> anyhow::Result<()> {
+        anyhow::bail!(
+            "`wavesph view` is not built in this build: it draws with wgpu (rebuild with the default `wgpu` feature)"
+        )
+    }
+}
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -44,6 +64,10 @@ enum Command {
     /// particles coloured by their wavelet energy (wgpu, offscreen).
     #[cfg(feature = "wgpu")]
     Render(render::RenderArgs),
+    /// A scene run live in a window, or a run folder's frames played back: the particles
+    /// coloured by a field, the surface mesh, the solids; keys pause, step, restart and
+    /// scrub, the mouse turns, pans and zooms (wgpu).
+    View(view::ViewArgs),
     /// The paper's figures (fig1, fig4, fig5) and the scaling of a step with the particles,
     /// each a PNG with its numbers beside it.
     Figure(figure::FigureArgs),
@@ -72,6 +96,7 @@ fn main() -> ExitCode {
         Command::Spectrum(args) => spectrum::spectrum(args, &mut out),
         #[cfg(feature = "wgpu")]
         Command::Render(args) => render::render(args, &mut out),
+        Command::View(args) => view::view(args, &mut out),
         Command::Figure(args) => figure::figure(args, &mut out),
     };
     match result {

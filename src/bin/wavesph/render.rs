@@ -85,7 +85,7 @@ pub struct RenderArgs {
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
-enum FieldArg {
+pub(crate) enum FieldArg {
     Speed,
     Energy,
     #[value(name = "sub_energy")]
@@ -95,7 +95,7 @@ enum FieldArg {
 }
 
 impl FieldArg {
-    fn field(self) -> Field {
+    pub(crate) fn field(self) -> Field {
         match self {
             FieldArg::Speed => Field::Speed,
             FieldArg::Energy => Field::Energy,
@@ -115,12 +115,12 @@ enum WhatArg {
 }
 
 #[derive(Clone, Copy)]
-struct Size([u32; 2]);
+pub(crate) struct Size(pub(crate) [u32; 2]);
 
 #[derive(Clone, Copy)]
 struct Rgb([u8; 3]);
 
-fn parse_size(s: &str) -> Result<Size, String> {
+pub(crate) fn parse_size(s: &str) -> Result<Size, String> {
     let parsed = s
         .split_once('x')
         .and_then(|(w, h)| Some([w.parse().ok()?, h.parse().ok()?]));
@@ -154,14 +154,14 @@ fn parse_rgb(s: &str) -> Result<Rgb, String> {
     }
 }
 
-fn parse_positive(s: &str) -> Result<f32, String> {
+pub(crate) fn parse_positive(s: &str) -> Result<f32, String> {
     match s.parse::<f32>() {
         Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
         _ => Err("expected a positive number".into()),
     }
 }
 
-fn parse_range(s: &str) -> Result<[f32; 2], String> {
+pub(crate) fn parse_range(s: &str) -> Result<[f32; 2], String> {
     let v: Vec<f32> = s
         .split(',')
         .map(|x| x.trim().parse::<f32>())

@@ -150,12 +150,7 @@ pub fn run(args: RunArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         (None, Some(t)) => Target::Time(t),
         (None, None) => bail!("give --steps or --time"),
     };
-    let mesh_cell = args.mesh_cell.unwrap_or_else(|| {
-        scene
-            .subparticles
-            .as_ref()
-            .map_or(DEFAULT_CELL, |t| default_cell(t.levels))
-    });
+    let mesh_cell = args.mesh_cell.unwrap_or_else(|| default_mesh_cell(&scene));
     if args.mesh {
         surface_fits(&scene, mesh_cell, args.mesh_cell.is_some())?;
     }
@@ -179,10 +174,19 @@ pub fn run(args: RunArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The surface grid's node spacing in particle spacings where `--mesh-cell` gives none: finer
+/// with the scene's vortex sub-particles, whose splats are smaller than a particle.
+pub(crate) fn default_mesh_cell(scene: &Scene) -> f32 {
+    scene
+        .subparticles
+        .as_ref()
+        .map_or(DEFAULT_CELL, |t| default_cell(t.levels))
+}
+
 /// Whether the surface extraction of every frame fits in memory: its grid of `cell` particle
 /// spacings over the domain and, with sub-particles, the splats of every particle's slots
 /// (Eq. 13-14). `given`: whether `cell` came from `--mesh-cell`.
-fn surface_fits(scene: &Scene, cell: f32, given: bool) -> anyhow::Result<()> {
+pub(crate) fn surface_fits(scene: &Scene, cell: f32, given: bool) -> anyhow::Result<()> {
     let dp = scene.particles.spacing;
     let (min, max) = (scene.domain.min.into(), scene.domain.max.into());
     let nodes = memory::lattice_nodes(min, max, cell * dp);

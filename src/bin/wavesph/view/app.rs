@@ -1,0 +1,312 @@
+//! The window of `wavesph view`: winit's event loop, the keys and the mouse handed to the
+//! controls and the orbit camera, and a frame drawn whenever the run moves or the view
+//! changes: a move of the feed, its frame drawn by the [`Renderer`] of `wavesph render`
+//! with the overlay over it, shown through the window's surface.
+
+use super::controls::{action, drag, scroll_lines, Action, Drag, Orbit};
+use super::{Feed, Setup};
+use anyhow::Context;
+use image::RgbImage;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use wavesph::render::annotate::{self, Corner};
+use wavesph::render::field::Field;
+use wavesph::render::input::Frame;
+use wavesph::render::pipeline::Renderer;
+use wavesph::render::window::{instance, WindowSurface};
+use wavesph::render::{frame_camera, frame_solids};
+use winit::application::ApplicationHandler;
+use winit::dpi::{PhysicalPosition, PhysicalSize};
+use winit::event::{ElementState, WindowEvent};
+use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
+use winit::window::{Window, WindowId};
+
+/// How often a run folder playing between its frames checks whether the next is due.
+const PLAY_CHECK: Duration = Duration::from_millis(5);
+
+/// The shortest time between two changes of the window's title.
+const TITLE_EVERY: Duration = Duration::from_millis(250);
+
+/// Opens the window and runs `feed` in it until it is closed (or `--frames` are drawn);
+/// returns the lines to print: the adapter and the surface, the summary, the screenshot.
+pub fn run<F: Feed>(
+    event_loop: EventLoop<()>,
+    setup: Setup,
+    feed: F,
+) -> anyhow::Result<Vec<String>> {
+    let mut app = App {
+        instance: instance(event_loop.owned_display_handle()),
+        feed,
+        setup,
+        window: None,
+        camera: None,
+        held: None,
+        cursor: None,
+        fields: Vec::new(),
+        drawn: 0,
+        last: None,
+        titled: None,
+        lines: Vec::new(),
+        error: None,
+    };
+    event_loop
+        .run_app(&mut app)
+        .context("the window's event loop failed")?;
+    if let Some(e) = app.error {
+        return Err(e);
+    }
+    app.lines.push(app.feed.summary(app.drawn));
+    if let (Some(path), Some(picture)) = (&app.setup.screenshot, &app.last) {
+        picture
+            .save(path)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        app.lines.push(format!("screenshot: {}", path.display()));
+    }
+    Ok(app.lines)
+}
+
+/// The window, its surface and the device that draws into it.
+struct Shown {
+    window: Arc<Window>,
+    renderer: Renderer,
+    surface: WindowSurface,
+}
+
+/// The orbit camera and the field of view, set from the first frame's camera.
+#[derive(Clone, Copy)]
+struct View {
+    orbit: Orbit,
+    fov_y: f32,
+}
+
+struct App<F: Feed> {
+    instance: wgpu::Instance,
+    feed: F,
+    setup: Setup,
+    window: Option<Shown>,
+    camera: Option<View>,
+    /// What dragging does while a button is held.
+    held: Option<Drag>,
+    cursor: Option<PhysicalPosition<f64>>,
+    /// The fields of the particles on screen, which `c` cycles through.
+    fields: Vec<Field>,
+    drawn: u64,
+    /// The last picture drawn, for `--screenshot`.
+    last: Option<RgbImage>,
+    titled: Option<Instant>,
+    lines: Vec<String>,
+    error: Option<anyhow::Error>,
+}
+
+impl<F: Feed> App<F> {
+    /// Opens the window, its surface and a renderer on an adapter that presents to it.
+    fn open(&mut self, event_loop: &ActiveEventLoop) -> anyhow::Result<()> {
+        let [w, h] = self.setup.size;
+        let attributes = Window::default_attributes()
+            .with_title(self.feed.title())
+            .with_inner_size(PhysicalSize::new(w, h));
+        let window = Arc::new(event_loop.create_window(attributes).map_err(|e| {
+            anyhow::anyhow!(
+                "cannot open a window: {e}; without a display, draw frames offscreen with `wavesph render`"
+            )
+        })?);
+        let surface = self
+            .instance
+            .create_surface(window.clone())
+            .context("cannot make a wgpu surface of the window")?;
+        let renderer = Renderer::open(&self.instance, Some(&surface))
+            .context("`wavesph view` needs a wgpu adapter that can present to the window")?;
+        let size = window.inner_size();
+        let surface = WindowSurface::new(&renderer, surface, [size.width, size.height])?;
+        self.lines.push(format!("adapter: {}", renderer.adapter()));
+        self.lines.push(format!(
+            "window: {}x{} pixels, surface {:?}",
+            surface.size()[0],
+            surface.size()[1],
+            surface.format()
+        ));
+        self.window = Some(Shown {
+            window,
+            renderer,
+            surface,
+        });
+        Ok(())
+    }
+
+    /// Makes the controls' move (none before the first frame, which shows where the run
+    /// starts), draws the frame with its overlay and shows it; closes the window after
+    /// `--frames` frames.
+    fn tick(&mut self, event_loop: &ActiveEventLoop) -> anyhow::Result<()> {
+        let due = self.feed.due();
+        let controls = &mut self.setup.controls;
+        let to = match self.drawn {
+            0 => None,
+            _ => controls.next_move(due),
+        };
+        if let Some(to) = to {
+            self.feed.apply(to)?;
+            if self.feed.at_end() {
+                controls.paused = true;
+            }
+        }
+        let frame = self.feed.frame(controls.draw)?;
+        let Some(shown) = &mut self.window else {
+            return Ok(());
+        };
+        let mut options = self.setup.options.clone();
+        options.size = shown.surface.size();
+        options.point_radius = self.feed.point_radius();
+        self.fields = fields(&frame);
+        if controls.colour.is_none() {
+            controls.colour = frame.particles.as_ref().and_then(|p| p.default_field());
+        }
+        options.colour = controls.colour.filter(|c| self.fields.contains(c));
+        let view = match self.camera {
+            Some(v) => v,
+            None => {
+                let solids = frame_solids(&frame, &options)?;
+                let c = frame_camera(&frame, &options, solids.as_ref());
+                View {
+                    orbit: Orbit::new(c.eye, c.target),
+                    fov_y: c.fov_y,
+                }
+            }
+        };
+        self.camera = Some(view);
+        options.eye = Some(view.orbit.eye());
+        options.target = Some(view.orbit.target);
+        options.fov_deg = Some(view.fov_y.to_degrees());
+        let mut picture = shown.renderer.render(&frame, &options)?;
+        let overlay = self
+            .feed
+            .overlay(controls.draw, controls.per_frame, controls.paused);
+        let px = annotate::text_px(picture.height());
+        annotate::note(&mut picture, &overlay, Corner::TopLeft, px);
+        shown.surface.present(&shown.renderer, &picture)?;
+        self.drawn += 1;
+        self.last = Some(picture);
+        if self.titled.is_none_or(|t| t.elapsed() >= TITLE_EVERY) {
+            shown.window.set_title(&self.feed.title());
+            self.titled = Some(Instant::now());
+        }
+        if self.setup.frames.is_some_and(|n| self.drawn >= n) {
+            event_loop.exit();
+        }
+        Ok(())
+    }
+
+    /// Takes in a key, a button, the cursor or the wheel; whether the view changed.
+    fn input(&mut self, event: &WindowEvent) -> bool {
+        match event {
+            WindowEvent::KeyboardInput { event, .. } if event.state == ElementState::Pressed => {
+                let Some(a) = action(&event.logical_key) else {
+                    return false;
+                };
+                self.setup.controls.apply(a, &self.fields);
+                a != Action::Quit
+            }
+            WindowEvent::MouseInput { state, button, .. } => {
+                self.held = (*state == ElementState::Pressed)
+                    .then(|| drag(*button))
+                    .flatten();
+                false
+            }
+            WindowEvent::CursorMoved { position, .. } => {
+                let from = self.cursor.replace(*position);
+                let (Some(from), Some(held), Some(view)) = (from, self.held, &mut self.camera)
+                else {
+                    return false;
+                };
+                let d = [(position.x - from.x) as f32, (position.y - from.y) as f32];
+                match held {
+                    Drag::Turn => view.orbit.turn(d),
+                    Drag::Pan => {
+                        let height = self.setup.options.size[1].max(1);
+                        let height = self.window.as_ref().map_or(height, |s| s.surface.size()[1]);
+                        view.orbit.pan(d, view.fov_y, height)
+                    }
+                }
+                true
+            }
+            WindowEvent::MouseWheel { delta, .. } => match &mut self.camera {
+                Some(view) => {
+                    view.orbit.zoom(scroll_lines(*delta));
+                    true
+                }
+                None => false,
+            },
+            _ => false,
+        }
+    }
+
+    fn fail(&mut self, event_loop: &ActiveEventLoop, e: anyhow::Error) {
+        self.error.get_or_insert(e);
+        event_loop.exit();
+    }
+}
+
+/// The fields a frame's particles can be coloured by, in the command line's order.
+fn fields(frame: &Frame) -> Vec<Field> {
+    frame
+        .particles
+        .as_ref()
+        .map_or(Vec::new(), |p| p.fields.iter().map(|(f, _)| *f).collect())
+}
+
+impl<F: Feed> ApplicationHandler for App<F> {
+    fn resumed(&mut self, event_loop: &ActiveEventLoop) {
+        if self.window.is_none() {
+            if let Err(e) = self.open(event_loop) {
+                self.fail(event_loop, e);
+            }
+        }
+    }
+
+    fn window_event(&mut self, event_loop: &ActiveEventLoop, _: WindowId, event: WindowEvent) {
+        match &event {
+            WindowEvent::CloseRequested => event_loop.exit(),
+            WindowEvent::Resized(size) => {
+                if let Some(shown) = &mut self.window {
+                    let resized = shown
+                        .surface
+                        .resize(&shown.renderer, [size.width, size.height]);
+                    match resized {
+                        Ok(()) => shown.window.request_redraw(),
+                        Err(e) => self.fail(event_loop, e),
+                    }
+                }
+            }
+            WindowEvent::RedrawRequested => {
+                if let Err(e) = self.tick(event_loop) {
+                    self.fail(event_loop, e);
+                }
+            }
+            _ => {
+                if self.input(&event) {
+                    if let Some(shown) = &self.window {
+                        shown.window.request_redraw();
+                    }
+                }
+                if self.setup.controls.quit {
+                    event_loop.exit();
+                }
+            }
+        }
+    }
+
+    /// Draws the next frame at once where it will differ (or `--frames` are counted), checks
+    /// again shortly while a run folder plays between its frames, else waits for input.
+    fn about_to_wait(&mut self, event_loop: &ActiveEventLoop) {
+        let controls = &self.setup.controls;
+        if controls.busy(self.feed.due()) || self.setup.frames.is_some() {
+            event_loop.set_control_flow(ControlFlow::Poll);
+            if let Some(shown) = &self.window {
+                shown.window.request_redraw();
+            }
+        } else if !controls.paused {
+            event_loop.set_control_flow(ControlFlow::WaitUntil(Instant::now() + PLAY_CHECK));
+        } else {
+            event_loop.set_control_flow(ControlFlow::Wait);
+        }
+    }
+}

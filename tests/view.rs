@@ -1,0 +1,273 @@
+//! `wavesph view` in a window of a virtual X server (Xvfb) on lavapipe: a scene run live for
+//! 30 frames saves a picture that is not blank, with the particles' colours in it, and says
+//! that the simulation advanced; a run folder plays to its last frame, its surface mesh
+//! drawn; without a display, and on bad input, it refuses with `error:` and exit code 1.
+//!
+//! The window tests print a note and pass where Xvfb is not installed (apt install xvfb) or
+//! there is no wgpu adapter; in CI (`CI=true`, .ci/run installs both) they fail instead.
+
+#![cfg(feature = "wgpu")]
+
+mod common;
+
+use common::cli::{assert_ok, assert_refused, stderr, stdout, wavesph, DAM};
+use image::RgbImage;
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Child, Command, Output, Stdio};
+use wavesph::backend::wgpu::NoAdapter;
+use wavesph::render::pipeline::Renderer;
+
+/// A virtual X server on a free display, killed when dropped.
+struct Xvfb {
+    child: Child,
+    display: String,
+}
+
+impl Drop for Xvfb {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// Whether a missing tool is a failure rather than a skip: in CI, which installs it.
+fn in_ci() -> bool {
+    std::env::var("CI").is_ok_and(|v| v == "true")
+}
+
+/// Starts Xvfb on a display it picks itself (`-displayfd`: it writes the number to its
+/// stdout once it takes connections); `None`, with a note, where it is not installed or
+/// there is no wgpu adapter to draw with.
+fn xvfb() -> Option<Xvfb> {
+    if let Err(e) = Renderer::new() {
+        let none = e
+            .downcast_ref::<NoAdapter>()
+            .unwrap_or_else(|| panic!("{e:#}"));
+        assert!(!in_ci(), "no wgpu adapter in CI: {}", none.reason);
+        println!("skipped: no wgpu adapter ({})", none.reason);
+        return None;
+    }
+    let spawned = Command::new("Xvfb")
+        .args([
+            "-displayfd",
+            "1",
+            "-screen",
+            "0",
+            "1280x720x24",
+            "-nolisten",
+            "tcp",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn();
+    let mut child = match spawned {
+        Ok(child) => child,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            assert!(
+                !in_ci(),
+                "Xvfb is not installed in CI (.ci/run installs xvfb)"
+            );
+            println!("skipped: Xvfb is not installed (apt install xvfb)");
+            return None;
+        }
+        Err(e) => panic!("cannot start Xvfb: {e}"),
+    };
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let number = line.trim();
+    assert!(
+        !number.is_empty() && number.chars().all(|c| c.is_ascii_digit()),
+        "Xvfb gave no display number: {line:?}"
+    );
+    Some(Xvfb {
+        display: format!(":{number}"),
+        child,
+    })
+}
+
+/// Runs `wavesph args` in `cwd` on the display `display` (`None`: without any).
+fn view(args: &[&str], cwd: &Path, display: Option<&str>) -> Output {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_wavesph"));
+    command
+        .args(args)
+        .current_dir(cwd)
+        .env_remove("WAYLAND_DISPLAY")
+        .env_remove("WAYLAND_SOCKET");
+    match display {
+        Some(d) => command.env("DISPLAY", d),
+        None => command.env_remove("DISPLAY"),
+    };
+    command.output().expect("the wavesph binary runs")
+}
+
+/// The number just before `word` in `text` ("29 steps" -> 29 for "steps").
+fn number_before(text: &str, word: &str) -> Option<f64> {
+    let at = text.find(&format!(" {word}"))?;
+    text[..at].split_whitespace().last()?.parse().ok()
+}
+
+/// The number just after `prefix` in `text`.
+fn number_after(text: &str, prefix: &str) -> Option<f64> {
+    let at = text.find(prefix)? + prefix.len();
+    text[at..].split_whitespace().next()?.parse().ok()
+}
+
+fn distinct_colours(p: &RgbImage) -> usize {
+    let mut seen: Vec<[u8; 3]> = p.pixels().map(|p| p.0).collect();
+    seen.sort_unstable();
+    seen.dedup();
+    seen.len()
+}
+
+/// Strongly coloured pixels below the top third (where the colour bar and the overlay are):
+/// the jet colours of particles, or the blue of the water, not the white background, the
+/// grey tank or the dark text.
+fn coloured_below_the_top(p: &RgbImage, strong: impl Fn([i32; 3]) -> bool) -> usize {
+    p.enumerate_pixels()
+        .filter(|(_, y, px)| *y > p.height() / 3 && strong(px.0.map(|c| c as i32)))
+        .count()
+}
+
+fn saturated([r, g, b]: [i32; 3]) -> bool {
+    r.max(g).max(b) - r.min(g).min(b) > 100
+}
+
+#[test]
+fn a_scene_runs_live_for_thirty_frames_and_the_last_is_saved() {
+    let Some(x) = xvfb() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("dam.toml"), DAM).unwrap();
+    let args = [
+        "view",
+        "dam.toml",
+        "--backend",
+        "cpu",
+        "--size",
+        "320x240",
+        "--frames",
+        "30",
+        "--screenshot",
+        "shot.png",
+    ];
+    let o = view(&args, dir.path(), Some(&x.display));
+    assert_ok(&o);
+    let out = stdout(&o);
+    assert!(out.contains("30 frames drawn"), "{out}");
+    assert!(out.contains("screenshot: shot.png"), "{out}");
+    // The first frame is t = 0, each later one a step on.
+    assert_eq!(number_before(&out, "steps to t"), Some(29.0), "{out}");
+    let t = number_after(&out, "steps to t = ").unwrap();
+    assert!(t > 0.0, "simulated time {t}: {out}");
+    let picture = image::open(dir.path().join("shot.png")).unwrap().to_rgb8();
+    assert_eq!(picture.dimensions(), (320, 240));
+    assert!(
+        distinct_colours(&picture) > 100,
+        "blank: {} colours",
+        distinct_colours(&picture)
+    );
+    let particles = coloured_below_the_top(&picture, saturated);
+    assert!(
+        particles > 500,
+        "{particles} pixels in the particles' colours"
+    );
+}
+
+#[test]
+fn a_run_folder_plays_to_its_last_frame_with_its_mesh() {
+    let Some(x) = xvfb() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("dam.toml"), DAM).unwrap();
+    let run = [
+        "run",
+        "dam.toml",
+        "--backend",
+        "cpu",
+        "--steps",
+        "10",
+        "--every",
+        "5",
+        "--out",
+        "run",
+        "--mesh",
+    ];
+    assert_ok(&wavesph(&run, dir.path()));
+    let args = [
+        "view",
+        "run",
+        "--size",
+        "320x240",
+        "--frames",
+        "5",
+        "--screenshot",
+        "play.png",
+    ];
+    let o = view(&args, dir.path(), Some(&x.display));
+    assert_ok(&o);
+    let out = stdout(&o);
+    // Frames 0, 1 and 2, then the last one stays.
+    assert!(out.contains("5 frames drawn, at frame 2"), "{out}");
+    assert!(out.contains("3 of 3 in run"), "{out}");
+    let picture = image::open(dir.path().join("play.png")).unwrap().to_rgb8();
+    assert!(distinct_colours(&picture) > 50, "blank");
+    let water = coloured_below_the_top(&picture, |[r, g, b]| b > r + 40 && b > g + 20);
+    assert!(water > 500, "{water} pixels of the water's blue");
+
+    let particles = [
+        "view",
+        "run",
+        "--what",
+        "particles",
+        "--colour",
+        "density",
+        "--size",
+        "160x120",
+        "--frames",
+        "2",
+        "--screenshot",
+        "particles.png",
+    ];
+    assert_ok(&view(&particles, dir.path(), Some(&x.display)));
+    let picture = image::open(dir.path().join("particles.png"))
+        .unwrap()
+        .to_rgb8();
+    assert!(coloured_below_the_top(&picture, saturated) > 100);
+}
+
+#[test]
+fn without_a_display_it_says_so_and_points_to_render() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("dam.toml"), DAM).unwrap();
+    let o = view(&["view", "dam.toml", "--frames", "1"], dir.path(), None);
+    assert_refused(&o, &["no display", "wavesph render"]);
+    let o = view(
+        &["view", "dam.toml", "--frames", "1"],
+        dir.path(),
+        Some(":99999"),
+    );
+    assert_refused(&o, &["cannot open the display", "wavesph render"]);
+}
+
+#[test]
+fn bad_input_is_refused_before_a_window_opens() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("dam.toml"), DAM).unwrap();
+    std::fs::create_dir(dir.path().join("empty")).unwrap();
+    let cases: [(&[&str], &str); 5] = [
+        (&["view", "missing.toml"], "cannot open missing.toml"),
+        (&["view", "empty"], "not a run folder"),
+        (&["view", "dam.toml", "--frames", "0"], "--frames"),
+        (&["view", "dam.toml", "--per-frame", "0"], "--per-frame"),
+        (
+            &["view", "dam.toml", "--log", "--range", "0,1"],
+            "--log needs a range above zero",
+        ),
+    ];
+    for (args, needle) in cases {
+        let o = view(args, dir.path(), None);
+        assert_refused(&o, &[needle]);
+        assert!(!stderr(&o).contains("no display"), "{}", stderr(&o));
+    }
+}
