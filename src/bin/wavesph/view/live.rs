@@ -15,8 +15,8 @@ use wavesph::sim::{RunError, Simulation, Stage, StageTimes};
 /// Seconds over which the steps per second are counted.
 const RATE_WINDOW: f64 = 0.5;
 
-/// Stages per line of the overlay.
-const STAGES_PER_LINE: usize = 4;
+/// Stages per line of the overlay: three, so that it stays clear of the colour bar.
+const STAGES_PER_LINE: usize = 3;
 
 /// A simulation and what the overlay says of it.
 pub struct Live<B: Backend> {
@@ -229,7 +229,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn stage_lines_name_the_stages_that_took_time_four_a_line() {
+    fn stage_lines_name_the_stages_that_took_time_three_a_line() {
         let mut times = StageTimes::default();
         for (k, s) in Stage::ALL.iter().enumerate().take(6) {
             times.0[*s as usize] = k as f64 + 0.5;
@@ -239,8 +239,8 @@ mod tests {
         assert_eq!(
             lines,
             [
-                "ms per stage: kick_drift 0.50, emit 2.50, sort 3.50, density 4.50",
-                "  forces 5.50"
+                "ms per stage: kick_drift 0.50, emit 2.50, sort 3.50",
+                "  density 4.50, forces 5.50"
             ]
         );
         assert!(stage_lines(&StageTimes::default()).is_empty());
