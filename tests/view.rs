@@ -1,7 +1,8 @@
 //! `wavesph view` in a window of a virtual X server (Xvfb) on lavapipe: a scene run live for
 //! 30 frames saves a picture that is not blank, with the particles' colours in it, and says
 //! that the simulation advanced; a run folder plays to its last frame, its surface mesh
-//! drawn; without a display, and on bad input, it refuses with `error:` and exit code 1.
+//! drawn; without a display, and on bad input (a field the particles lack among them), it
+//! refuses with `error:` and exit code 1.
 //!
 //! The window tests print a note and pass where Xvfb is not installed (apt install xvfb) or
 //! there is no wgpu adapter; in CI (`CI=true`, .ci/run installs both) they fail instead.
@@ -173,6 +174,19 @@ fn a_scene_runs_live_for_thirty_frames_and_the_last_is_saved() {
         particles > 500,
         "{particles} pixels in the particles' colours"
     );
+
+    let missing = [
+        "view",
+        "dam.toml",
+        "--backend",
+        "cpu",
+        "--colour",
+        "sub_energy",
+        "--frames",
+        "1",
+    ];
+    let o = view(&missing, dir.path(), Some(&x.display));
+    assert_refused(&o, &["no sub_energy to colour by", "[subparticles]"]);
 }
 
 #[test]

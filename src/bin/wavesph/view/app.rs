@@ -160,7 +160,9 @@ impl<F: Feed> App<F> {
         if controls.colour.is_none() {
             controls.colour = frame.particles.as_ref().and_then(|p| p.default_field());
         }
-        options.colour = controls.colour.filter(|c| self.fields.contains(c));
+        // A field the particles lack (a --colour of sub_energy without sub-particles, say)
+        // fails as in `wavesph render`.
+        options.colour = controls.colour;
         let view = match self.camera {
             Some(v) => v,
             None => {
@@ -245,12 +247,16 @@ impl<F: Feed> App<F> {
     }
 }
 
-/// The fields a frame's particles can be coloured by, in the command line's order.
+/// The fields a frame's particles can be coloured by, in the command line's order: those not
+/// all zero (a scene without turbulence has an energy of zero everywhere).
 fn fields(frame: &Frame) -> Vec<Field> {
-    frame
-        .particles
-        .as_ref()
-        .map_or(Vec::new(), |p| p.fields.iter().map(|(f, _)| *f).collect())
+    frame.particles.as_ref().map_or(Vec::new(), |p| {
+        p.fields
+            .iter()
+            .filter(|(_, v)| v.iter().any(|&x| x != 0.0))
+            .map(|(f, _)| *f)
+            .collect()
+    })
 }
 
 impl<F: Feed> ApplicationHandler for App<F> {

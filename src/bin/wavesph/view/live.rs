@@ -29,16 +29,45 @@ pub struct Live<B: Backend> {
     stopped: Option<String>,
     /// Milliseconds the last surface took.
     mesh_ms: Option<f64>,
-    /// Steps taken since the viewer opened, restarts included.
+    /// Steps taken since the viewer opened, restarts included, and the seconds they took.
     steps: u64,
+    stepping: f64,
     rate: Rate,
 }
 
-/// Steps per second over the last [`RATE_WINDOW`].
+/// Steps per second of the simulation alone (the time spent stepping, not drawing or paused),
+/// over the steps of the last [`RATE_WINDOW`] of wall time.
 struct Rate {
     since: Instant,
-    steps_then: u64,
+    steps: u64,
+    stepping: f64,
     per_s: f64,
+}
+
+impl Rate {
+    fn new() -> Rate {
+        Rate {
+            since: Instant::now(),
+            steps: 0,
+            stepping: 0.0,
+            per_s: 0.0,
+        }
+    }
+
+    /// Counts `steps` taken in `seconds`; a window without steps (paused) keeps the last rate.
+    fn add(&mut self, steps: u64, seconds: f64) {
+        self.steps += steps;
+        self.stepping += seconds;
+        if self.since.elapsed().as_secs_f64() >= RATE_WINDOW {
+            if self.steps > 0 {
+                self.per_s = self.steps as f64 / self.stepping.max(1e-9);
+            }
+            *self = Rate {
+                per_s: self.per_s,
+                ..Rate::new()
+            };
+        }
+    }
 }
 
 impl<B: Backend> Live<B> {
@@ -56,11 +85,8 @@ impl<B: Backend> Live<B> {
             stopped: None,
             mesh_ms: None,
             steps: 0,
-            rate: Rate {
-                since: Instant::now(),
-                steps_then: 0,
-                per_s: 0.0,
-            },
+            stepping: 0.0,
+            rate: Rate::new(),
         }
     }
 
@@ -74,6 +100,7 @@ impl<B: Backend> Live<B> {
             return Ok(());
         }
         let sim = self.sim.as_mut().expect("a simulation between restarts");
+        let (started, before) = (Instant::now(), self.steps);
         for _ in 0..n {
             match sim.step() {
                 Ok(()) => self.steps += 1,
@@ -85,15 +112,9 @@ impl<B: Backend> Live<B> {
                 Err(e) => return Err(e),
             }
         }
-        let seconds = self.rate.since.elapsed().as_secs_f64();
-        if seconds >= RATE_WINDOW {
-            self.rate.per_s = (self.steps - self.rate.steps_then) as f64 / seconds;
-            self.rate = Rate {
-                since: Instant::now(),
-                steps_then: self.steps,
-                per_s: self.rate.per_s,
-            };
-        }
+        let seconds = started.elapsed().as_secs_f64();
+        self.stepping += seconds;
+        self.rate.add(self.steps - before, seconds);
         Ok(())
     }
 }
@@ -164,11 +185,10 @@ impl<B: Backend> Feed for Live<B> {
                 sim.params().n_fluid,
                 sim.backend().name()
             ),
-            format!(
-                "{:.1} steps/s, {per_frame} per frame{}",
-                self.rate.per_s,
-                if paused { ", paused" } else { "" }
-            ),
+            match paused {
+                true => format!("paused, {per_frame} steps per frame"),
+                false => format!("{:.1} steps/s, {per_frame} per frame", self.rate.per_s),
+            },
         ];
         lines.extend(stage_lines(sim.stage_times()));
         match (draw.mesh(), &self.no_mesh, self.mesh_ms) {
@@ -202,7 +222,7 @@ impl<B: Backend> Feed for Live<B> {
             sim.time(),
             sim.backend().name(),
             sim.params().n_fluid,
-            self.rate.per_s
+            self.steps as f64 / self.stepping.max(1e-9)
         )
     }
 }
