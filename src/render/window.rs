@@ -41,9 +41,12 @@ pub struct WindowSurface {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Presented {
     Shown,
-    /// The surface was busy, hidden, or resized since the picture was drawn: nothing shown,
-    /// the next picture will be.
-    Skipped,
+    /// Not shown: the surface timed out or was resized since the picture was drawn; draw
+    /// another.
+    Again,
+    /// Not shown: the window is hidden (minimised, covered); the window system asks for a
+    /// picture when it shows again.
+    Hidden,
 }
 
 impl WindowSurface {
@@ -102,7 +105,7 @@ impl WindowSurface {
     }
 
     /// Shows `picture`, which must be [`Self::size`] pixels; a picture of another size (the
-    /// window was resized since it was drawn) is skipped.
+    /// window was resized since it was drawn) is not shown.
     pub fn present(
         &mut self,
         renderer: &Renderer,
@@ -110,17 +113,18 @@ impl WindowSurface {
     ) -> anyhow::Result<Presented> {
         let [w, h] = self.size();
         if picture.dimensions() != (w, h) {
-            return Ok(Presented::Skipped);
+            return Ok(Presented::Again);
         }
-        let texture = match self.surface.get_current_texture() {
+        let acquired = scoped(&renderer.device, || self.surface.get_current_texture())
+            .context("acquiring the window's next texture")?;
+        let texture = match acquired {
             wgpu::CurrentSurfaceTexture::Success(t)
             | wgpu::CurrentSurfaceTexture::Suboptimal(t) => t,
-            wgpu::CurrentSurfaceTexture::Timeout | wgpu::CurrentSurfaceTexture::Occluded => {
-                return Ok(Presented::Skipped)
-            }
+            wgpu::CurrentSurfaceTexture::Occluded => return Ok(Presented::Hidden),
+            wgpu::CurrentSurfaceTexture::Timeout => return Ok(Presented::Again),
             wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
                 self.resize(renderer, [w, h])?;
-                return Ok(Presented::Skipped);
+                return Ok(Presented::Again);
             }
             wgpu::CurrentSurfaceTexture::Validation => {
                 bail!("wgpu: acquiring the window's next texture failed validation")

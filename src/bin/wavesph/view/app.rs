@@ -13,7 +13,7 @@ use wavesph::render::annotate::{self, Corner};
 use wavesph::render::field::Field;
 use wavesph::render::input::Frame;
 use wavesph::render::pipeline::Renderer;
-use wavesph::render::window::{instance, WindowSurface};
+use wavesph::render::window::{instance, Presented, WindowSurface};
 use wavesph::render::{frame_camera, frame_solids};
 use winit::application::ApplicationHandler;
 use winit::dpi::{PhysicalPosition, PhysicalSize};
@@ -184,7 +184,10 @@ impl<F: Feed> App<F> {
             .overlay(controls.draw, controls.per_frame, controls.paused);
         let px = annotate::text_px(picture.height());
         annotate::note(&mut picture, &overlay, Corner::TopLeft, px);
-        shown.surface.present(&shown.renderer, &picture)?;
+        if shown.surface.present(&shown.renderer, &picture)? == Presented::Again {
+            // Drawn again even while paused, so that the window does not stay empty.
+            shown.window.request_redraw();
+        }
         self.drawn += 1;
         self.last = Some(picture);
         if self.titled.is_none_or(|t| t.elapsed() >= TITLE_EVERY) {
