@@ -269,7 +269,7 @@ fn bad_input_is_refused_before_a_window_opens() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("dam.toml"), DAM).unwrap();
     std::fs::create_dir(dir.path().join("empty")).unwrap();
-    let cases: [(&[&str], &str); 5] = [
+    let cases: [(&[&str], &str); 6] = [
         (&["view", "missing.toml"], "cannot open missing.toml"),
         (&["view", "empty"], "not a run folder"),
         (&["view", "dam.toml", "--frames", "0"], "--frames"),
@@ -277,6 +277,10 @@ fn bad_input_is_refused_before_a_window_opens() {
         (
             &["view", "dam.toml", "--log", "--range", "0,1"],
             "--log needs a range above zero",
+        ),
+        (
+            &["view", "dam.toml", "--screenshot", "shot.jpg"],
+            "give a .png file",
         ),
     ];
     for (args, needle) in cases {

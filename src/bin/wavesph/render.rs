@@ -283,7 +283,7 @@ pub fn render(args: RenderArgs, out: &mut dyn Write) -> anyhow::Result<()> {
 }
 
 /// Creates the folder `path` goes in.
-fn create_parent(path: &Path) -> anyhow::Result<()> {
+pub(crate) fn create_parent(path: &Path) -> anyhow::Result<()> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }

@@ -137,6 +137,9 @@ impl<F: Feed> App<F> {
     /// starts), draws the frame with its overlay and shows it; closes the window after
     /// `--frames` frames.
     fn tick(&mut self, event_loop: &ActiveEventLoop) -> anyhow::Result<()> {
+        let Some(shown) = &mut self.window else {
+            return Ok(());
+        };
         let due = self.feed.due();
         let controls = &mut self.setup.controls;
         let to = match self.drawn {
@@ -150,9 +153,6 @@ impl<F: Feed> App<F> {
             }
         }
         let frame = self.feed.frame(controls.draw)?;
-        let Some(shown) = &mut self.window else {
-            return Ok(());
-        };
         let mut options = self.setup.options.clone();
         options.size = shown.surface.size();
         options.point_radius = self.feed.point_radius();
@@ -226,8 +226,10 @@ impl<F: Feed> App<F> {
                 match held {
                     Drag::Turn => view.orbit.turn(d),
                     Drag::Pan => {
-                        let height = self.setup.options.size[1].max(1);
-                        let height = self.window.as_ref().map_or(height, |s| s.surface.size()[1]);
+                        let height = self
+                            .window
+                            .as_ref()
+                            .map_or(self.setup.size[1], |s| s.surface.size()[1]);
                         view.orbit.pan(d, view.fov_y, height)
                     }
                 }

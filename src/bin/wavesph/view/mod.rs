@@ -19,7 +19,7 @@ mod playback;
 mod state;
 
 use crate::backends::{with_backend, BackendChoice, OnBackend};
-use crate::render::{parse_range, parse_size, FieldArg, Size};
+use crate::render::{create_parent, parse_range, parse_size, FieldArg, Size};
 use anyhow::{bail, Context};
 use live::Live;
 use playback::Playback;
@@ -102,7 +102,9 @@ pub trait Feed {
 
 /// How the window is set up, whatever it shows.
 pub struct Setup {
+    /// The window's size asked for (pixels); pictures are drawn at the size it gets.
     pub size: [u32; 2],
+    /// How frames are drawn; the size, camera, radius and colour field are set each frame.
     pub options: Options,
     pub controls: Controls,
     pub frames: Option<u64>,
@@ -115,6 +117,15 @@ pub fn view(args: ViewArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         .with_context(|| format!("cannot open {}", args.input.display()))?;
     if let Some([lo, _]) = args.range.filter(|[lo, _]| args.log && *lo <= 0.0) {
         bail!("--log needs a range above zero; --range starts at {lo}");
+    }
+    if let Some(path) = &args.screenshot {
+        if !path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("png"))
+        {
+            bail!("--screenshot {}: give a .png file", path.display());
+        }
+        create_parent(path)?;
     }
     let input = match meta.is_dir() {
         true => {
@@ -131,7 +142,6 @@ pub fn view(args: ViewArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     let setup = Setup {
         size: args.size.0,
         options: Options {
-            size: args.size.0,
             colour: args.colour.map(FieldArg::field),
             range: args.range,
             log: args.log,
@@ -178,7 +188,8 @@ fn open_display() -> anyhow::Result<EventLoop<()>> {
         without one, draw a run's frames offscreen: `wavesph run SCENE --steps N --out DIR`, \
         then `wavesph render DIR --all`";
     let set = |v: &str| std::env::var_os(v).is_some_and(|s| !s.is_empty());
-    if cfg!(all(unix, not(target_os = "macos"))) && !set("DISPLAY") && !set("WAYLAND_DISPLAY") {
+    let desktop = ["DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET"];
+    if cfg!(all(unix, not(target_os = "macos"))) && !desktop.into_iter().any(set) {
         bail!("no display: neither DISPLAY nor WAYLAND_DISPLAY is set; {INSTEAD}");
     }
     EventLoop::new().map_err(|e| anyhow::anyhow!("cannot open the display: {e}; {INSTEAD}"))
