@@ -2,7 +2,8 @@
 //! 30 frames saves a picture that is not blank, with the particles' colours in it, and says
 //! that the simulation advanced; a run folder plays to its last frame, its surface mesh
 //! drawn; without a display, and on bad input (a field the particles lack among them), it
-//! refuses with `error:` and exit code 1.
+//! refuses with `error:` and exit code 1. Its restart (`r`) is the scene set up again, bit
+//! for bit.
 //!
 //! The window tests print a note and pass where Xvfb is not installed (apt install xvfb) or
 //! there is no wgpu adapter; in CI (`CI=true`, .ci/run installs both) they fail instead.
@@ -16,8 +17,11 @@ use image::RgbImage;
 use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
+use wavesph::backend::cpu::CpuBackend;
 use wavesph::backend::wgpu::NoAdapter;
 use wavesph::render::pipeline::Renderer;
+use wavesph::scene::Scene;
+use wavesph::sim::Simulation;
 
 /// A virtual X server on a free display, killed when dropped.
 struct Xvfb {
@@ -288,4 +292,23 @@ fn bad_input_is_refused_before_a_window_opens() {
         assert_refused(&o, &[needle]);
         assert!(!stderr(&o).contains("no display"), "{}", stderr(&o));
     }
+}
+
+#[test]
+fn a_restarted_simulation_is_the_scene_at_t_0_bit_for_bit() {
+    let scene = Scene::parse(DAM, "dam.toml").unwrap();
+    scene.validate("dam.toml").unwrap();
+    let fresh = Simulation::new(CpuBackend, scene.clone()).unwrap();
+    let mut sim = Simulation::new(CpuBackend, scene).unwrap();
+    for _ in 0..5 {
+        sim.step().unwrap();
+    }
+    assert!(sim.time() > 0.0);
+    let before = sim.fluid().unwrap().position;
+    let sim = sim.restart().unwrap();
+    assert_eq!((sim.steps(), sim.time(), sim.dt()), (0, 0.0, fresh.dt()));
+    let after = sim.fluid().unwrap();
+    assert_eq!(after.position, fresh.fluid().unwrap().position);
+    assert_eq!(after.velocity, fresh.fluid().unwrap().velocity);
+    assert_ne!(after.position, before, "the steps moved the particles");
 }

@@ -4,7 +4,7 @@
 //! steps per second and the milliseconds per stage for the overlay.
 
 use super::state::{Draw, Move};
-use super::Feed;
+use super::{per_drawn_frame, Feed};
 use crate::run::{default_mesh_cell, surface_fits};
 use std::time::Instant;
 use wavesph::backend::Backend;
@@ -186,8 +186,12 @@ impl<B: Backend> Feed for Live<B> {
                 sim.backend().name()
             ),
             match paused {
-                true => format!("paused, {per_frame} steps per frame"),
-                false => format!("{:.1} steps/s, {per_frame} per frame", self.rate.per_s),
+                true => format!("paused, {}", per_drawn_frame(per_frame, "step")),
+                false => format!(
+                    "{:.1} steps/s, {}",
+                    self.rate.per_s,
+                    per_drawn_frame(per_frame, "step")
+                ),
             },
         ];
         lines.extend(stage_lines(sim.stage_times()));

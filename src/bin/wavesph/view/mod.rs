@@ -100,6 +100,15 @@ pub trait Feed {
     fn summary(&self, drawn: u64) -> String;
 }
 
+/// "1 step per drawn frame", "4 steps per drawn frame": what `+` and `-` change, for the
+/// overlay.
+pub fn per_drawn_frame(n: u32, unit: &str) -> String {
+    format!(
+        "{n} {unit}{} per drawn frame",
+        if n == 1 { "" } else { "s" }
+    )
+}
+
 /// How the window is set up, whatever it shows.
 pub struct Setup {
     /// The window's size asked for (pixels); pictures are drawn at the size it gets.

@@ -3,7 +3,7 @@
 //! rate, with the keys scrubbing through them.
 
 use super::state::{Draw, Move};
-use super::Feed;
+use super::{per_drawn_frame, Feed};
 use std::path::Path;
 use std::time::{Duration, Instant};
 use wavesph::render::input::{Frame, Source, What};
@@ -133,8 +133,9 @@ impl Feed for Playback {
                 self.name
             ),
             format!(
-                "{per_frame} frame(s) per frame{}",
-                if paused { ", paused" } else { "" }
+                "{}, {}",
+                if paused { "paused" } else { "playing" },
+                per_drawn_frame(per_frame, "frame")
             ),
         ];
         if draw.mesh() && !self.has_mesh(frame) {
