@@ -1,7 +1,7 @@
 //! `wavesph view` in a window of a virtual X server (Xvfb) on lavapipe: a scene run live for
 //! 30 frames saves a picture that is not blank, with the particles' colours in it, and says
-//! that the simulation advanced; a run folder plays to its last frame, its surface mesh
-//! drawn; without a display, and on bad input (a field the particles lack among them), it
+//! that the simulation advanced; on the wgpu backend with its surface extracted live too; a
+//! run folder plays to its last frame, its surface mesh drawn; without a display, and on bad input (a field the particles lack among them), it
 //! refuses with `error:` and exit code 1. Its restart (`r`) is the scene set up again, bit
 //! for bit.
 //!
@@ -191,6 +191,47 @@ fn a_scene_runs_live_for_thirty_frames_and_the_last_is_saved() {
     ];
     let o = view(&missing, dir.path(), Some(&x.display));
     assert_refused(&o, &["no sub_energy to colour by", "[subparticles]"]);
+}
+
+#[test]
+fn a_scene_runs_live_on_wgpu_with_its_surface_over_the_particles() {
+    let Some(x) = xvfb() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("dam.toml"), DAM).unwrap();
+    let args = [
+        "view",
+        "dam.toml",
+        "--backend",
+        "wgpu",
+        "--what",
+        "both",
+        "--per-frame",
+        "2",
+        "--size",
+        "320x240",
+        "--frames",
+        "5",
+        "--screenshot",
+        "both.png",
+    ];
+    let o = view(&args, dir.path(), Some(&x.display));
+    assert_ok(&o);
+    let out = stdout(&o);
+    assert_eq!(number_before(&out, "steps to t"), Some(8.0), "{out}");
+    assert!(out.contains("on wgpu"), "{out}");
+    let both = image::open(dir.path().join("both.png")).unwrap().to_rgb8();
+    assert!(coloured_below_the_top(&both, saturated) > 100);
+    let mut alone = args;
+    alone[5] = "particles";
+    alone[13] = "alone.png";
+    assert_ok(&view(&alone, dir.path(), Some(&x.display)));
+    let alone = image::open(dir.path().join("alone.png")).unwrap().to_rgb8();
+    let covered = both
+        .pixels()
+        .zip(alone.pixels())
+        .filter(|(a, b)| a.0.iter().zip(b.0).any(|(x, y)| x.abs_diff(y) > 8))
+        .count();
+    assert!(covered > 1000, "the surface changes only {covered} pixels");
 }
 
 #[test]

@@ -67,6 +67,9 @@ pub struct Options {
     pub solids: bool,
     /// Draws the colour bar and the note of the time and the floor's tiles.
     pub annotate: bool,
+    /// Lines of text in the top left corner, under the colour bar where they reach it (the
+    /// overlay of `wavesph view`), drawn where `annotate` is.
+    pub notes: Vec<String>,
 }
 
 impl Default for Options {
@@ -83,6 +86,7 @@ impl Default for Options {
             log: false,
             solids: true,
             annotate: true,
+            notes: Vec::new(),
         }
     }
 }

@@ -303,8 +303,8 @@ impl Renderer {
         &self.adapter
     }
 
-    /// Draws `frame` as `options` say: the picture, with its colour bar and notes where
-    /// `options.annotate`.
+    /// Draws `frame` as `options` say: the picture, with its notes, colour bar and note of
+    /// the time where `options.annotate`.
     pub fn render(&self, frame: &Frame, options: &Options) -> anyhow::Result<image::RgbImage> {
         let [width, height] = options.size;
         if !(1..=self.max_size).contains(&width) || !(1..=self.max_size).contains(&height) {
@@ -345,6 +345,8 @@ impl Renderer {
         let mut picture = image::RgbImage::from_raw(width, height, pixels)
             .ok_or_else(|| anyhow!("the read-back picture has the wrong size"))?;
         if options.annotate {
+            let px = annotate::text_px(height);
+            annotate::note(&mut picture, &options.notes, Corner::TopLeft, px);
             if let Some((field, scale)) = colours {
                 annotate::colour_bar(&mut picture, field, &scale);
             }
@@ -356,7 +358,6 @@ impl Renderer {
                 note.push(format!("floor tiles {} cm", (1e5 * tile).round() / 1e3));
             }
             if !note.is_empty() {
-                let px = annotate::text_px(height);
                 annotate::note(&mut picture, &[note.join(", ")], Corner::BottomLeft, px);
             }
         }

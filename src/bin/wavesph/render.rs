@@ -229,6 +229,7 @@ pub fn render(args: RenderArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         log: args.log,
         solids: !args.no_solids,
         annotate: !args.no_annotations,
+        notes: Vec::new(),
     };
     let renderer = Renderer::new().map_err(|e| match e.downcast::<NoAdapter>() {
         Ok(none) => anyhow::Error::new(none).context(

@@ -1,7 +1,7 @@
 //! The window of `wavesph view`: winit's event loop, the keys and the mouse handed to the
 //! controls and the orbit camera, and a frame drawn whenever the run moves or the view
 //! changes: a move of the feed, its frame drawn by the [`Renderer`] of `wavesph render`
-//! with the overlay over it, shown through the window's surface.
+//! with the overlay in its top left corner, shown through the window's surface.
 
 use super::controls::{action, drag, scroll_lines, Action, Drag, Orbit};
 use super::{Feed, Setup};
@@ -9,7 +9,6 @@ use anyhow::Context;
 use image::RgbImage;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-use wavesph::render::annotate::{self, Corner};
 use wavesph::render::field::Field;
 use wavesph::render::input::Frame;
 use wavesph::render::pipeline::Renderer;
@@ -178,12 +177,10 @@ impl<F: Feed> App<F> {
         options.eye = Some(view.orbit.eye());
         options.target = Some(view.orbit.target);
         options.fov_deg = Some(view.fov_y.to_degrees());
-        let mut picture = shown.renderer.render(&frame, &options)?;
-        let overlay = self
+        options.notes = self
             .feed
             .overlay(controls.draw, controls.per_frame, controls.paused);
-        let px = annotate::text_px(picture.height());
-        annotate::note(&mut picture, &overlay, Corner::TopLeft, px);
+        let picture = shown.renderer.render(&frame, &options)?;
         if shown.surface.present(&shown.renderer, &picture)? == Presented::Again {
             // Drawn again even while paused, so that the window does not stay empty.
             shown.window.request_redraw();

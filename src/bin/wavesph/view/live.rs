@@ -36,7 +36,7 @@ pub struct Live<B: Backend> {
 }
 
 /// Steps per second of the simulation alone (the time spent stepping, not drawing or paused),
-/// over the steps of the last [`RATE_WINDOW`] of wall time.
+/// over the steps since the current window of [`RATE_WINDOW`] of wall time began.
 struct Rate {
     since: Instant,
     steps: u64,
@@ -58,10 +58,10 @@ impl Rate {
     fn add(&mut self, steps: u64, seconds: f64) {
         self.steps += steps;
         self.stepping += seconds;
+        if self.steps > 0 {
+            self.per_s = self.steps as f64 / self.stepping.max(1e-9);
+        }
         if self.since.elapsed().as_secs_f64() >= RATE_WINDOW {
-            if self.steps > 0 {
-                self.per_s = self.steps as f64 / self.stepping.max(1e-9);
-            }
             *self = Rate {
                 per_s: self.per_s,
                 ..Rate::new()
