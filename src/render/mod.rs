@@ -8,6 +8,7 @@
 //!   --solids::Solids::of (the scene at the frame's time)--> Solids
 //!   --frame_camera (--eye/--target, the scene's [camera], or auto framing)--> Camera
 //!   --pipeline::Renderer::render--> RgbImage --annotate--> colour bar, notes
+//!   (--window::WindowSurface::present--> a window, for `wavesph view`)
 //! ```
 
 pub mod annotate;
@@ -17,6 +18,8 @@ pub mod input;
 #[cfg(feature = "wgpu")]
 pub mod pipeline;
 pub mod solids;
+#[cfg(feature = "wgpu")]
+pub mod window;
 
 use anyhow::bail;
 use field::{Field, Scale};
@@ -64,6 +67,9 @@ pub struct Options {
     pub solids: bool,
     /// Draws the colour bar and the note of the time and the floor's tiles.
     pub annotate: bool,
+    /// Lines of text in the top left corner, under the colour bar where they reach it (the
+    /// overlay of `wavesph view`), drawn where `annotate` is.
+    pub notes: Vec<String>,
 }
 
 impl Default for Options {
@@ -80,6 +86,7 @@ impl Default for Options {
             log: false,
             solids: true,
             annotate: true,
+            notes: Vec::new(),
         }
     }
 }
