@@ -141,31 +141,83 @@ __device__ inline unsigned cell_key(const SimParams& p, int x, int y, int z) {
     return (unsigned)x + p.grid_dims.x * ((unsigned)y + p.grid_dims.y * (unsigned)z);
 }
 
+// The index of this thread in a 1D launch.
+__device__ inline unsigned thread_index() { return blockIdx.x * blockDim.x + threadIdx.x; }
+
+// ------------------------------------------------------------ lanes of a particle
+// The neighbour sums run `lanes` threads per particle (WAVESPH_CUDA_LANES, a power of two up to
+// a warp; src/backend/lanes.rs): consecutive threads of a warp (the launch's blocks are whole
+// warps), so that the group of a particle is one of the warp's aligned runs of `lanes` threads.
+// Each thread walks its share of the neighbours (for_each_neighbour), the group adds its partial
+// sums with warp shuffles (lane_sum) and its lane 0 writes. One lane is one thread per particle,
+// walking every neighbour in grid order.
+struct LaneGroup {
+    // The particle of the group.
+    unsigned item;
+    // This thread's place in the group, 0 .. lanes - 1.
+    unsigned lane;
+    unsigned lanes;
+    // The group's threads among the warp's, for the shuffles.
+    unsigned mask;
+};
+
+__device__ inline LaneGroup lane_group(unsigned lanes) {
+    unsigned t = thread_index();
+    unsigned first = (threadIdx.x % 32u) & ~(lanes - 1u);
+    unsigned mask = lanes == 32u ? 0xffffffffu : ((1u << lanes) - 1u) << first;
+    return {t >> (__ffs(lanes) - 1), t & (lanes - 1u), lanes, mask};
+}
+
+// The sum of every lane's v, in every lane: a butterfly of shuffles, whose two partners of each
+// stage add the same two numbers, so that all lanes hold the same bits.
+__device__ inline float lane_sum(const LaneGroup& g, float v) {
+    for (unsigned o = g.lanes / 2u; o > 0u; o /= 2u) {
+        v += __shfl_xor_sync(g.mask, v, o);
+    }
+    return v;
+}
+
+__device__ inline float3 lane_sum(const LaneGroup& g, float3 v) {
+    return make_float3(lane_sum(g, v.x), lane_sum(g, v.y), lane_sum(g, v.z));
+}
+
+// The least of every lane's v, in every lane.
+__device__ inline float lane_min(const LaneGroup& g, float v) {
+    for (unsigned o = g.lanes / 2u; o > 0u; o /= 2u) {
+        v = fminf(v, __shfl_xor_sync(g.mask, v, o));
+    }
+    return v;
+}
+
 // Calls f(j, x_i - x_j, |x_i - x_j|) for every particle j of the sorted set `pos` (cell ranges
-// `start`) closer than h to x_i; each row of three cells along x is one contiguous range.
+// `start`) closer than h to x_i that lane g.lane takes: the walk visits the rows of three cells
+// along x (each one contiguous range) in turn, and lane k takes its k-th, (k + lanes)-th, ...
+// particle, counted across the rows, so that the lanes' shares differ by one at most.
 template <class F>
 __device__ inline void for_each_neighbour(const SimParams& p, const unsigned* __restrict__ start,
-                                          const float4* __restrict__ pos, float3 x_i, F f) {
+                                          const float4* __restrict__ pos, float3 x_i,
+                                          const LaneGroup& g, F f) {
     int3 c = cell_coords(p, x_i);
     float h2 = p.h * p.h;
     int x0 = max(c.x - 1, 0);
     int x1 = min(c.x + 1, (int)p.grid_dims.x - 1);
     int z1 = min(c.z + 1, (int)p.grid_dims.z - 1);
     int y1 = min(c.y + 1, (int)p.grid_dims.y - 1);
+    // How far into the next row this lane's next particle lies.
+    unsigned skip = g.lane;
     for (int z = max(c.z - 1, 0); z <= z1; ++z) {
         for (int y = max(c.y - 1, 0); y <= y1; ++y) {
             unsigned a = start[cell_key(p, x0, y, z)];
             unsigned b = start[cell_key(p, x1, y, z) + 1];
-            for (unsigned j = a; j < b; ++j) {
+            unsigned j = a + skip;
+            for (; j < b; j += g.lanes) {
                 float3 d = x_i - xyz(pos[j]);
                 float r2 = dot(d, d);
                 if (r2 < h2) {
                     f(j, d, sqrtf(r2));
                 }
             }
+            skip = j - b;
         }
     }
 }
-
-// The index of this thread in a 1D launch.
-__device__ inline unsigned thread_index() { return blockIdx.x * blockDim.x + threadIdx.x; }

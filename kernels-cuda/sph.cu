@@ -1,37 +1,41 @@
 // Weakly compressible SPH (Becker & Teschner 2007) with Akinci et al. (2012) boundary
 // particles and Adami et al. (2012) wall pressures and no-slip wall velocities: the
-// per-particle loops of src/backend/cpu.rs, one thread per particle, neighbours visited in
-// grid order.
+// per-particle loops of src/backend/cpu.rs, `lanes` threads per particle (common.cuh's
+// LaneGroup; one lane visits the neighbours in grid order, as the CPU does).
 #include "common.cuh"
 
 // Density (paper Eq. 3 with phi = rho) from fluid and boundary neighbours, then the Tait
 // pressure, in one pass.
 extern "C" __global__ void density_pressure(DensityPressureArgs args) {
     DENSITY_PRESSURE_ARGS(args);
-    unsigned i = thread_index();
+    LaneGroup g = lane_group(lanes);
+    unsigned i = g.item;
     if (i >= n) {
         return;
     }
     float h = p.h;
     float3 x_i = xyz(pos[i]);
     float fluid = 0.0f;
-    for_each_neighbour(p, fluid_start, pos, x_i, [&](unsigned, float3, float r) {
+    for_each_neighbour(p, fluid_start, pos, x_i, g, [&](unsigned, float3, float r) {
         fluid += kernel_w(r, h);
     });
     float wall = 0.0f;
-    for_each_neighbour(p, boundary_start, b_pos, x_i, [&](unsigned b, float3, float r) {
+    for_each_neighbour(p, boundary_start, b_pos, x_i, g, [&](unsigned b, float3, float r) {
         wall += b_psi[b] * kernel_w(r, h);
     });
-    float rho = p.mass * fluid + wall;
-    density[i] = rho;
-    pressure[i] = tait_pressure(rho, p.rest_density, p.stiffness, p.gamma);
+    float rho = p.mass * lane_sum(g, fluid) + lane_sum(g, wall);
+    if (g.lane == 0u) {
+        density[i] = rho;
+        pressure[i] = tait_pressure(rho, p.rest_density, p.stiffness, p.gamma);
+    }
 }
 
 // The density advanced over dt by the continuity equation with density diffusion
 // (src/sph/continuity.rs) into density_next, and its Tait pressure.
 extern "C" __global__ void continuity_density(ContinuityDensityArgs args) {
     CONTINUITY_DENSITY_ARGS(args);
-    unsigned i = thread_index();
+    LaneGroup g = lane_group(lanes);
+    unsigned i = g.item;
     if (i >= n) {
         return;
     }
@@ -41,23 +45,26 @@ extern "C" __global__ void continuity_density(ContinuityDensityArgs args) {
     float rho_i = density[i];
     float3 hydrostatic = xyz(p.gravity) * (p.rest_density / (p.sound_speed * p.sound_speed));
     float rate = 0.0f;
-    for_each_neighbour(p, fluid_start, pos, x_i, [&](unsigned j, float3 d, float r) {
+    for_each_neighbour(p, fluid_start, pos, x_i, g, [&](unsigned j, float3 d, float r) {
         rate += continuity_fluid_rate(p.mass, rho_i, density[j], v_i - xyz(vel[j]), d, r, h,
                                       p.density_diffusion, hydrostatic);
     });
-    for_each_neighbour(p, boundary_start, b_pos, x_i, [&](unsigned b, float3 d, float r) {
+    for_each_neighbour(p, boundary_start, b_pos, x_i, g, [&](unsigned b, float3 d, float r) {
         rate += continuity_wall_rate(b_psi[b], v_i - xyz(b_vel[b]), d, r, h);
     });
-    float rho = rho_i + dt * rate;
-    density_next[i] = rho;
-    pressure[i] = tait_pressure(rho, p.rest_density, p.stiffness, p.gamma);
+    float rho = rho_i + dt * lane_sum(g, rate);
+    if (g.lane == 0u) {
+        density_next[i] = rho;
+        pressure[i] = tait_pressure(rho, p.rest_density, p.stiffness, p.gamma);
+    }
 }
 
 // Pressure of each wall particle extrapolated from its fluid neighbours, and its velocity in
 // the laminar term with its wall condition in w (Adami et al. 2012).
 extern "C" __global__ void boundary_pressure(BoundaryPressureArgs args) {
     BOUNDARY_PRESSURE_ARGS(args);
-    unsigned b = thread_index();
+    LaneGroup g = lane_group(lanes);
+    unsigned b = g.item;
     if (b >= n_boundary) {
         return;
     }
@@ -66,16 +73,22 @@ extern "C" __global__ void boundary_pressure(BoundaryPressureArgs args) {
     float3 sum_rho_rw = make_float3(0.0f, 0.0f, 0.0f);
     float3 sum_vw = make_float3(0.0f, 0.0f, 0.0f);
     float sum_w = 0.0f;
-    for_each_neighbour(p, fluid_start, pos, xyz(b_pos[b]), [&](unsigned f, float3 d, float r) {
+    for_each_neighbour(p, fluid_start, pos, xyz(b_pos[b]), g, [&](unsigned f, float3 d, float r) {
         float w = kernel_w(r, h);
         sum_pw += pressure[f] * w;
         sum_rho_rw += d * (density[f] * w);
         sum_vw += xyz(vel[f]) * w;
         sum_w += w;
     });
-    b_pressure[b] = wall_pressure(sum_pw, sum_rho_rw, sum_w, xyz(p.gravity));
-    float3 v_w = wall_velocity(xyz(b_vel[b]), sum_vw, sum_w);
-    b_wall_velocity[b] = make_float4(v_w.x, v_w.y, v_w.z, b_local[b].w);
+    sum_pw = lane_sum(g, sum_pw);
+    sum_rho_rw = lane_sum(g, sum_rho_rw);
+    sum_vw = lane_sum(g, sum_vw);
+    sum_w = lane_sum(g, sum_w);
+    if (g.lane == 0u) {
+        b_pressure[b] = wall_pressure(sum_pw, sum_rho_rw, sum_w, xyz(p.gravity));
+        float3 v_w = wall_velocity(xyz(b_vel[b]), sum_vw, sum_w);
+        b_wall_velocity[b] = make_float4(v_w.x, v_w.y, v_w.z, b_local[b].w);
+    }
 }
 
 // Acceleration (paper Eq. 2): gravity, symmetric pressure gradient, artificial and laminar
@@ -83,7 +96,8 @@ extern "C" __global__ void boundary_pressure(BoundaryPressureArgs args) {
 // boundary particles.
 extern "C" __global__ void forces(ForcesArgs args) {
     FORCES_ARGS(args);
-    unsigned i = thread_index();
+    LaneGroup g = lane_group(lanes);
+    unsigned i = g.item;
     if (i >= n) {
         return;
     }
@@ -93,8 +107,9 @@ extern "C" __global__ void forces(ForcesArgs args) {
     float rho_i = density[i];
     float pi_rho2 = pressure[i] / (rho_i * rho_i);
     float nu = p.kinematic_viscosity;
-    float3 a = xyz(p.gravity);
-    for_each_neighbour(p, fluid_start, pos, x_i, [&](unsigned j, float3 d, float r) {
+    // Gravity starts lane 0's sum, so that one lane adds as the CPU does.
+    float3 a = g.lane == 0u ? xyz(p.gravity) : make_float3(0.0f, 0.0f, 0.0f);
+    for_each_neighbour(p, fluid_start, pos, x_i, g, [&](unsigned j, float3 d, float r) {
         if (j != i) {
             float rho_j = density[j];
             float pj_rho2 = pressure[j] / (rho_j * rho_j);
@@ -104,7 +119,7 @@ extern "C" __global__ void forces(ForcesArgs args) {
                  laminar_viscosity(p.mass, nu, rho_i, rho_j, v_ij, d, r, h);
         }
     });
-    for_each_neighbour(p, boundary_start, b_pos, x_i, [&](unsigned b, float3 d, float r) {
+    for_each_neighbour(p, boundary_start, b_pos, x_i, g, [&](unsigned b, float3 d, float r) {
         float visc = artificial_viscosity(v_i - xyz(b_vel[b]), d, rho_i, p.rest_density, h,
                                           p.boundary_viscosity, p.sound_speed);
         float pb_rho2 = b_pressure[b] / (p.rest_density * p.rest_density);
@@ -113,5 +128,8 @@ extern "C" __global__ void forces(ForcesArgs args) {
         a += boundary_pair(b_psi[b], pi_rho2, pb_rho2, visc, d, r, h) +
              laminar_viscosity(b_psi[b], nu, rho_i, p.rest_density, v_laminar, d, r, h);
     });
-    acc[i] = with_w0(a);
+    a = lane_sum(g, a);
+    if (g.lane == 0u) {
+        acc[i] = with_w0(a);
+    }
 }

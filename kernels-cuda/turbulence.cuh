@@ -114,15 +114,17 @@ __device__ inline float band_weight(int i, int i_min) {
 }
 
 // y(x) = sum_{i = i_min}^{i_max} w(2^i x / base_cell) band_weight(i, i_min) (Eq. 8,
-// `turbulence_field_tile`).
+// `turbulence_field_tile`), in every lane of g: lane k sums the octaves i_min + k,
+// i_min + k + lanes, ..., and the group adds the lanes' sums.
 __device__ inline float3 turbulence_field_tile(const float* __restrict__ tile,
-                                               const TurbulenceParams& t, float3 x) {
+                                               const TurbulenceParams& t, float3 x,
+                                               const LaneGroup& g) {
     float3 q = x / t.base_cell;
     float3 y = make_float3(0.0f, 0.0f, 0.0f);
-    for (int i = t.i_min; i <= t.i_max; ++i) {
+    for (int i = t.i_min + (int)g.lane; i <= t.i_max; i += (int)g.lanes) {
         y += curl_tile(tile, t.tile_size, q * ldexpf(1.0f, i)) * band_weight(i, t.i_min);
     }
-    return y;
+    return lane_sum(g, y);
 }
 
 // --------------------------------------------------------- src/turbulence/force.rs

@@ -133,6 +133,8 @@ kernel_args! {
     pub struct DensityPressureArgs {
         pub p: SimParams,
         pub n: u32,
+        /// Threads per particle, `crate::backend::lanes::Lanes` (common.cuh `LaneGroup`).
+        pub lanes: u32,
         pub pos: Ptr<[f32; 4]>,
         pub fluid_start: Ptr<u32>,
         pub b_pos: Ptr<[f32; 4]>,
@@ -148,6 +150,8 @@ kernel_args! {
     pub struct ContinuityDensityArgs {
         pub p: SimParams,
         pub n: u32,
+        /// Threads per particle, `crate::backend::lanes::Lanes` (common.cuh `LaneGroup`).
+        pub lanes: u32,
         pub dt: f32,
         pub pos: Ptr<[f32; 4]>,
         pub vel: Ptr<[f32; 4]>,
@@ -167,6 +171,8 @@ kernel_args! {
     pub struct BoundaryPressureArgs {
         pub p: SimParams,
         pub n_boundary: u32,
+        /// Threads per particle, `crate::backend::lanes::Lanes` (common.cuh `LaneGroup`).
+        pub lanes: u32,
         pub b_pos: Ptr<[f32; 4]>,
         pub b_vel: Ptr<[f32; 4]>,
         pub b_local: Ptr<[f32; 4]>,
@@ -184,6 +190,8 @@ kernel_args! {
     pub struct ForcesArgs {
         pub p: SimParams,
         pub n: u32,
+        /// Threads per particle, `crate::backend::lanes::Lanes` (common.cuh `LaneGroup`).
+        pub lanes: u32,
         pub pos: Ptr<[f32; 4]>,
         pub vel: Ptr<[f32; 4]>,
         pub density: Ptr<f32>,
@@ -248,6 +256,8 @@ kernel_args! {
         pub p: SimParams,
         pub t: TurbulenceParams,
         pub n: u32,
+        /// Threads per particle, `crate::backend::lanes::Lanes` (common.cuh `LaneGroup`).
+        pub lanes: u32,
         pub pos: Ptr<[f32; 4]>,
         pub vel: Ptr<[f32; 4]>,
         pub fluid_start: Ptr<u32>,
@@ -261,6 +271,8 @@ kernel_args! {
         pub p: SimParams,
         pub t: TurbulenceParams,
         pub n: u32,
+        /// Threads per particle, `crate::backend::lanes::Lanes` (common.cuh `LaneGroup`).
+        pub lanes: u32,
         pub dt: f32,
         pub tile: Ptr<f32>,
         pub pos: Ptr<[f32; 4]>,

@@ -13,7 +13,8 @@ use std::ffi::c_void;
 use std::marker::PhantomData;
 use std::ops::Range;
 
-/// Threads per block of the neighbour loops (register-heavy) and of the streaming kernels.
+/// Threads per block of the neighbour loops (register-heavy; whole warps, which the lanes of
+/// a particle must not straddle) and of the streaming kernels.
 pub(super) const NEIGHBOUR_BLOCK: u32 = 128;
 pub(super) const STREAM_BLOCK: u32 = 256;
 
@@ -129,6 +130,21 @@ impl CudaBackend {
         }
         let blocks = u32::try_from(threads.div_ceil(block as usize))?;
         self.launch_blocks(kernel, blocks, block, args)
+    }
+
+    /// Enqueues the neighbour-sum `kernel` over `items` particles, [`CudaBackend::lanes`]
+    /// threads each (the `lanes` of `args`), in blocks of [`NEIGHBOUR_BLOCK`].
+    ///
+    /// # Safety
+    /// As [`Self::launch_blocks`].
+    pub(super) unsafe fn launch_lanes<A: KernelArgs>(
+        &self,
+        kernel: &Kernel<A>,
+        items: usize,
+        args: &A,
+    ) -> anyhow::Result<()> {
+        let threads = items * self.lanes.get() as usize;
+        self.launch(kernel, threads, NEIGHBOUR_BLOCK, args)
     }
 
     /// Enqueues a copy of `host` into `buf[at..]`.

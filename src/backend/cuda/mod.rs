@@ -32,6 +32,7 @@ mod sph;
 mod subparticles;
 mod turbulence;
 
+use super::lanes::Lanes;
 use super::{Backend, Extremes};
 use crate::mesh::device::marching_tables;
 use crate::mesh::{Mesh, SurfaceSpec};
@@ -85,6 +86,8 @@ pub struct CudaBackend {
     _modules: Vec<Module>,
     device: String,
     multiprocessors: u32,
+    /// Threads per particle of the neighbour sums (`sph.rs`, `turbulence.rs`).
+    lanes: Lanes,
     /// The events of [`Backend::mark_time`], created as marks are first asked for.
     clock: RefCell<Vec<Event>>,
     context: Rc<Context>,
@@ -179,14 +182,25 @@ impl BoundaryBuffers {
     }
 }
 
+/// The environment variable of the lanes per particle of the neighbour sums
+/// ([`crate::backend::lanes`]): 1 (the default), 2, 4, 8, 16 or 32.
+pub const LANES_VAR: &str = "WAVESPH_CUDA_LANES";
+
 impl CudaBackend {
-    /// Starts CUDA on the first device and loads the kernels; [`NoCudaDevice`] when there is
-    /// no driver or no device.
+    /// Starts CUDA on the first device and loads the kernels, with the neighbour sums in the
+    /// lanes per particle of [`LANES_VAR`]; [`NoCudaDevice`] when there is no driver or no
+    /// device, an error naming the variable where it holds no lane count.
     pub fn new() -> anyhow::Result<Self> {
+        Self::with_lanes(Lanes::from_env(LANES_VAR)?)
+    }
+
+    /// As [`Self::new`], with `lanes` threads per particle in the neighbour sums whatever the
+    /// environment says.
+    pub fn with_lanes(lanes: Lanes) -> anyhow::Result<Self> {
         let context = cust::quick_init().map_err(NoCudaDevice)?;
         let dev = Device::get_device(0)?;
         let attr = |a| dev.get_attribute(a);
-        let device = format!(
+        let mut device = format!(
             "{}, compute capability {}.{}, {:.1} GiB, {} multiprocessors",
             dev.name()?,
             attr(DeviceAttribute::ComputeCapabilityMajor)?,
@@ -194,6 +208,9 @@ impl CudaBackend {
             dev.total_memory()? as f64 / (1u64 << 30) as f64,
             attr(DeviceAttribute::MultiprocessorCount)?,
         );
+        if lanes != Lanes::ONE {
+            device.push_str(&format!(", {} lanes per particle", lanes.get()));
+        }
         let multiprocessors = attr(DeviceAttribute::MultiprocessorCount)? as u32;
         let load = |file: &str, text: &str| {
             Module::from_ptx(text, &[]).with_context(|| {
@@ -233,6 +250,7 @@ impl CudaBackend {
             ],
             device,
             multiprocessors,
+            lanes,
             clock: RefCell::new(Vec::new()),
             context: Rc::new(context),
         })

@@ -1,9 +1,9 @@
 //! The SPH sums on the device (`kernels-cuda/sph.cu`): density (summed or by the continuity
-//! equation) and pressure, wall pressure and no-slip wall velocity, forces, one thread per
-//! particle over the sorted neighbour grid.
+//! equation) and pressure, wall pressure and no-slip wall velocity, forces, over the sorted
+//! neighbour grid in the backend's lanes per particle ([`crate::backend::lanes`]).
 
 use super::args::{BoundaryPressureArgs, ContinuityDensityArgs, DensityPressureArgs, ForcesArgs};
-use super::launch::{ptr, Kernel, NEIGHBOUR_BLOCK};
+use super::launch::{ptr, Kernel};
 use super::{CudaBackend, CudaState};
 use crate::params::SimParams;
 use cust::module::Module;
@@ -44,13 +44,13 @@ impl CudaBackend {
             // SAFETY: the fluid buffers (the spare's too) hold n_fluid, the boundary's
             // n_boundary, the cell starts of both `cells + 1`.
             unsafe {
-                self.launch(
+                self.launch_lanes(
                     &self.sph.continuity_density,
                     n,
-                    NEIGHBOUR_BLOCK,
                     &ContinuityDensityArgs {
                         p: *p,
                         n: n as u32,
+                        lanes: self.lanes.get(),
                         dt,
                         pos: ptr(&f.pos),
                         vel: ptr(&f.vel),
@@ -71,13 +71,13 @@ impl CudaBackend {
         // SAFETY: the fluid buffers hold n_fluid, the boundary's n_boundary, the cell starts
         // of both `cells + 1`.
         unsafe {
-            self.launch(
+            self.launch_lanes(
                 &self.sph.density_pressure,
                 n,
-                NEIGHBOUR_BLOCK,
                 &DensityPressureArgs {
                     p: *p,
                     n: n as u32,
+                    lanes: self.lanes.get(),
                     pos: ptr(&f.pos),
                     fluid_start: ptr(&s.fluid_start),
                     b_pos: ptr(&b.pos),
@@ -102,13 +102,13 @@ impl CudaBackend {
         // SAFETY: the boundary buffers hold n_boundary, the fluid's n_fluid, the cell starts
         // `cells + 1`.
         unsafe {
-            self.launch(
+            self.launch_lanes(
                 &self.sph.boundary_pressure,
                 nb,
-                NEIGHBOUR_BLOCK,
                 &BoundaryPressureArgs {
                     p: *p,
                     n_boundary: nb as u32,
+                    lanes: self.lanes.get(),
                     b_pos: ptr(&s.boundary.pos),
                     b_vel: ptr(&s.boundary.vel),
                     b_local: ptr(&s.boundary.local),
@@ -131,13 +131,13 @@ impl CudaBackend {
         // SAFETY: the fluid buffers hold n_fluid, the boundary's n_boundary, the cell starts
         // of both `cells + 1`.
         unsafe {
-            self.launch(
+            self.launch_lanes(
                 &self.sph.forces,
                 n,
-                NEIGHBOUR_BLOCK,
                 &ForcesArgs {
                     p: *p,
                     n: n as u32,
+                    lanes: self.lanes.get(),
                     pos: ptr(&f.pos),
                     vel: ptr(&f.vel),
                     density: ptr(&f.density),

@@ -1,8 +1,9 @@
 //! Particle wavelet turbulence on the device (`kernels-cuda/turbulence.cu`, paper §3.2-3.3):
-//! the wavelet energy of Eq. 4-6, and the force of Eq. 8-9 from the state's noise tile.
+//! the wavelet energy of Eq. 4-6, and the force of Eq. 8-9 from the state's noise tile, in the
+//! backend's lanes per particle ([`crate::backend::lanes`]).
 
 use super::args::{TurbulenceForceArgs, WaveletEnergyArgs};
-use super::launch::{alloc, ptr, Kernel, NEIGHBOUR_BLOCK};
+use super::launch::{alloc, ptr, Kernel};
 use super::{CudaBackend, CudaState};
 use crate::params::{SimParams, TurbulenceParams};
 use anyhow::bail;
@@ -58,14 +59,14 @@ impl CudaBackend {
         let f = &s.fluid;
         // SAFETY: the fluid buffers hold n_fluid, the cell starts `cells + 1`.
         unsafe {
-            self.launch(
+            self.launch_lanes(
                 &self.turbulence.wavelet_energy,
                 n,
-                NEIGHBOUR_BLOCK,
                 &WaveletEnergyArgs {
                     p: *p,
                     t: *t,
                     n: n as u32,
+                    lanes: self.lanes.get(),
                     pos: ptr(&f.pos),
                     vel: ptr(&f.vel),
                     fluid_start: ptr(&s.fluid_start),
@@ -97,14 +98,14 @@ impl CudaBackend {
         // SAFETY: the fluid buffers hold n_fluid, the boundary's n_boundary, the cell starts
         // `cells + 1`; the tile holds tile_size^3 coefficients.
         unsafe {
-            self.launch(
+            self.launch_lanes(
                 &self.turbulence.turbulence_force,
                 n,
-                NEIGHBOUR_BLOCK,
                 &TurbulenceForceArgs {
                     p: *p,
                     t: *t,
                     n: n as u32,
+                    lanes: self.lanes.get(),
                     dt,
                     tile: ptr(tile),
                     pos: ptr(&f.pos),
