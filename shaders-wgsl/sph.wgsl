@@ -1,5 +1,5 @@
-// sph.wgsl: the SPH sums of one step, one thread per particle, each over the nine cell rows
-// around it in sorted order, as in src/backend/cpu.rs: density (summed, or advanced by the
+// sph.wgsl: the SPH sums of one step, LANES threads per particle (common.wgsl), each over the
+// nine cell rows around it in sorted order, as in src/backend/cpu.rs: density (summed, or advanced by the
 // continuity equation) and Tait pressure (Becker & Teschner 2007), wall pressures and no-slip
 // wall velocities (Adami et al. 2012), and the pressure, viscosity, gravity and boundary forces
 // (Akinci et al. 2012; laminar viscosity of Morris et al. 1997).
@@ -41,36 +41,45 @@ fn density_pressure(
     @builtin(num_workgroups) nwg: vec3<u32>,
     @builtin(local_invocation_index) lid: u32,
 ) {
-    let i = linear_index(wid, nwg, lid, PARTICLE_WG);
-    if i >= params.n_fluid {
-        return;
-    }
+    let at = lane_of(wid, nwg, lid, params.n_fluid);
+    let i = at.item;
     let h = params.h;
     let h2 = h * h;
     let x_i = pos[i].xyz;
     let cells = neighbour_block(x_i);
     var fluid = 0.0;
     var wall = 0.0;
+    var next_f = at.lane;
+    var next_b = at.lane;
     for (var r = 0u; r < cell_rows(cells); r++) {
         let row = row_keys(cells, r);
-        for (var j = fluid_start[row.x]; j < fluid_start[row.y]; j++) {
+        let end_f = fluid_start[row.y];
+        var j = fluid_start[row.x] + next_f;
+        for (; j < end_f; j += LANES) {
             let d = x_i - pos[j].xyz;
             let r2 = dot(d, d);
             if r2 < h2 {
                 fluid += kernel_w(sqrt(r2), h);
             }
         }
-        for (var b = boundary_start[row.x]; b < boundary_start[row.y]; b++) {
+        next_f = j - end_f;
+        let end_b = boundary_start[row.y];
+        var b = boundary_start[row.x] + next_b;
+        for (; b < end_b; b += LANES) {
             let d = x_i - b_pos[b].xyz;
             let r2 = dot(d, d);
             if r2 < h2 {
                 wall += b_psi[b] * kernel_w(sqrt(r2), h);
             }
         }
+        next_b = b - end_b;
     }
-    let rho = params.mass * fluid + wall;
-    density_out[i] = rho;
-    pressure_out[i] = tait_pressure(rho, params.rest_density, params.stiffness, params.gamma);
+    let sums = lane_sum(lid, vec4<f32>(fluid, wall, 0.0, 0.0));
+    if at.writes {
+        let rho = params.mass * sums.x + sums.y;
+        density_out[i] = rho;
+        pressure_out[i] = tait_pressure(rho, params.rest_density, params.stiffness, params.gamma);
+    }
 }
 
 // The Adami wall pressure and no-slip wall velocity of each boundary particle from the fluid
@@ -81,10 +90,8 @@ fn boundary_pressure(
     @builtin(num_workgroups) nwg: vec3<u32>,
     @builtin(local_invocation_index) lid: u32,
 ) {
-    let b = linear_index(wid, nwg, lid, PARTICLE_WG);
-    if b >= params.n_boundary {
-        return;
-    }
+    let at = lane_of(wid, nwg, lid, params.n_boundary);
+    let b = at.item;
     let h = params.h;
     let h2 = h * h;
     let x_b = b_pos[b].xyz;
@@ -93,9 +100,12 @@ fn boundary_pressure(
     var sum_rho_rw = vec3<f32>(0.0);
     var sum_vw = vec3<f32>(0.0);
     var sum_w = 0.0;
+    var next = at.lane;
     for (var r = 0u; r < cell_rows(cells); r++) {
         let row = row_keys(cells, r);
-        for (var f = fluid_start[row.x]; f < fluid_start[row.y]; f++) {
+        let end = fluid_start[row.y];
+        var f = fluid_start[row.x] + next;
+        for (; f < end; f += LANES) {
             let d = x_b - pos[f].xyz;
             let r2 = dot(d, d);
             if r2 < h2 {
@@ -106,9 +116,14 @@ fn boundary_pressure(
                 sum_w += w;
             }
         }
+        next = f - end;
     }
-    b_pressure_out[b] = wall_pressure(sum_pw, sum_rho_rw, sum_w, params.gravity.xyz);
-    b_wall_vel_out[b] = vec4<f32>(wall_velocity(b_vel[b].xyz, sum_vw, sum_w), b_local[b].w);
+    let pw = lane_sum(lid, vec4<f32>(sum_rho_rw, sum_pw));
+    let vw = lane_sum(lid, vec4<f32>(sum_vw, sum_w));
+    if at.writes {
+        b_pressure_out[b] = wall_pressure(pw.w, pw.xyz, vw.w, params.gravity.xyz);
+        b_wall_vel_out[b] = vec4<f32>(wall_velocity(b_vel[b].xyz, vw.xyz, vw.w), b_local[b].w);
+    }
 }
 
 // a_i = g + sum_j fluid_pair + sum_b boundary_pair (paper Eq. 2).
@@ -118,10 +133,8 @@ fn forces(
     @builtin(num_workgroups) nwg: vec3<u32>,
     @builtin(local_invocation_index) lid: u32,
 ) {
-    let i = linear_index(wid, nwg, lid, PARTICLE_WG);
-    if i >= params.n_fluid {
-        return;
-    }
+    let at = lane_of(wid, nwg, lid, params.n_fluid);
+    let i = at.item;
     let h = params.h;
     let h2 = h * h;
     let x_i = pos[i].xyz;
@@ -131,11 +144,15 @@ fn forces(
     let rho_0 = params.rest_density;
     let nu = params.kinematic_viscosity;
     let cells = neighbour_block(x_i);
-    var a = params.gravity.xyz;
+    // Gravity starts lane 0's sum, so that one lane adds as the CPU does.
+    var a = select(vec3<f32>(0.0), params.gravity.xyz, at.lane == 0u);
     // Fluid rows first, then boundary rows, as the CPU reference adds them.
+    var next = at.lane;
     for (var r = 0u; r < cell_rows(cells); r++) {
         let row = row_keys(cells, r);
-        for (var j = fluid_start[row.x]; j < fluid_start[row.y]; j++) {
+        let end = fluid_start[row.y];
+        var j = fluid_start[row.x] + next;
+        for (; j < end; j += LANES) {
             let d = x_i - pos[j].xyz;
             if j != i && dot(d, d) < h2 {
                 let rho_j = density[j];
@@ -148,10 +165,14 @@ fn forces(
                     + laminar_viscosity(params.mass, nu, rho_i, rho_j, v_ij, d, h);
             }
         }
+        next = j - end;
     }
+    next = at.lane;
     for (var r = 0u; r < cell_rows(cells); r++) {
         let row = row_keys(cells, r);
-        for (var b = boundary_start[row.x]; b < boundary_start[row.y]; b++) {
+        let end = boundary_start[row.y];
+        var b = boundary_start[row.x] + next;
+        for (; b < end; b += LANES) {
             let d = x_i - b_pos[b].xyz;
             if dot(d, d) < h2 {
                 let visc = artificial_viscosity(
@@ -165,8 +186,12 @@ fn forces(
                     + laminar_viscosity(b_psi[b], nu, rho_i, rho_0, v_laminar, d, h);
             }
         }
+        next = b - end;
     }
-    acc_out[i] = vec4<f32>(a, 0.0);
+    let total = lane_sum(lid, vec4<f32>(a, 0.0));
+    if at.writes {
+        acc_out[i] = vec4<f32>(total.xyz, 0.0);
+    }
 }
 
 // The density advanced over density_step.x by the continuity equation with density
@@ -177,10 +202,8 @@ fn continuity_density(
     @builtin(num_workgroups) nwg: vec3<u32>,
     @builtin(local_invocation_index) lid: u32,
 ) {
-    let i = linear_index(wid, nwg, lid, PARTICLE_WG);
-    if i >= params.n_fluid {
-        return;
-    }
+    let at = lane_of(wid, nwg, lid, params.n_fluid);
+    let i = at.item;
     let h = params.h;
     let h2 = h * h;
     let x_i = pos[i].xyz;
@@ -191,9 +214,12 @@ fn continuity_density(
     let cells = neighbour_block(x_i);
     var rate = 0.0;
     // Fluid rows first, then boundary rows, as the CPU reference adds them.
+    var next = at.lane;
     for (var r = 0u; r < cell_rows(cells); r++) {
         let row = row_keys(cells, r);
-        for (var j = fluid_start[row.x]; j < fluid_start[row.y]; j++) {
+        let end = fluid_start[row.y];
+        var j = fluid_start[row.x] + next;
+        for (; j < end; j += LANES) {
             let d = x_i - pos[j].xyz;
             if dot(d, d) < h2 {
                 rate += continuity_fluid_rate(
@@ -202,17 +228,25 @@ fn continuity_density(
                 );
             }
         }
+        next = j - end;
     }
+    next = at.lane;
     for (var r = 0u; r < cell_rows(cells); r++) {
         let row = row_keys(cells, r);
-        for (var b = boundary_start[row.x]; b < boundary_start[row.y]; b++) {
+        let end = boundary_start[row.y];
+        var b = boundary_start[row.x] + next;
+        for (; b < end; b += LANES) {
             let d = x_i - b_pos[b].xyz;
             if dot(d, d) < h2 {
                 rate += continuity_wall_rate(b_psi[b], v_i - b_vel[b].xyz, d, h);
             }
         }
+        next = b - end;
     }
-    let rho = rho_i + density_step.x * rate;
-    density_next[i] = rho;
-    pressure_out[i] = tait_pressure(rho, params.rest_density, params.stiffness, params.gamma);
+    let total = lane_sum(lid, vec4<f32>(rate, 0.0, 0.0, 0.0));
+    if at.writes {
+        let rho = rho_i + density_step.x * total.x;
+        density_next[i] = rho;
+        pressure_out[i] = tait_pressure(rho, params.rest_density, params.stiffness, params.gamma);
+    }
 }

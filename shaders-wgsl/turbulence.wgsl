@@ -1,5 +1,5 @@
-// turbulence.wgsl: particle wavelet turbulence (Fujisawa et al. §3.2-3.3), one thread per fluid
-// particle: the wavelet energy of Eq. 4-6 over the neighbours in sorted order, and the
+// turbulence.wgsl: particle wavelet turbulence (Fujisawa et al. §3.2-3.3), LANES threads per
+// fluid particle (common.wgsl): the wavelet energy of Eq. 4-6 over the neighbours in sorted order, and the
 // turbulence force of Eq. 8-9 from a periodic wavelet noise tile. The scalar functions mirror
 // src/turbulence/{wavelet,noise,curl,band,force}.rs line by line; the CPU backend is the
 // reference they are tested against (tests/parity_wgpu.rs).
@@ -124,14 +124,15 @@ fn band_weight(i: i32, i_min: i32) -> f32 {
 }
 
 // y(x) = sum_{i = i_min}^{i_max} w(2^i x / base_cell) band_weight(i, i_min) (Eq. 8,
-// `turbulence_field_tile`).
-fn turbulence_field_tile(x: vec3<f32>) -> vec3<f32> {
+// `turbulence_field_tile`), in every lane of thread `lid`'s particle: lane k sums the octaves
+// i_min + k, i_min + k + LANES, ..., and the lanes add their sums.
+fn turbulence_field_tile(x: vec3<f32>, lane: u32, lid: u32) -> vec3<f32> {
     let q = x / turbulence.base_cell;
     var y = vec3<f32>(0.0);
-    for (var i = turbulence.i_min; i <= turbulence.i_max; i++) {
+    for (var i = turbulence.i_min + i32(lane); i <= turbulence.i_max; i += i32(LANES)) {
         y += curl_tile(turbulence.tile_size, q * ldexp(1.0, i)) * band_weight(i, turbulence.i_min);
     }
-    return y;
+    return lane_sum(lid, vec4<f32>(y, 0.0)).xyz;
 }
 
 // --------------------------------------------------------- src/turbulence/force.rs
@@ -149,19 +150,23 @@ fn wall_ramp(r_in: f32) -> f32 {
 }
 
 // The distance from x to the nearest boundary particle, h if none is nearer (the CPU's search
-// over the boundary neighbours).
-fn nearest_wall(x: vec3<f32>) -> f32 {
+// over the boundary neighbours), in every lane of thread `lid`'s particle.
+fn nearest_wall(x: vec3<f32>, lane: u32, lid: u32) -> f32 {
     let h2 = params.h * params.h;
     var nearest = h2;
     let cells = neighbour_block(x);
+    var next = lane;
     for (var r = 0u; r < cell_rows(cells); r++) {
         let row = row_keys(cells, r);
-        for (var b = boundary_start[row.x]; b < boundary_start[row.y]; b++) {
+        let end = boundary_start[row.y];
+        var b = boundary_start[row.x] + next;
+        for (; b < end; b += LANES) {
             let d = x - b_pos[b].xyz;
             nearest = min(nearest, dot(d, d));
         }
+        next = b - end;
     }
-    return sqrt(nearest);
+    return sqrt(lane_min(lid, nearest));
 }
 
 // A |u_hat_i| y(x_i) with |u_hat_i| = sqrt(2 e_i) (`synthesised_velocity`).
@@ -179,27 +184,32 @@ fn wavelet_energy(
     @builtin(num_workgroups) nwg: vec3<u32>,
     @builtin(local_invocation_index) lid: u32,
 ) {
-    let i = linear_index(wid, nwg, lid, PARTICLE_WG);
-    if i >= params.n_fluid {
-        return;
-    }
+    let at = lane_of(wid, nwg, lid, params.n_fluid);
+    let i = at.item;
     let h2 = params.h * params.h;
     let inv_scale = 1.0 / turbulence.scale;
     let x_i = pos[i].xyz;
     let u_i = vel[i].xyz;
     let cells = neighbour_block(x_i);
     var sum = WaveletSum(vec3<f32>(0.0), 0.0);
+    var next = at.lane;
     for (var r = 0u; r < cell_rows(cells); r++) {
         let row = row_keys(cells, r);
-        for (var j = fluid_start[row.x]; j < fluid_start[row.y]; j++) {
+        let end = fluid_start[row.y];
+        var j = fluid_start[row.x] + next;
+        for (; j < end; j += LANES) {
             let d = x_i - pos[j].xyz;
             let r2 = dot(d, d);
             if r2 < h2 {
                 wavelet_add(&sum, vel[j].xyz - u_i, sqrt(r2), inv_scale);
             }
         }
+        next = j - end;
     }
-    energy_out[i] = wavelet_energy_of(sum, turbulence.norm);
+    let total = lane_sum(lid, vec4<f32>(sum.weighted, sum.total));
+    if at.writes {
+        energy_out[i] = wavelet_energy_of(WaveletSum(total.xyz, total.w), turbulence.norm);
+    }
 }
 
 // a_i += A e_i y(x_i) / dt (model 0, the paper's), or, in the synthesis model, the synthesised
@@ -211,17 +221,19 @@ fn turbulence_force(
     @builtin(num_workgroups) nwg: vec3<u32>,
     @builtin(local_invocation_index) lid: u32,
 ) {
-    let i = linear_index(wid, nwg, lid, PARTICLE_WG);
-    if i >= params.n_fluid {
-        return;
-    }
+    let at = lane_of(wid, nwg, lid, params.n_fluid);
+    let i = at.item;
     let e = energy[i];
-    let y = turbulence_field_tile(pos[i].xyz);
+    let y = turbulence_field_tile(pos[i].xyz, at.lane, lid);
     if turbulence.model == 0u {
-        let a = acc[i].xyz + paper_acceleration(turbulence.amplitude, force_step.x, e, y);
-        acc[i] = vec4<f32>(a, 0.0);
+        if at.writes {
+            let a = acc[i].xyz + paper_acceleration(turbulence.amplitude, force_step.x, e, y);
+            acc[i] = vec4<f32>(a, 0.0);
+        }
     } else {
-        let ramp = wall_ramp(nearest_wall(pos[i].xyz) / params.h);
-        synthesised[i] = vec4<f32>(synthesised_velocity(turbulence.amplitude, e, y) * ramp, 0.0);
+        let ramp = wall_ramp(nearest_wall(pos[i].xyz, at.lane, lid) / params.h);
+        if at.writes {
+            synthesised[i] = vec4<f32>(synthesised_velocity(turbulence.amplitude, e, y) * ramp, 0.0);
+        }
     }
 }

@@ -1,4 +1,5 @@
-//! The parity suite run against the CUDA backend. Without a device (CI has the driver
+//! The parity suite run against the CUDA backend, and its neighbour sums in 2, 4, 8 and 32
+//! lanes per particle (`lanes_*`). Without a device (CI has the driver
 //! library but no GPU) every test says it was skipped and passes.
 #![cfg(feature = "cuda")]
 
@@ -6,12 +7,13 @@ mod common;
 
 use wavesph::backend::cuda::{CudaBackend, NoCudaDevice};
 
-common::parity::parity_suite!(cuda());
+common::parity::parity_suite!(cuda(CudaBackend::new()));
+common::parity::lanes_suite!(|lanes| cuda(CudaBackend::with_lanes(lanes)));
 
 /// The backend, or `None` (with a message) when there is no CUDA device; any other failure
 /// to start it fails the test.
-fn cuda() -> Option<CudaBackend> {
-    match CudaBackend::new() {
+fn cuda(opened: anyhow::Result<CudaBackend>) -> Option<CudaBackend> {
+    match opened {
         Ok(b) => Some(b),
         Err(e) => match e.downcast_ref::<NoCudaDevice>() {
             Some(NoCudaDevice(why)) => {

@@ -1,5 +1,6 @@
 //! The parity suite against the wgpu backend, on whatever adapter wgpu finds (Mesa lavapipe
-//! in CI, `WGPU_BACKEND=vulkan`). Without an adapter each test says so and passes; any other
+//! in CI, `WGPU_BACKEND=vulkan`), and its neighbour sums in 2, 4, 8 and 32 lanes per particle
+//! (`lanes_*`). Without an adapter each test says so and passes; any other
 //! failure to start the backend fails the test.
 #![cfg(feature = "wgpu")]
 
@@ -10,6 +11,7 @@ use wavesph::backend::wgpu::{NoAdapter, WgpuBackend};
 use wavesph::backend::Backend;
 
 common::parity::parity_suite!(started(WgpuBackend::new()));
+common::parity::lanes_suite!(|lanes| started(WgpuBackend::with_lanes(lanes)));
 
 /// The backend, or `None` after printing that there is no adapter.
 fn started(opened: anyhow::Result<WgpuBackend>) -> Option<WgpuBackend> {

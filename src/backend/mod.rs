@@ -11,7 +11,6 @@
 pub mod cpu;
 #[cfg(feature = "cuda")]
 pub mod cuda;
-#[cfg(any(feature = "wgpu", feature = "cuda"))]
 pub mod lanes;
 #[cfg(feature = "wgpu")]
 pub mod wgpu;

@@ -10,6 +10,7 @@ use bytemuck::Zeroable;
 use glam::Vec3;
 use rand::{Rng, SeedableRng};
 use wavesph::backend::cpu::CpuBackend;
+use wavesph::backend::lanes::Lanes;
 use wavesph::backend::{Backend, Extremes};
 use wavesph::mesh::surface_field::FieldGrid;
 use wavesph::mesh::topology::{enclosed_volume, is_closed, is_consistently_oriented};
@@ -1107,6 +1108,74 @@ pub fn large_grid_sort_keeps_every_field<B: Backend>(b: B) {
         assert_eq!(bd.no_slip[k], boundary.no_slip[i]);
     }
 }
+
+/// Relative tolerance of a density summed in several lanes against the same sum in one lane
+/// ([`wavesph::backend::lanes`]): ~30 positive terms added in another order, a few roundings
+/// of 6e-8 each. A lane's share that went missing or was counted twice would move the sum by
+/// a part in L at least.
+pub const LANES_DENSITY_TOL: f32 = 1e-5;
+
+/// The fluid of the lanes' density check: the flowing state after the sort and the density.
+fn lanes_density<B: Backend>(b: &B) -> FluidParticles {
+    after(b, &flowing(40), &[Step::Sort, Step::Density])
+}
+
+/// The neighbour sums with `lanes` threads per particle on the backend `make(lanes)` makes
+/// (`None`: it cannot start here): each particle's density within [`LANES_DENSITY_TOL`] of
+/// one lane's on the same backend, and every stage with a neighbour sum (density, continuity
+/// density, wall pressure and forces, wavelet energy, both turbulence forces) and a whole run
+/// against the CPU as the suite holds one lane to them. One backend is alive at a time (a
+/// CUDA backend makes its context the thread's current one).
+pub fn lanes_match<B: Backend>(make: impl Fn(Lanes) -> Option<B>, lanes: u32) {
+    let lanes = Lanes::new(lanes).unwrap();
+    let Some(one) = make(Lanes::ONE) else {
+        return;
+    };
+    let reference = lanes_density(&one);
+    drop(one);
+    let many = || make(lanes).expect("the backend started with one lane");
+    let b = many();
+    let dev = lanes_density(&b);
+    let mut worst = 0.0f32;
+    for (i, j) in by_position(&reference).into_iter().zip(by_position(&dev)) {
+        let (x, y) = (reference.density[i], dev.density[j]);
+        worst = worst.max((x - y).abs() / x);
+        assert!(
+            close(x, y, LANES_DENSITY_TOL, 0.0),
+            "{}: density {x} in one lane vs {y}",
+            b.device()
+        );
+    }
+    println!("{}: densities within {worst:e} of one lane's", b.device());
+    drop(b);
+    density_matches_cpu(many());
+    continuity_density_matches_cpu(many());
+    forces_match_cpu(many());
+    wall_forces_match_cpu(many());
+    wavelet_energy_matches_cpu(many());
+    turbulence_force_matches_cpu(many(), TurbulenceModel::Paper);
+    turbulence_force_matches_cpu(many(), TurbulenceModel::Synthesis);
+    run_matches_cpu(many());
+}
+
+/// [`lanes_match`] as `#[test]` functions, one per lane count besides one, for the backend
+/// that `$make` makes: a function of a [`Lanes`] to `Option<B>`.
+macro_rules! lanes_suite {
+    ($make:expr) => {
+        $crate::common::parity::lanes_suite!(@tests $make;
+            lanes_2 = 2; lanes_4 = 4; lanes_8 = 8; lanes_32 = 32;
+        );
+    };
+    (@tests $make:expr; $($name:ident = $lanes:literal;)*) => {
+        $(
+            #[test]
+            fn $name() {
+                $crate::common::parity::lanes_match($make, $lanes);
+            }
+        )*
+    };
+}
+pub(crate) use lanes_suite;
 
 /// The whole suite as `#[test]` functions for the backend that `$backend` makes: an
 /// expression of type `Option<B>`, `None` where the backend cannot start on this machine (the

@@ -2,6 +2,7 @@
 //! submissions and readbacks that wait with a deadline, so that a hung driver (a software
 //! rasteriser in CI, say) fails a run instead of hanging it.
 
+use crate::backend::lanes::Lanes;
 use anyhow::{anyhow, bail, Context};
 use std::borrow::Cow;
 use std::collections::HashMap;
@@ -295,10 +296,11 @@ impl Gpu {
         self.queue.submit(commands)
     }
 
-    /// Records one kernel over `threads` threads, in a command buffer of its own.
-    pub fn dispatch(&self, kernel: &Bound, threads: u32) -> anyhow::Result<()> {
+    /// Records one kernel over `items` items ([`Bound::threads`]), in a command buffer of its
+    /// own.
+    pub fn dispatch(&self, kernel: &Bound, items: u32) -> anyhow::Result<()> {
         let mut enc = self.encoder(&kernel.name);
-        kernel.threads(&mut enc.begin_compute_pass(&Default::default()), threads);
+        kernel.threads(&mut enc.begin_compute_pass(&Default::default()), items);
         self.submit(enc)?;
         Ok(())
     }
@@ -395,13 +397,32 @@ pub(super) struct Module {
 }
 
 impl Module {
-    /// The pipeline of entry point `entry`; its bind group layout is derived from the bindings
-    /// the entry point uses.
+    /// The pipeline of entry point `entry`, one thread per item; its bind group layout is
+    /// derived from the bindings the entry point uses.
     pub fn kernel(&self, gpu: &Gpu, entry: &str) -> anyhow::Result<Kernel> {
+        self.pipeline(gpu, entry, None)
+    }
+
+    /// The pipeline of the neighbour-sum entry point `entry` with `lanes` threads per item
+    /// (common.wgsl's `LANES`, [`crate::backend::lanes`]). Its workgroup memory goes
+    /// uninitialised: the lanes write their slots before they read them.
+    pub fn kernel_in_lanes(&self, gpu: &Gpu, entry: &str, lanes: Lanes) -> anyhow::Result<Kernel> {
+        self.pipeline(gpu, entry, Some(lanes))
+    }
+
+    fn pipeline(&self, gpu: &Gpu, entry: &str, lanes: Option<Lanes>) -> anyhow::Result<Kernel> {
         let size = *self
             .workgroup
             .get(entry)
             .ok_or_else(|| anyhow!("{} has no entry point {entry}", self.name))?;
+        let constants = lanes.map(|l| [("LANES", l.get() as f64)]);
+        let compilation_options = match &constants {
+            Some(constants) => wgpu::PipelineCompilationOptions {
+                constants,
+                zero_initialize_workgroup_memory: false,
+            },
+            None => Default::default(),
+        };
         let pipeline = gpu
             .device
             .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
@@ -409,7 +430,7 @@ impl Module {
                 layout: None,
                 module: &self.module,
                 entry_point: Some(entry),
-                compilation_options: Default::default(),
+                compilation_options,
                 cache: None,
             });
         gpu.check()?;
@@ -417,6 +438,7 @@ impl Module {
             name: entry.to_string(),
             pipeline,
             size,
+            lanes: lanes.map_or(1, Lanes::get),
         })
     }
 
@@ -434,6 +456,8 @@ pub(super) struct Kernel {
     name: String,
     pipeline: wgpu::ComputePipeline,
     size: u32,
+    /// Threads per item.
+    lanes: u32,
 }
 
 impl Kernel {
@@ -458,6 +482,7 @@ impl Kernel {
             pipeline: self.pipeline.clone(),
             group,
             size: self.size,
+            lanes: self.lanes,
             max_groups: gpu.max_groups,
         })
     }
@@ -469,13 +494,15 @@ pub(super) struct Bound {
     pipeline: wgpu::ComputePipeline,
     group: wgpu::BindGroup,
     size: u32,
+    /// Threads per item.
+    lanes: u32,
     max_groups: u32,
 }
 
 impl Bound {
-    /// One thread for each of `threads` (nothing when zero).
-    pub fn threads(&self, pass: &mut wgpu::ComputePass, threads: u32) {
-        self.groups(pass, threads.div_ceil(self.size));
+    /// The kernel's threads (one, or its lanes) for each of `items` (nothing when zero).
+    pub fn threads(&self, pass: &mut wgpu::ComputePass, items: u32) {
+        self.groups(pass, (items * self.lanes).div_ceil(self.size));
     }
 
     /// `groups` workgroups in all, in rows when they exceed the per-dimension limit.

@@ -7,7 +7,8 @@
 //! submission.
 //!
 //! Each SPH, integration, turbulence and sub-particle stage is one dispatch of a thread per
-//! particle (the continuity equation's density with a copy after it). The counting sorts count the particles per cell, prefix-sum the counts with block
+//! particle, the neighbour sums (SPH, turbulence) of [`LANES_VAR`]'s lanes per particle
+//! ([`crate::backend::lanes`]); the continuity equation's density has a copy after it. The counting sorts count the particles per cell, prefix-sum the counts with block
 //! scans level by level (more levels on larger grids), scatter and reorder the fields;
 //! `extremes` reduces and copies the result back; the surfaces compute bounds, field,
 //! classification, scans, vertices and triangles, reading back between them
@@ -31,6 +32,7 @@ mod turbulence;
 pub use device::{adapters, NoAdapter};
 pub(crate) use device::{backends, instance};
 
+use super::lanes::Lanes;
 use super::{Backend, Extremes};
 use crate::mesh::{Mesh, SurfaceSpec};
 use crate::params::{SimParams, TurbulenceParams};
@@ -60,30 +62,45 @@ pub struct WgpuBackend {
     subparticles: SubParticleShader,
     /// Timestamp queries for [`Backend::mark_time`], where the adapter has them.
     clock: Option<Clock>,
+    /// Threads per particle of the neighbour sums (`sph.rs`, `turbulence.rs`).
+    lanes: Lanes,
 }
+
+/// The environment variable of the lanes per particle of the neighbour sums
+/// ([`crate::backend::lanes`]): 1 (the default), 2, 4, 8, 16 or 32.
+pub const LANES_VAR: &str = "WAVESPH_WGPU_LANES";
 
 impl WgpuBackend {
     /// Opens the preferred adapter (`WGPU_BACKEND` restricts the APIs tried) and builds every
-    /// pipeline; fails with [`NoAdapter`] ("no wgpu adapter: ...") where there is none.
+    /// pipeline, the neighbour sums in the lanes per particle of [`LANES_VAR`]; fails with
+    /// [`NoAdapter`] ("no wgpu adapter: ...") where there is none, with an error naming the
+    /// variable where it holds no lane count.
     pub fn new() -> anyhow::Result<Self> {
-        Self::open(None)
+        Self::open(None, Lanes::from_env(LANES_VAR)?)
     }
 
-    /// As [`Self::new`], with at most `workgroups` workgroups along a dispatch's x: grids
-    /// that would exceed it go in rows, as grids beyond the adapter's limit (65,535 on most)
-    /// do. For tests, which reach that path with small scenes this way.
+    /// As [`Self::new`], with `lanes` threads per particle in the neighbour sums whatever the
+    /// environment says.
+    pub fn with_lanes(lanes: Lanes) -> anyhow::Result<Self> {
+        Self::open(None, lanes)
+    }
+
+    /// As [`Self::new`] with one lane, with at most `workgroups` workgroups along a
+    /// dispatch's x: grids that would exceed it go in rows, as grids beyond the adapter's
+    /// limit (65,535 on most) do. For tests, which reach that path with small scenes this way.
     pub fn with_row_limit(workgroups: u32) -> anyhow::Result<Self> {
-        Self::open(Some(workgroups))
+        Self::open(Some(workgroups), Lanes::ONE)
     }
 
-    fn open(row_limit: Option<u32>) -> anyhow::Result<Self> {
+    fn open(row_limit: Option<u32>, lanes: Lanes) -> anyhow::Result<Self> {
         let gpu = Gpu::new(row_limit)?;
         Ok(Self {
             grid: GridShader::new(&gpu)?,
-            sph: SphShader::new(&gpu)?,
+            sph: SphShader::new(&gpu, lanes)?,
             integrate: IntegrateShader::new(&gpu)?,
             mesh: MeshShader::new(&gpu)?,
-            turbulence: TurbulenceShader::new(&gpu)?,
+            turbulence: TurbulenceShader::new(&gpu, lanes)?,
+            lanes,
             subparticles: SubParticleShader::new(&gpu)?,
             clock: Clock::new(&gpu),
             gpu,
@@ -247,7 +264,14 @@ impl Backend for WgpuBackend {
     }
 
     fn device(&self) -> String {
-        self.gpu.describe()
+        match self.lanes {
+            Lanes::ONE => self.gpu.describe(),
+            lanes => format!(
+                "{}, {} lanes per particle",
+                self.gpu.describe(),
+                lanes.get()
+            ),
+        }
     }
 
     fn create(

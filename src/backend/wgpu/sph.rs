@@ -1,8 +1,10 @@
 //! The SPH sums on the device (`shaders-wgsl/sph.wgsl`): density (summed or by the
-//! continuity equation) and pressure, wall pressures and velocities, forces.
+//! continuity equation) and pressure, wall pressures and velocities, forces, in the backend's
+//! lanes per particle ([`crate::backend::lanes`]).
 
 use super::device::{Bound, Gpu, Kernel};
 use super::Buffers;
+use crate::backend::lanes::Lanes;
 
 const SOURCE: &str = include_str!("../../../shaders-wgsl/sph.wgsl");
 
@@ -23,13 +25,13 @@ pub(super) struct SphStages {
 }
 
 impl SphShader {
-    pub fn new(gpu: &Gpu) -> anyhow::Result<Self> {
+    pub fn new(gpu: &Gpu, lanes: Lanes) -> anyhow::Result<Self> {
         let m = gpu.module("sph.wgsl", SOURCE)?;
         Ok(Self {
-            density: m.kernel(gpu, "density_pressure")?,
-            continuity: m.kernel(gpu, "continuity_density")?,
-            boundary_pressure: m.kernel(gpu, "boundary_pressure")?,
-            forces: m.kernel(gpu, "forces")?,
+            density: m.kernel_in_lanes(gpu, "density_pressure", lanes)?,
+            continuity: m.kernel_in_lanes(gpu, "continuity_density", lanes)?,
+            boundary_pressure: m.kernel_in_lanes(gpu, "boundary_pressure", lanes)?,
+            forces: m.kernel_in_lanes(gpu, "forces", lanes)?,
         })
     }
 

@@ -1,8 +1,10 @@
 //! Particle wavelet turbulence on the device (`shaders-wgsl/turbulence.wgsl`): the wavelet
-//! energy of Eq. 4-6 and the turbulence force of Eq. 8-9.
+//! energy of Eq. 4-6 and the turbulence force of Eq. 8-9, in the backend's lanes per particle
+//! ([`crate::backend::lanes`]).
 
 use super::device::{Bound, Gpu, Kernel};
 use super::Buffers;
+use crate::backend::lanes::Lanes;
 use anyhow::ensure;
 
 const SOURCE: &str = include_str!("../../../shaders-wgsl/turbulence.wgsl");
@@ -26,11 +28,11 @@ pub(super) struct TurbulenceStages {
 }
 
 impl TurbulenceShader {
-    pub fn new(gpu: &Gpu) -> anyhow::Result<Self> {
+    pub fn new(gpu: &Gpu, lanes: Lanes) -> anyhow::Result<Self> {
         let m = gpu.module("turbulence.wgsl", SOURCE)?;
         Ok(Self {
-            wavelet_energy: m.kernel(gpu, "wavelet_energy")?,
-            force: m.kernel(gpu, "turbulence_force")?,
+            wavelet_energy: m.kernel_in_lanes(gpu, "wavelet_energy", lanes)?,
+            force: m.kernel_in_lanes(gpu, "turbulence_force", lanes)?,
         })
     }
 
