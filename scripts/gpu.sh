@@ -10,7 +10,9 @@
 # then one table (scene, backend, particles, ms per step, per stage) on stdout and all of it
 # as OUT_DIR/gpu.json; logs in OUT_DIR/*.log. A row that did not run says so.
 # WAVESPH_GPU_QUICK=1 runs each benchmark for a few steps only (to try the script out);
-# WAVESPH_GPU_BACKENDS (default "cuda wgpu") names the backends benchmarked.
+# WAVESPH_GPU_BACKENDS (default "cuda wgpu") names the backends benchmarked. The valley and the
+# 1M dam break also run with WAVESPH_CUDA_LANES = 2, 4, 8 and WAVESPH_WGPU_LANES = 4 (README,
+# "GPU switches"); the parity suites check every lane count on the device.
 set -uo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 repo="$(pwd -P)"
@@ -90,6 +92,21 @@ for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
     bench "moving ball 23k, turbulence" $b paper-scenes/moving-ball.toml
     bench "moving ball 23k, sub-particles L3" $b paper-scenes/moving-ball-wake.toml
     bench "moving ball 184k, plain" $b paper-scenes/moving-ball-184k.toml --plain
+done
+# The neighbour sums in lanes of threads per particle (src/backend/lanes.rs; the rows above
+# have one lane, the default): the valley and the 1M dam break at each count below.
+for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
+    case "$b" in
+        cuda) var=WAVESPH_CUDA_LANES counts="2 4 8" ;;
+        wgpu) var=WAVESPH_WGPU_LANES counts="4" ;;
+        *) continue ;;
+    esac
+    for lanes in $counts; do
+        export "$var=$lanes"
+        bench "valley 40k, turbulence, $lanes lanes" $b paper-scenes/valley.toml --resume "$work/valley"
+        bench "dam break 1M, plain, $lanes lanes" $b paper-scenes/dam-break-1m.toml --plain
+        unset "$var"
+    done
 done
 
 # ------------------------------------------------------------------------- surfaces
