@@ -17,66 +17,6 @@ fn linear_index(wid: vec3<u32>, nwg: vec3<u32>, lid: u32, size: u32) -> u32 {
     return (wid.y * nwg.x + wid.x) * size + lid;
 }
 
-// ------------------------------------------------------------- lanes of a particle
-// The neighbour sums of sph.wgsl and turbulence.wgsl run LANES threads per particle
-// (WAVESPH_WGPU_LANES, a power of two up to 32 that the pipeline sets; src/backend/lanes.rs):
-// consecutive threads of one workgroup. Lane k walks the k-th, (k + LANES)-th, ... particle of
-// the particle's cell rows, counted across the rows (a walk's `next` carries the lane's place
-// from one row to the next), the lanes add their partial sums through workgroup memory
-// (lane_sum) and lane 0 writes. One lane is one thread per particle, walking every neighbour
-// in grid order. Every thread of a workgroup reaches the reductions' barriers: a thread past
-// the last particle walks the last particle's neighbours and writes nothing.
-override LANES: u32 = 1u;
-
-var<workgroup> lane_partial: array<vec4<f32>, PARTICLE_WG>;
-
-// A thread's particle, of `count`, and its lane; `item` is clamped to the last particle, so
-// that `writes` tells the threads that write.
-struct Lane {
-    item: u32,
-    lane: u32,
-    writes: bool,
-}
-
-fn lane_of(wid: vec3<u32>, nwg: vec3<u32>, lid: u32, count: u32) -> Lane {
-    let t = linear_index(wid, nwg, lid, PARTICLE_WG);
-    let item = t / LANES;
-    let lane = t % LANES;
-    return Lane(min(item, count - 1u), lane, item < count && lane == 0u);
-}
-
-// The sum of the lanes' v of the particle of thread `lid`, in every lane, added in lane order.
-fn lane_sum(lid: u32, v: vec4<f32>) -> vec4<f32> {
-    if LANES == 1u {
-        return v;
-    }
-    lane_partial[lid] = v;
-    workgroupBarrier();
-    let first = lid - lid % LANES;
-    var total = lane_partial[first];
-    for (var k = 1u; k < LANES; k++) {
-        total += lane_partial[first + k];
-    }
-    workgroupBarrier();
-    return total;
-}
-
-// The least of the lanes' v of the particle of thread `lid`, in every lane.
-fn lane_min(lid: u32, v: f32) -> f32 {
-    if LANES == 1u {
-        return v;
-    }
-    lane_partial[lid].x = v;
-    workgroupBarrier();
-    let first = lid - lid % LANES;
-    var least = lane_partial[first].x;
-    for (var k = 1u; k < LANES; k++) {
-        least = min(least, lane_partial[first + k].x);
-    }
-    workgroupBarrier();
-    return least;
-}
-
 // The cubic spline W(r, h) of Monaghan (1992) with support h (src/sph/kernel.rs `w`).
 fn kernel_w(r: f32, h: f32) -> f32 {
     let q = r / h;
@@ -244,4 +184,74 @@ fn row_keys(cells: CellBlock, r: u32) -> vec2<u32> {
 // clipped to the grid.
 fn reach_block(x: vec3<f32>, reach: f32) -> CellBlock {
     return CellBlock(cell_coords(x - vec3<f32>(reach)), cell_coords(x + vec3<f32>(reach)));
+}
+
+// ------------------------------------------------------------- lanes of a particle
+// The neighbour sums of sph.wgsl and turbulence.wgsl run LANES threads per particle
+// (WAVESPH_WGPU_LANES, a power of two up to 32 that the pipeline sets; src/backend/lanes.rs):
+// consecutive threads of one workgroup. Lane k walks the k-th, (k + LANES)-th, ... particle of
+// the particle's cell rows, counted across the rows (a walk's `next` carries the lane's place
+// from one row to the next), the lanes add their partial sums through workgroup memory
+// (lane_sum) and lane 0 writes. One lane is one thread per particle, walking every neighbour
+// in grid order. Every thread of a workgroup reaches the reductions' barriers: a thread past
+// the last particle walks no cells (lane_block) and writes nothing.
+override LANES: u32 = 1u;
+
+var<workgroup> lane_partial: array<vec4<f32>, PARTICLE_WG>;
+
+// A thread's particle, of `count`, and its lane; `item` is clamped to the last particle (so
+// that a thread past it reads within the arrays), `inside` says whether it was, and `writes`
+// tells the threads that write: lane 0 of each particle.
+struct Lane {
+    item: u32,
+    lane: u32,
+    inside: bool,
+    writes: bool,
+}
+
+fn lane_of(wid: vec3<u32>, nwg: vec3<u32>, lid: u32, count: u32) -> Lane {
+    let t = linear_index(wid, nwg, lid, PARTICLE_WG);
+    let item = t / LANES;
+    let lane = t % LANES;
+    return Lane(min(item, count - 1u), lane, item < count, item < count && lane == 0u);
+}
+
+// The cells a thread walks: the block around x, none for a thread past the last particle.
+fn lane_block(at: Lane, x: vec3<f32>) -> CellBlock {
+    if at.inside {
+        return neighbour_block(x);
+    }
+    return CellBlock(vec3<i32>(0), vec3<i32>(-1));
+}
+
+// The sum of the lanes' v of the particle of thread `lid`, in every lane, added in lane order.
+fn lane_sum(lid: u32, v: vec4<f32>) -> vec4<f32> {
+    if LANES == 1u {
+        return v;
+    }
+    lane_partial[lid] = v;
+    workgroupBarrier();
+    let first = lid - lid % LANES;
+    var total = lane_partial[first];
+    for (var k = 1u; k < LANES; k++) {
+        total += lane_partial[first + k];
+    }
+    workgroupBarrier();
+    return total;
+}
+
+// The least of the lanes' v of the particle of thread `lid`, in every lane.
+fn lane_min(lid: u32, v: f32) -> f32 {
+    if LANES == 1u {
+        return v;
+    }
+    lane_partial[lid].x = v;
+    workgroupBarrier();
+    let first = lid - lid % LANES;
+    var least = lane_partial[first].x;
+    for (var k = 1u; k < LANES; k++) {
+        least = min(least, lane_partial[first + k].x);
+    }
+    workgroupBarrier();
+    return least;
 }

@@ -46,7 +46,7 @@ fn density_pressure(
     let h = params.h;
     let h2 = h * h;
     let x_i = pos[i].xyz;
-    let cells = neighbour_block(x_i);
+    let cells = lane_block(at, x_i);
     var fluid = 0.0;
     var wall = 0.0;
     var next_f = at.lane;
@@ -95,7 +95,7 @@ fn boundary_pressure(
     let h = params.h;
     let h2 = h * h;
     let x_b = b_pos[b].xyz;
-    let cells = neighbour_block(x_b);
+    let cells = lane_block(at, x_b);
     var sum_pw = 0.0;
     var sum_rho_rw = vec3<f32>(0.0);
     var sum_vw = vec3<f32>(0.0);
@@ -143,7 +143,7 @@ fn forces(
     let pi_rho2 = pressure[i] / (rho_i * rho_i);
     let rho_0 = params.rest_density;
     let nu = params.kinematic_viscosity;
-    let cells = neighbour_block(x_i);
+    let cells = lane_block(at, x_i);
     // Gravity starts lane 0's sum, so that one lane adds as the CPU does.
     var a = select(vec3<f32>(0.0), params.gravity.xyz, at.lane == 0u);
     // Fluid rows first, then boundary rows, as the CPU reference adds them.
@@ -211,7 +211,7 @@ fn continuity_density(
     let rho_i = density[i];
     let c0 = params.sound_speed;
     let hydrostatic = params.gravity.xyz * (params.rest_density / (c0 * c0));
-    let cells = neighbour_block(x_i);
+    let cells = lane_block(at, x_i);
     var rate = 0.0;
     // Fluid rows first, then boundary rows, as the CPU reference adds them.
     var next = at.lane;

@@ -125,11 +125,13 @@ fn band_weight(i: i32, i_min: i32) -> f32 {
 
 // y(x) = sum_{i = i_min}^{i_max} w(2^i x / base_cell) band_weight(i, i_min) (Eq. 8,
 // `turbulence_field_tile`), in every lane of thread `lid`'s particle: lane k sums the octaves
-// i_min + k, i_min + k + LANES, ..., and the lanes add their sums.
-fn turbulence_field_tile(x: vec3<f32>, lane: u32, lid: u32) -> vec3<f32> {
+// i_min + k, i_min + k + LANES, ..., and the lanes add their sums (a thread past the last
+// particle none).
+fn turbulence_field_tile(x: vec3<f32>, at: Lane, lid: u32) -> vec3<f32> {
     let q = x / turbulence.base_cell;
     var y = vec3<f32>(0.0);
-    for (var i = turbulence.i_min + i32(lane); i <= turbulence.i_max; i += i32(LANES)) {
+    let last = select(turbulence.i_min - 1, turbulence.i_max, at.inside);
+    for (var i = turbulence.i_min + i32(at.lane); i <= last; i += i32(LANES)) {
         y += curl_tile(turbulence.tile_size, q * ldexp(1.0, i)) * band_weight(i, turbulence.i_min);
     }
     return lane_sum(lid, vec4<f32>(y, 0.0)).xyz;
@@ -151,11 +153,11 @@ fn wall_ramp(r_in: f32) -> f32 {
 
 // The distance from x to the nearest boundary particle, h if none is nearer (the CPU's search
 // over the boundary neighbours), in every lane of thread `lid`'s particle.
-fn nearest_wall(x: vec3<f32>, lane: u32, lid: u32) -> f32 {
+fn nearest_wall(x: vec3<f32>, at: Lane, lid: u32) -> f32 {
     let h2 = params.h * params.h;
     var nearest = h2;
-    let cells = neighbour_block(x);
-    var next = lane;
+    let cells = lane_block(at, x);
+    var next = at.lane;
     for (var r = 0u; r < cell_rows(cells); r++) {
         let row = row_keys(cells, r);
         let end = boundary_start[row.y];
@@ -190,7 +192,7 @@ fn wavelet_energy(
     let inv_scale = 1.0 / turbulence.scale;
     let x_i = pos[i].xyz;
     let u_i = vel[i].xyz;
-    let cells = neighbour_block(x_i);
+    let cells = lane_block(at, x_i);
     var sum = WaveletSum(vec3<f32>(0.0), 0.0);
     var next = at.lane;
     for (var r = 0u; r < cell_rows(cells); r++) {
@@ -224,14 +226,14 @@ fn turbulence_force(
     let at = lane_of(wid, nwg, lid, params.n_fluid);
     let i = at.item;
     let e = energy[i];
-    let y = turbulence_field_tile(pos[i].xyz, at.lane, lid);
+    let y = turbulence_field_tile(pos[i].xyz, at, lid);
     if turbulence.model == 0u {
         if at.writes {
             let a = acc[i].xyz + paper_acceleration(turbulence.amplitude, force_step.x, e, y);
             acc[i] = vec4<f32>(a, 0.0);
         }
     } else {
-        let ramp = wall_ramp(nearest_wall(pos[i].xyz, at.lane, lid) / params.h);
+        let ramp = wall_ramp(nearest_wall(pos[i].xyz, at, lid) / params.h);
         if at.writes {
             synthesised[i] = vec4<f32>(synthesised_velocity(turbulence.amplitude, e, y) * ramp, 0.0);
         }
