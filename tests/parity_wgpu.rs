@@ -7,6 +7,7 @@
 mod common;
 
 use common::parity;
+use wavesph::backend::lanes::Lanes;
 use wavesph::backend::wgpu::{NoAdapter, WgpuBackend};
 use wavesph::backend::Backend;
 
@@ -30,9 +31,10 @@ fn started(opened: anyhow::Result<WgpuBackend>) -> Option<WgpuBackend> {
     }
 }
 
-/// The backend with at most `workgroups` workgroups along a dispatch's x.
+/// The backend with at most `workgroups` workgroups along a dispatch's x, one lane per
+/// particle.
 fn in_rows(workgroups: u32) -> Option<WgpuBackend> {
-    started(WgpuBackend::with_row_limit(workgroups))
+    started(WgpuBackend::with_row_limit(workgroups, Lanes::ONE))
 }
 
 /// The suite's sort, forces, surface and run with dispatches in rows of 7 workgroups, the path
@@ -46,6 +48,14 @@ fn rows_of_workgroups() {
     parity::forces_match_cpu(in_rows(7).unwrap());
     parity::surface_matches_cpu(in_rows(7).unwrap());
     parity::run_matches_cpu(in_rows(7).unwrap());
+}
+
+/// The lanes' checks with 4 lanes per particle in rows of 7 workgroups, whose last rows hold
+/// whole workgroups past the last particle: their threads walk nothing but reach the lanes'
+/// barriers.
+#[test]
+fn lanes_in_rows_of_workgroups() {
+    parity::lanes_match(|lanes| started(WgpuBackend::with_row_limit(7, lanes)), 4);
 }
 
 /// The suite's sort over more than 1024^2 cells, whose prefix sum takes four levels of block

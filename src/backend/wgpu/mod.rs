@@ -85,11 +85,11 @@ impl WgpuBackend {
         Self::open(None, lanes)
     }
 
-    /// As [`Self::new`] with one lane, with at most `workgroups` workgroups along a
-    /// dispatch's x: grids that would exceed it go in rows, as grids beyond the adapter's
-    /// limit (65,535 on most) do. For tests, which reach that path with small scenes this way.
-    pub fn with_row_limit(workgroups: u32) -> anyhow::Result<Self> {
-        Self::open(Some(workgroups), Lanes::ONE)
+    /// As [`Self::with_lanes`], with at most `workgroups` workgroups along a dispatch's x:
+    /// grids that would exceed it go in rows, as grids beyond the adapter's limit (65,535 on
+    /// most) do. For tests, which reach that path with small scenes this way.
+    pub fn with_row_limit(workgroups: u32, lanes: Lanes) -> anyhow::Result<Self> {
+        Self::open(Some(workgroups), lanes)
     }
 
     fn open(row_limit: Option<u32>, lanes: Lanes) -> anyhow::Result<Self> {
