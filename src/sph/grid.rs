@@ -33,14 +33,17 @@ impl GridSpec {
     }
 
     /// Integer cell coordinates of `p`, clamped into the grid (positions outside the domain
-    /// fall in its border cells, so they still find their neighbours).
+    /// fall in its border cells, so they still find their neighbours): the floor of the
+    /// offset in cells, clamped. The cast truncates towards zero, which is the floor from 0
+    /// up and lands below the grid on 0 as the clamped floor does (NaN on 0 too); it is one
+    /// instruction where `floor` is a library call on x86-64 without SSE4.1.
     #[inline]
     pub fn coords(&self, p: Vec3A) -> [i32; 3] {
         let c = (p - Vec3A::from(self.origin)) / self.cell;
         [
-            (c.x.floor() as i32).clamp(0, self.dims[0] as i32 - 1),
-            (c.y.floor() as i32).clamp(0, self.dims[1] as i32 - 1),
-            (c.z.floor() as i32).clamp(0, self.dims[2] as i32 - 1),
+            (c.x as i32).clamp(0, self.dims[0] as i32 - 1),
+            (c.y as i32).clamp(0, self.dims[1] as i32 - 1),
+            (c.z as i32).clamp(0, self.dims[2] as i32 - 1),
         ]
     }
 
@@ -65,65 +68,83 @@ pub struct CellIndex {
     pub order: Vec<u32>,
     /// Start of each cell's range in sorted order; `cell_count + 1` entries.
     pub start: Vec<u32>,
+    /// The sort's working buffers: each particle's cell key, each cell's next free slot, the
+    /// particles [`Self::sort_within`] left out.
+    keys: Vec<u32>,
+    next: Vec<u32>,
+    left: Vec<u32>,
+}
+
+impl CellIndex {
+    /// Sorts `positions` into this index ([`counting_sort`]), reusing its buffers.
+    pub fn sort(&mut self, spec: &GridSpec, positions: &[Vec3A]) {
+        self.sort_keys(spec.cell_count(), positions, |p| spec.key_of(p));
+    }
+
+    /// As [`Self::sort`], leaving out the particles outside the box `[min, max]` (the domain
+    /// they left): they take the key one past the last cell, so they sort after every cell
+    /// and `order` ends before them, as the GPU backends' sorts place them at the end of their
+    /// arrays. Returns the left-out particles' indices, in increasing order. A NaN position
+    /// compares as inside, so that the step's non-finite check still finds it.
+    pub fn sort_within(
+        &mut self,
+        spec: &GridSpec,
+        positions: &[Vec3A],
+        min: Vec3A,
+        max: Vec3A,
+    ) -> &[u32] {
+        let cells = spec.cell_count();
+        self.sort_keys(cells, positions, |p| {
+            if p.cmplt(min).any() || p.cmpgt(max).any() {
+                cells as u32
+            } else {
+                spec.key_of(p)
+            }
+        });
+        &self.left
+    }
+
+    /// The counting sort by `key`, below `cells` for the particles kept and `cells` itself
+    /// for those left out: those are counted in a bin past the last cell, where the stable
+    /// scatter places them in increasing order; they are moved from the order to `left`.
+    fn sort_keys(
+        &mut self,
+        cells: usize,
+        positions: &[Vec3A],
+        key: impl Fn(Vec3A) -> u32 + Sync + Send,
+    ) {
+        use rayon::prelude::*;
+        self.keys.clear();
+        self.keys.par_extend(positions.par_iter().map(|&p| key(p)));
+        self.start.clear();
+        self.start.resize(cells + 2, 0);
+        for &k in &self.keys {
+            self.start[k as usize + 1] += 1;
+        }
+        for c in 0..=cells {
+            self.start[c + 1] += self.start[c];
+        }
+        self.next.clone_from(&self.start);
+        self.order.resize(positions.len(), 0);
+        for (i, &k) in self.keys.iter().enumerate() {
+            let slot = &mut self.next[k as usize];
+            self.order[*slot as usize] = i as u32;
+            *slot += 1;
+        }
+        let kept = self.start[cells] as usize;
+        self.left.clear();
+        self.left.extend_from_slice(&self.order[kept..]);
+        self.order.truncate(kept);
+        self.start.truncate(cells + 1);
+    }
 }
 
 /// Counting sort of `positions` by cell key: count, exclusive prefix sum, stable scatter.
 /// Stable, so the result does not depend on thread scheduling.
 pub fn counting_sort(spec: &GridSpec, positions: &[Vec3A]) -> CellIndex {
-    use rayon::prelude::*;
-    let keys: Vec<u32> = positions.par_iter().map(|&p| spec.key_of(p)).collect();
-    sort_keys(spec.cell_count(), &keys)
-}
-
-/// As [`counting_sort`], leaving out the particles outside the box `[min, max]` (the domain
-/// they left): they take the key one past the last cell, so they sort after every cell and
-/// `order` ends before them, as the GPU backends' sorts place them at the end of their arrays.
-/// Returns the index and the left-out particles' indices, in increasing order. A NaN position
-/// compares as inside, so that the step's non-finite check still finds it.
-pub fn counting_sort_within(
-    spec: &GridSpec,
-    positions: &[Vec3A],
-    min: Vec3A,
-    max: Vec3A,
-) -> (CellIndex, Vec<u32>) {
-    use rayon::prelude::*;
-    let outside = spec.cell_count() as u32;
-    let keys: Vec<u32> = positions
-        .par_iter()
-        .map(|&p| {
-            if p.cmplt(min).any() || p.cmpgt(max).any() {
-                outside
-            } else {
-                spec.key_of(p)
-            }
-        })
-        .collect();
-    let left = (0..keys.len() as u32)
-        .filter(|&i| keys[i as usize] == outside)
-        .collect();
-    (sort_keys(spec.cell_count(), &keys), left)
-}
-
-/// The counting sort of keys below `cells`, and of `cells` itself for particles left out:
-/// those are counted in a bin past the last cell and dropped from the order.
-fn sort_keys(cells: usize, keys: &[u32]) -> CellIndex {
-    let mut start = vec![0u32; cells + 2];
-    for &k in keys {
-        start[k as usize + 1] += 1;
-    }
-    for c in 0..=cells {
-        start[c + 1] += start[c];
-    }
-    let mut next = start.clone();
-    let mut order = vec![0u32; keys.len()];
-    for (i, &k) in keys.iter().enumerate() {
-        let slot = &mut next[k as usize];
-        order[*slot as usize] = i as u32;
-        *slot += 1;
-    }
-    order.truncate(start[cells] as usize);
-    start.truncate(cells + 1);
-    CellIndex { order, start }
+    let mut index = CellIndex::default();
+    index.sort(spec, positions);
+    index
 }
 
 /// Reorders `v` so that `v_new[k] = v_old[order[k]]`.
@@ -199,15 +220,43 @@ mod tests {
         }
     }
 
-    /// The sort within a box keeps the particles inside it in the order of the plain sort and
-    /// names the rest; positions on the box's faces are inside.
+    /// The cell coordinates are the floor of the offset in cells, clamped into the grid: for
+    /// points inside, on cell faces, just below and above the grid, far outside and NaN.
     #[test]
-    fn counting_sort_within_leaves_out_the_particles_outside_the_box() {
+    fn coords_are_the_clamped_floor() {
+        let spec = GridSpec::covering(Vec3::new(-1.0, 0.5, 2.0), Vec3::new(1.0, 1.5, 2.5), 0.1);
+        let floor = |p: Vec3A| {
+            let c = (p - Vec3A::from(spec.origin)) / spec.cell;
+            [0, 1, 2].map(|a| (c[a].floor() as i32).clamp(0, spec.dims[a] as i32 - 1))
+        };
+        let mut pts = random_points(2000, Vec3::new(-1.3, 0.2, 1.7), Vec3::new(1.3, 1.8, 2.8), 9);
+        for k in -3..25 {
+            let on_face = spec.origin + Vec3::splat(k as f32 * spec.cell);
+            pts.extend([-1e-7, 0.0, 1e-7].map(|e| Vec3A::from(on_face + Vec3::splat(e))));
+        }
+        pts.extend([
+            Vec3A::splat(f32::NAN),
+            Vec3A::splat(1e30),
+            Vec3A::splat(-1e30),
+        ]);
+        for p in pts {
+            assert_eq!(spec.coords(p), floor(p), "cell of {p}");
+        }
+    }
+
+    /// The sort within a box keeps the particles inside it in the order of the plain sort and
+    /// names the rest; positions on the box's faces are inside. The index has sorted other
+    /// points before, as the step's index has.
+    #[test]
+    fn sort_within_leaves_out_the_particles_outside_the_box() {
         let spec = GridSpec::covering(Vec3::ZERO, Vec3::ONE, 0.25);
         let mut pts = random_points(400, Vec3::splat(-0.2), Vec3::splat(1.2), 5);
         pts.push(Vec3A::ONE);
         pts.push(Vec3A::ZERO);
-        let (index, left) = counting_sort_within(&spec, &pts, Vec3A::ZERO, Vec3A::ONE);
+        let mut index = counting_sort(&spec, &random_points(900, Vec3::ZERO, Vec3::ONE, 6));
+        let left = index
+            .sort_within(&spec, &pts, Vec3A::ZERO, Vec3A::ONE)
+            .to_vec();
         let outside = |p: Vec3A| p.cmplt(Vec3A::ZERO).any() || p.cmpgt(Vec3A::ONE).any();
         let expected: Vec<u32> = (0..pts.len() as u32)
             .filter(|&i| outside(pts[i as usize]))
