@@ -11,6 +11,7 @@
 pub mod cpu;
 #[cfg(feature = "cuda")]
 pub mod cuda;
+pub mod lanes;
 #[cfg(feature = "wgpu")]
 pub mod wgpu;
 
