@@ -107,7 +107,9 @@ extern "C" __global__ void forces(ForcesArgs args) {
     float rho_i = density[i];
     float pi_rho2 = pressure[i] / (rho_i * rho_i);
     float nu = p.kinematic_viscosity;
-    // Gravity starts lane 0's sum, so that one lane adds as the CPU does.
+    // Gravity starts lane 0's sum, so that one lane adds as the CPU does. Without a laminar
+    // viscosity (nu = 0, the same in every thread) its terms are zero and skipped, and the
+    // wall velocities are not read.
     float3 a = g.lane == 0u ? xyz(p.gravity) : make_float3(0.0f, 0.0f, 0.0f);
     for_each_neighbour(p, fluid_start, pos, x_i, g, [&](unsigned j, float3 d, float r) {
         if (j != i) {
@@ -115,18 +117,22 @@ extern "C" __global__ void forces(ForcesArgs args) {
             float pj_rho2 = pressure[j] / (rho_j * rho_j);
             float3 v_ij = v_i - xyz(vel[j]);
             float visc = artificial_viscosity(v_ij, d, rho_i, rho_j, h, p.viscosity, p.sound_speed);
-            a += fluid_pair(p.mass, pi_rho2, pj_rho2, visc, d, r, h) +
-                 laminar_viscosity(p.mass, nu, rho_i, rho_j, v_ij, d, r, h);
+            a += fluid_pair(p.mass, pi_rho2, pj_rho2, visc, d, r, h);
+            if (nu > 0.0f) {
+                a += laminar_viscosity(p.mass, nu, rho_i, rho_j, v_ij, d, r, h);
+            }
         }
     });
     for_each_neighbour(p, boundary_start, b_pos, x_i, g, [&](unsigned b, float3 d, float r) {
         float visc = artificial_viscosity(v_i - xyz(b_vel[b]), d, rho_i, p.rest_density, h,
                                           p.boundary_viscosity, p.sound_speed);
         float pb_rho2 = b_pressure[b] / (p.rest_density * p.rest_density);
-        float4 wall = b_wall_velocity[b];
-        float3 v_laminar = (v_i - xyz(wall)) * wall.w;
-        a += boundary_pair(b_psi[b], pi_rho2, pb_rho2, visc, d, r, h) +
-             laminar_viscosity(b_psi[b], nu, rho_i, p.rest_density, v_laminar, d, r, h);
+        a += boundary_pair(b_psi[b], pi_rho2, pb_rho2, visc, d, r, h);
+        if (nu > 0.0f) {
+            float4 wall = b_wall_velocity[b];
+            float3 v_laminar = (v_i - xyz(wall)) * wall.w;
+            a += laminar_viscosity(b_psi[b], nu, rho_i, p.rest_density, v_laminar, d, r, h);
+        }
     });
     a = lane_sum(g, a);
     if (g.lane == 0u) {

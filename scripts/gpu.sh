@@ -48,12 +48,22 @@ if [[ "$quick" == 1 ]]; then steps=5; warmup=2; fill=50; fi
 } 2>&1 | tee "$out/device.log"
 
 # -------------------------------------------------------------------------- parity
+# Each test in a process of its own: the NVIDIA Vulkan driver stopped handing out adapters to
+# one process after a few dozen devices had come and gone in it (the later tests skipped).
 parity() { # name binary
     local log="$out/parity_$1.log"
-    "$bin/$2" --test-threads=1 --nocapture >"$log" 2>&1
-    local rc=$?
-    local result skipped
-    result="$(grep -E '^test result:' "$log" | tail -1)"
+    : >"$log"
+    local rc=0 passed=0 failed=0 t
+    for t in $("$bin/$2" --list 2>/dev/null | sed -n 's/: test$//p'); do
+        if "$bin/$2" --exact "$t" --test-threads=1 --nocapture >>"$log" 2>&1; then
+            passed=$((passed + 1))
+        else
+            failed=$((failed + 1)) rc=101
+            echo "FAILED: $t" >>"$log"
+        fi
+    done
+    local result="$passed passed; $failed failed"
+    local skipped
     skipped="$(grep -o 'skipped: ' "$log" | wc -l)"
     echo "{\"kind\":\"parity\",\"suite\":\"$1\",\"rc\":$rc,\"skipped\":$skipped,\"result\":\"$result\"}" >>"$work/rows.jsonl"
     echo "parity $1: rc $rc, $result, $skipped skipped"
@@ -105,12 +115,13 @@ for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
         export "$var=$lanes"
         bench "valley 40k, turbulence, $lanes lanes" $b paper-scenes/valley.toml --resume "$work/valley"
         bench "dam break 1M, plain, $lanes lanes" $b paper-scenes/dam-break-1m.toml --plain
+        bench "moving ball 23k, turbulence, $lanes lanes" $b paper-scenes/moving-ball.toml
         unset "$var"
     done
 done
 
 # ------------------------------------------------------------------------- surfaces
-frame="$(ls "$work"/valley/*.ply 2>/dev/null | sort | tail -1)"
+frame="$(ls "$work"/valley/particles/*.ply 2>/dev/null | sort | tail -1)"
 if [[ -n "$frame" ]]; then
     mesh_args=(--bench "device ")
     [[ "$quick" == 1 ]] && mesh_args+=(--warm-up-time 1 --measurement-time 2 --sample-size 10)

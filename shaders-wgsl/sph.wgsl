@@ -161,8 +161,10 @@ fn forces(
                 let visc = artificial_viscosity(
                     v_ij, d, rho_i, rho_j, h, params.viscosity, params.sound_speed,
                 );
-                a += fluid_pair(params.mass, pi_rho2, pj_rho2, visc, d, h)
-                    + laminar_viscosity(params.mass, nu, rho_i, rho_j, v_ij, d, h);
+                a += fluid_pair(params.mass, pi_rho2, pj_rho2, visc, d, h);
+                if nu > 0.0 {
+                    a += laminar_viscosity(params.mass, nu, rho_i, rho_j, v_ij, d, h);
+                }
             }
         }
         next = j - end;
@@ -180,10 +182,12 @@ fn forces(
                     params.sound_speed,
                 );
                 let pb_rho2 = b_pressure[b] / (rho_0 * rho_0);
-                let wall = b_wall_vel[b];
-                let v_laminar = (v_i - wall.xyz) * wall.w;
-                a += boundary_pair(b_psi[b], pi_rho2, pb_rho2, visc, d, h)
-                    + laminar_viscosity(b_psi[b], nu, rho_i, rho_0, v_laminar, d, h);
+                a += boundary_pair(b_psi[b], pi_rho2, pb_rho2, visc, d, h);
+                if nu > 0.0 {
+                    let wall = b_wall_vel[b];
+                    let v_laminar = (v_i - wall.xyz) * wall.w;
+                    a += laminar_viscosity(b_psi[b], nu, rho_i, rho_0, v_laminar, d, h);
+                }
             }
         }
         next = b - end;

@@ -33,8 +33,9 @@ pub const DENSITY_TOL: f32 = 1e-4;
 /// Tolerance for accelerations, relative to the largest acceleration of the state: single
 /// precision sums of ~30 terms of either sign, added in another order (a GPU also sums each
 /// cell in its own order and fuses multiply-adds), from densities that differ in their last
-/// bits, which the Tait pressure amplifies (dp = gamma B / rho_0 d rho).
-pub const FORCE_TOL: f32 = 2e-4;
+/// bits, which the Tait pressure amplifies (dp = gamma B / rho_0 d rho), and lanes of threads
+/// that split each sum in parts (paper-scenes/README.md has the margins measured on GPUs).
+pub const FORCE_TOL: f32 = 5e-4;
 /// Relative tolerance for the kinetic energy of whole runs.
 pub const RUN_TOL: f64 = 0.01;
 /// Relative tolerance for the triangle count of a surface mesh (nodes whose phi lies within
