@@ -102,6 +102,9 @@ for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
     bench "moving ball 23k, turbulence" $b paper-scenes/moving-ball.toml
     bench "moving ball 23k, sub-particles L3" $b paper-scenes/moving-ball-wake.toml
     bench "moving ball 184k, plain" $b paper-scenes/moving-ball-184k.toml --plain
+    # What a live view of the 1M flood costs a frame: a step and the surface of its
+    # sub-particles (split by energy), downloaded.
+    bench "flood 1M, displayed frames" $b paper-scenes/flood-1m.toml --frames 10
 done
 # The neighbour sums in lanes of threads per particle (src/backend/lanes.rs; the rows above
 # have one lane, the default): the valley and the 1M dam break at each count below.
@@ -168,6 +171,10 @@ for r in rows:
         continue
     parts = f"{r['fluid_particles']:,} + {r['boundary_particles']:,}"
     stages = ", ".join(f"{k} {v:.3f}" for k, v in r["median_stage_ms"].items() if v > 0)
+    if "frames" in r:
+        f = r["frames"]
+        stages = (f"displayed frame {f['median_frame_ms']:.3f} (surface {f['median_surface_ms']:.3f}, "
+                  f"{f['triangles']:,} triangles); {stages}")
     print(f"{r['label']:40} {r['backend']:7} {parts:>19} {r['median_step_ms']:8.3f} "
           f"{r['unprofiled_median_step_ms']:8.3f}  {stages}")
 print()

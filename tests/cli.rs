@@ -728,6 +728,69 @@ fn bench_json_reports_median_step_and_stage_times() {
     );
 }
 
+/// `bench --frames N` times N displayed frames after the steps: each a step and the surface
+/// of its state, which has triangles and costs part of the frame; a --mesh-cell too fine for
+/// memory is refused before anything runs.
+#[test]
+fn bench_frames_time_a_step_and_its_surface() {
+    let (dir, _) = scene(&DAM);
+    let o = wavesph(
+        &[
+            "bench",
+            "scene.toml",
+            "--steps",
+            "2",
+            "--warmup",
+            "0",
+            "--frames",
+            "3",
+            "--json",
+        ],
+        dir.path(),
+    );
+    assert_ok(&o);
+    let r: serde_json::Value = serde_json::from_str(stdout(&o).trim()).unwrap();
+    let f = &r["frames"];
+    assert_eq!(f["count"], 3, "{r}");
+    assert!(f["triangles"].as_u64().unwrap() > 100, "{r}");
+    let (frame, surface) = (
+        f["median_frame_ms"].as_f64().unwrap(),
+        f["median_surface_ms"].as_f64().unwrap(),
+    );
+    assert!(surface > 0.0 && surface < frame, "{r}");
+    let plain = wavesph(
+        &[
+            "bench",
+            "scene.toml",
+            "--steps",
+            "1",
+            "--warmup",
+            "0",
+            "--json",
+        ],
+        dir.path(),
+    );
+    assert_ok(&plain);
+    assert!(
+        !stdout(&plain).contains("\"frames\""),
+        "no frames without --frames"
+    );
+    assert_refused(
+        &wavesph(
+            &[
+                "bench",
+                "scene.toml",
+                "--frames",
+                "1",
+                "--mesh-cell",
+                "1e-5",
+            ],
+            dir.path(),
+        ),
+        &["--mesh-cell"],
+    );
+}
+
 /// On wgpu the stages are timed by timestamp queries where the adapter has them (lavapipe
 /// does): every stage that does work takes time, and the stages this scene does not have
 /// (no bodies, inflow, turbulence or sub-particles) take less than the density.

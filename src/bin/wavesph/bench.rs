@@ -13,6 +13,7 @@
 mod paper;
 
 use crate::backends::{with_backend, BackendChoice, OnBackend};
+use crate::run::{default_mesh_cell, parse_mesh_cell, surface_fits};
 use anyhow::{bail, Context};
 use indicatif::ProgressBar;
 use std::io::Write;
@@ -21,6 +22,7 @@ use std::time::Instant;
 use wavesph::backend::Backend;
 use wavesph::io::checkpoint;
 use wavesph::io::stats::StageMs;
+use wavesph::mesh::{SurfaceSpec, DEFAULT_ISO};
 use wavesph::scene::Scene;
 use wavesph::sim::{Checkpoint, Simulation, Stage};
 
@@ -57,6 +59,15 @@ pub struct BenchArgs {
     /// With `--paper`: the same cases at a tiny size (a check that they run, for CI).
     #[arg(long, requires = "paper")]
     quick: bool,
+    /// Then N displayed frames, each one step and the liquid surface of its state as
+    /// `run --mesh` extracts it (with the scene's sub-particles where it has them): what a
+    /// live view of the scene costs a frame.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..), conflicts_with = "paper")]
+    frames: Option<u64>,
+    /// With `--frames`: the surface grid's node spacing in particle spacings (default: as
+    /// `run --mesh`).
+    #[arg(long, value_name = "F", requires = "frames", value_parser = parse_mesh_cell)]
+    mesh_cell: Option<f32>,
 }
 
 /// What a benchmark measured.
@@ -75,6 +86,47 @@ struct Report {
     profile: Profile,
     #[serde(flatten)]
     speed: Speed,
+    /// With `--frames`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    frames: Option<Frames>,
+}
+
+/// Displayed frames: one step and the surface of its state each.
+#[derive(Debug, Clone, serde::Serialize)]
+struct Frames {
+    /// How many were timed.
+    count: u64,
+    /// The median frame (ms): the step and the surface.
+    median_frame_ms: f64,
+    /// The median surface extraction (ms), the mesh downloaded.
+    median_surface_ms: f64,
+    /// The triangles of the last frame's surface.
+    triangles: usize,
+    /// Node spacing of the surface grid, in particle spacings.
+    mesh_cell: f32,
+}
+
+/// Times `count` frames of one step and its surface (`run --mesh`'s grid of `cell` spacings).
+fn frames<B: Backend>(sim: &mut Simulation<B>, count: u64, cell: f32) -> anyhow::Result<Frames> {
+    let dp = sim.scene().particles.spacing;
+    let spec = SurfaceSpec::for_run(sim.params(), cell * dp, DEFAULT_ISO);
+    let (mut frame_ms, mut surface_ms) = (Vec::new(), Vec::new());
+    let mut triangles = 0;
+    for _ in 0..count {
+        let t0 = Instant::now();
+        sim.step()?;
+        let t1 = Instant::now();
+        triangles = sim.surface(&spec)?.triangles.len();
+        surface_ms.push(ms_since(t1));
+        frame_ms.push(ms_since(t0));
+    }
+    Ok(Frames {
+        count,
+        median_frame_ms: median(frame_ms),
+        median_surface_ms: median(surface_ms),
+        triangles,
+        mesh_cell: cell,
+    })
 }
 
 /// The steps of a profile: each stage timed alone.
@@ -107,6 +159,9 @@ struct Bench {
     name: String,
     warmup: u64,
     steps: u64,
+    /// `--frames`, and the surface grid's node spacing in particle spacings.
+    frames: Option<u64>,
+    mesh_cell: f32,
 }
 
 /// The median of `v` (0 for none).
@@ -221,6 +276,10 @@ impl OnBackend for Bench {
         sim.set_profiling(true);
         warm_up(&mut sim, self.warmup, &quiet)?;
         let (profile, speed) = measure(&mut sim, self.steps, &quiet)?;
+        let frames = match self.frames {
+            Some(n) => Some(frames(&mut sim, n, self.mesh_cell)?),
+            None => None,
+        };
         let p = sim.params();
         Ok(Report {
             scene: self.name,
@@ -233,6 +292,7 @@ impl OnBackend for Bench {
             steps: self.steps,
             profile,
             speed,
+            frames,
         })
     }
 }
@@ -264,7 +324,13 @@ pub fn bench(args: BenchArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         scene.subparticles = None;
     }
     let start = args.resume.as_deref().map(newest_checkpoint).transpose()?;
+    let mesh_cell = args.mesh_cell.unwrap_or_else(|| default_mesh_cell(&scene));
+    if args.frames.is_some() {
+        surface_fits(&scene, mesh_cell, args.mesh_cell.is_some())?;
+    }
     let job = Bench {
+        frames: args.frames,
+        mesh_cell,
         name: file.display().to_string(),
         scene,
         start,
@@ -305,6 +371,13 @@ pub fn bench(args: BenchArgs, out: &mut dyn Write) -> anyhow::Result<()> {
             "  {:<16} {:.4}",
             stage.name(),
             r.profile.median_stage_ms.0[stage as usize]
+        )?;
+    }
+    if let Some(f) = &r.frames {
+        writeln!(
+            out,
+            "displayed frames (a step and its surface, {} spacings a node): median {:.3} ms, the surface {:.3} ms, {} triangles ({} frames)",
+            f.mesh_cell, f.median_frame_ms, f.median_surface_ms, f.triangles, f.count
         )?;
     }
     Ok(())

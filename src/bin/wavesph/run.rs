@@ -72,7 +72,7 @@ pub struct RunArgs {
     obj: bool,
 }
 
-fn parse_mesh_cell(s: &str) -> Result<f32, String> {
+pub(crate) fn parse_mesh_cell(s: &str) -> Result<f32, String> {
     match s.parse::<f32>() {
         Ok(f) if f.is_finite() && f >= 0.05 => Ok(f),
         Ok(f) => Err(format!(
