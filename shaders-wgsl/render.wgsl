@@ -1,9 +1,10 @@
 // render.wgsl: the pipelines of `wavesph render` (src/render/pipeline.rs): lit triangles
 // (the solids, opaque or faint, and the see-through liquid surface), the edges of tanks and
 // planes, and the particle sprites, into one sRGB target with a depth buffer. Standalone: it
-// shares nothing with the compute families and is loaded without common.wgsl.
+// shares nothing with the compute families and is loaded without common.wgsl, after the
+// declaration of RAMP_ENTRIES (the length of the colour table, src/render/colour.rs).
 
-// `Uniforms` of src/render/pipeline.rs, 208 bytes.
+// `Uniforms` of src/render/pipeline.rs, 224 bytes.
 struct Uniforms {
     view: mat4x4<f32>,
     projection: mat4x4<f32>,
@@ -18,9 +19,16 @@ struct Uniforms {
     shading: vec4<f32>,
     // xyz: unit direction towards the low light that rakes the liquid surface; w: its gain.
     raking: vec4<f32>,
+    // The colour map's scale of the particles drawn from the device: x, y the values at its
+    // ends (lo, hi); z 1 on a log scale, else 0.
+    scale: vec4<f32>,
 }
 
 @group(0) @binding(0) var<uniform> u: Uniforms;
+
+// src/render/colour.rs's `jet_table`: the jet map's sRGB colours, packed RGBA8, four to a
+// vec4, at RAMP_ENTRIES evenly spaced positions from 0 to 1.
+@group(0) @binding(1) var<uniform> ramp: array<vec4<u32>, RAMP_ENTRIES / 4u>;
 
 // The sRGB bytes of a colour, as the linear values the sRGB target encodes back to them.
 fn srgb_to_linear(c: vec3<f32>) -> vec3<f32> {
@@ -119,6 +127,44 @@ fn sprite_vertex(
     @location(0) centre: vec3<f32>,
     @location(1) colour: vec4<f32>,
 ) -> SpriteOut {
+    return sprite(k, centre, colour.rgb);
+}
+
+// A particle of the simulation's buffers (the wgpu backend's), in the colour of its value
+// of a scalar field.
+@vertex
+fn device_scalar_vertex(
+    @builtin(vertex_index) k: u32,
+    @location(0) centre: vec4<f32>,
+    @location(1) value: f32,
+) -> SpriteOut {
+    return sprite(k, centre.xyz, ramp_colour(value));
+}
+
+// As device_scalar_vertex, coloured by the length of a vector (the velocity: the speed).
+@vertex
+fn device_vector_vertex(
+    @builtin(vertex_index) k: u32,
+    @location(0) centre: vec4<f32>,
+    @location(1) value: vec4<f32>,
+) -> SpriteOut {
+    return sprite(k, centre.xyz, ramp_colour(length(value.xyz)));
+}
+
+// The sRGB colour of `value` on the map, as src/render/field.rs's `Scale::position` places
+// it and `jet` colours it: 0 at u.scale.x, 1 at u.scale.y, linearly or in equal ratios
+// (where a value not above 0 is at 0), clamped to the ends.
+fn ramp_colour(value: f32) -> vec3<f32> {
+    let lo = u.scale.x;
+    let hi = u.scale.y;
+    let ratio = select(log(value / lo) / log(hi / lo), 0.0, value <= 0.0);
+    let t = select((value - lo) / (hi - lo), ratio, u.scale.z != 0.0);
+    let k = u32(round(clamp(t, 0.0, 1.0) * f32(RAMP_ENTRIES - 1u)));
+    return unpack4x8unorm(ramp[k / 4u][k % 4u]).rgb;
+}
+
+// The sprite's corner `k` of the particle at `centre`, in sRGB `colour`.
+fn sprite(k: u32, centre: vec3<f32>, colour: vec3<f32>) -> SpriteOut {
     var corners = array<vec2<f32>, 6>(
         vec2<f32>(-1.0, -1.0), vec2<f32>(1.0, -1.0), vec2<f32>(1.0, 1.0),
         vec2<f32>(-1.0, -1.0), vec2<f32>(1.0, 1.0), vec2<f32>(-1.0, 1.0),
@@ -128,7 +174,7 @@ fn sprite_vertex(
     var out: SpriteOut;
     out.clip = u.projection * at;
     out.corner = corner;
-    out.colour = srgb_to_linear(colour.rgb);
+    out.colour = srgb_to_linear(colour);
     return out;
 }
 

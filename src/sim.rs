@@ -551,6 +551,12 @@ impl<B: Backend> Simulation<B> {
         &self.backend
     }
 
+    /// The run's state as the backend holds it, for reading it where it is (the wgpu
+    /// backend's buffers, drawn by `wavesph view`).
+    pub fn state(&self) -> &B::State {
+        &self.state
+    }
+
     /// The scene.
     pub fn scene(&self) -> &Scene {
         &self.scene

@@ -1,6 +1,8 @@
 //! `wavesph view` in a window of a virtual X server (Xvfb) on lavapipe: a scene run live for
 //! 30 frames saves a picture that is not blank, with the particles' colours in it, and says
-//! that the simulation advanced; on the wgpu backend with its surface extracted live too; a
+//! that the simulation advanced; on the wgpu backend with its surface extracted live too,
+//! and with its particles drawn from the backend's buffers, a picture that matches the one
+//! drawn from downloaded particles of the same state; a
 //! run folder plays to its last frame, its surface mesh drawn; without a display, and on bad input (a field the particles lack among them), it
 //! refuses with `error:` and exit code 1. Its restart (`r`) is the scene set up again, bit
 //! for bit.
@@ -232,6 +234,79 @@ fn a_scene_runs_live_on_wgpu_with_its_surface_over_the_particles() {
         .filter(|(a, b)| a.0.iter().zip(b.0).any(|(x, y)| x.abs_diff(y) > 8))
         .count();
     assert!(covered > 1000, "the surface changes only {covered} pixels");
+}
+
+/// The pixels of the lower half (under the overlay, whose rates and stage times differ
+/// between two runs) where `a` and `b` differ by more than `by` in a channel.
+fn differing_in_the_lower_half(a: &RgbImage, b: &RgbImage, by: u8) -> usize {
+    assert_eq!(a.dimensions(), b.dimensions());
+    a.enumerate_pixels()
+        .filter(|(x, y, p)| {
+            *y >= a.height() / 2
+                && p.0
+                    .iter()
+                    .zip(b.get_pixel(*x, *y).0)
+                    .any(|(c, d)| c.abs_diff(d) > by)
+        })
+        .count()
+}
+
+#[test]
+fn the_wgpu_backend_draws_its_particles_from_its_buffers_as_a_download_would() {
+    let Some(x) = xvfb() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("dam.toml"), DAM).unwrap();
+    let direct = [
+        "view",
+        "dam.toml",
+        "--backend",
+        "wgpu",
+        "--colour",
+        "density",
+        "--range",
+        "900,1010",
+        "--per-frame",
+        "2",
+        "--size",
+        "320x240",
+        "--frames",
+        "5",
+        "--screenshot",
+        "direct.png",
+    ];
+    let o = view(&direct, dir.path(), Some(&x.display));
+    assert_ok(&o);
+    let out = stdout(&o);
+    assert!(
+        out.contains("particles drawn from the backend's buffers in 5 of 5 frames"),
+        "{out}"
+    );
+    let mut downloaded = direct.to_vec();
+    downloaded[15] = "downloaded.png";
+    downloaded.push("--download");
+    let o = view(&downloaded, dir.path(), Some(&x.display));
+    assert_ok(&o);
+    let down_out = stdout(&o);
+    assert!(
+        !down_out.contains("from the backend's buffers"),
+        "{down_out}"
+    );
+    // The same steps to the same time: the same state, up to the order of the particles.
+    let time = |out: &str| number_after(out, "steps to t = ");
+    assert_eq!(number_before(&out, "steps to t"), Some(8.0), "{out}");
+    assert_eq!(time(&out), time(&down_out), "{out}\n{down_out}");
+    let picture = |name: &str| image::open(dir.path().join(name)).unwrap().to_rgb8();
+    let (direct, downloaded) = (picture("direct.png"), picture("downloaded.png"));
+    let particles = coloured_below_the_top(&direct, saturated);
+    assert!(
+        particles > 500,
+        "{particles} pixels in the particles' colours"
+    );
+    assert!(distinct_colours(&direct) > 100, "blank");
+    let below = (direct.width() * direct.height() / 2) as usize;
+    let differ = differing_in_the_lower_half(&direct, &downloaded, 8);
+    println!("{differ} of {below} pixels differ by more than 8 levels; {particles} coloured");
+    assert!(100 * differ < below, "{differ} of {below} pixels differ");
 }
 
 #[test]

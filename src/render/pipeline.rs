@@ -4,18 +4,23 @@
 //! drawn on it ([`super::annotate`]). Every validation error and timeout is an error, not a
 //! panic.
 //!
+//! The particles' sprites come from a frame's particles or, for `wavesph view` on the wgpu
+//! backend, straight from the simulation's buffers on its device ([`Renderer::on_device`],
+//! [`Renderer::render_from_device`]), coloured in the shader by the table of
+//! [`super::colour::jet_table`].
+//!
 //! In one pass, in this order: the opaque solids, the particle sprites, the edges of tanks
 //! and planes (all depth-tested and depth-written), then, blended over them and without
 //! writing depth, the see-through liquid surface and the faint walls between the camera and
 //! the fluid.
 
 use super::annotate::{self, Corner};
-use super::colour::jet;
+use super::colour::{jet, jet_table, JET_TABLE};
 use super::field::{Field, Scale};
 use super::input::{Frame, Particles};
 use super::solids::{Solids, EDGE};
 use super::{colouring, frame_camera, frame_solids, point_radius, Options};
-use crate::backend::wgpu::{backends, instance, NoAdapter};
+use crate::backend::wgpu::{backends, instance, FluidView, GpuHandles, NoAdapter};
 use crate::mesh::Mesh;
 use anyhow::{anyhow, bail, Context};
 use bytemuck::{Pod, Zeroable};
@@ -25,6 +30,11 @@ use std::time::Duration;
 use wgpu::util::DeviceExt;
 
 const SHADER: &str = include_str!("../../shaders-wgsl/render.wgsl");
+
+/// The declarations render.wgsl is compiled after: the length of the colour table.
+fn shader_source() -> String {
+    format!("const RAMP_ENTRIES: u32 = {JET_TABLE}u;\n{SHADER}")
+}
 const COLOUR: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
 const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
@@ -66,6 +76,7 @@ struct Uniforms {
     sprite: [f32; 4],
     shading: [f32; 4],
     raking: [f32; 4],
+    scale: [f32; 4],
 }
 
 /// A vertex of render.wgsl's `surface_vertex`: lit triangles of one sRGB colour and opacity.
@@ -140,7 +151,7 @@ struct Recipe<'a> {
     name: &'a str,
     vertex: &'a str,
     fragment: &'a str,
-    buffer: wgpu::VertexBufferLayout<'a>,
+    buffers: &'a [Option<wgpu::VertexBufferLayout<'a>>],
     topology: wgpu::PrimitiveTopology,
     /// Blended over what is drawn, without writing depth; else opaque.
     blended: bool,
@@ -158,6 +169,11 @@ pub struct Renderer {
     water: wgpu::RenderPipeline,
     lines: wgpu::RenderPipeline,
     sprites: wgpu::RenderPipeline,
+    /// Sprites of particles on the device coloured by a scalar field, and by a vector's length.
+    device_scalar: wgpu::RenderPipeline,
+    device_vector: wgpu::RenderPipeline,
+    /// The colour table of render.wgsl's `ramp`.
+    ramp: wgpu::Buffer,
     pub(super) max_size: u32,
     adapter: String,
 }
@@ -192,32 +208,51 @@ impl Renderer {
             pollster::block_on(instance.request_adapter(&options)).map_err(|e| NoAdapter {
                 reason: format!("{e} (backends {:?})", backends()),
             })?;
-        let info = adapter.get_info();
-        let adapter_name = format!("{} ({})", info.name, info.backend);
         let limits = wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits());
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("wavesph render"),
-            required_limits: limits.clone(),
+            required_limits: limits,
             ..Default::default()
         }))
-        .with_context(|| format!("opening wgpu device {adapter_name}"))?;
+        .with_context(|| format!("opening wgpu device {}", adapter.get_info().name))?;
+        Self::build(adapter, device, queue)
+    }
+
+    /// As [`Self::new`], on the device of a wgpu backend, whose fluid buffers it can then
+    /// draw ([`Self::render_from_device`]).
+    pub fn on_device(gpu: &GpuHandles) -> anyhow::Result<Self> {
+        Self::build(gpu.adapter.clone(), gpu.device.clone(), gpu.queue.clone())
+    }
+
+    /// The pipelines on `device`.
+    fn build(
+        adapter: wgpu::Adapter,
+        device: wgpu::Device,
+        queue: wgpu::Queue,
+    ) -> anyhow::Result<Self> {
+        let info = adapter.get_info();
+        let adapter_name = format!("{} ({})", info.name, info.backend);
+        let uniform_entry = |binding, visibility| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
         let built = scoped(&device, || {
             let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
                 label: Some("render.wgsl"),
-                source: wgpu::ShaderSource::Wgsl(SHADER.into()),
+                source: wgpu::ShaderSource::Wgsl(shader_source().into()),
             });
             let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("render uniforms"),
-                entries: &[wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
-                    count: None,
-                }],
+                entries: &[
+                    uniform_entry(0, wgpu::ShaderStages::VERTEX_FRAGMENT),
+                    uniform_entry(1, wgpu::ShaderStages::VERTEX),
+                ],
             });
             let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                 label: Some("render"),
@@ -235,7 +270,7 @@ impl Renderer {
                 name: "solid",
                 vertex: "surface_vertex",
                 fragment: "solid_fragment",
-                buffer: surface(),
+                buffers: &[Some(surface())],
                 topology: triangles,
                 blended: false,
             });
@@ -243,7 +278,7 @@ impl Renderer {
                 name: "faint",
                 vertex: "surface_vertex",
                 fragment: "solid_fragment",
-                buffer: surface(),
+                buffers: &[Some(surface())],
                 topology: triangles,
                 blended: true,
             });
@@ -251,7 +286,7 @@ impl Renderer {
                 name: "water",
                 vertex: "surface_vertex",
                 fragment: "water_fragment",
-                buffer: surface(),
+                buffers: &[Some(surface())],
                 topology: triangles,
                 blended: true,
             });
@@ -259,11 +294,11 @@ impl Renderer {
                 name: "lines",
                 vertex: "line_vertex",
                 fragment: "line_fragment",
-                buffer: wgpu::VertexBufferLayout {
+                buffers: &[Some(wgpu::VertexBufferLayout {
                     array_stride: size_of::<LineVertex>() as u64,
                     step_mode: wgpu::VertexStepMode::Vertex,
                     attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Unorm8x4],
-                },
+                })],
                 topology: wgpu::PrimitiveTopology::LineList,
                 blended: false,
             });
@@ -271,20 +306,77 @@ impl Renderer {
                 name: "sprites",
                 vertex: "sprite_vertex",
                 fragment: "sprite_fragment",
-                buffer: wgpu::VertexBufferLayout {
+                buffers: &[Some(wgpu::VertexBufferLayout {
                     array_stride: size_of::<Sprite>() as u64,
                     step_mode: wgpu::VertexStepMode::Instance,
                     attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Unorm8x4],
-                },
+                })],
                 topology: triangles,
                 blended: false,
             });
-            (layout, solid, faint, water, lines, sprites)
+            // One instance per particle from the backend's buffers: its position (a vec4) and
+            // its value of the field, a scalar or a vector (a vec4) whose length is coloured.
+            let on_device = |name, vertex, field: wgpu::VertexFormat| {
+                let position = wgpu::VertexBufferLayout {
+                    array_stride: 16,
+                    step_mode: wgpu::VertexStepMode::Instance,
+                    attributes: &[wgpu::VertexAttribute {
+                        format: wgpu::VertexFormat::Float32x4,
+                        offset: 0,
+                        shader_location: 0,
+                    }],
+                };
+                let value = [wgpu::VertexAttribute {
+                    format: field,
+                    offset: 0,
+                    shader_location: 1,
+                }];
+                let value = wgpu::VertexBufferLayout {
+                    array_stride: field.size(),
+                    step_mode: wgpu::VertexStepMode::Instance,
+                    attributes: &value,
+                };
+                build(Recipe {
+                    name,
+                    vertex,
+                    fragment: "sprite_fragment",
+                    buffers: &[Some(position), Some(value)],
+                    topology: triangles,
+                    blended: false,
+                })
+            };
+            let device_scalar = on_device(
+                "device sprites",
+                "device_scalar_vertex",
+                wgpu::VertexFormat::Float32,
+            );
+            let device_vector = on_device(
+                "device sprites of a vector's length",
+                "device_vector_vertex",
+                wgpu::VertexFormat::Float32x4,
+            );
+            let ramp = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("colour table"),
+                contents: bytemuck::cast_slice(&jet_table()),
+                usage: wgpu::BufferUsages::UNIFORM,
+            });
+            let pipelines = [
+                solid,
+                faint,
+                water,
+                lines,
+                sprites,
+                device_scalar,
+                device_vector,
+            ];
+            (layout, pipelines, ramp)
         })
         .context("building the render pipelines")?;
-        let (layout, solid, faint, water, lines, sprites) = built;
+        let (layout, [solid, faint, water, lines, sprites, device_scalar, device_vector], ramp) =
+            built;
         Ok(Self {
             adapter_handle: adapter,
+            max_size: device.limits().max_texture_dimension_2d,
             device,
             queue,
             layout,
@@ -293,7 +385,9 @@ impl Renderer {
             water,
             lines,
             sprites,
-            max_size: limits.max_texture_dimension_2d,
+            device_scalar,
+            device_vector,
+            ramp,
             adapter: adapter_name,
         })
     }
@@ -306,6 +400,30 @@ impl Renderer {
     /// Draws `frame` as `options` say: the picture, with its notes, colour bar and note of
     /// the time where `options.annotate`.
     pub fn render(&self, frame: &Frame, options: &Options) -> anyhow::Result<image::RgbImage> {
+        self.picture(frame, options, None)
+    }
+
+    /// As [`Self::render`], the particles drawn from `fluid`, the buffers of a wgpu backend
+    /// this renderer was opened on ([`Self::on_device`]), instead of `frame`'s particles: those
+    /// (a download of the same run, not necessarily of the same step) give only the field and
+    /// its scale, the colour bar and the bounds the camera frames. Fails where the field is
+    /// not held on the device per particle (the sub-particles' energy, a sum over their
+    /// levels: [`colours_on_device`]) or the frame has no particles to take the scale from.
+    pub fn render_from_device(
+        &self,
+        frame: &Frame,
+        options: &Options,
+        fluid: &FluidView,
+    ) -> anyhow::Result<image::RgbImage> {
+        self.picture(frame, options, Some(fluid))
+    }
+
+    fn picture(
+        &self,
+        frame: &Frame,
+        options: &Options,
+        fluid: Option<&FluidView>,
+    ) -> anyhow::Result<image::RgbImage> {
         let [width, height] = options.size;
         if !(1..=self.max_size).contains(&width) || !(1..=self.max_size).contains(&height) {
             bail!(
@@ -324,15 +442,30 @@ impl Renderer {
             sprite: [point_radius(frame, options), 0.0, 0.0, 0.0],
             shading: [AMBIENT, WATER_ALPHA, SPECULAR, SHININESS],
             raking: RAKING.normalize().extend(RAKING_GAIN).to_array(),
+            scale: match colours {
+                Some((_, s)) => [s.lo, s.hi, if s.log { 1.0 } else { 0.0 }, 0.0],
+                None => [0.0, 1.0, 0.0, 0.0],
+            },
         };
-        let sprites = match (&frame.particles, colours) {
-            (Some(p), Some((field, scale))) => sprites(p, field, &scale),
-            (Some(p), None) => sprites_of_one_colour(p),
-            (None, _) => Vec::new(),
+        let on_device = match (fluid, colours) {
+            (None, _) => None,
+            (Some(fluid), Some((field, _))) => {
+                Some(DeviceParticles::of(fluid, field).ok_or_else(|| {
+                    anyhow!("the device holds no {} per particle to draw", field.name())
+                })?)
+            }
+            (Some(_), None) => {
+                bail!("particles drawn from the device need a frame's particles with a field for their colour scale")
+            }
+        };
+        let sprites = match (&frame.particles, colours, &on_device) {
+            (_, _, Some(_)) | (None, _, _) => Vec::new(),
+            (Some(p), Some((field, scale)), None) => sprites(p, field, &scale),
+            (Some(p), None, None) => sprites_of_one_colour(p),
         };
         let bytes = scoped(&self.device, || {
             let buffers = self.buffers(frame, solids.as_ref(), camera.eye, &sprites);
-            self.draw(&buffers, options, &uniforms)
+            self.draw(&buffers, on_device.as_ref(), options, &uniforms)
         })
         .context("drawing the picture")??;
         let row = 4 * width as usize;
@@ -451,6 +584,7 @@ impl Renderer {
     fn draw(
         &self,
         buffers: &Buffers,
+        on_device: Option<&DeviceParticles>,
         options: &Options,
         uniforms: &Uniforms,
     ) -> anyhow::Result<Vec<u8>> {
@@ -464,10 +598,16 @@ impl Renderer {
         let group = d.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("render uniforms"),
             layout: &self.layout,
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: uniform.as_entire_binding(),
-            }],
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: uniform.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: self.ramp.as_entire_binding(),
+                },
+            ],
         });
         let target = |format, samples, usage| {
             d.create_texture(&wgpu::TextureDescriptor {
@@ -527,6 +667,16 @@ impl Renderer {
                 pass.set_vertex_buffer(0, instances.slice(..));
                 pass.draw(0..6, 0..*count);
             }
+            if let Some(p) = on_device.filter(|p| p.count > 0) {
+                let (pipeline, stride) = match p.vector {
+                    true => (&self.device_vector, 16),
+                    false => (&self.device_scalar, 4),
+                };
+                pass.set_pipeline(pipeline);
+                pass.set_vertex_buffer(0, p.position.slice(..16 * p.count as u64));
+                pass.set_vertex_buffer(1, p.field.slice(..stride * p.count as u64));
+                pass.draw(0..6, 0..p.count);
+            }
             if let Some((vertices, count)) = &buffers.lines {
                 pass.set_pipeline(&self.lines);
                 pass.set_vertex_buffer(0, vertices.slice(..));
@@ -571,6 +721,43 @@ impl Renderer {
     }
 }
 
+/// The particles of a wgpu backend's state, drawn from its buffers: positions (vec4s) and
+/// the field they are coloured by.
+struct DeviceParticles<'a> {
+    count: u32,
+    position: &'a wgpu::Buffer,
+    field: &'a wgpu::Buffer,
+    /// The field holds vectors (vec4s), whose length is coloured (the speed); else f32s.
+    vector: bool,
+}
+
+impl<'a> DeviceParticles<'a> {
+    /// The particles of `fluid` coloured by `field`; `None` where the device holds no
+    /// buffer of it per particle.
+    fn of(fluid: &FluidView<'a>, field: Field) -> Option<Self> {
+        let (buffer, vector) = match field {
+            Field::Speed => (fluid.velocity, true),
+            Field::Energy => (fluid.energy, false),
+            Field::Density => (fluid.density, false),
+            Field::Pressure => (fluid.pressure, false),
+            // A sum over the sub-particles' levels, made on the host.
+            Field::SubEnergy => return None,
+        };
+        Some(DeviceParticles {
+            count: fluid.count,
+            position: fluid.position,
+            field: buffer,
+            vector,
+        })
+    }
+}
+
+/// Whether [`Renderer::render_from_device`] colours particles by `field` from a wgpu
+/// backend's buffers: every field but the sub-particles' energy.
+pub fn colours_on_device(fluid: &FluidView, field: Field) -> bool {
+    DeviceParticles::of(fluid, field).is_some()
+}
+
 /// Indexed triangles of one batch, where there are any.
 fn draw_triangles(
     pass: &mut wgpu::RenderPass,
@@ -599,7 +786,7 @@ fn pipeline(
             module,
             entry_point: Some(recipe.vertex),
             compilation_options: Default::default(),
-            buffers: &[Some(recipe.buffer)],
+            buffers: recipe.buffers,
         },
         primitive: wgpu::PrimitiveState {
             topology: recipe.topology,

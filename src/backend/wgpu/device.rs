@@ -68,6 +68,10 @@ struct Pending {
 /// `Queue::write_buffer` alone would land before all of the submission (both half kicks of a
 /// step write the same uniform, with different steps).
 pub(super) struct Gpu {
+    /// The instance and adapter the device came from: a window's surface that the device
+    /// presents to must be made by the same instance (`wavesph view`).
+    instance: wgpu::Instance,
+    adapter: wgpu::Adapter,
     device: wgpu::Device,
     queue: wgpu::Queue,
     info: wgpu::AdapterInfo,
@@ -133,6 +137,8 @@ impl Gpu {
                 usage: wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             }),
+            instance,
+            adapter,
             device,
             queue,
         })
@@ -155,6 +161,18 @@ impl Gpu {
 
     pub fn device(&self) -> &wgpu::Device {
         &self.device
+    }
+
+    pub fn queue(&self) -> &wgpu::Queue {
+        &self.queue
+    }
+
+    pub fn instance(&self) -> &wgpu::Instance {
+        &self.instance
+    }
+
+    pub fn adapter(&self) -> &wgpu::Adapter {
+        &self.adapter
     }
 
     /// Nanoseconds per tick of the queue's timestamps.
@@ -218,12 +236,24 @@ impl Gpu {
     }
 
     fn storage_exact(&self, label: &str, bytes: u64) -> wgpu::Buffer {
+        self.buffer_for(label, bytes, wgpu::BufferUsages::empty())
+    }
+
+    /// As [`Self::storage`], also readable as a vertex buffer: a field that a renderer on this
+    /// device draws straight from (`wavesph view`, [`super::FluidView`]).
+    pub fn storage_drawn(&self, label: &str, bytes: u64) -> wgpu::Buffer {
+        let bytes = bytes.max(16).next_multiple_of(4);
+        self.buffer_for(label, bytes, wgpu::BufferUsages::VERTEX)
+    }
+
+    fn buffer_for(&self, label: &str, bytes: u64, extra: wgpu::BufferUsages) -> wgpu::Buffer {
         self.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some(label),
             size: bytes,
             usage: wgpu::BufferUsages::STORAGE
                 | wgpu::BufferUsages::COPY_SRC
-                | wgpu::BufferUsages::COPY_DST,
+                | wgpu::BufferUsages::COPY_DST
+                | extra,
             mapped_at_creation: false,
         })
     }
@@ -284,7 +314,7 @@ impl Gpu {
     }
 
     /// Submits the recorded work in one submission.
-    fn flush(&self) -> anyhow::Result<wgpu::SubmissionIndex> {
+    pub fn flush(&self) -> anyhow::Result<wgpu::SubmissionIndex> {
         let index = self.submit_pending(&mut self.pending.lock().unwrap());
         self.check()?;
         Ok(index)

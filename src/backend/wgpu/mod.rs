@@ -107,6 +107,58 @@ impl WgpuBackend {
             gpu,
         })
     }
+
+    /// The backend's wgpu objects, for drawing on its device: a renderer that binds the
+    /// state's buffers ([`Self::fluid_view`]) must use this device, and a window it presents
+    /// to needs a surface made by this instance.
+    pub fn handles(&self) -> GpuHandles {
+        let g = &self.gpu;
+        GpuHandles {
+            instance: g.instance().clone(),
+            adapter: g.adapter().clone(),
+            device: g.device().clone(),
+            queue: g.queue().clone(),
+        }
+    }
+
+    /// The fluid fields of `s` as they are on the device, for a renderer on [`Self::handles`]
+    /// to draw from without a download; the work recorded so far is submitted first, so that
+    /// what the renderer submits next sees the state of the last step.
+    pub fn fluid_view<'a>(&self, s: &'a WgpuState) -> anyhow::Result<FluidView<'a>> {
+        self.gpu.flush()?;
+        let f = &s.buffers.fluid;
+        Ok(FluidView {
+            count: s.n_fluid,
+            position: &f.pos,
+            velocity: &f.vel,
+            density: &f.density,
+            pressure: &f.pressure,
+            energy: &f.energy,
+        })
+    }
+}
+
+/// The wgpu objects of a [`WgpuBackend`] ([`WgpuBackend::handles`]).
+#[derive(Clone, Debug)]
+pub struct GpuHandles {
+    pub instance: wgpu::Instance,
+    pub adapter: wgpu::Adapter,
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+}
+
+/// Read access to a state's fluid fields on the device ([`WgpuBackend::fluid_view`]): the
+/// first `count` entries of each, in the order of the last sort, each buffer usable as a
+/// vertex buffer. Vec3 fields are vec4s (w unused), scalars f32s.
+#[derive(Clone, Copy, Debug)]
+pub struct FluidView<'a> {
+    pub count: u32,
+    pub position: &'a Buffer,
+    pub velocity: &'a Buffer,
+    pub density: &'a Buffer,
+    pub pressure: &'a Buffer,
+    /// The wavelet energy e_i (Eq. 4).
+    pub energy: &'a Buffer,
 }
 
 /// Fluid fields, `capacity` entries each.
@@ -209,13 +261,13 @@ impl WgpuBackend {
         let g = &self.gpu;
         let n = capacity as u64;
         let b = FluidBuffers {
-            pos: g.storage("pos", 16 * n),
-            vel: g.storage("vel", 16 * n),
+            pos: g.storage_drawn("pos", 16 * n),
+            vel: g.storage_drawn("vel", 16 * n),
             acc: g.storage("acc", 16 * n),
-            density: g.storage("density", 4 * n),
+            density: g.storage_drawn("density", 4 * n),
             density_next: g.storage("density next", 4 * n),
-            pressure: g.storage("pressure", 4 * n),
-            energy: g.storage("energy", 4 * n),
+            pressure: g.storage_drawn("pressure", 4 * n),
+            energy: g.storage_drawn("energy", 4 * n),
             turbulence: g.storage("turbulence", 16 * n),
         };
         g.write(&b.pos, 0, bytemuck::cast_slice(&vec4s(&fluid.position)));

@@ -46,6 +46,13 @@ pub trait OnBackend {
     fn run<B: Backend>(self, backend: B) -> anyhow::Result<Self::Output>;
 }
 
+/// The wgpu backend, or why it cannot start.
+#[cfg(feature = "wgpu")]
+pub fn wgpu_backend() -> anyhow::Result<WgpuBackend> {
+    WgpuBackend::new()
+        .map_err(|e| anyhow::anyhow!("the wgpu backend cannot start: {e:#}; use --backend cpu"))
+}
+
 /// Runs `job` on the chosen backend, or says why this build cannot.
 pub fn with_backend<J: OnBackend>(choice: BackendChoice, job: J) -> anyhow::Result<J::Output> {
     match choice {
@@ -59,10 +66,7 @@ pub fn with_backend<J: OnBackend>(choice: BackendChoice, job: J) -> anyhow::Resu
         BackendChoice::Auto => job.run(CpuBackend),
         BackendChoice::Cpu => job.run(CpuBackend),
         #[cfg(feature = "wgpu")]
-        BackendChoice::Wgpu => match WgpuBackend::new() {
-            Ok(wgpu) => job.run(wgpu),
-            Err(e) => bail!("the wgpu backend cannot start: {e:#}; use --backend cpu"),
-        },
+        BackendChoice::Wgpu => job.run(wgpu_backend()?),
         #[cfg(not(feature = "wgpu"))]
         BackendChoice::Wgpu => bail!("built without the wgpu feature; use --backend cpu"),
         #[cfg(feature = "cuda")]

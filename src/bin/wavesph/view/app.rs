@@ -2,16 +2,29 @@
 //! controls and the orbit camera, and a frame drawn whenever the run moves or the view
 //! changes: a move of the feed, its frame drawn by the [`Renderer`] of `wavesph render`
 //! with the overlay in its top left corner, shown through the window's surface.
+//!
+//! Where the feed's backend has a device (wgpu), the renderer opens on it, the window's
+//! surface made by the backend's instance, and the particles are drawn from the
+//! simulation's buffers; a download now and then gives what needs the particles on the host: the
+//! colour scale (the 1st to 99th percentile of `wavesph render`), the colour bar, the
+//! fields `c` cycles through and the bounds the camera frames. It comes after 1, 2, 4, ...
+//! drawn frames, up to every [`REFERENCE_EVERY`], the count starting again when the field
+//! changes or the run restarts: often while a run leaves its state of rest, whose field
+//! (a speed of zero) has no range. Where the backend's adapter
+//! cannot present to the window, the particles are downloaded for every frame, as on the
+//! other backends.
 
 use super::controls::{action, drag, scroll_lines, Action, Drag, Orbit};
+use super::state::Move;
 use super::{Feed, Setup};
-use anyhow::Context;
+use anyhow::{bail, Context};
 use image::RgbImage;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+use wavesph::backend::wgpu::GpuHandles;
 use wavesph::render::field::Field;
-use wavesph::render::input::Frame;
-use wavesph::render::pipeline::Renderer;
+use wavesph::render::input::{Frame, Particles};
+use wavesph::render::pipeline::{colours_on_device, Renderer};
 use wavesph::render::window::{instance, Presented, WindowSurface};
 use wavesph::render::{frame_camera, frame_solids};
 use winit::application::ApplicationHandler;
@@ -25,6 +38,10 @@ const PLAY_CHECK: Duration = Duration::from_millis(5);
 
 /// The shortest time between two changes of the window's title.
 const TITLE_EVERY: Duration = Duration::from_millis(250);
+
+/// The most drawn frames between two downloads of the particles where they are drawn from
+/// the backend's buffers: the colour scale is at most this many frames old.
+const REFERENCE_EVERY: u32 = 30;
 
 /// Opens the window and runs `feed` in it until it is closed (or `--frames` are drawn);
 /// returns the lines to print: the adapter and the surface, the summary, the screenshot.
@@ -42,6 +59,8 @@ pub fn run<F: Feed>(
         held: None,
         cursor: None,
         fields: Vec::new(),
+        reference: None,
+        from_device: 0,
         drawn: 0,
         last: None,
         titled: None,
@@ -55,6 +74,12 @@ pub fn run<F: Feed>(
         return Err(e);
     }
     app.lines.push(app.feed.summary(app.drawn));
+    if app.window.as_ref().is_some_and(|s| s.on_device) {
+        app.lines.push(format!(
+            "particles drawn from the backend's buffers in {} of {} frames (the colour scale from a download at most {REFERENCE_EVERY} frames old)",
+            app.from_device, app.drawn
+        ));
+    }
     if let (Some(path), Some(picture)) = (&app.setup.screenshot, &app.last) {
         picture
             .save(path)
@@ -69,6 +94,20 @@ struct Shown {
     window: Arc<Window>,
     renderer: Renderer,
     surface: WindowSurface,
+    /// The renderer is on the backend's device, whose buffers it can draw.
+    on_device: bool,
+}
+
+/// The particles last downloaded where they are drawn from the backend's buffers, for what
+/// needs them on the host.
+struct Reference {
+    particles: Particles,
+    /// The field they were downloaded to colour by.
+    field: Option<Field>,
+    /// Frames drawn since.
+    age: u32,
+    /// The age at which they are downloaded again.
+    every: u32,
 }
 
 /// The orbit camera and the field of view, set from the first frame's camera.
@@ -89,6 +128,9 @@ struct App<F: Feed> {
     cursor: Option<PhysicalPosition<f64>>,
     /// The fields of the particles on screen, which `c` cycles through.
     fields: Vec<Field>,
+    reference: Option<Reference>,
+    /// Frames whose particles were drawn from the backend's buffers.
+    from_device: u64,
     drawn: u64,
     /// The last picture drawn, for `--screenshot`.
     last: Option<RgbImage>,
@@ -109,14 +151,26 @@ impl<F: Feed> App<F> {
                 "cannot open a window: {e}; without a display, draw frames offscreen with `wavesph render`"
             )
         })?);
-        let surface = self
-            .instance
-            .create_surface(window.clone())
-            .context("cannot make a wgpu surface of the window")?;
-        let renderer = Renderer::open(&self.instance, Some(&surface))
-            .context("`wavesph view` needs a wgpu adapter that can present to the window")?;
         let size = window.inner_size();
-        let surface = WindowSurface::new(&renderer, surface, [size.width, size.height])?;
+        let size = [size.width, size.height];
+        let on_backend = self
+            .feed
+            .gpu()
+            .map(|gpu| on_backend_device(&gpu, &window, size));
+        let (renderer, surface, on_device) = match on_backend {
+            Some(Ok((renderer, surface))) => (renderer, surface, true),
+            Some(Err(e)) => {
+                self.lines.push(format!(
+                    "particles downloaded for every frame, not drawn from the backend's buffers: {e:#}"
+                ));
+                let (renderer, surface) = on_own_device(&self.instance, &window, size)?;
+                (renderer, surface, false)
+            }
+            None => {
+                let (renderer, surface) = on_own_device(&self.instance, &window, size)?;
+                (renderer, surface, false)
+            }
+        };
         self.lines.push(format!("adapter: {}", renderer.adapter()));
         self.lines.push(format!(
             "window: {}x{} pixels, surface {:?}",
@@ -128,6 +182,7 @@ impl<F: Feed> App<F> {
             window,
             renderer,
             surface,
+            on_device,
         });
         Ok(())
     }
@@ -150,8 +205,39 @@ impl<F: Feed> App<F> {
             if self.feed.at_end() {
                 controls.paused = true;
             }
+            if to == Move::First {
+                self.reference = None;
+            }
         }
-        let frame = self.feed.frame(controls.draw)?;
+        let on_device = shown.on_device
+            && match self.feed.fluid_on_device()? {
+                Some(fluid) => controls
+                    .colour
+                    .is_some_and(|f| colours_on_device(&fluid, f)),
+                None => false,
+            };
+        let same_field = self
+            .reference
+            .as_ref()
+            .filter(|r| r.field == controls.colour);
+        let download = !on_device || same_field.is_none_or(|r| r.age >= r.every);
+        let every = same_field.map_or(1, |r| (2 * r.every).min(REFERENCE_EVERY));
+        let mut frame = self.feed.frame(controls.draw, download)?;
+        let from_device = on_device && (controls.draw.particles() || frame.mesh.is_none());
+        if from_device {
+            if let Some(particles) = frame.particles.take() {
+                self.reference = Some(Reference {
+                    particles,
+                    field: controls.colour,
+                    age: 0,
+                    every,
+                });
+            }
+            frame.particles = self
+                .reference
+                .as_mut()
+                .map(|r| std::mem::take(&mut r.particles));
+        }
         let mut options = self.setup.options.clone();
         options.size = shown.surface.size();
         options.point_radius = self.feed.point_radius();
@@ -180,7 +266,20 @@ impl<F: Feed> App<F> {
         options.notes = self
             .feed
             .overlay(controls.draw, controls.per_frame, controls.paused);
-        let picture = shown.renderer.render(&frame, &options)?;
+        let picture = match (from_device, self.feed.fluid_on_device()?) {
+            (true, Some(fluid)) => {
+                let picture = shown
+                    .renderer
+                    .render_from_device(&frame, &options, &fluid)?;
+                if let (Some(r), Some(particles)) = (&mut self.reference, frame.particles) {
+                    r.particles = particles;
+                    r.age += 1;
+                }
+                self.from_device += 1;
+                picture
+            }
+            _ => shown.renderer.render(&frame, &options)?,
+        };
         if shown.surface.present(&shown.renderer, &picture)? == Presented::Again {
             // Drawn again even while paused, so that the window does not stay empty.
             shown.window.request_redraw();
@@ -247,6 +346,41 @@ impl<F: Feed> App<F> {
         self.error.get_or_insert(e);
         event_loop.exit();
     }
+}
+
+/// A renderer on the backend's device of `gpu` and the window's surface made by its
+/// instance, at `size`; fails where its adapter cannot present to the window.
+fn on_backend_device(
+    gpu: &GpuHandles,
+    window: &Arc<Window>,
+    size: [u32; 2],
+) -> anyhow::Result<(Renderer, WindowSurface)> {
+    let surface = gpu
+        .instance
+        .create_surface(window.clone())
+        .context("cannot make a surface of the window with the backend's instance")?;
+    if !gpu.adapter.is_surface_supported(&surface) {
+        bail!("the backend's adapter cannot present to the window");
+    }
+    let renderer = Renderer::on_device(gpu)?;
+    let surface = WindowSurface::new(&renderer, surface, size)?;
+    Ok((renderer, surface))
+}
+
+/// A renderer on an adapter of `instance` that presents to the window, and the window's
+/// surface, at `size`.
+fn on_own_device(
+    instance: &wgpu::Instance,
+    window: &Arc<Window>,
+    size: [u32; 2],
+) -> anyhow::Result<(Renderer, WindowSurface)> {
+    let surface = instance
+        .create_surface(window.clone())
+        .context("cannot make a wgpu surface of the window")?;
+    let renderer = Renderer::open(instance, Some(&surface))
+        .context("`wavesph view` needs a wgpu adapter that can present to the window")?;
+    let surface = WindowSurface::new(&renderer, surface, size)?;
+    Ok((renderer, surface))
 }
 
 /// The fields a frame's particles can be coloured by, in the command line's order: those not

@@ -1,12 +1,14 @@
 //! A scene run live for `wavesph view`: steps on the chosen backend as the controls ask,
-//! each drawn frame's particles downloaded (and, where drawn, its liquid surface extracted by
-//! the backend, as `wavesph run --mesh` does), with the simulated time, the particles, the
+//! each drawn frame's particles downloaded, or, on the wgpu backend, reached on its device
+//! (and, where drawn, its liquid surface extracted by the backend, as `wavesph run --mesh`
+//! does), with the simulated time, the particles, the
 //! steps per second and the milliseconds per stage for the overlay.
 
 use super::state::{Draw, Move};
 use super::{per_drawn_frame, Feed};
 use crate::run::{default_mesh_cell, surface_fits};
 use std::time::Instant;
+use wavesph::backend::wgpu::{FluidView, GpuHandles};
 use wavesph::backend::Backend;
 use wavesph::mesh::{SurfaceSpec, DEFAULT_ISO};
 use wavesph::render::input::{Frame, Particles};
@@ -17,6 +19,9 @@ const RATE_WINDOW: f64 = 0.5;
 
 /// Stages per line of the overlay: three, so that it stays clear of the colour bar.
 const STAGES_PER_LINE: usize = 3;
+
+/// How the fluid of a backend's state is reached on its device.
+pub type FluidOnDevice<B> = fn(&Simulation<B>) -> anyhow::Result<FluidView<'_>>;
 
 /// A simulation and what the overlay says of it.
 pub struct Live<B: Backend> {
@@ -33,6 +38,8 @@ pub struct Live<B: Backend> {
     steps: u64,
     stepping: f64,
     rate: Rate,
+    /// The backend's device and the fluid on it, where its particles are drawn from there.
+    on_device: Option<(GpuHandles, FluidOnDevice<B>)>,
 }
 
 /// Steps per second of the simulation alone (the time spent stepping, not drawing or paused),
@@ -87,6 +94,16 @@ impl<B: Backend> Live<B> {
             steps: 0,
             stepping: 0.0,
             rate: Rate::new(),
+            on_device: None,
+        }
+    }
+
+    /// The run with its particles drawn from the buffers of its backend on `gpu`, reached by
+    /// `fluid`.
+    pub fn drawn_on_device(self, gpu: GpuHandles, fluid: FluidOnDevice<B>) -> Live<B> {
+        Live {
+            on_device: Some((gpu, fluid)),
+            ..self
         }
     }
 
@@ -143,12 +160,8 @@ impl<B: Backend> Feed for Live<B> {
         self.stopped.is_some()
     }
 
-    fn frame(&mut self, draw: Draw) -> anyhow::Result<Frame> {
+    fn frame(&mut self, draw: Draw, download: bool) -> anyhow::Result<Frame> {
         let sim = self.sim.as_ref().expect("a simulation between restarts");
-        let particles = draw
-            .particles()
-            .then(|| sim.fluid().map(|f| Particles::from_fluid(&f)))
-            .transpose()?;
         let mesh = match (draw.mesh(), &self.no_mesh) {
             (true, None) => {
                 let started = Instant::now();
@@ -159,16 +172,27 @@ impl<B: Backend> Feed for Live<B> {
             }
             _ => None,
         };
+        // Where the mesh is not drawn or cannot be had: the particles.
+        let particles = (download && (draw.particles() || mesh.is_none()))
+            .then(|| sim.fluid().map(|f| Particles::from_fluid(&f)))
+            .transpose()?;
         Ok(Frame {
-            // A live frame without particles where the mesh cannot be had: the particles.
-            particles: match (&particles, &mesh) {
-                (None, None) => Some(Particles::from_fluid(&sim.fluid()?)),
-                _ => particles,
-            },
+            particles,
             mesh,
             scene: Some(sim.scene().clone()),
             time: Some(sim.time()),
         })
+    }
+
+    fn gpu(&self) -> Option<GpuHandles> {
+        self.on_device.as_ref().map(|(gpu, _)| gpu.clone())
+    }
+
+    fn fluid_on_device(&self) -> anyhow::Result<Option<FluidView<'_>>> {
+        self.on_device
+            .as_ref()
+            .map(|(_, fluid)| fluid(self.sim()))
+            .transpose()
     }
 
     fn point_radius(&self) -> Option<f32> {

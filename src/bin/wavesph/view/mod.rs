@@ -6,8 +6,14 @@
 //! SCENE --Live (steps on the backend; particles downloaded, surface extracted)--> Frame
 //! DIR   --Playback (Source, as `wavesph render` reads it)----------------------> Frame
 //! Frame --Renderer::render + the overlay--> picture --WindowSurface::present--> window
+//! wgpu: Live's buffers --Renderer::render_from_device (on the backend's device)--> picture
 //! keys, mouse --controls--> state::Controls (pause, step, restart, ...), Orbit (camera)
 //! ```
+//!
+//! On the wgpu backend the renderer opens on the backend's own device, the window's surface
+//! made by its instance, and the particles are drawn straight from the simulation's buffers;
+//! a download every few frames gives the colour scale (`app.rs`). Other backends, and
+//! `--download`, download the particles for every frame.
 //!
 //! `--screenshot FILE` saves the last picture drawn and `--frames N` closes the window after
 //! N; a line at exit tells the frames drawn, the steps and the simulated time.
@@ -18,7 +24,7 @@ mod live;
 mod playback;
 mod state;
 
-use crate::backends::{with_backend, BackendChoice, OnBackend};
+use crate::backends::{wgpu_backend, with_backend, BackendChoice, OnBackend};
 use crate::render::{create_parent, parse_range, parse_size, FieldArg, Size};
 use anyhow::{bail, Context};
 use live::Live;
@@ -26,6 +32,7 @@ use playback::Playback;
 use state::{Controls, Draw, Move};
 use std::io::Write;
 use std::path::PathBuf;
+use wavesph::backend::wgpu::{FluidView, GpuHandles, WgpuBackend};
 use wavesph::backend::Backend;
 use wavesph::render::input::Frame;
 use wavesph::render::Options;
@@ -78,6 +85,10 @@ pub struct ViewArgs {
     /// Save the last frame drawn as this PNG (with --frames, the N-th).
     #[arg(long, value_name = "FILE")]
     screenshot: Option<PathBuf>,
+    /// Draw downloaded particles every frame also on the wgpu backend, which otherwise draws
+    /// them straight from its buffers.
+    #[arg(long)]
+    download: bool,
 }
 
 /// A run's frames as the window draws them: a live simulation or a run folder.
@@ -88,8 +99,17 @@ pub trait Feed {
     fn due(&mut self) -> bool;
     /// Whether there is nothing more to play: the last frame, a live run that stopped.
     fn at_end(&self) -> bool;
-    /// What to draw now.
-    fn frame(&mut self, draw: Draw) -> anyhow::Result<Frame>;
+    /// What to draw now; a frame without a mesh shows its particles. Without `download`
+    /// the particles may be left out: they are drawn from the device ([`Self::fluid_on_device`]).
+    fn frame(&mut self, draw: Draw, download: bool) -> anyhow::Result<Frame>;
+    /// The backend's device, where the particles can be drawn from its buffers.
+    fn gpu(&self) -> Option<GpuHandles> {
+        None
+    }
+    /// The fluid's buffers on [`Self::gpu`]'s device as they are now, where it has one.
+    fn fluid_on_device(&self) -> anyhow::Result<Option<FluidView<'_>>> {
+        Ok(None)
+    }
     /// The particles' radius (m), fixed for the whole run.
     fn point_radius(&self) -> Option<f32>;
     /// The overlay's lines.
@@ -173,15 +193,16 @@ pub fn view(args: ViewArgs, out: &mut dyn Write) -> anyhow::Result<()> {
                 .input
                 .file_name()
                 .map_or(String::new(), |n| n.to_string_lossy().into_owned());
-            with_backend(
-                args.backend,
-                LiveJob {
-                    event_loop,
-                    setup,
-                    scene,
-                    name,
-                },
-            )?
+            let job = LiveJob {
+                event_loop,
+                setup,
+                scene,
+                name,
+            };
+            match args.backend {
+                BackendChoice::Wgpu if !args.download => job.on_device(wgpu_backend()?)?,
+                choice => with_backend(choice, job)?,
+            }
         }
     };
     for line in lines {
@@ -219,6 +240,21 @@ struct LiveJob {
     setup: Setup,
     scene: Scene,
     name: String,
+}
+
+impl LiveJob {
+    /// Runs the scene on the wgpu backend, its particles drawn from its buffers.
+    fn on_device(self, backend: WgpuBackend) -> anyhow::Result<Vec<String>> {
+        let gpu = backend.handles();
+        let sim = Simulation::new(backend, self.scene)?;
+        let live = Live::new(sim, self.name).drawn_on_device(gpu, wgpu_fluid);
+        app::run(self.event_loop, self.setup, live)
+    }
+}
+
+/// The fluid of a wgpu run on its device.
+fn wgpu_fluid(sim: &Simulation<WgpuBackend>) -> anyhow::Result<FluidView<'_>> {
+    sim.backend().fluid_view(sim.state())
 }
 
 impl OnBackend for LiveJob {

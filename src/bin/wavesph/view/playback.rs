@@ -48,7 +48,7 @@ impl Playback {
             shown_at: Instant::now(),
             radius: None,
         };
-        let first = playback.frame(Draw::Particles)?;
+        let first = playback.frame(Draw::Particles, true)?;
         playback.radius = Some(point_radius(&first, &Options::default()));
         Ok(playback)
     }
@@ -102,7 +102,7 @@ impl Feed for Playback {
         self.at + 1 == self.frames.len()
     }
 
-    fn frame(&mut self, draw: Draw) -> anyhow::Result<Frame> {
+    fn frame(&mut self, draw: Draw, _: bool) -> anyhow::Result<Frame> {
         let frame = self.frames[self.at];
         let what = what(draw, self.has_mesh(frame));
         match &self.loaded {
