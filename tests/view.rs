@@ -256,57 +256,66 @@ fn the_wgpu_backend_draws_its_particles_from_its_buffers_as_a_download_would() {
     let Some(x) = xvfb() else { return };
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("dam.toml"), DAM).unwrap();
-    let direct = [
-        "view",
-        "dam.toml",
-        "--backend",
-        "wgpu",
-        "--colour",
-        "density",
-        "--range",
-        "900,1010",
-        "--per-frame",
-        "2",
-        "--size",
-        "320x240",
-        "--frames",
-        "5",
-        "--screenshot",
-        "direct.png",
-    ];
-    let o = view(&direct, dir.path(), Some(&x.display));
-    assert_ok(&o);
-    let out = stdout(&o);
-    assert!(
-        out.contains("particles drawn from the backend's buffers in 5 of 5 frames"),
-        "{out}"
-    );
-    let mut downloaded = direct.to_vec();
-    downloaded[15] = "downloaded.png";
-    downloaded.push("--download");
-    let o = view(&downloaded, dir.path(), Some(&x.display));
-    assert_ok(&o);
-    let down_out = stdout(&o);
-    assert!(
-        !down_out.contains("from the backend's buffers"),
-        "{down_out}"
-    );
-    // The same steps to the same time: the same state, up to the order of the particles.
-    let time = |out: &str| number_after(out, "steps to t = ");
-    assert_eq!(number_before(&out, "steps to t"), Some(8.0), "{out}");
-    assert_eq!(time(&out), time(&down_out), "{out}\n{down_out}");
-    let picture = |name: &str| image::open(dir.path().join(name)).unwrap().to_rgb8();
-    let (direct, downloaded) = (picture("direct.png"), picture("downloaded.png"));
-    let particles = coloured_below_the_top(&direct, saturated);
-    assert!(
-        particles > 500,
-        "{particles} pixels in the particles' colours"
-    );
-    assert!(distinct_colours(&direct) > 100, "blank");
-    let below = (direct.width() * direct.height() / 2) as usize;
-    let differ = differing_in_the_lower_half(&direct, &downloaded, 8);
-    println!("{differ} of {below} pixels differ by more than 8 levels; {particles} coloured");
-    assert!(100 * differ < below, "{differ} of {below} pixels differ");
+    // A scalar field on a linear scale, and a vector's length (the speed) on a log scale.
+    for (field, range, log) in [("density", "900,1010", false), ("speed", "1e-3,0.1", true)] {
+        let mut direct = vec![
+            "view",
+            "dam.toml",
+            "--backend",
+            "wgpu",
+            "--colour",
+            field,
+            "--range",
+            range,
+            "--per-frame",
+            "2",
+            "--size",
+            "320x240",
+            "--frames",
+            "5",
+            "--screenshot",
+            "direct.png",
+        ];
+        if log {
+            direct.push("--log");
+        }
+        let o = view(&direct, dir.path(), Some(&x.display));
+        assert_ok(&o);
+        let out = stdout(&o);
+        assert!(
+            out.contains("particles drawn from the backend's buffers in 5 of 5 frames"),
+            "{out}"
+        );
+        let mut downloaded = direct.clone();
+        downloaded[15] = "downloaded.png";
+        downloaded.push("--download");
+        let o = view(&downloaded, dir.path(), Some(&x.display));
+        assert_ok(&o);
+        let down_out = stdout(&o);
+        assert!(
+            !down_out.contains("from the backend's buffers"),
+            "{down_out}"
+        );
+        // The same steps to the same time: the same state, up to the order of the particles.
+        let time = |out: &str| number_after(out, "steps to t = ");
+        assert_eq!(number_before(&out, "steps to t"), Some(8.0), "{out}");
+        assert_eq!(time(&out), time(&down_out), "{out}\n{down_out}");
+        let picture = |name: &str| image::open(dir.path().join(name)).unwrap().to_rgb8();
+        let (direct, downloaded) = (picture("direct.png"), picture("downloaded.png"));
+        let particles = coloured_below_the_top(&direct, saturated);
+        assert!(
+            particles > 500,
+            "{field}: {particles} pixels in the particles' colours"
+        );
+        assert!(distinct_colours(&direct) > 100, "{field}: blank");
+        let half = (direct.width() * direct.height() / 2) as usize;
+        let differ = differing_in_the_lower_half(&direct, &downloaded, 8);
+        println!("{field}: {differ} of {half} pixels differ by more than 8 levels");
+        assert!(
+            100 * differ < half,
+            "{field}: {differ} of {half} pixels differ"
+        );
+    }
 }
 
 #[test]

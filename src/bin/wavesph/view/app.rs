@@ -5,14 +5,13 @@
 //!
 //! Where the feed's backend has a device (wgpu), the renderer opens on it, the window's
 //! surface made by the backend's instance, and the particles are drawn from the
-//! simulation's buffers; a download now and then gives what needs the particles on the host: the
-//! colour scale (the 1st to 99th percentile of `wavesph render`), the colour bar, the
-//! fields `c` cycles through and the bounds the camera frames. It comes after 1, 2, 4, ...
-//! drawn frames, up to every [`REFERENCE_EVERY`], the count starting again when the field
-//! changes or the run restarts: often while a run leaves its state of rest, whose field
-//! (a speed of zero) has no range. Where the backend's adapter
-//! cannot present to the window, the particles are downloaded for every frame, as on the
-//! other backends.
+//! simulation's buffers. A download now and then gives what needs the particles on the
+//! host: the colour scale (the 1st to 99th percentile of `wavesph render`), the colour bar,
+//! the fields `c` cycles through and the bounds the camera frames. It comes after 1, 2, 4,
+//! ... drawn frames, up to every [`REFERENCE_EVERY`], the count starting again when the
+//! field changes or the run restarts: often while a run leaves its state of rest, whose
+//! field (a speed of zero) has no range. Where the backend's adapter cannot present to the
+//! window, the particles are downloaded for every frame, as on the other backends.
 
 use super::controls::{action, drag, scroll_lines, Action, Drag, Orbit};
 use super::state::Move;
