@@ -215,16 +215,13 @@ impl<F: Feed> App<F> {
                     .is_some_and(|f| colours_on_device(&fluid, f)),
                 None => false,
             };
-        let same_field = self
-            .reference
-            .as_ref()
-            .filter(|r| r.field == controls.colour);
-        let download = !on_device || same_field.is_none_or(|r| r.age >= r.every);
-        let every = same_field.map_or(1, |r| (2 * r.every).min(REFERENCE_EVERY));
-        let mut frame = self.feed.frame(controls.draw, download)?;
+        let due = next_download(self.reference.as_ref(), controls.colour);
+        let mut frame = self
+            .feed
+            .frame(controls.draw, !on_device || due.is_some())?;
         let from_device = on_device && (controls.draw.particles() || frame.mesh.is_none());
         if from_device {
-            if let Some(particles) = frame.particles.take() {
+            if let (Some(particles), Some(every)) = (frame.particles.take(), due) {
                 self.reference = Some(Reference {
                     particles,
                     field: controls.colour,
@@ -347,6 +344,18 @@ impl<F: Feed> App<F> {
     }
 }
 
+/// Whether the particles drawn from the backend's buffers are downloaded for this frame:
+/// `None` while `reference`, downloaded for `field`, is young enough; else the age at which
+/// the download now due is followed by the next: 1 for a first one (at the start, after a
+/// restart, for a new field), then twice the last, up to [`REFERENCE_EVERY`].
+fn next_download(reference: Option<&Reference>, field: Option<Field>) -> Option<u32> {
+    match reference.filter(|r| r.field == field) {
+        Some(r) if r.age < r.every => None,
+        Some(r) => Some((2 * r.every).min(REFERENCE_EVERY)),
+        None => Some(1),
+    }
+}
+
 /// A renderer on the backend's device of `gpu` and the window's surface made by its
 /// instance, at `size`; fails where its adapter cannot present to the window.
 fn on_backend_device(
@@ -449,5 +458,34 @@ impl<F: Feed> ApplicationHandler for App<F> {
         } else {
             event_loop.set_control_flow(ControlFlow::Wait);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn downloads_come_after_one_two_four_frames_up_to_thirty_and_anew_for_a_new_field() {
+        let mut reference: Option<Reference> = None;
+        let mut downloads = Vec::new();
+        for frame in 0..100 {
+            if let Some(every) = next_download(reference.as_ref(), Some(Field::Speed)) {
+                downloads.push(frame);
+                reference = Some(Reference {
+                    particles: Particles::default(),
+                    field: Some(Field::Speed),
+                    age: 0,
+                    every,
+                });
+            }
+            reference.as_mut().unwrap().age += 1;
+        }
+        assert_eq!(downloads, [0, 1, 3, 7, 15, 31, 61, 91]);
+        assert_eq!(
+            next_download(reference.as_ref(), Some(Field::Density)),
+            Some(1)
+        );
+        assert_eq!(next_download(None, Some(Field::Speed)), Some(1));
     }
 }
