@@ -26,11 +26,12 @@
 @group(0) @binding(7) var<storage, read_write> scan_sums: array<u32>;
 @group(0) @binding(8) var<storage, read> cell_start: array<u32>;
 @group(0) @binding(9) var<storage, read_write> order: array<u32>;
-// The fields to reorder, moved as raw bits so that the sort copies them exactly: three vec4
-// fields and two scalar fields per set (fluid: position, velocity, acceleration, density,
-// pressure; boundary: position, velocity, local offset, psi, body), and for the fluid one
-// more of each (synthesised velocity, wavelet energy), moved by `reorder_extra` so that no
-// kernel binds more storage buffers than the SPH forces.
+// The fields to reorder, moved as raw bits so that the sort copies them exactly: the first
+// three vec4 fields and two scalar fields of a set (fluid: position, velocity, acceleration,
+// density, pressure; boundary: position, velocity, local offset, psi, body) by `reorder`, any
+// further field (the fluid's wavelet energy and synthesis velocity) one at a time by
+// `reorder_vec4` or `reorder_scalar`, so that no kernel binds more storage buffers than the
+// SPH forces.
 @group(0) @binding(10) var<storage, read> src_v0: array<vec4<u32>>;
 @group(0) @binding(11) var<storage, read> src_v1: array<vec4<u32>>;
 @group(0) @binding(12) var<storage, read> src_v2: array<vec4<u32>>;
@@ -163,9 +164,9 @@ fn reorder(
     dst_s1[k] = src_s1[i];
 }
 
-// dst[k] = src[order[k]] for the fluid's fourth vec4 and third scalar field.
+// dst[k] = src[order[k]] for one more vec4 field.
 @compute @workgroup_size(PARTICLE_WG)
-fn reorder_extra(
+fn reorder_vec4(
     @builtin(workgroup_id) wid: vec3<u32>,
     @builtin(num_workgroups) nwg: vec3<u32>,
     @builtin(local_invocation_index) lid: u32,
@@ -174,7 +175,19 @@ fn reorder_extra(
     if k >= particle_set.n {
         return;
     }
-    let i = order[k];
-    dst_v3[k] = src_v3[i];
-    dst_s2[k] = src_s2[i];
+    dst_v3[k] = src_v3[order[k]];
+}
+
+// dst[k] = src[order[k]] for one more scalar field.
+@compute @workgroup_size(PARTICLE_WG)
+fn reorder_scalar(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let k = linear_index(wid, nwg, lid, PARTICLE_WG);
+    if k >= particle_set.n {
+        return;
+    }
+    dst_s2[k] = src_s2[order[k]];
 }

@@ -122,7 +122,7 @@ fn turbulent(amplitude: f32, seed: u32) -> Option<Turbulence> {
 fn without_energy(f: &FluidParticles) -> FluidParticles {
     FluidParticles {
         energy: Vec::new(),
-        turbulence: Vec::new(),
+        synthesis_velocity: Vec::new(),
         ..f.clone()
     }
 }
@@ -261,7 +261,11 @@ fn the_synthesis_adds_vorticity_where_the_paper_force_runs_away() {
         "mean |omega| of u + d: {turbulent:.4} 1/s with the synthesis, {still:.4} 1/s without"
     );
     assert!(turbulent > 1.2 * still, "{turbulent} vs {still}");
-    for (e, d) in synthesised.energy.iter().zip(&synthesised.turbulence) {
+    for (e, d) in synthesised
+        .energy
+        .iter()
+        .zip(&synthesised.synthesis_velocity)
+    {
         assert!(*e > 0.0 || *d == Vec3::ZERO);
     }
 }

@@ -13,7 +13,7 @@
 
 use super::{Backend, Extremes};
 use crate::params::{SimParams, TurbulenceModel, TurbulenceParams};
-use crate::particles::{BoundaryParticles, FluidParticles};
+use crate::particles::{BoundaryParticles, FieldMut, FieldRef, FluidField, FluidParticles};
 use crate::sph::batch::{KernelBatch, Neighbour, PairForces, PairParams};
 use crate::sph::continuity::{self, Diffusion};
 use crate::sph::grid::{self, CellIndex};
@@ -23,6 +23,7 @@ use crate::subparticles::{advance, SubParticleParams, SubParticles};
 use crate::turbulence::band::turbulence_field_tile;
 use crate::turbulence::force;
 use crate::turbulence::wavelet::WaveletSum;
+use anyhow::bail;
 use glam::{Vec3, Vec3A};
 use rayon::prelude::*;
 
@@ -43,7 +44,7 @@ pub struct CpuState {
     /// p / rho^2, the pressure term of the pair forces, once per particle (density pass).
     p_rho2: Vec<f32>,
     energy: Vec<f32>,
-    turbulence: Vec<Vec3A>,
+    synthesis_velocity: Vec<Vec3A>,
     subparticles: SubParticles,
     fluid_index: CellIndex,
     /// `pos` for the neighbour search, refreshed by the density pass.
@@ -82,10 +83,75 @@ struct SortSpare {
     pos: Vec<Vec3A>,
     vel: Vec<Vec3A>,
     acc: Vec<Vec3A>,
-    turbulence: Vec<Vec3A>,
     density: Vec<f32>,
     pressure: Vec<f32>,
     energy: Vec<f32>,
+    synthesis_velocity: Vec<Vec3A>,
+}
+
+/// The arrays of one fluid field on the CPU, borrowed (`V` = `&Vec<Vec3A>`, `S` =
+/// `&Vec<f32>`) or borrowed mutably: vec3 fields as [`Vec3A`] (16-byte aligned, for the
+/// vector loops).
+enum CpuField<V, S> {
+    Vec3(V),
+    Scalar(S),
+}
+
+/// A field's arrays, to change or grow.
+type CpuFieldMut<'a> = CpuField<&'a mut Vec<Vec3A>, &'a mut Vec<f32>>;
+
+/// The arrays of field `$f` among the members of `$s`, a [`CpuState`] or a [`SortSpare`]
+/// (their fluid members are named alike), borrowed with `$borrow` (`&` or `&mut`): the one
+/// place the CPU names each [`FluidField`], a match the compiler checks for every field.
+macro_rules! cpu_field {
+    ($s:expr, $f:expr, $($borrow:tt)+) => {
+        match $f {
+            FluidField::Position => CpuField::Vec3($($borrow)+ $s.pos),
+            FluidField::Velocity => CpuField::Vec3($($borrow)+ $s.vel),
+            FluidField::Acceleration => CpuField::Vec3($($borrow)+ $s.acc),
+            FluidField::Density => CpuField::Scalar($($borrow)+ $s.density),
+            FluidField::Pressure => CpuField::Scalar($($borrow)+ $s.pressure),
+            FluidField::Energy => CpuField::Scalar($($borrow)+ $s.energy),
+            FluidField::SynthesisVelocity => CpuField::Vec3($($borrow)+ $s.synthesis_velocity),
+        }
+    };
+}
+
+/// Appends the host values `from` of field `f` to its CPU arrays `to`.
+fn append_field(f: FluidField, to: CpuFieldMut, from: FieldRef) -> anyhow::Result<()> {
+    match (to, from) {
+        (CpuField::Vec3(to), FieldRef::Vec3(from)) => {
+            to.extend(from.iter().map(|&x| Vec3A::from(x)))
+        }
+        (CpuField::Scalar(to), FieldRef::Scalar(from)) => to.extend_from_slice(from),
+        _ => bail!("cpu: the arrays of {} are not of its kind", f.name()),
+    }
+    Ok(())
+}
+
+/// Appends the CPU arrays `from` of field `f` to its host values `to`.
+fn download_field(
+    f: FluidField,
+    to: FieldMut,
+    from: CpuField<&Vec<Vec3A>, &Vec<f32>>,
+) -> anyhow::Result<()> {
+    match (to, from) {
+        (FieldMut::Vec3(to), CpuField::Vec3(from)) => {
+            to.extend(from.iter().map(|&x| Vec3::from(x)))
+        }
+        (FieldMut::Scalar(to), CpuField::Scalar(from)) => to.extend_from_slice(from),
+        _ => bail!("cpu: the arrays of {} are not of its kind", f.name()),
+    }
+    Ok(())
+}
+
+/// `to[k] = from[order[k]]`, then `to` swapped into `from`.
+fn gather<T: Copy + Default + Send + Sync>(from: &mut Vec<T>, to: &mut Vec<T>, order: &[u32]) {
+    to.resize(order.len(), T::default());
+    to.par_iter_mut()
+        .zip(order.par_iter())
+        .for_each(|(t, &old)| *t = from[old as usize]);
+    std::mem::swap(from, to);
 }
 
 /// Neighbour lists found by the density pass and reused by the force pass of the same step,
@@ -192,13 +258,6 @@ impl Backend for CpuBackend {
         capacity: usize,
     ) -> anyhow::Result<CpuState> {
         let mut s = CpuState {
-            pos: to_a(&fluid.position),
-            vel: to_a(&fluid.velocity),
-            acc: to_a(&fluid.acceleration),
-            density: fluid.density.clone(),
-            pressure: fluid.pressure.clone(),
-            energy: fluid.energy.clone(),
-            turbulence: to_a(&fluid.turbulence),
             subparticles: fluid.subparticles.clone(),
             b_pos: to_a(&boundary.position),
             b_vel: to_a(&boundary.velocity),
@@ -210,8 +269,12 @@ impl Backend for CpuBackend {
             b_wall_velocity: to_a(&boundary.velocity),
             ..Default::default()
         };
-        for v in [&mut s.pos, &mut s.vel, &mut s.acc] {
-            v.reserve(capacity.saturating_sub(fluid.len()));
+        for f in FluidField::ALL {
+            match cpu_field!(s, f, &mut) {
+                CpuField::Vec3(v) => v.reserve(capacity),
+                CpuField::Scalar(v) => v.reserve(capacity),
+            }
+            append_field(f, cpu_field!(s, f, &mut), fluid.field(f))?;
         }
         self.sort_boundary(&mut s, params)?;
         self.sort_fluid(&mut s, params)?;
@@ -223,16 +286,14 @@ impl Backend for CpuBackend {
     }
 
     fn download_fluid(&self, s: &CpuState) -> anyhow::Result<FluidParticles> {
-        Ok(FluidParticles {
-            position: from_a(&s.pos),
-            velocity: from_a(&s.vel),
-            acceleration: from_a(&s.acc),
-            density: s.density.clone(),
-            pressure: s.pressure.clone(),
-            energy: s.energy.clone(),
-            turbulence: from_a(&s.turbulence),
+        let mut fluid = FluidParticles {
             subparticles: s.subparticles.clone(),
-        })
+            ..Default::default()
+        };
+        for f in FluidField::ALL {
+            download_field(f, fluid.field_mut(f), cpu_field!(s, f, &))?;
+        }
+        Ok(fluid)
     }
 
     fn download_boundary(&self, s: &CpuState) -> anyhow::Result<BoundaryParticles> {
@@ -252,15 +313,9 @@ impl Backend for CpuBackend {
         _params: &SimParams,
         new: &FluidParticles,
     ) -> anyhow::Result<()> {
-        s.pos.extend(new.position.iter().map(|&x| Vec3A::from(x)));
-        s.vel.extend(new.velocity.iter().map(|&x| Vec3A::from(x)));
-        s.acc
-            .extend(new.acceleration.iter().map(|&x| Vec3A::from(x)));
-        s.density.extend_from_slice(&new.density);
-        s.pressure.extend_from_slice(&new.pressure);
-        s.energy.extend_from_slice(&new.energy);
-        s.turbulence
-            .extend(new.turbulence.iter().map(|&x| Vec3A::from(x)));
+        for f in FluidField::ALL {
+            append_field(f, cpu_field!(s, f, &mut), new.field(f))?;
+        }
         s.subparticles.extend(&new.subparticles);
         Ok(())
     }
@@ -302,38 +357,13 @@ impl Backend for CpuBackend {
             s.left.clear();
         }
         let order = &s.fluid_index.order;
-        let sp = &mut s.spare;
-        for v in [&mut sp.pos, &mut sp.vel, &mut sp.acc, &mut sp.turbulence] {
-            v.resize(order.len(), Vec3A::ZERO);
+        for f in FluidField::ALL {
+            match (cpu_field!(s, f, &mut), cpu_field!(s.spare, f, &mut)) {
+                (CpuField::Vec3(from), CpuField::Vec3(to)) => gather(from, to, order),
+                (CpuField::Scalar(from), CpuField::Scalar(to)) => gather(from, to, order),
+                _ => bail!("cpu: the sort's arrays of {} are not of its kind", f.name()),
+            }
         }
-        for v in [&mut sp.density, &mut sp.pressure, &mut sp.energy] {
-            v.resize(order.len(), 0.0);
-        }
-        let (pos, vel, acc, turbulence) = (&s.pos, &s.vel, &s.acc, &s.turbulence);
-        let (density, pressure, energy) = (&s.density, &s.pressure, &s.energy);
-        (
-            sp.pos.par_iter_mut(),
-            sp.vel.par_iter_mut(),
-            sp.acc.par_iter_mut(),
-            sp.turbulence.par_iter_mut(),
-            sp.density.par_iter_mut(),
-            sp.pressure.par_iter_mut(),
-            sp.energy.par_iter_mut(),
-            order.par_iter(),
-        )
-            .into_par_iter()
-            .for_each(|(x, v, a, d, rho, pr, e, &old)| {
-                let old = old as usize;
-                (*x, *v, *a, *d) = (pos[old], vel[old], acc[old], turbulence[old]);
-                (*rho, *pr, *e) = (density[old], pressure[old], energy[old]);
-            });
-        std::mem::swap(&mut s.pos, &mut sp.pos);
-        std::mem::swap(&mut s.vel, &mut sp.vel);
-        std::mem::swap(&mut s.acc, &mut sp.acc);
-        std::mem::swap(&mut s.turbulence, &mut sp.turbulence);
-        std::mem::swap(&mut s.density, &mut sp.density);
-        std::mem::swap(&mut s.pressure, &mut sp.pressure);
-        std::mem::swap(&mut s.energy, &mut sp.energy);
         s.subparticles.permute(order);
         Ok(())
     }
@@ -504,7 +534,7 @@ impl Backend for CpuBackend {
         let wall_lists = &s.boundary_neighbours;
         s.acc
             .par_iter_mut()
-            .zip(s.turbulence.par_iter_mut())
+            .zip(s.synthesis_velocity.par_iter_mut())
             .zip(s.pos.par_iter().zip(s.energy.par_iter()))
             .enumerate()
             .for_each(|(i, ((a, d), (&x, &e)))| {
@@ -554,7 +584,7 @@ impl Backend for CpuBackend {
         s.pos
             .par_iter_mut()
             .zip(s.vel.par_iter_mut())
-            .zip(s.acc.par_iter().zip(s.turbulence.par_iter()))
+            .zip(s.acc.par_iter().zip(s.synthesis_velocity.par_iter()))
             .for_each(|((x, v), (a, d))| {
                 *v = (*v + *a * kick) * keep;
                 *x += (*v + *d) * drift;

@@ -401,7 +401,7 @@ const DRIFT: f32 = 2e-4;
 /// velocities d_i that move them further than that.
 pub fn kick_drift_matches_cpu<B: Backend>(b: B) {
     let turbulent = flowing_turbulent(40);
-    let d = largest(&turbulent.fluid.turbulence);
+    let d = largest(&turbulent.fluid.synthesis_velocity);
     assert!(
         d * DRIFT > 10.0 * 1e-6,
         "the synthesised velocities (at most {d} m/s) move the particles by less than 10 um"
@@ -428,7 +428,7 @@ fn largest(v: &[Vec3]) -> f32 {
 pub fn wavelet_energy_matches_cpu<B: Backend>(b: B) {
     let state = flowing_turbulent(40);
     assert!(
-        largest(&state.fluid.turbulence) > 0.0,
+        largest(&state.fluid.synthesis_velocity) > 0.0,
         "the flowing state carries synthesised velocities"
     );
     let steps = [Step::Sort, Step::Density, Step::Forces, Step::WaveletEnergy];
@@ -476,9 +476,9 @@ pub fn turbulence_force_matches_cpu<B: Backend>(b: B, model: TurbulenceModel) {
     let cpu = after(&CpuBackend, &state, &steps);
     let dev = after(&b, &state, &steps);
     let plain = after(&CpuBackend, &state, &steps[..4]);
-    let (a_scale, d_scale) = (largest(&cpu.acceleration), largest(&cpu.turbulence));
+    let (a_scale, d_scale) = (largest(&cpu.acceleration), largest(&cpu.synthesis_velocity));
     let added = largest_difference(&cpu.acceleration, &plain.acceleration);
-    let replaced = largest_difference(&cpu.turbulence, &plain.turbulence);
+    let replaced = largest_difference(&cpu.synthesis_velocity, &plain.synthesis_velocity);
     match model {
         TurbulenceModel::Paper => {
             assert!(
@@ -498,7 +498,7 @@ pub fn turbulence_force_matches_cpu<B: Backend>(b: B, model: TurbulenceModel) {
     let (mut worst_a, mut worst_d) = (0.0f32, 0.0f32);
     for (i, j) in by_position(&cpu).into_iter().zip(by_position(&dev)) {
         let da = (cpu.acceleration[i] - dev.acceleration[j]).length();
-        let dd = (cpu.turbulence[i] - dev.turbulence[j]).length();
+        let dd = (cpu.synthesis_velocity[i] - dev.synthesis_velocity[j]).length();
         worst_a = worst_a.max(da / a_scale);
         worst_d = worst_d.max(dd / d_scale);
         assert!(
@@ -510,8 +510,8 @@ pub fn turbulence_force_matches_cpu<B: Backend>(b: B, model: TurbulenceModel) {
         assert!(
             dd <= SYNTHESIS_TOL * d_scale,
             "synthesised velocity {} vs {} (scale {d_scale})",
-            cpu.turbulence[i],
-            dev.turbulence[j]
+            cpu.synthesis_velocity[i],
+            dev.synthesis_velocity[j]
         );
     }
     println!(
@@ -863,7 +863,7 @@ fn split_fluid(f: &FluidParticles, k: usize) -> (FluidParticles, FluidParticles)
         density: f.density[r.clone()].to_vec(),
         pressure: f.pressure[r.clone()].to_vec(),
         energy: f.energy[r.clone()].to_vec(),
-        turbulence: f.turbulence[r.clone()].to_vec(),
+        synthesis_velocity: f.synthesis_velocity[r.clone()].to_vec(),
         subparticles: SubParticles {
             levels: f.subparticles.levels,
             direction: f.subparticles.direction[r.start * pairs..r.end * pairs].to_vec(),
@@ -1031,7 +1031,7 @@ fn tagged_fluid(n: usize) -> FluidParticles {
         density: (0..n).map(|i| i as f32).collect(),
         pressure: (0..n).map(|i| 0.5 * i as f32).collect(),
         energy: (0..n).map(|i| 0.25 * i as f32).collect(),
-        turbulence: position.iter().map(|&x| x - Vec3::ONE).collect(),
+        synthesis_velocity: position.iter().map(|&x| x - Vec3::ONE).collect(),
         subparticles: Default::default(),
         position,
     }
@@ -1089,7 +1089,7 @@ pub fn large_grid_sort_keeps_every_field<B: Backend>(b: B) {
         assert_eq!(f.acceleration[k], fluid.acceleration[i]);
         assert_eq!(f.pressure[k], fluid.pressure[i]);
         assert_eq!(f.energy[k], fluid.energy[i]);
-        assert_eq!(f.turbulence[k], fluid.turbulence[i]);
+        assert_eq!(f.synthesis_velocity[k], fluid.synthesis_velocity[i]);
     }
     let mut seen = vec![false; boundary.len()];
     for k in 0..bd.len() {

@@ -8,6 +8,7 @@ use super::launch::{ptr, Kernel, STREAM_BLOCK};
 use super::{CudaBackend, CudaState};
 use crate::backend::Backend;
 use crate::params::SimParams;
+use crate::particles::FluidField as F;
 use cust::memory::DeviceBuffer;
 use cust::module::Module;
 use glam::Vec3;
@@ -70,7 +71,7 @@ impl CudaBackend {
         params: &SimParams,
     ) -> anyhow::Result<()> {
         let n = s.n_fluid;
-        self.count_cells(s, params, n, &s.fluid.pos, &s.fluid_start)?;
+        self.count_cells(s, params, n, s.fluid.vec4(F::Position)?, &s.fluid_start)?;
         let kept = if params.remove_outside != 0 {
             let kept = self.download_range(&s.fluid_start, s.cells..s.cells + 1)?;
             self.sync()?;
@@ -91,20 +92,20 @@ impl CudaBackend {
                     key: ptr(&s.keys),
                     rank: ptr(&s.ranks),
                     start: ptr(&s.fluid_start),
-                    pos: ptr(&from.pos),
-                    vel: ptr(&from.vel),
-                    acc: ptr(&from.acc),
-                    density: ptr(&from.density),
-                    pressure: ptr(&from.pressure),
-                    energy: ptr(&from.energy),
-                    carried: ptr(&from.turbulence),
-                    pos_out: ptr(&to.pos),
-                    vel_out: ptr(&to.vel),
-                    acc_out: ptr(&to.acc),
-                    density_out: ptr(&to.density),
-                    pressure_out: ptr(&to.pressure),
-                    energy_out: ptr(&to.energy),
-                    carried_out: ptr(&to.turbulence),
+                    pos: ptr(from.vec4(F::Position)?),
+                    vel: ptr(from.vec4(F::Velocity)?),
+                    acc: ptr(from.vec4(F::Acceleration)?),
+                    density: ptr(from.scalar(F::Density)?),
+                    pressure: ptr(from.scalar(F::Pressure)?),
+                    energy: ptr(from.scalar(F::Energy)?),
+                    carried: ptr(from.vec4(F::SynthesisVelocity)?),
+                    pos_out: ptr(to.vec4(F::Position)?),
+                    vel_out: ptr(to.vec4(F::Velocity)?),
+                    acc_out: ptr(to.vec4(F::Acceleration)?),
+                    density_out: ptr(to.scalar(F::Density)?),
+                    pressure_out: ptr(to.scalar(F::Pressure)?),
+                    energy_out: ptr(to.scalar(F::Energy)?),
+                    carried_out: ptr(to.vec4(F::SynthesisVelocity)?),
                 },
             )?;
         }
@@ -123,7 +124,7 @@ impl CudaBackend {
         };
         let keys = self.download(&s.keys, before)?;
         let ranks = self.download(&s.ranks, before)?;
-        let tail = self.download_range(&s.fluid.pos, kept..before)?;
+        let tail = self.download_range(s.fluid.vec4(F::Position)?, kept..before)?;
         self.sync()?;
         Ok((0..before)
             .filter(|&i| keys[i] as usize == s.cells)

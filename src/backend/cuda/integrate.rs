@@ -9,6 +9,7 @@ use super::args::{
 use super::launch::{ptr, Kernel, STREAM_BLOCK};
 use super::{CudaBackend, CudaState};
 use crate::backend::{Backend, Extremes};
+use crate::particles::FluidField as F;
 use bytemuck::Zeroable;
 use cust::memory::DeviceCopy;
 use cust::module::Module;
@@ -103,10 +104,10 @@ impl CudaBackend {
                 STREAM_BLOCK,
                 &KickDriftArgs {
                     n: n as u32,
-                    pos: ptr(&f.pos),
-                    vel: ptr(&f.vel),
-                    acc: ptr(&f.acc),
-                    synthesised: ptr(&f.turbulence),
+                    pos: ptr(f.vec4(F::Position)?),
+                    vel: ptr(f.vec4(F::Velocity)?),
+                    acc: ptr(f.vec4(F::Acceleration)?),
+                    synthesised: ptr(f.vec4(F::SynthesisVelocity)?),
                     kick,
                     drift,
                     keep,
@@ -138,9 +139,9 @@ impl CudaBackend {
                 EXTREMES_THREADS,
                 &ExtremesArgs {
                     n: n as u32,
-                    pos: ptr(&f.pos),
-                    vel: ptr(&f.vel),
-                    acc: ptr(&f.acc),
+                    pos: ptr(f.vec4(F::Position)?),
+                    vel: ptr(f.vec4(F::Velocity)?),
+                    acc: ptr(f.vec4(F::Acceleration)?),
                     total: ptr(&s.accumulator),
                     result: ptr(&s.result),
                 },

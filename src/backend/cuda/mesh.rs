@@ -18,6 +18,7 @@ use crate::backend::Backend;
 use crate::mesh::device::{decode_bounds, SurfaceParams, EMPTY_BOUNDS};
 use crate::mesh::{Mesh, SurfaceSpec};
 use crate::params::SimParams;
+use crate::particles::FluidField as F;
 use crate::subparticles::device::SplatParams;
 use anyhow::bail;
 use cust::memory::DeviceBuffer;
@@ -98,7 +99,7 @@ impl CudaBackend {
                     &SurfaceFieldArgs {
                         p: *p,
                         s: *surface,
-                        pos: ptr(&s.fluid.pos),
+                        pos: ptr(s.fluid.vec4(F::Position)?),
                         start: ptr(&s.fluid_start),
                         phi: ptr(phi),
                     },
@@ -129,7 +130,7 @@ impl CudaBackend {
                         p: *p,
                         s: *surface,
                         t: *t,
-                        pos: ptr(&s.fluid.pos),
+                        pos: ptr(s.fluid.vec4(F::Position)?),
                         start: ptr(&s.fluid_start),
                         heads: ptr(&splats.heads),
                         splats: ptr(&splats.splats),
@@ -162,7 +163,7 @@ impl CudaBackend {
                 STREAM_BLOCK,
                 &FluidBoundsArgs {
                     n: n as u32,
-                    pos: ptr(&s.fluid.pos),
+                    pos: ptr(s.fluid.vec4(F::Position)?),
                     bounds: ptr(&b.bounds),
                 },
             )?;

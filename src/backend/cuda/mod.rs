@@ -37,7 +37,9 @@ use super::{Backend, Extremes};
 use crate::mesh::device::marching_tables;
 use crate::mesh::{Mesh, SurfaceSpec};
 use crate::params::{SimParams, TurbulenceParams};
-use crate::particles::{BoundaryParticles, FluidParticles};
+use crate::particles::{
+    BoundaryParticles, FieldKind, FieldMut, FieldRef, FluidField, FluidParticles,
+};
 use crate::subparticles::device::SplatParams;
 use crate::subparticles::SubParticleParams;
 use anyhow::{bail, Context as _};
@@ -93,18 +95,15 @@ pub struct CudaBackend {
     context: Rc<Context>,
 }
 
-/// Fluid fields, one buffer each, `capacity` long.
+/// Fluid fields, one buffer per [`FluidField`] (indexed by it), `capacity` long.
 #[derive(Debug)]
-struct FluidBuffers {
-    pos: DeviceBuffer<[f32; 4]>,
-    vel: DeviceBuffer<[f32; 4]>,
-    acc: DeviceBuffer<[f32; 4]>,
-    density: DeviceBuffer<f32>,
-    pressure: DeviceBuffer<f32>,
-    /// The wavelet energy e_i (Eq. 4).
-    energy: DeviceBuffer<f32>,
-    /// The synthesised velocity d_i of the synthesis model.
-    turbulence: DeviceBuffer<[f32; 4]>,
+struct FluidBuffers([FieldBuffer; FluidField::COUNT]);
+
+/// The device buffer of one fluid field, of its [`FieldKind`]: vec3s as float4.
+#[derive(Debug)]
+enum FieldBuffer {
+    Vec4(DeviceBuffer<[f32; 4]>),
+    Scalar(DeviceBuffer<f32>),
 }
 
 /// Boundary fields, one buffer each.
@@ -158,15 +157,81 @@ pub struct CudaState {
 
 impl FluidBuffers {
     fn new(capacity: usize) -> anyhow::Result<Self> {
-        Ok(Self {
-            pos: alloc(capacity)?,
-            vel: alloc(capacity)?,
-            acc: alloc(capacity)?,
-            density: alloc(capacity)?,
-            pressure: alloc(capacity)?,
-            energy: alloc(capacity)?,
-            turbulence: alloc(capacity)?,
-        })
+        let buffers = FluidField::ALL
+            .into_iter()
+            .map(|f| {
+                Ok(match f.kind() {
+                    FieldKind::Vec3 => FieldBuffer::Vec4(alloc(capacity)?),
+                    FieldKind::Scalar => FieldBuffer::Scalar(alloc(capacity)?),
+                })
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        Ok(Self(buffers.try_into().expect("one buffer per field")))
+    }
+
+    /// The buffer of vec3 field `f`.
+    fn vec4(&self, f: FluidField) -> anyhow::Result<&DeviceBuffer<[f32; 4]>> {
+        match &self[f] {
+            FieldBuffer::Vec4(b) => Ok(b),
+            FieldBuffer::Scalar(_) => bail!("cuda: the fluid's {} is not a vec3 field", f.name()),
+        }
+    }
+
+    /// The buffer of scalar field `f`.
+    fn scalar(&self, f: FluidField) -> anyhow::Result<&DeviceBuffer<f32>> {
+        match &self[f] {
+            FieldBuffer::Scalar(b) => Ok(b),
+            FieldBuffer::Vec4(_) => bail!("cuda: the fluid's {} is not a scalar field", f.name()),
+        }
+    }
+}
+
+impl std::ops::Index<FluidField> for FluidBuffers {
+    type Output = FieldBuffer;
+
+    fn index(&self, f: FluidField) -> &FieldBuffer {
+        &self.0[f as usize]
+    }
+}
+
+impl std::ops::IndexMut<FluidField> for FluidBuffers {
+    fn index_mut(&mut self, f: FluidField) -> &mut FieldBuffer {
+        &mut self.0[f as usize]
+    }
+}
+
+impl CudaBackend {
+    /// Writes `values` of field `f` into its buffer from particle `at` on.
+    fn upload_field(
+        &self,
+        fluid: &FluidBuffers,
+        f: FluidField,
+        at: usize,
+        values: FieldRef,
+    ) -> anyhow::Result<()> {
+        match (&fluid[f], values) {
+            (FieldBuffer::Vec4(b), FieldRef::Vec3(v)) => self.upload(b, at, &to_float4(v)),
+            (FieldBuffer::Scalar(b), FieldRef::Scalar(v)) => self.upload(b, at, v),
+            _ => bail!("cuda: the buffer of {} is not of its kind", f.name()),
+        }
+    }
+
+    /// Appends the first `n` values of field `f` to `to`.
+    fn download_field(
+        &self,
+        fluid: &FluidBuffers,
+        f: FluidField,
+        n: usize,
+        to: FieldMut,
+    ) -> anyhow::Result<()> {
+        match (&fluid[f], to) {
+            (FieldBuffer::Vec4(b), FieldMut::Vec3(v)) => {
+                v.extend(from_float4(&self.download(b, n)?))
+            }
+            (FieldBuffer::Scalar(b), FieldMut::Scalar(v)) => v.extend(self.download(b, n)?),
+            _ => bail!("cuda: the buffer of {} is not of its kind", f.name()),
+        }
+        Ok(())
     }
 }
 
@@ -318,13 +383,9 @@ impl Backend for CudaBackend {
             subparticles: SubParticleBuffers::new(capacity, fluid.subparticles.levels)?,
             _context: Rc::clone(&self.context),
         };
-        self.upload(&s.fluid.pos, 0, &to_float4(&fluid.position))?;
-        self.upload(&s.fluid.vel, 0, &to_float4(&fluid.velocity))?;
-        self.upload(&s.fluid.acc, 0, &to_float4(&fluid.acceleration))?;
-        self.upload(&s.fluid.density, 0, &fluid.density)?;
-        self.upload(&s.fluid.pressure, 0, &fluid.pressure)?;
-        self.upload(&s.fluid.energy, 0, &fluid.energy)?;
-        self.upload(&s.fluid.turbulence, 0, &to_float4(&fluid.turbulence))?;
+        for f in FluidField::ALL {
+            self.upload_field(&s.fluid, f, 0, fluid.field(f))?;
+        }
         self.upload_subparticles(&s, 0, &fluid.subparticles)?;
         self.upload(&s.boundary.pos, 0, &to_float4(&boundary.position))?;
         self.upload(&s.boundary.vel, 0, &to_float4(&boundary.velocity))?;
@@ -344,33 +405,13 @@ impl Backend for CudaBackend {
     }
 
     fn download_fluid(&self, s: &CudaState) -> anyhow::Result<FluidParticles> {
-        let n = s.n_fluid;
-        let f = &s.fluid;
-        let (pos, vel, acc) = (
-            self.download(&f.pos, n)?,
-            self.download(&f.vel, n)?,
-            self.download(&f.acc, n)?,
-        );
-        let (density, pressure) = (
-            self.download(&f.density, n)?,
-            self.download(&f.pressure, n)?,
-        );
-        let (energy, turbulence) = (
-            self.download(&f.energy, n)?,
-            self.download(&f.turbulence, n)?,
-        );
-        let subparticles = self.download_subparticles(s)?;
+        let mut fluid = FluidParticles::default();
+        for f in FluidField::ALL {
+            self.download_field(&s.fluid, f, s.n_fluid, fluid.field_mut(f))?;
+        }
+        fluid.subparticles = self.download_subparticles(s)?.unwrap_or_default();
         self.sync()?;
-        Ok(FluidParticles {
-            position: from_float4(&pos),
-            velocity: from_float4(&vel),
-            acceleration: from_float4(&acc),
-            energy,
-            turbulence: from_float4(&turbulence),
-            density,
-            pressure,
-            subparticles: subparticles.unwrap_or_default(),
-        })
+        Ok(fluid)
     }
 
     fn download_boundary(&self, s: &CudaState) -> anyhow::Result<BoundaryParticles> {
@@ -415,13 +456,9 @@ impl Backend for CudaBackend {
             );
         }
         self.upload_subparticles(s, at, &new.subparticles)?;
-        self.upload(&s.fluid.pos, at, &to_float4(&new.position))?;
-        self.upload(&s.fluid.vel, at, &to_float4(&new.velocity))?;
-        self.upload(&s.fluid.acc, at, &to_float4(&new.acceleration))?;
-        self.upload(&s.fluid.density, at, &new.density)?;
-        self.upload(&s.fluid.pressure, at, &new.pressure)?;
-        self.upload(&s.fluid.energy, at, &new.energy)?;
-        self.upload(&s.fluid.turbulence, at, &to_float4(&new.turbulence))?;
+        for f in FluidField::ALL {
+            self.upload_field(&s.fluid, f, at, new.field(f))?;
+        }
         s.n_fluid += k;
         Ok(())
     }

@@ -6,6 +6,7 @@ use super::args::{BoundaryPressureArgs, ContinuityDensityArgs, DensityPressureAr
 use super::launch::{ptr, Kernel};
 use super::{CudaBackend, CudaState};
 use crate::params::SimParams;
+use crate::particles::FluidField as F;
 use cust::module::Module;
 
 /// The kernels of `kernels-cuda/sph.cu`.
@@ -52,20 +53,20 @@ impl CudaBackend {
                         n: n as u32,
                         lanes: self.lanes.get(),
                         dt,
-                        pos: ptr(&f.pos),
-                        vel: ptr(&f.vel),
+                        pos: ptr(f.vec4(F::Position)?),
+                        vel: ptr(f.vec4(F::Velocity)?),
                         fluid_start: ptr(&s.fluid_start),
                         b_pos: ptr(&b.pos),
                         b_vel: ptr(&b.vel),
                         boundary_start: ptr(&s.boundary_start),
                         b_psi: ptr(&b.psi),
-                        density: ptr(&f.density),
-                        density_next: ptr(&s.fluid_spare.density),
-                        pressure: ptr(&f.pressure),
+                        density: ptr(f.scalar(F::Density)?),
+                        density_next: ptr(s.fluid_spare.scalar(F::Density)?),
+                        pressure: ptr(f.scalar(F::Pressure)?),
                     },
                 )?;
             }
-            std::mem::swap(&mut s.fluid.density, &mut s.fluid_spare.density);
+            std::mem::swap(&mut s.fluid[F::Density], &mut s.fluid_spare[F::Density]);
             return Ok(());
         }
         // SAFETY: the fluid buffers hold n_fluid, the boundary's n_boundary, the cell starts
@@ -78,13 +79,13 @@ impl CudaBackend {
                     p: *p,
                     n: n as u32,
                     lanes: self.lanes.get(),
-                    pos: ptr(&f.pos),
+                    pos: ptr(f.vec4(F::Position)?),
                     fluid_start: ptr(&s.fluid_start),
                     b_pos: ptr(&b.pos),
                     boundary_start: ptr(&s.boundary_start),
                     b_psi: ptr(&b.psi),
-                    density: ptr(&f.density),
-                    pressure: ptr(&f.pressure),
+                    density: ptr(f.scalar(F::Density)?),
+                    pressure: ptr(f.scalar(F::Pressure)?),
                 },
             )
         }
@@ -112,11 +113,11 @@ impl CudaBackend {
                     b_pos: ptr(&s.boundary.pos),
                     b_vel: ptr(&s.boundary.vel),
                     b_local: ptr(&s.boundary.local),
-                    pos: ptr(&f.pos),
-                    vel: ptr(&f.vel),
+                    pos: ptr(f.vec4(F::Position)?),
+                    vel: ptr(f.vec4(F::Velocity)?),
                     fluid_start: ptr(&s.fluid_start),
-                    density: ptr(&f.density),
-                    pressure: ptr(&f.pressure),
+                    density: ptr(f.scalar(F::Density)?),
+                    pressure: ptr(f.scalar(F::Pressure)?),
                     b_pressure: ptr(&s.b_pressure),
                     b_wall_velocity: ptr(&s.b_wall_velocity),
                 },
@@ -138,10 +139,10 @@ impl CudaBackend {
                     p: *p,
                     n: n as u32,
                     lanes: self.lanes.get(),
-                    pos: ptr(&f.pos),
-                    vel: ptr(&f.vel),
-                    density: ptr(&f.density),
-                    pressure: ptr(&f.pressure),
+                    pos: ptr(f.vec4(F::Position)?),
+                    vel: ptr(f.vec4(F::Velocity)?),
+                    density: ptr(f.scalar(F::Density)?),
+                    pressure: ptr(f.scalar(F::Pressure)?),
                     fluid_start: ptr(&s.fluid_start),
                     b_pos: ptr(&b.pos),
                     b_vel: ptr(&b.vel),
@@ -149,7 +150,7 @@ impl CudaBackend {
                     b_pressure: ptr(&s.b_pressure),
                     b_wall_velocity: ptr(&s.b_wall_velocity),
                     boundary_start: ptr(&s.boundary_start),
-                    acc: ptr(&f.acc),
+                    acc: ptr(f.vec4(F::Acceleration)?),
                 },
             )
         }

@@ -8,6 +8,7 @@ use super::args::{
 };
 use super::launch::{alloc, from_float4, grow, ptr, to_float4, Kernel, STREAM_BLOCK};
 use super::{CudaBackend, CudaState};
+use crate::particles::FluidField as F;
 use crate::subparticles::advance::level_table;
 use crate::subparticles::device::{SplatHead, SplatParams};
 use crate::subparticles::hierarchy::pair_count;
@@ -209,7 +210,7 @@ impl CudaBackend {
                         level: level_table(sub, dt),
                     },
                     n: n as u32,
-                    energy: ptr(&s.fluid.energy),
+                    energy: ptr(s.fluid.scalar(F::Energy)?),
                     direction: ptr(&b.rows.direction),
                     axis: ptr(&b.rows.axis),
                     turned: ptr(&b.rows.turned),
@@ -250,7 +251,7 @@ impl CudaBackend {
                     &SubparticleSplatsArgs {
                         t: *t,
                         n: n as u32,
-                        pos: ptr(&s.fluid.pos),
+                        pos: ptr(s.fluid.vec4(F::Position)?),
                         direction: ptr(&b.rows.direction),
                         level_energy: ptr(&b.rows.energy),
                         heads: ptr(&splats.heads),

@@ -6,6 +6,7 @@ use super::args::{TurbulenceForceArgs, WaveletEnergyArgs};
 use super::launch::{alloc, ptr, Kernel};
 use super::{CudaBackend, CudaState};
 use crate::params::{SimParams, TurbulenceParams};
+use crate::particles::FluidField as F;
 use anyhow::bail;
 use cust::module::Module;
 
@@ -67,10 +68,10 @@ impl CudaBackend {
                     t: *t,
                     n: n as u32,
                     lanes: self.lanes.get(),
-                    pos: ptr(&f.pos),
-                    vel: ptr(&f.vel),
+                    pos: ptr(f.vec4(F::Position)?),
+                    vel: ptr(f.vec4(F::Velocity)?),
                     fluid_start: ptr(&s.fluid_start),
-                    energy: ptr(&f.energy),
+                    energy: ptr(f.scalar(F::Energy)?),
                 },
             )
         }
@@ -108,12 +109,12 @@ impl CudaBackend {
                     lanes: self.lanes.get(),
                     dt,
                     tile: ptr(tile),
-                    pos: ptr(&f.pos),
-                    energy: ptr(&f.energy),
+                    pos: ptr(f.vec4(F::Position)?),
+                    energy: ptr(f.scalar(F::Energy)?),
                     b_pos: ptr(&b.pos),
                     boundary_start: ptr(&s.boundary_start),
-                    acc: ptr(&f.acc),
-                    synthesised: ptr(&f.turbulence),
+                    acc: ptr(f.vec4(F::Acceleration)?),
+                    synthesised: ptr(f.vec4(F::SynthesisVelocity)?),
                 },
             )
         }

@@ -7,14 +7,22 @@ use wgpu::Buffer;
 
 const SOURCE: &str = include_str!("../../../shaders-wgsl/grid.wgsl");
 
-/// The fields of one particle set in the order `reorder` moves them: three of vec4 and two
-/// of 4-byte scalars, and the pair `reorder_extra` moves (one of each), if the set has it.
+/// The fields of one particle set, positions first: those of vec4 and those of 4-byte
+/// scalars. `reorder` moves the first [`REORDER_VEC4`] and [`REORDER_SCALAR`] of them,
+/// `reorder_vec4` and `reorder_scalar` each further one.
 #[derive(Clone)]
 pub(super) struct Fields {
-    pub vec4: [Buffer; 3],
-    pub scalar: [Buffer; 2],
-    pub extra: Option<[Buffer; 2]>,
+    pub vec4: Vec<Buffer>,
+    pub scalar: Vec<Buffer>,
 }
+
+/// The vec4 fields `reorder` moves (`grid.wgsl`'s `src_v0..2`).
+const REORDER_VEC4: usize = 3;
+/// The scalar fields `reorder` moves (`grid.wgsl`'s `src_s0..1`).
+const REORDER_SCALAR: usize = 2;
+
+/// The element sizes of the vec4 and the scalar fields (bytes).
+const FIELD_BYTES: [u64; 2] = [16, 4];
 
 /// The pipelines of `grid.wgsl`.
 pub(super) struct GridShader {
@@ -23,7 +31,8 @@ pub(super) struct GridShader {
     add: Kernel,
     scatter: Kernel,
     reorder: Kernel,
-    reorder_extra: Kernel,
+    reorder_vec4: Kernel,
+    reorder_scalar: Kernel,
     /// Elements one `scan_blocks` workgroup scans.
     scan_block: u32,
 }
@@ -41,7 +50,8 @@ pub(super) struct CellSort {
     scan: BlockScan,
     scatter: Bound,
     reorder: Bound,
-    reorder_extra: Option<Bound>,
+    /// One kernel per field beyond those `reorder` moves.
+    reorder_more: Vec<Bound>,
 }
 
 impl GridShader {
@@ -53,7 +63,8 @@ impl GridShader {
             add: m.kernel(gpu, "add_block_offsets")?,
             scatter: m.kernel(gpu, "scatter")?,
             reorder: m.kernel(gpu, "reorder")?,
-            reorder_extra: m.kernel(gpu, "reorder_extra")?,
+            reorder_vec4: m.kernel(gpu, "reorder_vec4")?,
+            reorder_scalar: m.kernel(gpu, "reorder_scalar")?,
             scan_block: m.constant("SCAN_BLOCK")?,
         })
     }
@@ -73,35 +84,47 @@ impl GridShader {
         let keys = gpu.storage("keys", 4 * n);
         let ranks = gpu.storage("ranks", 4 * n);
         let order = gpu.storage("order", 4 * n);
+        anyhow::ensure!(
+            fields.vec4.len() >= REORDER_VEC4 && fields.scalar.len() >= REORDER_SCALAR,
+            "wgpu: the sort moves at least {REORDER_VEC4} vec4 and {REORDER_SCALAR} scalar fields, \
+             a set has {} and {}",
+            fields.vec4.len(),
+            fields.scalar.len()
+        );
+        let [vec4_bytes, scalar_bytes] = FIELD_BYTES;
         let scratch = Fields {
-            vec4: std::array::from_fn(|_| gpu.storage("sort scratch", 16 * n)),
-            scalar: std::array::from_fn(|_| gpu.storage("sort scratch", 4 * n)),
-            extra: fields.extra.as_ref().map(|_| {
-                [
-                    gpu.storage("sort scratch", 16 * n),
-                    gpu.storage("sort scratch", 4 * n),
-                ]
-            }),
+            vec4: (0..fields.vec4.len())
+                .map(|_| gpu.storage("sort scratch", vec4_bytes * n))
+                .collect(),
+            scalar: (0..fields.scalar.len())
+                .map(|_| gpu.storage("sort scratch", scalar_bytes * n))
+                .collect(),
         };
         // The counts, that of the particles outside the domain, and one extra entry, which the
         // scan turns into the total.
         let start = gpu.storage_u32s("cell scan", cells as u32 + 2);
         let scan = self.block_scan(gpu, &start, cells as u32 + 2)?;
         let (f, s) = (&fields, &scratch);
-        let reorder_extra = match (&f.extra, &s.extra) {
-            (Some([fv, fs]), Some([sv, ss])) => Some(self.reorder_extra.bind(
-                gpu,
-                &[
-                    (1, &set),
-                    (9, &order),
-                    (20, fv),
-                    (21, fs),
-                    (22, sv),
-                    (23, ss),
-                ],
-            )?),
-            _ => None,
+        let more = |kernel: &Kernel, (src, dst): (u32, u32), from: &[Buffer], to: &[Buffer]| {
+            from.iter()
+                .zip(to)
+                .map(|(from, to)| {
+                    kernel.bind(gpu, &[(1, &set), (9, &order), (src, from), (dst, to)])
+                })
+                .collect::<anyhow::Result<Vec<_>>>()
         };
+        let mut reorder_more = more(
+            &self.reorder_vec4,
+            (20, 22),
+            &f.vec4[REORDER_VEC4..],
+            &s.vec4[REORDER_VEC4..],
+        )?;
+        reorder_more.extend(more(
+            &self.reorder_scalar,
+            (21, 23),
+            &f.scalar[REORDER_SCALAR..],
+            &s.scalar[REORDER_SCALAR..],
+        )?);
         Ok(CellSort {
             count: self.count.bind(
                 gpu,
@@ -136,7 +159,7 @@ impl GridShader {
                 ],
             )?,
             scan,
-            reorder_extra,
+            reorder_more,
             set,
             start,
             order,
@@ -199,19 +222,19 @@ impl GridShader {
             sort.scan.encode(&mut pass);
             sort.scatter.threads(&mut pass, n);
             sort.reorder.threads(&mut pass, n);
-            if let Some(extra) = &sort.reorder_extra {
-                extra.threads(&mut pass, n);
+            for more in &sort.reorder_more {
+                more.threads(&mut pass, n);
             }
         }
-        for (src, dst) in sort.scratch.vec4.iter().zip(&sort.fields.vec4) {
-            enc.copy_buffer_to_buffer(src, 0, dst, 0, 16 * n as u64);
-        }
-        for (src, dst) in sort.scratch.scalar.iter().zip(&sort.fields.scalar) {
-            enc.copy_buffer_to_buffer(src, 0, dst, 0, 4 * n as u64);
-        }
-        if let (Some([sv, ss]), Some([fv, fs])) = (&sort.scratch.extra, &sort.fields.extra) {
-            enc.copy_buffer_to_buffer(sv, 0, fv, 0, 16 * n as u64);
-            enc.copy_buffer_to_buffer(ss, 0, fs, 0, 4 * n as u64);
+        let (scratch, fields) = (&sort.scratch, &sort.fields);
+        let kinds = [
+            (&scratch.vec4, &fields.vec4),
+            (&scratch.scalar, &fields.scalar),
+        ];
+        for ((from, to), bytes) in kinds.into_iter().zip(FIELD_BYTES) {
+            for (src, dst) in from.iter().zip(to) {
+                enc.copy_buffer_to_buffer(src, 0, dst, 0, bytes * n as u64);
+            }
         }
         gpu.submit(enc)?;
         Ok(())

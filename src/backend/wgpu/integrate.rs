@@ -4,6 +4,7 @@
 use super::device::{Bound, Gpu, Kernel};
 use super::Buffers;
 use crate::backend::Extremes;
+use crate::particles::FluidField as F;
 
 const SOURCE: &str = include_str!("../../../shaders-wgsl/integrate.wgsl");
 
@@ -45,10 +46,10 @@ impl IntegrateShader {
                 &[
                     (0, &s.params),
                     (1, &s.leapfrog),
-                    (2, &f.pos),
-                    (3, &f.vel),
-                    (4, &f.acc),
-                    (11, &f.turbulence),
+                    (2, &f[F::Position]),
+                    (3, &f[F::Velocity]),
+                    (4, &f[F::Acceleration]),
+                    (11, &f[F::SynthesisVelocity]),
                 ],
             )?,
             move_bodies: self.move_bodies.bind(
@@ -66,16 +67,17 @@ impl IntegrateShader {
                 gpu,
                 &[
                     (0, &s.params),
-                    (2, &f.pos),
-                    (3, &f.vel),
-                    (4, &f.acc),
+                    (2, &f[F::Position]),
+                    (3, &f[F::Velocity]),
+                    (4, &f[F::Acceleration]),
                     (10, &s.extremes),
                     (12, s.fluid_sort.start()),
                 ],
             )?,
-            fastest: self
-                .fastest
-                .bind(gpu, &[(0, &s.params), (3, &f.vel), (10, &s.extremes)])?,
+            fastest: self.fastest.bind(
+                gpu,
+                &[(0, &s.params), (3, &f[F::Velocity]), (10, &s.extremes)],
+            )?,
         })
     }
 }

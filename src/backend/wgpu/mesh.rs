@@ -11,6 +11,7 @@ use super::subparticles::Splats;
 use super::Buffers;
 use crate::mesh::device::{decode_bounds, marching_tables, SurfaceParams, EMPTY_BOUNDS};
 use crate::mesh::{Mesh, SurfaceSpec};
+use crate::particles::FluidField as F;
 use glam::Vec3;
 use wgpu::Buffer;
 
@@ -62,7 +63,7 @@ impl MeshShader {
                 gpu,
                 &[
                     (0, &s.params),
-                    (1, &s.fluid.pos),
+                    (1, &s.fluid[F::Position]),
                     (2, s.fluid_sort.start()),
                     (3, uniform),
                     (5, phi),
@@ -90,7 +91,7 @@ impl MeshShader {
                 gpu,
                 &[
                     (0, &s.params),
-                    (1, &s.fluid.pos),
+                    (1, &s.fluid[F::Position]),
                     (2, s.fluid_sort.start()),
                     (3, uniform),
                     (5, phi),
@@ -217,9 +218,10 @@ impl MeshShader {
     fn bounds(&self, gpu: &Gpu, s: &Buffers, n_fluid: u32) -> anyhow::Result<Option<(Vec3, Vec3)>> {
         let bounds = gpu.storage("fluid bounds", 24);
         gpu.write(&bounds, 0, bytemuck::cast_slice(&EMPTY_BOUNDS));
-        let kernel = self
-            .bounds
-            .bind(gpu, &[(0, &s.params), (1, &s.fluid.pos), (4, &bounds)])?;
+        let kernel = self.bounds.bind(
+            gpu,
+            &[(0, &s.params), (1, &s.fluid[F::Position]), (4, &bounds)],
+        )?;
         gpu.dispatch(&kernel, n_fluid)?;
         let bytes = gpu.download("fluid bounds", &[(&bounds, 24)])?;
         Ok(decode_bounds(bytemuck::pod_read_unaligned(&bytes[0])))

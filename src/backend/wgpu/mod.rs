@@ -37,7 +37,7 @@ use super::{Backend, Extremes};
 use crate::gpu::{Leapfrog, StepLength};
 use crate::mesh::{Mesh, SurfaceSpec};
 use crate::params::{SimParams, TurbulenceParams};
-use crate::particles::{BoundaryParticles, FluidParticles};
+use crate::particles::{BoundaryParticles, FieldKind, FluidField, FluidParticles};
 use crate::subparticles::device::SplatParams;
 use crate::subparticles::SubParticleParams;
 use anyhow::{bail, ensure};
@@ -109,19 +109,20 @@ impl WgpuBackend {
     }
 }
 
-/// Fluid fields, `capacity` entries each.
+/// Fluid fields, `capacity` entries each: one buffer per [`FluidField`] (indexed by it),
+/// [`FieldKind::device_bytes`] per entry.
 struct FluidBuffers {
-    pos: Buffer,
-    vel: Buffer,
-    acc: Buffer,
-    density: Buffer,
-    /// The densities the continuity equation advances to, copied into `density`.
+    fields: [Buffer; FluidField::COUNT],
+    /// The densities the continuity equation advances to, copied into the density's buffer.
     density_next: Buffer,
-    pressure: Buffer,
-    /// The wavelet energy e_i (Eq. 4).
-    energy: Buffer,
-    /// The synthesised velocity d_i of the synthesis model.
-    turbulence: Buffer,
+}
+
+impl std::ops::Index<FluidField> for FluidBuffers {
+    type Output = Buffer;
+
+    fn index(&self, f: FluidField) -> &Buffer {
+        &self.fields[f as usize]
+    }
 }
 
 /// Boundary fields.
@@ -209,26 +210,12 @@ impl WgpuBackend {
         let g = &self.gpu;
         let n = capacity as u64;
         let b = FluidBuffers {
-            pos: g.storage("pos", 16 * n),
-            vel: g.storage("vel", 16 * n),
-            acc: g.storage("acc", 16 * n),
-            density: g.storage("density", 4 * n),
+            fields: FluidField::ALL.map(|f| g.storage(f.name(), f.kind().device_bytes() * n)),
             density_next: g.storage("density next", 4 * n),
-            pressure: g.storage("pressure", 4 * n),
-            energy: g.storage("energy", 4 * n),
-            turbulence: g.storage("turbulence", 16 * n),
         };
-        g.write(&b.pos, 0, bytemuck::cast_slice(&vec4s(&fluid.position)));
-        g.write(&b.vel, 0, bytemuck::cast_slice(&vec4s(&fluid.velocity)));
-        g.write(&b.acc, 0, bytemuck::cast_slice(&vec4s(&fluid.acceleration)));
-        g.write(&b.density, 0, bytemuck::cast_slice(&fluid.density));
-        g.write(&b.pressure, 0, bytemuck::cast_slice(&fluid.pressure));
-        g.write(&b.energy, 0, bytemuck::cast_slice(&fluid.energy));
-        g.write(
-            &b.turbulence,
-            0,
-            bytemuck::cast_slice(&vec4s(&fluid.turbulence)),
-        );
+        for f in FluidField::ALL {
+            g.write(&b[f], 0, &fluid.field(f).device_bytes());
+        }
         b
     }
 
@@ -289,14 +276,19 @@ impl Backend for WgpuBackend {
         let fluid_buffers = self.fluid_buffers(fluid, capacity);
         let boundary_buffers = self.boundary_buffers(boundary);
         let params_buffer = g.uniform("params", std::mem::size_of::<SimParams>() as u64);
-        let f = &fluid_buffers;
+        let of_kind = |kind| {
+            FluidField::ALL
+                .into_iter()
+                .filter(|f| f.kind() == kind)
+                .map(|f| fluid_buffers[f].clone())
+                .collect()
+        };
         let fluid_sort = self.grid.cell_sort(
             g,
             &params_buffer,
             Fields {
-                vec4: [f.pos.clone(), f.vel.clone(), f.acc.clone()],
-                scalar: [f.density.clone(), f.pressure.clone()],
-                extra: Some([f.turbulence.clone(), f.energy.clone()]),
+                vec4: of_kind(FieldKind::Vec3),
+                scalar: of_kind(FieldKind::Scalar),
             },
             capacity,
             cells,
@@ -306,9 +298,8 @@ impl Backend for WgpuBackend {
             g,
             &params_buffer,
             Fields {
-                vec4: [b.pos.clone(), b.vel.clone(), b.local.clone()],
-                scalar: [b.psi.clone(), b.body.clone()],
-                extra: None,
+                vec4: vec![b.pos.clone(), b.vel.clone(), b.local.clone()],
+                scalar: vec![b.psi.clone(), b.body.clone()],
             },
             boundary.len(),
             cells,
@@ -340,7 +331,7 @@ impl Backend for WgpuBackend {
             g,
             subparticles::Inputs {
                 params: &buffers.params,
-                energy: &buffers.fluid.energy,
+                energy: &buffers.fluid[FluidField::Energy],
                 order: buffers.fluid_sort.order(),
             },
             &fluid.subparticles,
@@ -373,29 +364,19 @@ impl Backend for WgpuBackend {
         let g = &self.gpu;
         let f = &s.buffers.fluid;
         let n = s.n_fluid as u64;
-        let sources = [
-            (&f.pos, 16 * n),
-            (&f.vel, 16 * n),
-            (&f.acc, 16 * n),
-            (&f.density, 4 * n),
-            (&f.pressure, 4 * n),
-            (&f.energy, 4 * n),
-            (&f.turbulence, 16 * n),
-        ];
+        let sources = FluidField::ALL.map(|field| (&f[field], field.kind().device_bytes() * n));
         let bytes = g.download("download fluid", &sources)?;
-        Ok(FluidParticles {
-            position: vec3s(&bytes[0]),
-            velocity: vec3s(&bytes[1]),
-            acceleration: vec3s(&bytes[2]),
-            density: bytemuck::pod_collect_to_vec(&bytes[3]),
-            pressure: bytemuck::pod_collect_to_vec(&bytes[4]),
-            energy: bytemuck::pod_collect_to_vec(&bytes[5]),
-            turbulence: vec3s(&bytes[6]),
+        let mut fluid = FluidParticles {
             subparticles: match &s.subparticles {
                 Some(sub) => sub.download(g, s.n_fluid as usize)?,
                 None => Default::default(),
             },
-        })
+            ..Default::default()
+        };
+        for (field, bytes) in FluidField::ALL.into_iter().zip(&bytes) {
+            fluid.field_mut(field).extend_from_device_bytes(bytes);
+        }
+        Ok(fluid)
     }
 
     fn download_boundary(&self, s: &WgpuState) -> anyhow::Result<BoundaryParticles> {
@@ -450,18 +431,10 @@ impl Backend for WgpuBackend {
             ),
         }
         let f = &s.buffers.fluid;
-        let (v, x) = (16 * n as u64, 4 * n as u64);
-        g.write(&f.pos, v, bytemuck::cast_slice(&vec4s(&new.position)));
-        g.write(&f.vel, v, bytemuck::cast_slice(&vec4s(&new.velocity)));
-        g.write(&f.acc, v, bytemuck::cast_slice(&vec4s(&new.acceleration)));
-        g.write(&f.density, x, bytemuck::cast_slice(&new.density));
-        g.write(&f.pressure, x, bytemuck::cast_slice(&new.pressure));
-        g.write(&f.energy, x, bytemuck::cast_slice(&new.energy));
-        g.write(
-            &f.turbulence,
-            v,
-            bytemuck::cast_slice(&vec4s(&new.turbulence)),
-        );
+        for field in FluidField::ALL {
+            let at = field.kind().device_bytes() * n as u64;
+            g.write(&f[field], at, &new.field(field).device_bytes());
+        }
         s.n_fluid += k as u32;
         Ok(())
     }
@@ -524,7 +497,8 @@ impl Backend for WgpuBackend {
         s.sph
             .continuity
             .threads(&mut enc.begin_compute_pass(&Default::default()), s.n_fluid);
-        enc.copy_buffer_to_buffer(&f.density_next, 0, &f.density, 0, 4 * s.n_fluid as u64);
+        let density = &f[FluidField::Density];
+        enc.copy_buffer_to_buffer(&f.density_next, 0, density, 0, 4 * s.n_fluid as u64);
         self.gpu.submit(enc)
     }
 
@@ -648,7 +622,7 @@ impl Backend for WgpuBackend {
             &self.gpu,
             &self.subparticles,
             &b.params,
-            &b.fluid.pos,
+            &b.fluid[FluidField::Position],
             SplatParams::new(sub),
             s.n_fluid,
         )?;
@@ -664,7 +638,10 @@ impl Backend for WgpuBackend {
         let b = &s.buffers;
         let bytes = self.gpu.download(
             "removed fluid",
-            &[(b.fluid_sort.order(), 4 * n), (&b.fluid.pos, 16 * n)],
+            &[
+                (b.fluid_sort.order(), 4 * n),
+                (&b.fluid[FluidField::Position], 16 * n),
+            ],
         )?;
         let order: Vec<u32> = bytemuck::pod_collect_to_vec(&bytes[0]);
         let pos = vec3s(&bytes[1]);

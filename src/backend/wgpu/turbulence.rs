@@ -5,6 +5,7 @@
 use super::device::{Bound, Gpu, Kernel};
 use super::Buffers;
 use crate::backend::lanes::Lanes;
+use crate::particles::FluidField as F;
 use anyhow::ensure;
 
 const SOURCE: &str = include_str!("../../../shaders-wgsl/turbulence.wgsl");
@@ -44,10 +45,10 @@ impl TurbulenceShader {
                 &[
                     (0, &s.params),
                     (1, &s.turbulence_params),
-                    (3, &f.pos),
-                    (4, &f.vel),
+                    (3, &f[F::Position]),
+                    (4, &f[F::Velocity]),
                     (5, s.fluid_sort.start()),
-                    (6, &f.energy),
+                    (6, &f[F::Energy]),
                 ],
             )?,
             noise: None,
@@ -79,11 +80,11 @@ impl TurbulenceShader {
                 (0, &s.params),
                 (1, &s.turbulence_params),
                 (2, &s.turbulence_step),
-                (3, &f.pos),
-                (7, &f.energy),
+                (3, &f[F::Position]),
+                (7, &f[F::Energy]),
                 (8, &buffer),
-                (9, &f.acc),
-                (10, &f.turbulence),
+                (9, &f[F::Acceleration]),
+                (10, &f[F::SynthesisVelocity]),
                 (11, &s.boundary.pos),
                 (12, s.boundary_sort.start()),
             ],
