@@ -93,7 +93,9 @@ struct SortSpare {
 /// `&Vec<f32>`) or borrowed mutably: vec3 fields as [`Vec3A`] (16-byte aligned, for the
 /// vector loops).
 enum CpuField<V, S> {
+    /// A [`crate::particles::FieldKind::Vec3`] field.
     Vec3(V),
+    /// A [`crate::particles::FieldKind::Scalar`] field.
     Scalar(S),
 }
 

@@ -102,7 +102,9 @@ struct FluidBuffers([FieldBuffer; FluidField::COUNT]);
 /// The device buffer of one fluid field, of its [`FieldKind`]: vec3s as float4.
 #[derive(Debug)]
 enum FieldBuffer {
+    /// A [`FieldKind::Vec3`] field.
     Vec4(DeviceBuffer<[f32; 4]>),
+    /// A [`FieldKind::Scalar`] field.
     Scalar(DeviceBuffer<f32>),
 }
 
@@ -166,7 +168,10 @@ impl FluidBuffers {
                 })
             })
             .collect::<anyhow::Result<Vec<_>>>()?;
-        Ok(Self(buffers.try_into().expect("one buffer per field")))
+        let buffers = buffers
+            .try_into()
+            .map_err(|_| anyhow::anyhow!("cuda: not one buffer per fluid field"))?;
+        Ok(Self(buffers))
     }
 
     /// The buffer of vec3 field `f`.
