@@ -92,7 +92,7 @@ fluid_fields! {
     pressure: f32 => Pressure,
     /// Wavelet energies e_i = 1/2 |u_hat_i|^2 at the scene's wavelet scale (Eq. 4, 6)
     /// (m^2/s^2); zero when the scene has no `[turbulence]` table.
-    energy: f32 => Energy,
+    wavelet_energy: f32 => WaveletEnergy,
     /// The velocity d_i the synthesis model of the turbulence gives each particle beside its
     /// SPH velocity, which it drifts with (m/s; [`crate::turbulence::force`]); zero otherwise.
     synthesis_velocity: Vec3 => SynthesisVelocity,
@@ -315,7 +315,7 @@ mod tests {
             acceleration: vec![Vec3::splat(21.0), Vec3::splat(22.0)],
             density: vec![31.0, 32.0],
             pressure: vec![41.0, 42.0],
-            energy: vec![51.0, 52.0],
+            wavelet_energy: vec![51.0, 52.0],
             synthesis_velocity: vec![Vec3::splat(61.0), Vec3::splat(62.0)],
             subparticles: SubParticles::default(),
         };
@@ -354,7 +354,7 @@ mod tests {
                 "acceleration",
                 "density",
                 "pressure",
-                "energy",
+                "wavelet_energy",
                 "synthesis_velocity"
             ]
         );

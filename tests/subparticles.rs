@@ -332,14 +332,14 @@ fn sub_particles_ride_on_the_flow_without_changing_it() {
     assert_eq!(b.subparticles.len(), b.len());
     for i in 0..b.len() {
         for (l, &held) in b.subparticles.level_energies(i).iter().enumerate() {
-            let cascade = b.energy[i] * LEVEL_ENERGY_RATIO.powi(l as i32);
+            let cascade = b.wavelet_energy[i] * LEVEL_ENERGY_RATIO.powi(l as i32);
             assert!(
                 held >= cascade,
                 "particle {i} level {l}: {held} < {cascade}"
             );
         }
     }
-    assert!(b.energy.iter().any(|&e| e > 0.0));
+    assert!(b.wavelet_energy.iter().any(|&e| e > 0.0));
 }
 
 /// A checkpoint keeps the sub-particle state: a run resumed from one continues exactly as the

@@ -121,7 +121,7 @@ fn turbulent(amplitude: f32, seed: u32) -> Option<Turbulence> {
 /// Everything but the wavelet energy and the synthesised velocity.
 fn without_energy(f: &FluidParticles) -> FluidParticles {
     FluidParticles {
-        energy: Vec::new(),
+        wavelet_energy: Vec::new(),
         synthesis_velocity: Vec::new(),
         ..f.clone()
     }
@@ -136,9 +136,12 @@ fn amplitude_zero_is_the_plain_run_bit_for_bit() {
     let (a, b) = (plain.fluid().unwrap(), measured.fluid().unwrap());
     assert_eq!(without_energy(&a), without_energy(&b));
     assert_eq!(plain.time().to_bits(), measured.time().to_bits());
-    assert!(a.energy.iter().all(|&e| e == 0.0), "no table, no energy");
     assert!(
-        b.energy.iter().any(|&e| e > 0.0),
+        a.wavelet_energy.iter().all(|&e| e == 0.0),
+        "no table, no energy"
+    );
+    assert!(
+        b.wavelet_energy.iter().any(|&e| e > 0.0),
         "the flow has wavelet energy"
     );
 }
@@ -262,7 +265,7 @@ fn the_synthesis_adds_vorticity_where_the_paper_force_runs_away() {
     );
     assert!(turbulent > 1.2 * still, "{turbulent} vs {still}");
     for (e, d) in synthesised
-        .energy
+        .wavelet_energy
         .iter()
         .zip(&synthesised.synthesis_velocity)
     {

@@ -113,7 +113,7 @@ macro_rules! cpu_field {
             FluidField::Acceleration => CpuField::Vec3($($borrow)+ $s.acc),
             FluidField::Density => CpuField::Scalar($($borrow)+ $s.density),
             FluidField::Pressure => CpuField::Scalar($($borrow)+ $s.pressure),
-            FluidField::Energy => CpuField::Scalar($($borrow)+ $s.energy),
+            FluidField::WaveletEnergy => CpuField::Scalar($($borrow)+ $s.energy),
             FluidField::SynthesisVelocity => CpuField::Vec3($($borrow)+ $s.synthesis_velocity),
         }
     };

@@ -28,7 +28,7 @@ impl Points {
         }
         p.push("density", f.density.clone());
         p.push("pressure", f.pressure.clone());
-        p.push("energy", f.energy.clone());
+        p.push("energy", f.wavelet_energy.clone());
         let sub = &f.subparticles;
         if !sub.is_empty() {
             p.push(
@@ -99,7 +99,7 @@ mod tests {
             1000.0,
         );
         f.pressure = vec![7.0, 8.0];
-        f.energy = vec![0.5, 0.25];
+        f.wavelet_energy = vec![0.5, 0.25];
         let p = Points::from_fluid(&f);
         let names: Vec<_> = p.columns().map(|(n, _)| n).collect();
         assert_eq!(

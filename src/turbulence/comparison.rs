@@ -68,7 +68,7 @@ impl Comparison {
         let grid_at_particles: Vec<Option<f32>> =
             fluid.position.iter().map(|&x| grid.at(x)).collect();
         let (a, b): (Vec<f64>, Vec<f64>) = fluid
-            .energy
+            .wavelet_energy
             .iter()
             .zip(&grid_at_particles)
             .filter_map(|(&e, g)| g.map(|g| (e as f64, g as f64)))
@@ -79,7 +79,7 @@ impl Comparison {
             inside: a.len(),
             mean_particles: mean(&a),
             mean_grid: mean(&b),
-            peak_particles: argmax(fluid.energy.iter().copied().enumerate()),
+            peak_particles: argmax(fluid.wavelet_energy.iter().copied().enumerate()),
             peak_grid: argmax(
                 grid_at_particles
                     .iter()
@@ -106,7 +106,7 @@ impl Comparison {
             .map(|c| lat.node(lat.index([c % lat.dims[0], c / lat.dims[0], k])))
             .collect();
         let particles: Vec<Option<f32>> =
-            interpolate_particles(fluid, params, &fluid.energy, &nodes)
+            interpolate_particles(fluid, params, &fluid.wavelet_energy, &nodes)
                 .into_iter()
                 .zip(&grid)
                 .map(|(p, g)| g.and(p))

@@ -434,17 +434,17 @@ pub fn wavelet_energy_matches_cpu<B: Backend>(b: B) {
     let steps = [Step::Sort, Step::Density, Step::Forces, Step::WaveletEnergy];
     let cpu = after(&CpuBackend, &state, &steps);
     let dev = after(&b, &state, &steps);
-    let scale = cpu.energy.iter().cloned().fold(0.0, f32::max);
+    let scale = cpu.wavelet_energy.iter().cloned().fold(0.0, f32::max);
     assert!(scale > 0.0, "the flowing state has wavelet energy");
     let mut worst = 0.0f32;
     for (i, j) in by_position(&cpu).into_iter().zip(by_position(&dev)) {
-        let d = (cpu.energy[i] - dev.energy[j]).abs();
+        let d = (cpu.wavelet_energy[i] - dev.wavelet_energy[j]).abs();
         worst = worst.max(d / scale);
         assert!(
             d <= ENERGY_TOL * scale,
             "energy {} vs {} (scale {scale})",
-            cpu.energy[i],
-            dev.energy[j]
+            cpu.wavelet_energy[i],
+            dev.wavelet_energy[j]
         );
     }
     println!(
@@ -581,7 +581,9 @@ pub fn walls_run_matches_cpu<B: Backend>(b: B) {
 pub fn turbulent_run_matches_cpu<B: Backend>(b: B, model: TurbulenceModel) {
     let (fc, fd, name) = runs_agree(b, turbulent_scene(model));
     let name = format!("{name} ({model:?})");
-    means_agree(&name, "wavelet energy", &fc, &fd, |f, i| f.energy[i] as f64);
+    means_agree(&name, "wavelet energy", &fc, &fd, |f, i| {
+        f.wavelet_energy[i] as f64
+    });
 }
 
 /// [`RUN_STEPS`]-step runs of the scene with the paper's turbulence and three levels of
@@ -844,10 +846,16 @@ fn sub_particle_state(model: Model) -> (Flowing, SubParticleParams, f32) {
     let levels = sub.levels as usize;
     for (i, e) in particles.energy.iter_mut().enumerate() {
         let level = (i % levels) as u32;
-        *e = cascade_energy(state.fluid.energy[i / levels], level) * rng.random_range(0.5..2.0);
+        *e = cascade_energy(state.fluid.wavelet_energy[i / levels], level)
+            * rng.random_range(0.5..2.0);
     }
     state.fluid.subparticles = particles;
-    let e_max = state.fluid.energy.iter().cloned().fold(0.0, f32::max);
+    let e_max = state
+        .fluid
+        .wavelet_energy
+        .iter()
+        .cloned()
+        .fold(0.0, f32::max);
     let dt = 0.2 * radius(sub.r0, 1) / pair_speed(e_max);
     (state, sub, dt)
 }
@@ -862,7 +870,7 @@ fn split_fluid(f: &FluidParticles, k: usize) -> (FluidParticles, FluidParticles)
         acceleration: f.acceleration[r.clone()].to_vec(),
         density: f.density[r.clone()].to_vec(),
         pressure: f.pressure[r.clone()].to_vec(),
-        energy: f.energy[r.clone()].to_vec(),
+        wavelet_energy: f.wavelet_energy[r.clone()].to_vec(),
         synthesis_velocity: f.synthesis_velocity[r.clone()].to_vec(),
         subparticles: SubParticles {
             levels: f.subparticles.levels,
@@ -1030,7 +1038,7 @@ fn tagged_fluid(n: usize) -> FluidParticles {
         acceleration: position.iter().map(|&x| -x).collect(),
         density: (0..n).map(|i| i as f32).collect(),
         pressure: (0..n).map(|i| 0.5 * i as f32).collect(),
-        energy: (0..n).map(|i| 0.25 * i as f32).collect(),
+        wavelet_energy: (0..n).map(|i| 0.25 * i as f32).collect(),
         synthesis_velocity: position.iter().map(|&x| x - Vec3::ONE).collect(),
         subparticles: Default::default(),
         position,
@@ -1088,7 +1096,7 @@ pub fn large_grid_sort_keeps_every_field<B: Backend>(b: B) {
         assert_eq!(f.velocity[k], fluid.velocity[i]);
         assert_eq!(f.acceleration[k], fluid.acceleration[i]);
         assert_eq!(f.pressure[k], fluid.pressure[i]);
-        assert_eq!(f.energy[k], fluid.energy[i]);
+        assert_eq!(f.wavelet_energy[k], fluid.wavelet_energy[i]);
         assert_eq!(f.synthesis_velocity[k], fluid.synthesis_velocity[i]);
     }
     let mut seen = vec![false; boundary.len()];

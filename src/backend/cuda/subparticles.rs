@@ -210,7 +210,7 @@ impl CudaBackend {
                         level: level_table(sub, dt),
                     },
                     n: n as u32,
-                    energy: ptr(s.fluid.scalar(F::Energy)?),
+                    energy: ptr(s.fluid.scalar(F::WaveletEnergy)?),
                     direction: ptr(&b.rows.direction),
                     axis: ptr(&b.rows.axis),
                     turned: ptr(&b.rows.turned),

@@ -71,7 +71,7 @@ impl CudaBackend {
                     pos: ptr(f.vec4(F::Position)?),
                     vel: ptr(f.vec4(F::Velocity)?),
                     fluid_start: ptr(&s.fluid_start),
-                    energy: ptr(f.scalar(F::Energy)?),
+                    energy: ptr(f.scalar(F::WaveletEnergy)?),
                 },
             )
         }
@@ -110,7 +110,7 @@ impl CudaBackend {
                     dt,
                     tile: ptr(tile),
                     pos: ptr(f.vec4(F::Position)?),
-                    energy: ptr(f.scalar(F::Energy)?),
+                    energy: ptr(f.scalar(F::WaveletEnergy)?),
                     b_pos: ptr(&b.pos),
                     boundary_start: ptr(&s.boundary_start),
                     acc: ptr(f.vec4(F::Acceleration)?),

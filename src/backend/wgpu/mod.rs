@@ -331,7 +331,7 @@ impl Backend for WgpuBackend {
             g,
             subparticles::Inputs {
                 params: &buffers.params,
-                energy: &buffers.fluid[FluidField::Energy],
+                energy: &buffers.fluid[FluidField::WaveletEnergy],
                 order: buffers.fluid_sort.order(),
             },
             &fluid.subparticles,

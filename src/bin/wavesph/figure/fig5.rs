@@ -70,8 +70,13 @@ pub fn fig5(opts: &FigureOpts) -> anyhow::Result<()> {
         let o = shot.run(opts.backend)?;
         let triangles = o.mesh.as_ref().map_or(0, |m| m.triangles.len());
         let excess = o.mesh.as_ref().map_or(0.0, excess_area);
-        let energy =
-            o.fluid.energy.iter().map(|&e| e as f64).sum::<f64>() / o.fluid.len().max(1) as f64;
+        let energy = o
+            .fluid
+            .wavelet_energy
+            .iter()
+            .map(|&e| e as f64)
+            .sum::<f64>()
+            / o.fluid.len().max(1) as f64;
         writeln!(
             table,
             "{label},\"{what}\",{},{:.4},{},{:.1},{},{triangles},{excess:.5},{energy:.6e}",

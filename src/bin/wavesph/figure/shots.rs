@@ -162,7 +162,7 @@ fn sample(fluid: &FluidParticles, probe: &Probe, time: f64) -> Sample {
     let (mut e, mut with_sub, mut count) = (0.0f64, 0.0f64, 0usize);
     for (i, p) in fluid.position.iter().enumerate() {
         if p.cmpge(probe.min).all() && p.cmple(probe.max).all() {
-            let own = fluid.energy[i] as f64;
+            let own = fluid.wavelet_energy[i] as f64;
             e += own;
             with_sub += own
                 + if sub.is_empty() {
