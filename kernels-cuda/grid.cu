@@ -41,7 +41,7 @@ extern "C" __global__ void reorder_fluid(ReorderFluidArgs args) {
     density_out[to] = density[i];
     pressure_out[to] = pressure[i];
     energy_out[to] = energy[i];
-    carried_out[to] = carried[i];
+    synthesis_velocity_out[to] = synthesis_velocity[i];
 }
 
 // Moves boundary particle i to start[key] + rank, every field with it.

@@ -83,14 +83,14 @@ kernel_args! {
         pub density: Ptr<f32>,
         pub pressure: Ptr<f32>,
         pub energy: Ptr<f32>,
-        pub carried: Ptr<[f32; 4]>,
+        pub synthesis_velocity: Ptr<[f32; 4]>,
         pub pos_out: PtrMut<[f32; 4]>,
         pub vel_out: PtrMut<[f32; 4]>,
         pub acc_out: PtrMut<[f32; 4]>,
         pub density_out: PtrMut<f32>,
         pub pressure_out: PtrMut<f32>,
         pub energy_out: PtrMut<f32>,
-        pub carried_out: PtrMut<[f32; 4]>,
+        pub synthesis_velocity_out: PtrMut<[f32; 4]>,
     }
 
     /// `reorder_boundary`: every boundary field from its place to the sorted one.

@@ -98,14 +98,14 @@ impl CudaBackend {
                     density: ptr(from.scalar(F::Density)?),
                     pressure: ptr(from.scalar(F::Pressure)?),
                     energy: ptr(from.scalar(F::WaveletEnergy)?),
-                    carried: ptr(from.vec4(F::SynthesisVelocity)?),
+                    synthesis_velocity: ptr(from.vec4(F::SynthesisVelocity)?),
                     pos_out: ptr(to.vec4(F::Position)?),
                     vel_out: ptr(to.vec4(F::Velocity)?),
                     acc_out: ptr(to.vec4(F::Acceleration)?),
                     density_out: ptr(to.scalar(F::Density)?),
                     pressure_out: ptr(to.scalar(F::Pressure)?),
                     energy_out: ptr(to.scalar(F::WaveletEnergy)?),
-                    carried_out: ptr(to.vec4(F::SynthesisVelocity)?),
+                    synthesis_velocity_out: ptr(to.vec4(F::SynthesisVelocity)?),
                 },
             )?;
         }
