@@ -401,7 +401,7 @@ const DRIFT: f32 = 2e-4;
 /// velocities d_i that move them further than that.
 pub fn kick_drift_matches_cpu<B: Backend>(b: B) {
     let turbulent = flowing_turbulent(40);
-    let d = largest(&turbulent.fluid.turbulence);
+    let d = largest(&turbulent.fluid.synthesis_velocity);
     assert!(
         d * DRIFT > 10.0 * 1e-6,
         "the synthesised velocities (at most {d} m/s) move the particles by less than 10 um"
@@ -428,23 +428,23 @@ fn largest(v: &[Vec3]) -> f32 {
 pub fn wavelet_energy_matches_cpu<B: Backend>(b: B) {
     let state = flowing_turbulent(40);
     assert!(
-        largest(&state.fluid.turbulence) > 0.0,
+        largest(&state.fluid.synthesis_velocity) > 0.0,
         "the flowing state carries synthesised velocities"
     );
     let steps = [Step::Sort, Step::Density, Step::Forces, Step::WaveletEnergy];
     let cpu = after(&CpuBackend, &state, &steps);
     let dev = after(&b, &state, &steps);
-    let scale = cpu.energy.iter().cloned().fold(0.0, f32::max);
+    let scale = cpu.wavelet_energy.iter().cloned().fold(0.0, f32::max);
     assert!(scale > 0.0, "the flowing state has wavelet energy");
     let mut worst = 0.0f32;
     for (i, j) in by_position(&cpu).into_iter().zip(by_position(&dev)) {
-        let d = (cpu.energy[i] - dev.energy[j]).abs();
+        let d = (cpu.wavelet_energy[i] - dev.wavelet_energy[j]).abs();
         worst = worst.max(d / scale);
         assert!(
             d <= ENERGY_TOL * scale,
             "energy {} vs {} (scale {scale})",
-            cpu.energy[i],
-            dev.energy[j]
+            cpu.wavelet_energy[i],
+            dev.wavelet_energy[j]
         );
     }
     println!(
@@ -476,9 +476,9 @@ pub fn turbulence_force_matches_cpu<B: Backend>(b: B, model: TurbulenceModel) {
     let cpu = after(&CpuBackend, &state, &steps);
     let dev = after(&b, &state, &steps);
     let plain = after(&CpuBackend, &state, &steps[..4]);
-    let (a_scale, d_scale) = (largest(&cpu.acceleration), largest(&cpu.turbulence));
+    let (a_scale, d_scale) = (largest(&cpu.acceleration), largest(&cpu.synthesis_velocity));
     let added = largest_difference(&cpu.acceleration, &plain.acceleration);
-    let replaced = largest_difference(&cpu.turbulence, &plain.turbulence);
+    let replaced = largest_difference(&cpu.synthesis_velocity, &plain.synthesis_velocity);
     match model {
         TurbulenceModel::Paper => {
             assert!(
@@ -498,7 +498,7 @@ pub fn turbulence_force_matches_cpu<B: Backend>(b: B, model: TurbulenceModel) {
     let (mut worst_a, mut worst_d) = (0.0f32, 0.0f32);
     for (i, j) in by_position(&cpu).into_iter().zip(by_position(&dev)) {
         let da = (cpu.acceleration[i] - dev.acceleration[j]).length();
-        let dd = (cpu.turbulence[i] - dev.turbulence[j]).length();
+        let dd = (cpu.synthesis_velocity[i] - dev.synthesis_velocity[j]).length();
         worst_a = worst_a.max(da / a_scale);
         worst_d = worst_d.max(dd / d_scale);
         assert!(
@@ -510,8 +510,8 @@ pub fn turbulence_force_matches_cpu<B: Backend>(b: B, model: TurbulenceModel) {
         assert!(
             dd <= SYNTHESIS_TOL * d_scale,
             "synthesised velocity {} vs {} (scale {d_scale})",
-            cpu.turbulence[i],
-            dev.turbulence[j]
+            cpu.synthesis_velocity[i],
+            dev.synthesis_velocity[j]
         );
     }
     println!(
@@ -581,7 +581,9 @@ pub fn walls_run_matches_cpu<B: Backend>(b: B) {
 pub fn turbulent_run_matches_cpu<B: Backend>(b: B, model: TurbulenceModel) {
     let (fc, fd, name) = runs_agree(b, turbulent_scene(model));
     let name = format!("{name} ({model:?})");
-    means_agree(&name, "wavelet energy", &fc, &fd, |f, i| f.energy[i] as f64);
+    means_agree(&name, "wavelet energy", &fc, &fd, |f, i| {
+        f.wavelet_energy[i] as f64
+    });
 }
 
 /// [`RUN_STEPS`]-step runs of the scene with the paper's turbulence and three levels of
@@ -844,10 +846,16 @@ fn sub_particle_state(model: Model) -> (Flowing, SubParticleParams, f32) {
     let levels = sub.levels as usize;
     for (i, e) in particles.energy.iter_mut().enumerate() {
         let level = (i % levels) as u32;
-        *e = cascade_energy(state.fluid.energy[i / levels], level) * rng.random_range(0.5..2.0);
+        *e = cascade_energy(state.fluid.wavelet_energy[i / levels], level)
+            * rng.random_range(0.5..2.0);
     }
     state.fluid.subparticles = particles;
-    let e_max = state.fluid.energy.iter().cloned().fold(0.0, f32::max);
+    let e_max = state
+        .fluid
+        .wavelet_energy
+        .iter()
+        .cloned()
+        .fold(0.0, f32::max);
     let dt = 0.2 * radius(sub.r0, 1) / pair_speed(e_max);
     (state, sub, dt)
 }
@@ -862,8 +870,8 @@ fn split_fluid(f: &FluidParticles, k: usize) -> (FluidParticles, FluidParticles)
         acceleration: f.acceleration[r.clone()].to_vec(),
         density: f.density[r.clone()].to_vec(),
         pressure: f.pressure[r.clone()].to_vec(),
-        energy: f.energy[r.clone()].to_vec(),
-        turbulence: f.turbulence[r.clone()].to_vec(),
+        wavelet_energy: f.wavelet_energy[r.clone()].to_vec(),
+        synthesis_velocity: f.synthesis_velocity[r.clone()].to_vec(),
         subparticles: SubParticles {
             levels: f.subparticles.levels,
             direction: f.subparticles.direction[r.start * pairs..r.end * pairs].to_vec(),
@@ -1030,8 +1038,8 @@ fn tagged_fluid(n: usize) -> FluidParticles {
         acceleration: position.iter().map(|&x| -x).collect(),
         density: (0..n).map(|i| i as f32).collect(),
         pressure: (0..n).map(|i| 0.5 * i as f32).collect(),
-        energy: (0..n).map(|i| 0.25 * i as f32).collect(),
-        turbulence: position.iter().map(|&x| x - Vec3::ONE).collect(),
+        wavelet_energy: (0..n).map(|i| 0.25 * i as f32).collect(),
+        synthesis_velocity: position.iter().map(|&x| x - Vec3::ONE).collect(),
         subparticles: Default::default(),
         position,
     }
@@ -1088,8 +1096,8 @@ pub fn large_grid_sort_keeps_every_field<B: Backend>(b: B) {
         assert_eq!(f.velocity[k], fluid.velocity[i]);
         assert_eq!(f.acceleration[k], fluid.acceleration[i]);
         assert_eq!(f.pressure[k], fluid.pressure[i]);
-        assert_eq!(f.energy[k], fluid.energy[i]);
-        assert_eq!(f.turbulence[k], fluid.turbulence[i]);
+        assert_eq!(f.wavelet_energy[k], fluid.wavelet_energy[i]);
+        assert_eq!(f.synthesis_velocity[k], fluid.synthesis_velocity[i]);
     }
     let mut seen = vec![false; boundary.len()];
     for k in 0..bd.len() {
