@@ -1,30 +1,17 @@
 // render.wgsl: the pipelines of `wavesph render` (src/render/pipeline.rs): lit triangles
 // (the solids, opaque or faint, and the see-through liquid surface), the edges of tanks and
-// planes, and the particle sprites, into one sRGB target with a depth buffer. Standalone: it
-// shares nothing with the compute families and is loaded without common.wgsl, after the
-// declaration of RAMP_ENTRIES (the length of the colour table, src/render/colour.rs).
+// planes, and the particle sprites, into one sRGB target with a depth buffer. It shares
+// nothing with the compute families but the generated GPU structs (its uniforms among them) and
+// is loaded without common.wgsl, after them and the declaration of RAMP_ENTRIES (the length of
+// the colour table, src/render/colour.rs).
 
-// `Uniforms` of src/render/pipeline.rs, 224 bytes.
-struct Uniforms {
-    view: mat4x4<f32>,
-    projection: mat4x4<f32>,
-    // Unit direction towards the light, world space.
-    light: vec4<f32>,
-    // The camera's position, world space.
-    eye: vec4<f32>,
-    // x: the sprites' radius (m).
-    sprite: vec4<f32>,
-    // x: the share of ambient light; y: the liquid surface's opacity where it faces the eye;
-    // z, w: the strength and the exponent of its highlights (Blinn-Phong).
-    shading: vec4<f32>,
-    // xyz: unit direction towards the low light that rakes the liquid surface; w: its gain.
-    raking: vec4<f32>,
-    // The colour map's scale of the particles drawn from the device: x, y the values at its
-    // ends (lo, hi); z 1 on a log scale, else 0.
-    scale: vec4<f32>,
+// The uniforms (`RenderUniforms`, src/gpu/structs.rs, declared before this file); the camera's
+// matrices by columns.
+@group(0) @binding(0) var<uniform> u: RenderUniforms;
+
+fn matrix(columns: array<vec4<f32>, 4>) -> mat4x4<f32> {
+    return mat4x4<f32>(columns[0], columns[1], columns[2], columns[3]);
 }
-
-@group(0) @binding(0) var<uniform> u: Uniforms;
 
 // src/render/colour.rs's `jet_table`: the jet map's sRGB colours, packed RGBA8, four to a
 // vec4, at RAMP_ENTRIES evenly spaced positions from 0 to 1.
@@ -49,7 +36,7 @@ fn surface_vertex(
     @location(2) colour: vec4<f32>,
 ) -> SurfaceOut {
     var out: SurfaceOut;
-    out.clip = u.projection * u.view * vec4<f32>(position, 1.0);
+    out.clip = matrix(u.projection) * matrix(u.view) * vec4<f32>(position, 1.0);
     out.world = position;
     out.normal = normal;
     out.colour = vec4<f32>(srgb_to_linear(colour.rgb), colour.a);
@@ -101,7 +88,7 @@ struct LineOut {
 @vertex
 fn line_vertex(@location(0) position: vec3<f32>, @location(1) colour: vec4<f32>) -> LineOut {
     var out: LineOut;
-    out.clip = u.projection * u.view * vec4<f32>(position, 1.0);
+    out.clip = matrix(u.projection) * matrix(u.view) * vec4<f32>(position, 1.0);
     out.clip.z = out.clip.z - 2e-4 * out.clip.w;
     out.colour = srgb_to_linear(colour.rgb);
     return out;
@@ -170,9 +157,9 @@ fn sprite(k: u32, centre: vec3<f32>, colour: vec3<f32>) -> SpriteOut {
         vec2<f32>(-1.0, -1.0), vec2<f32>(1.0, 1.0), vec2<f32>(-1.0, 1.0),
     );
     let corner = corners[k];
-    let at = u.view * vec4<f32>(centre, 1.0) + vec4<f32>(corner * u.sprite.x, 0.0, 0.0);
+    let at = matrix(u.view) * vec4<f32>(centre, 1.0) + vec4<f32>(corner * u.sprite.x, 0.0, 0.0);
     var out: SpriteOut;
-    out.clip = u.projection * at;
+    out.clip = matrix(u.projection) * at;
     out.corner = corner;
     out.colour = srgb_to_linear(colour);
     return out;

@@ -13,7 +13,8 @@ fn shader_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("shaders-wgsl")
 }
 
-/// Files loaded without `common.wgsl` in front: the render pipelines (src/render/pipeline.rs).
+/// Files loaded without `common.wgsl` in front: the render pipelines (src/render/pipeline.rs,
+/// whose `shader_source` is what they compile).
 const STANDALONE: &[&str] = &["render.wgsl"];
 
 /// The generated declarations and `common.wgsl`, as every stage family starts.
@@ -48,7 +49,7 @@ fn every_shader_validates() {
     for path in families {
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
         let module = if STANDALONE.contains(&name.as_str()) {
-            validate(&name, &std::fs::read_to_string(&path).unwrap())
+            validate(&name, &wavesph::render::pipeline::shader_source())
         } else {
             family_module(&name)
         };

@@ -188,6 +188,28 @@ gpu_structs! {
         pub pad: [u32; 2],
     }
 
+    /// The uniforms of `wavesph render`'s pipelines (src/render/pipeline.rs, render.wgsl).
+    pub struct RenderUniforms {
+        /// The camera's view matrix, by columns.
+        pub view: [[f32; 4]; 4],
+        /// Its projection matrix, by columns.
+        pub projection: [[f32; 4]; 4],
+        /// Unit direction towards the light, world space (w unused).
+        pub light: [f32; 4],
+        /// The camera's position, world space (w 1).
+        pub eye: [f32; 4],
+        /// x: the sprites' radius (m).
+        pub sprite: [f32; 4],
+        /// x: the share of ambient light; y: the liquid surface's opacity where it faces the
+        /// eye; z, w: the strength and the exponent of its highlights (Blinn-Phong).
+        pub shading: [f32; 4],
+        /// xyz: unit direction towards the low light that rakes the liquid surface; w: its gain.
+        pub raking: [f32; 4],
+        /// The colour map's scale of the particles drawn from the device: x, y the values at its
+        /// ends (lo, hi); z 1 on a log scale, else 0.
+        pub scale: [f32; 4],
+    }
+
     /// The length of the step a stage integrates over (the wgpu backend's uniform: the
     /// continuity equation's density and the paper model's turbulence force).
     pub struct StepLength {

@@ -21,6 +21,7 @@ use super::input::{Frame, Particles};
 use super::solids::{Solids, EDGE};
 use super::{colouring, frame_camera, frame_solids, point_radius, Options};
 use crate::backend::wgpu::{backends, instance, FluidView, GpuHandles, NoAdapter};
+use crate::gpu::RenderUniforms;
 use crate::mesh::Mesh;
 use anyhow::{anyhow, bail, Context};
 use bytemuck::{Pod, Zeroable};
@@ -31,9 +32,13 @@ use wgpu::util::DeviceExt;
 
 const SHADER: &str = include_str!("../../shaders-wgsl/render.wgsl");
 
-/// The declarations render.wgsl is compiled after: the length of the colour table.
-fn shader_source() -> String {
-    format!("const RAMP_ENTRIES: u32 = {JET_TABLE}u;\n{SHADER}")
+/// render.wgsl as the pipelines compile it, after its declarations: the GPU structs (its uniforms,
+/// [`RenderUniforms`]) and the length of the colour table.
+pub fn shader_source() -> String {
+    format!(
+        "{}\nconst RAMP_ENTRIES: u32 = {JET_TABLE}u;\n{SHADER}",
+        crate::gpu::WGSL
+    )
 }
 const COLOUR: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
 const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
@@ -64,20 +69,6 @@ const LIGHT: Vec3 = Vec3::new(-0.4, 1.0, 0.6);
 /// towards the light.
 const RAKING: Vec3 = Vec3::new(-0.8, 0.45, 0.4);
 const RAKING_GAIN: f32 = 1.8;
-
-/// `Uniforms` of render.wgsl.
-#[repr(C)]
-#[derive(Clone, Copy, Pod, Zeroable)]
-struct Uniforms {
-    view: [[f32; 4]; 4],
-    projection: [[f32; 4]; 4],
-    light: [f32; 4],
-    eye: [f32; 4],
-    sprite: [f32; 4],
-    shading: [f32; 4],
-    raking: [f32; 4],
-    scale: [f32; 4],
-}
 
 /// A vertex of render.wgsl's `surface_vertex`: lit triangles of one sRGB colour and opacity.
 #[repr(C)]
@@ -434,7 +425,7 @@ impl Renderer {
         let colours = colouring(frame, options)?;
         let solids = frame_solids(frame, options)?;
         let camera = frame_camera(frame, options, solids.as_ref());
-        let uniforms = Uniforms {
+        let uniforms = RenderUniforms {
             view: camera.view().to_cols_array_2d(),
             projection: camera.projection().to_cols_array_2d(),
             light: LIGHT.normalize().extend(0.0).to_array(),
@@ -586,7 +577,7 @@ impl Renderer {
         buffers: &Buffers,
         on_device: Option<&DeviceParticles>,
         options: &Options,
-        uniforms: &Uniforms,
+        uniforms: &RenderUniforms,
     ) -> anyhow::Result<Vec<u8>> {
         let [width, height] = options.size;
         let d = &self.device;
