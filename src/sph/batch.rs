@@ -219,7 +219,6 @@ impl PairForces {
         } = self.p;
         let [dx, dy, dz] = [0, 1, 2].map(|axis| lanes(&self.d[axis], start));
         let [vx, vy, vz] = [0, 1, 2].map(|axis| lanes(&self.v[axis], start));
-        let laminar = [0, 1, 2].map(|axis| lanes(&self.v_laminar[axis], start));
         let splat = f32x8::splat;
         // forces::artificial_viscosity
         let vd = vx * dx + vy * dy + vz * dz;
@@ -241,12 +240,21 @@ impl PairForces {
         // forces::fluid_pair and forces::boundary_pair
         let scale = lanes(&self.scale, start);
         let m = -scale * (splat(pi_rho2) + lanes(&self.p_rho2, start) + visc);
+        let mut out = [[0.0; LANES]; 3];
+        if nu == 0.0 {
+            // Without a laminar viscosity its term is a signed zero, which leaves every sum
+            // that starts from a non-negative zero or a non-zero value (gravity) as it is.
+            for (axis, g) in [gx, gy, gz].into_iter().enumerate() {
+                out[axis] = (g * m).to_array();
+            }
+            return out;
+        }
         // forces::laminar_viscosity
+        let laminar = [0, 1, 2].map(|axis| lanes(&self.v_laminar[axis], start));
         let rho_j = lanes(&self.rho, start);
         let xg = dx * gx + dy * gy + dz * gz;
         let lam = scale * splat(nu) * (splat(rho_i) + rho_j) / (splat(rho_i) * rho_j) * xg
             / (r2 + splat(0.01 * h * h));
-        let mut out = [[0.0; LANES]; 3];
         for (axis, g) in [gx, gy, gz].into_iter().enumerate() {
             out[axis] = (g * m + laminar[axis] * lam).to_array();
         }
@@ -306,16 +314,18 @@ mod tests {
     /// The batched pair forces equal the plain loop over forces::fluid_pair and
     /// forces::boundary_pair plus forces::laminar_viscosity to the bit, approaching and
     /// separating, with coincident particles (r = 0), neighbours at and beyond the support and
-    /// free-slip wall particles (no laminar velocity); one sum serves one particle after
+    /// free-slip wall particles (no laminar velocity), with a laminar viscosity and without one
+    /// (whose zero terms the batch leaves out); one sum serves one particle after
     /// another, and goes on from its fluid neighbours to its walls with the walls' viscosity,
     /// as the force pass uses it.
     #[test]
     fn pair_forces_equal_the_plain_loop_bit_for_bit() {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
         let h = 0.04;
-        let (alpha, wall_alpha, c0, m, nu) = (0.05, 0.2, 30.0, 0.008, 1e-3);
+        let (alpha, wall_alpha, c0, m) = (0.05, 0.2, 30.0, 0.008);
         let mut batch = PairForces::new(PairParams::default(), Vec3A::ZERO);
-        for n in [1, 8, 13, 40, 5] {
+        let sums = [1e-3, 0.0].map(|nu| [1, 8, 13, 40, 5].map(|n| (nu, n)));
+        for (nu, n) in sums.into_iter().flatten() {
             let p = PairParams {
                 h,
                 rho_i: rng.random_range(900.0..1100.0),
