@@ -13,7 +13,7 @@
 mod paper;
 
 use crate::backends::{with_backend, BackendChoice, OnBackend};
-use crate::run::{default_mesh_cell, parse_mesh_cell, surface_fits};
+use crate::run::{default_mesh_cell, frame_surface, parse_mesh_cell, surface_fits};
 use anyhow::{bail, Context};
 use indicatif::ProgressBar;
 use std::io::Write;
@@ -22,7 +22,7 @@ use std::time::Instant;
 use wavesph::backend::Backend;
 use wavesph::io::checkpoint;
 use wavesph::io::stats::StageMs;
-use wavesph::mesh::{SurfaceSpec, DEFAULT_ISO};
+use wavesph::mesh::DEFAULT_ISO;
 use wavesph::scene::Scene;
 use wavesph::sim::{Checkpoint, Simulation, Stage};
 
@@ -108,8 +108,7 @@ struct Frames {
 
 /// Times `count` frames of one step and its surface (`run --mesh`'s grid of `cell` spacings).
 fn frames<B: Backend>(sim: &mut Simulation<B>, count: u64, cell: f32) -> anyhow::Result<Frames> {
-    let dp = sim.scene().particles.spacing;
-    let spec = SurfaceSpec::for_run(sim.params(), cell * dp, DEFAULT_ISO);
+    let spec = frame_surface(sim, cell, DEFAULT_ISO);
     let (mut frame_ms, mut surface_ms) = (Vec::new(), Vec::new());
     let mut triangles = 0;
     for _ in 0..count {

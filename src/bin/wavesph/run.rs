@@ -174,6 +174,12 @@ pub fn run(args: RunArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The surface extraction of `sim`'s frames on a grid of `cell` particle spacings at the
+/// surface level `iso`, as `run --mesh` does it (and `view` and `bench` with it).
+pub(crate) fn frame_surface<B: Backend>(sim: &Simulation<B>, cell: f32, iso: f32) -> SurfaceSpec {
+    SurfaceSpec::for_run(sim.params(), cell * sim.scene().particles.spacing, iso)
+}
+
 /// The surface grid's node spacing in particle spacings where `--mesh-cell` gives none: finer
 /// with the scene's vortex sub-particles, whose splats are smaller than a particle.
 pub(crate) fn default_mesh_cell(scene: &Scene) -> f32 {
@@ -341,11 +347,7 @@ impl OnBackend for RunJob {
             frame,
             written: 0,
             surface: self.mesh.map(|m| Surface {
-                spec: SurfaceSpec::for_run(
-                    sim.params(),
-                    m.cell * self.scene.particles.spacing,
-                    m.iso,
-                ),
+                spec: frame_surface(&sim, m.cell, m.iso),
                 obj: m.obj,
             }),
         };

@@ -6,11 +6,11 @@
 
 use super::state::{Draw, Move};
 use super::{per_drawn_frame, Feed};
-use crate::run::{default_mesh_cell, surface_fits};
+use crate::run::{default_mesh_cell, frame_surface, surface_fits};
 use std::time::Instant;
 use wavesph::backend::wgpu::{FluidView, GpuHandles};
 use wavesph::backend::Backend;
-use wavesph::mesh::{SurfaceSpec, DEFAULT_ISO};
+use wavesph::mesh::DEFAULT_ISO;
 use wavesph::render::input::{Frame, Particles};
 use wavesph::sim::{RunError, Simulation, Stage, StageTimes};
 
@@ -165,8 +165,8 @@ impl<B: Backend> Feed for Live<B> {
         let mesh = match (draw.mesh(), &self.no_mesh) {
             (true, None) => {
                 let started = Instant::now();
-                let cell = default_mesh_cell(sim.scene()) * sim.scene().particles.spacing;
-                let mesh = sim.surface(&SurfaceSpec::for_run(sim.params(), cell, DEFAULT_ISO))?;
+                let spec = frame_surface(sim, default_mesh_cell(sim.scene()), DEFAULT_ISO);
+                let mesh = sim.surface(&spec)?;
                 self.mesh_ms = Some(started.elapsed().as_secs_f64() * 1e3);
                 Some(mesh)
             }
