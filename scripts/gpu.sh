@@ -152,6 +152,63 @@ else
 fi
 grep -E "triangles|frame" "$out/mesh.log" 2>/dev/null | head -20 >"$out/mesh-notes.log"
 
+# ----------------------------------------------------------------- kernel profiles
+# Nsight Compute on a few steps of the valley (one lane and eight) and of the 1M dam break:
+# each kernel's time, its SM and memory throughput against the card's peak, the occupancy it
+# reached and where its warps stalled, the evidence for what bounds each missed target.
+# WAVESPH_GPU_NCU=0 leaves it out; so does a machine without ncu.
+ncu_profile() { # name env scene [bench args...]
+    local name="$1" env="$2" scene="$3"
+    shift 3
+    env $env ncu --clock-control none --launch-skip 300 --launch-count "${ncu_count:-40}" \
+        --section SpeedOfLight --section Occupancy --section LaunchStats --section WarpStateStats \
+        --csv --page details \
+        "$bin/wavesph" bench "$scene" --backend cuda --steps 10 --warmup 20 "$@" \
+        >"$out/ncu-$name.csv" 2>"$out/ncu-$name.log" || echo "ncu $name failed (ncu-$name.log)"
+    python3 - "$out/ncu-$name.csv" "$name" >>"$work/rows.jsonl" <<'PY'
+import csv, json, sys
+keep = {
+    "Duration": "us", "Compute (SM) Throughput": "sm_pct", "Memory Throughput": "mem_pct",
+    "DRAM Throughput": "dram_pct", "Achieved Occupancy": "occupancy_pct",
+    "Theoretical Occupancy": "theoretical_pct", "Registers Per Thread": "registers",
+    "Grid Size": "grid", "Block Size": "block", "Warp Cycles Per Issued Instruction": "cycles_per_issue",
+}
+kernels = {}
+try:
+    lines = [l for l in open(sys.argv[1], errors="replace") if l.startswith('"')]
+    for r in csv.DictReader(lines):
+        k = kernels.setdefault((r["ID"], r["Kernel Name"].split("(")[0]), {})
+        m = r["Metric Name"]
+        if m in keep:
+            v = r["Metric Value"].replace(",", "")
+            try:
+                v = float(v)
+            except ValueError:
+                pass
+            if m == "Duration":
+                unit = r.get("Metric Unit", "")
+                v = v * {"ns": 1e-3, "usecond": 1, "us": 1, "msecond": 1e3, "ms": 1e3, "nsecond": 1e-3}.get(unit, 1)
+            k[keep[m]] = v
+except (OSError, KeyError) as e:
+    print(json.dumps({"kind": "ncu", "label": sys.argv[2], "error": str(e)}))
+    sys.exit()
+per = {}
+for (_, name), k in kernels.items():
+    a = per.setdefault(name, {"launches": 0, "us": 0.0})
+    a["launches"] += 1
+    a["us"] += k.get("us", 0.0)
+    for f in keep.values():
+        if f != "us" and f in k:
+            a[f] = k[f]
+print(json.dumps({"kind": "ncu", "label": sys.argv[2], "kernels": per}))
+PY
+}
+if [[ "${WAVESPH_GPU_NCU:-1}" == 1 ]] && command -v ncu >/dev/null 2>&1 && [[ -d "$work/valley" ]]; then
+    ncu_profile valley "WAVESPH_CUDA_LANES=1" paper-scenes/valley.toml --resume "$work/valley"
+    ncu_profile valley-8-lanes "WAVESPH_CUDA_LANES=8" paper-scenes/valley.toml --resume "$work/valley"
+    ncu_count=20 ncu_profile dam-break-1m "WAVESPH_CUDA_LANES=1" paper-scenes/dam-break-1m.toml --plain
+fi
+
 # ------------------------------------------------------------------------- the table
 python3 - "$work/rows.jsonl" "$out/gpu.json" "$(cat "$bin/COMMIT")" <<'PY'
 import json, sys
@@ -177,6 +234,19 @@ for r in rows:
                   f"{f['triangles']:,} triangles); {stages}")
     print(f"{r['label']:40} {r['backend']:7} {parts:>19} {r['median_step_ms']:8.3f} "
           f"{r['unprofiled_median_step_ms']:8.3f}  {stages}")
+print()
+for r in rows:
+    if r["kind"] != "ncu":
+        continue
+    print()
+    if "error" in r:
+        print(f"ncu {r['label']}: not run ({r['error']})")
+        continue
+    print(f"ncu {r['label']}: {'kernel':28} {'n':>3} {'us':>8} {'SM%':>5} {'mem%':>5} {'dram%':>5} {'occ%':>5} {'theo%':>5} {'regs':>4} {'cyc/iss':>7}")
+    for name, k in sorted(r["kernels"].items(), key=lambda kv: -kv[1]["us"]):
+        g = lambda f: k.get(f, float("nan"))
+        print(f"    {name[:36]:36} {k['launches']:3} {k['us']:8.1f} {g('sm_pct'):5.1f} {g('mem_pct'):5.1f} "
+              f"{g('dram_pct'):5.1f} {g('occupancy_pct'):5.1f} {g('theoretical_pct'):5.1f} {g('registers'):4.0f} {g('cycles_per_issue'):7.1f}")
 print()
 for r in rows:
     if r["kind"] == "surface":
