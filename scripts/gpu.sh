@@ -11,8 +11,8 @@
 # as OUT_DIR/gpu.json; logs in OUT_DIR/*.log. A row that did not run says so.
 # WAVESPH_GPU_QUICK=1 runs each benchmark for a few steps only (to try the script out);
 # WAVESPH_GPU_BACKENDS (default "cuda wgpu") names the backends benchmarked. The valley and the
-# 1M dam break also run with WAVESPH_CUDA_LANES = 2, 4, 8 and WAVESPH_WGPU_LANES = 4 (README,
-# "GPU switches"); the parity suites check every lane count on the device.
+# 1M dam break also run with WAVESPH_CUDA_LANES = 2, 4, 8, auto and WAVESPH_WGPU_LANES = 4, auto
+# (README, "GPU switches"); the parity suites check every lane count on the device.
 set -uo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 repo="$(pwd -P)"
@@ -110,8 +110,8 @@ done
 # have one lane, the default): the valley and the 1M dam break at each count below.
 for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
     case "$b" in
-        cuda) var=WAVESPH_CUDA_LANES counts="2 4 8" ;;
-        wgpu) var=WAVESPH_WGPU_LANES counts="4" ;;
+        cuda) var=WAVESPH_CUDA_LANES counts="2 4 8 auto" ;;
+        wgpu) var=WAVESPH_WGPU_LANES counts="4 auto" ;;
         *) continue ;;
     esac
     for lanes in $counts; do
@@ -119,6 +119,10 @@ for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
         bench "valley 40k, turbulence, $lanes lanes" $b paper-scenes/valley.toml --resume "$work/valley"
         bench "dam break 1M, plain, $lanes lanes" $b paper-scenes/dam-break-1m.toml --plain
         bench "moving ball 23k, turbulence, $lanes lanes" $b paper-scenes/moving-ball.toml
+        if [[ "$lanes" == auto ]]; then
+            bench "flood 1M, turbulence + sub-particles, auto lanes" $b paper-scenes/flood-1m.toml
+            bench "moving ball 184k, plain, auto lanes" $b paper-scenes/moving-ball-184k.toml --plain
+        fi
         unset "$var"
     done
 done

@@ -10,7 +10,7 @@ use bytemuck::Zeroable;
 use glam::Vec3;
 use rand::{Rng, SeedableRng};
 use wavesph::backend::cpu::CpuBackend;
-use wavesph::backend::lanes::Lanes;
+use wavesph::backend::lanes::{LaneChoice, Lanes};
 use wavesph::backend::{Backend, Extremes};
 use wavesph::mesh::surface_field::FieldGrid;
 use wavesph::mesh::topology::{enclosed_volume, is_closed, is_consistently_oriented};
@@ -1131,9 +1131,9 @@ fn lanes_density<B: Backend>(b: &B) -> FluidParticles {
 /// density, wall pressure and forces, wavelet energy, both turbulence forces) and a whole run
 /// against the CPU as the suite holds one lane to them. One backend is alive at a time (a
 /// CUDA backend makes its context the thread's current one).
-pub fn lanes_match<B: Backend>(make: impl Fn(Lanes) -> Option<B>, lanes: u32) {
-    let lanes = Lanes::new(lanes).unwrap();
-    let Some(one) = make(Lanes::ONE) else {
+pub fn lanes_match<B: Backend>(make: impl Fn(LaneChoice) -> Option<B>, lanes: u32) {
+    let lanes = LaneChoice::Fixed(Lanes::new(lanes).unwrap());
+    let Some(one) = make(LaneChoice::Fixed(Lanes::ONE)) else {
         return;
     };
     let reference = lanes_density(&one);
@@ -1163,8 +1163,27 @@ pub fn lanes_match<B: Backend>(make: impl Fn(Lanes) -> Option<B>, lanes: u32) {
     run_matches_cpu(many());
 }
 
+/// The neighbour sums with their lanes chosen by particle count ([`LaneChoice::Auto`]) on
+/// the backend `make()` makes: the device line says so, and the forces, the wall forces and a
+/// whole run agree with the CPU as one lane's do (the suite's scenes are small, so they run in
+/// the most lanes).
+pub fn auto_lanes_match<B: Backend>(make: impl Fn() -> Option<B>) {
+    let Some(b) = make() else {
+        return;
+    };
+    assert!(
+        b.device().contains("chosen by particle count"),
+        "{}",
+        b.device()
+    );
+    forces_match_cpu(b);
+    wall_forces_match_cpu(make().unwrap());
+    run_matches_cpu(make().unwrap());
+}
+
 /// [`lanes_match`] as `#[test]` functions, one per lane count besides one, for the backend
-/// that `$make` makes: a function of a [`Lanes`] to `Option<B>`.
+/// that `$make` makes: a function of a [`LaneChoice`] to `Option<B>`; and `lanes_auto`,
+/// [`auto_lanes_match`].
 macro_rules! lanes_suite {
     ($make:expr) => {
         $crate::common::parity::lanes_suite!(@tests $make;
@@ -1178,6 +1197,13 @@ macro_rules! lanes_suite {
                 $crate::common::parity::lanes_match($make, $lanes);
             }
         )*
+
+        #[test]
+        fn lanes_auto() {
+            $crate::common::parity::auto_lanes_match(|| {
+                ($make)(wavesph::backend::lanes::LaneChoice::Auto)
+            });
+        }
     };
 }
 pub(crate) use lanes_suite;

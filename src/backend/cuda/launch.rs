@@ -2,6 +2,7 @@
 //! by its argument struct, the launches, uploads and downloads, and device buffers.
 
 use super::CudaBackend;
+use crate::backend::lanes::Lanes;
 use crate::gpu::declare::{DevicePointer, KernelArgs};
 use anyhow::{anyhow, Context as _};
 use bytemuck::Zeroable;
@@ -17,6 +18,12 @@ use std::ops::Range;
 /// a particle must not straddle) and of the streaming kernels.
 pub(super) const NEIGHBOUR_BLOCK: u32 = 128;
 pub(super) const STREAM_BLOCK: u32 = 256;
+
+/// Threads of the heaviest neighbour sum, `forces`, that one multiprocessor keeps resident:
+/// its registers per thread (the ptxas table of tests/kernel_resources.rs) leave room for half
+/// of Hopper's 2,048. The automatic lane count ([`crate::backend::lanes::Lanes::for_particles`])
+/// measures a scene against this many threads on each multiprocessor.
+pub(super) const RESIDENT_PER_MULTIPROCESSOR: usize = 1024;
 
 /// The kernel of a loaded module that takes the argument struct `A` (src/backend/cuda/args.rs),
 /// which alone it is launched with. The handle is valid while its module is loaded.
@@ -132,8 +139,9 @@ impl CudaBackend {
         self.launch_blocks(kernel, blocks, block, args)
     }
 
-    /// Enqueues the neighbour-sum `kernel` over `items` particles, [`CudaBackend::lanes`]
-    /// threads each (the `lanes` of `args`), in blocks of [`NEIGHBOUR_BLOCK`].
+    /// Enqueues the neighbour-sum `kernel` over `items` particles, [`CudaBackend::lanes_for`]
+    /// `items` threads each (the `lanes` of `args`, which must be that count), in blocks of
+    /// [`NEIGHBOUR_BLOCK`].
     ///
     /// # Safety
     /// As [`Self::launch_blocks`].
@@ -143,8 +151,17 @@ impl CudaBackend {
         items: usize,
         args: &A,
     ) -> anyhow::Result<()> {
-        let threads = items * self.lanes.get() as usize;
+        let threads = items * self.lanes_for(items).get() as usize;
         self.launch(kernel, threads, NEIGHBOUR_BLOCK, args)
+    }
+
+    /// The lanes per particle of a neighbour sum over `items` particles: the variable's count,
+    /// or with `auto` the count for that many particles on this device.
+    pub(super) fn lanes_for(&self, items: usize) -> Lanes {
+        self.lanes.lanes(
+            items,
+            self.multiprocessors as usize * RESIDENT_PER_MULTIPROCESSOR,
+        )
     }
 
     /// Enqueues a copy of `host` into `buf[at..]`.

@@ -32,7 +32,7 @@ mod sph;
 mod subparticles;
 mod turbulence;
 
-use super::lanes::Lanes;
+use super::lanes::LaneChoice;
 use super::{Backend, Extremes};
 use crate::mesh::device::marching_tables;
 use crate::mesh::{Mesh, SurfaceSpec};
@@ -89,7 +89,7 @@ pub struct CudaBackend {
     device: String,
     multiprocessors: u32,
     /// Threads per particle of the neighbour sums (`sph.rs`, `turbulence.rs`).
-    lanes: Lanes,
+    lanes: LaneChoice,
     /// The events of [`Backend::mark_time`], created as marks are first asked for.
     clock: RefCell<Vec<Event>>,
     context: Rc<Context>,
@@ -253,7 +253,7 @@ impl BoundaryBuffers {
 }
 
 /// The environment variable of the lanes per particle of the neighbour sums
-/// ([`crate::backend::lanes`]): 1 (the default), 2, 4, 8, 16 or 32.
+/// ([`crate::backend::lanes`]): 1 (the default), 2, 4, 8, 16 or 32, or `auto`.
 pub const LANES_VAR: &str = "WAVESPH_CUDA_LANES";
 
 impl CudaBackend {
@@ -261,12 +261,13 @@ impl CudaBackend {
     /// lanes per particle of [`LANES_VAR`]; [`NoCudaDevice`] when there is no driver or no
     /// device, an error naming the variable where it holds no lane count.
     pub fn new() -> anyhow::Result<Self> {
-        Self::with_lanes(Lanes::from_env(LANES_VAR)?)
+        Self::with_lanes(LaneChoice::from_env(LANES_VAR)?)
     }
 
     /// As [`Self::new`], with `lanes` threads per particle in the neighbour sums whatever the
     /// environment says.
-    pub fn with_lanes(lanes: Lanes) -> anyhow::Result<Self> {
+    pub fn with_lanes(lanes: impl Into<LaneChoice>) -> anyhow::Result<Self> {
+        let lanes = lanes.into();
         let context = cust::quick_init().map_err(NoCudaDevice)?;
         let dev = Device::get_device(0)?;
         let attr = |a| dev.get_attribute(a);
@@ -278,9 +279,7 @@ impl CudaBackend {
             dev.total_memory()? as f64 / (1u64 << 30) as f64,
             attr(DeviceAttribute::MultiprocessorCount)?,
         );
-        if lanes != Lanes::ONE {
-            device.push_str(&format!(", {} lanes per particle", lanes.get()));
-        }
+        device.push_str(&lanes.describe());
         let multiprocessors = attr(DeviceAttribute::MultiprocessorCount)? as u32;
         let load = |file: &str, text: &str| {
             Module::from_ptx(text, &[]).with_context(|| {

@@ -51,7 +51,7 @@ impl CudaBackend {
                     &ContinuityDensityArgs {
                         p: *p,
                         n: n as u32,
-                        lanes: self.lanes.get(),
+                        lanes: self.lanes_for(n).get(),
                         dt,
                         pos: ptr(f.vec4(F::Position)?),
                         vel: ptr(f.vec4(F::Velocity)?),
@@ -78,7 +78,7 @@ impl CudaBackend {
                 &DensityPressureArgs {
                     p: *p,
                     n: n as u32,
-                    lanes: self.lanes.get(),
+                    lanes: self.lanes_for(n).get(),
                     pos: ptr(f.vec4(F::Position)?),
                     fluid_start: ptr(&s.fluid_start),
                     b_pos: ptr(&b.pos),
@@ -109,7 +109,7 @@ impl CudaBackend {
                 &BoundaryPressureArgs {
                     p: *p,
                     n_boundary: nb as u32,
-                    lanes: self.lanes.get(),
+                    lanes: self.lanes_for(nb).get(),
                     b_pos: ptr(&s.boundary.pos),
                     b_vel: ptr(&s.boundary.vel),
                     b_local: ptr(&s.boundary.local),
@@ -138,7 +138,7 @@ impl CudaBackend {
                 &ForcesArgs {
                     p: *p,
                     n: n as u32,
-                    lanes: self.lanes.get(),
+                    lanes: self.lanes_for(n).get(),
                     pos: ptr(f.vec4(F::Position)?),
                     vel: ptr(f.vec4(F::Velocity)?),
                     density: ptr(f.scalar(F::Density)?),

@@ -32,7 +32,7 @@ mod turbulence;
 pub use device::{adapters, NoAdapter};
 pub(crate) use device::{backends, instance};
 
-use super::lanes::Lanes;
+use super::lanes::{LaneChoice, Lanes};
 use super::{Backend, Extremes};
 use crate::gpu::{Leapfrog, StepLength};
 use crate::mesh::{Mesh, SurfaceSpec};
@@ -48,6 +48,8 @@ use grid::{CellSort, Fields, GridShader};
 use integrate::{IntegrateShader, IntegrateStages};
 use mesh::MeshShader;
 use sph::{SphShader, SphStages};
+use std::cell::RefCell;
+use std::rc::Rc;
 use subparticles::{SubParticleShader, SubParticleStages};
 use turbulence::{TurbulenceShader, TurbulenceStages};
 use wgpu::Buffer;
@@ -56,19 +58,30 @@ use wgpu::Buffer;
 pub struct WgpuBackend {
     gpu: Gpu,
     grid: GridShader,
-    sph: SphShader,
+    /// The neighbour sums' pipelines in each lane count a state has used.
+    sums: RefCell<Vec<(Lanes, Rc<NeighbourSums>)>>,
     integrate: IntegrateShader,
     mesh: MeshShader,
-    turbulence: TurbulenceShader,
     subparticles: SubParticleShader,
     /// Timestamp queries for [`Backend::mark_time`], where the adapter has them.
     clock: Option<Clock>,
     /// Threads per particle of the neighbour sums (`sph.rs`, `turbulence.rs`).
-    lanes: Lanes,
+    lanes: LaneChoice,
 }
 
+/// The pipelines of the neighbour sums in one lane count.
+struct NeighbourSums {
+    sph: SphShader,
+    turbulence: TurbulenceShader,
+}
+
+/// The threads in flight that [`LaneChoice::Auto`] measures a wgpu scene against: wgpu tells no
+/// multiprocessor count, so the rule takes an H100's or H200's, 132 multiprocessors keeping
+/// 1,024 threads of the forces each (as the CUDA backend counts them).
+const AUTO_RESIDENT_THREADS: usize = 132 * 1024;
+
 /// The environment variable of the lanes per particle of the neighbour sums
-/// ([`crate::backend::lanes`]): 1 (the default), 2, 4, 8, 16 or 32.
+/// ([`crate::backend::lanes`]): 1 (the default), 2, 4, 8, 16 or 32, or `auto`.
 pub const LANES_VAR: &str = "WAVESPH_WGPU_LANES";
 
 impl WgpuBackend {
@@ -77,30 +90,33 @@ impl WgpuBackend {
     /// [`NoAdapter`] ("no wgpu adapter: ...") where there is none, with an error naming the
     /// variable where it holds no lane count.
     pub fn new() -> anyhow::Result<Self> {
-        Self::open(None, Lanes::from_env(LANES_VAR)?)
+        Self::open(None, LaneChoice::from_env(LANES_VAR)?)
     }
 
     /// As [`Self::new`], with `lanes` threads per particle in the neighbour sums whatever the
     /// environment says.
-    pub fn with_lanes(lanes: Lanes) -> anyhow::Result<Self> {
-        Self::open(None, lanes)
+    pub fn with_lanes(lanes: impl Into<LaneChoice>) -> anyhow::Result<Self> {
+        Self::open(None, lanes.into())
     }
 
     /// As [`Self::with_lanes`], with at most `workgroups` workgroups along a dispatch's x:
     /// grids that would exceed it go in rows, as grids beyond the adapter's limit (65,535 on
     /// most) do. For tests, which reach that path with small scenes this way.
-    pub fn with_row_limit(workgroups: u32, lanes: Lanes) -> anyhow::Result<Self> {
-        Self::open(Some(workgroups), lanes)
+    pub fn with_row_limit(workgroups: u32, lanes: impl Into<LaneChoice>) -> anyhow::Result<Self> {
+        Self::open(Some(workgroups), lanes.into())
     }
 
-    fn open(row_limit: Option<u32>, lanes: Lanes) -> anyhow::Result<Self> {
+    fn open(row_limit: Option<u32>, lanes: LaneChoice) -> anyhow::Result<Self> {
         let gpu = Gpu::new(row_limit)?;
+        let sums = match lanes {
+            LaneChoice::Fixed(l) => vec![(l, Rc::new(NeighbourSums::new(&gpu, l)?))],
+            LaneChoice::Auto => Vec::new(),
+        };
         Ok(Self {
             grid: GridShader::new(&gpu)?,
-            sph: SphShader::new(&gpu, lanes)?,
+            sums: RefCell::new(sums),
             integrate: IntegrateShader::new(&gpu)?,
             mesh: MeshShader::new(&gpu)?,
-            turbulence: TurbulenceShader::new(&gpu, lanes)?,
             lanes,
             subparticles: SubParticleShader::new(&gpu)?,
             clock: Clock::new(&gpu),
@@ -211,6 +227,8 @@ struct Buffers {
 /// A run's state on the device, with its kernels bound to it.
 pub struct WgpuState {
     buffers: Buffers,
+    /// The lanes per particle of its neighbour sums, chosen at its creation.
+    lanes: Lanes,
     sph: SphStages,
     integrate: IntegrateStages,
     turbulence: TurbulenceStages,
@@ -297,6 +315,28 @@ impl WgpuBackend {
     }
 }
 
+impl WgpuBackend {
+    /// The neighbour sums' pipelines in `lanes`, built the first time a state asks for them.
+    fn sums_in(&self, lanes: Lanes) -> anyhow::Result<Rc<NeighbourSums>> {
+        let mut built = self.sums.borrow_mut();
+        if let Some((_, sums)) = built.iter().find(|(l, _)| *l == lanes) {
+            return Ok(sums.clone());
+        }
+        let sums = Rc::new(NeighbourSums::new(&self.gpu, lanes)?);
+        built.push((lanes, sums.clone()));
+        Ok(sums)
+    }
+}
+
+impl NeighbourSums {
+    fn new(gpu: &Gpu, lanes: Lanes) -> anyhow::Result<Self> {
+        Ok(Self {
+            sph: SphShader::new(gpu, lanes)?,
+            turbulence: TurbulenceShader::new(gpu, lanes)?,
+        })
+    }
+}
+
 impl Backend for WgpuBackend {
     type State = WgpuState;
 
@@ -305,14 +345,7 @@ impl Backend for WgpuBackend {
     }
 
     fn device(&self) -> String {
-        match self.lanes {
-            Lanes::ONE => self.gpu.describe(),
-            lanes => format!(
-                "{}, {} lanes per particle",
-                self.gpu.describe(),
-                lanes.get()
-            ),
-        }
+        format!("{}{}", self.gpu.describe(), self.lanes.describe())
     }
 
     fn create(
@@ -324,6 +357,8 @@ impl Backend for WgpuBackend {
     ) -> anyhow::Result<WgpuState> {
         let g = &self.gpu;
         let capacity = capacity.max(fluid.len());
+        let sums_lanes = self.lanes.lanes(capacity, AUTO_RESIDENT_THREADS);
+        let sums = self.sums_in(sums_lanes)?;
         let cells = params.grid().cell_count();
         let bodies = boundary.body.iter().copied().max().unwrap_or(0) as usize;
         let fluid_buffers = self.fluid_buffers(fluid, capacity);
@@ -391,9 +426,10 @@ impl Backend for WgpuBackend {
             capacity,
         )?;
         let mut s = WgpuState {
-            sph: self.sph.bind(g, &buffers)?,
+            lanes: sums_lanes,
+            sph: sums.sph.bind(g, &buffers)?,
             integrate: self.integrate.bind(g, &buffers)?,
-            turbulence: self.turbulence.bind(g, &buffers)?,
+            turbulence: sums.turbulence.bind(g, &buffers)?,
             subparticles,
             buffers,
             n_fluid: fluid.len() as u32,
@@ -562,8 +598,13 @@ impl Backend for WgpuBackend {
     }
 
     fn set_noise(&self, s: &mut WgpuState, tile: &[f32], n: u32) -> anyhow::Result<()> {
-        self.turbulence
-            .set_noise(&self.gpu, &s.buffers, &mut s.turbulence, tile, n)
+        self.sums_in(s.lanes)?.turbulence.set_noise(
+            &self.gpu,
+            &s.buffers,
+            &mut s.turbulence,
+            tile,
+            n,
+        )
     }
 
     fn wavelet_energy(
