@@ -96,6 +96,8 @@ fn boundary_pressure(
     let h2 = h * h;
     let x_b = b_pos[b].xyz;
     let cells = lane_block(at, x_b);
+    // Without a laminar viscosity nothing reads the wall velocity (see kernels-cuda/sph.cu).
+    let laminar = params.kinematic_viscosity > 0.0;
     var sum_pw = 0.0;
     var sum_rho_rw = vec3<f32>(0.0);
     var sum_vw = vec3<f32>(0.0);
@@ -112,7 +114,9 @@ fn boundary_pressure(
                 let w = kernel_w(sqrt(r2), h);
                 sum_pw += pressure[f] * w;
                 sum_rho_rw += d * (density[f] * w);
-                sum_vw += vel[f].xyz * w;
+                if laminar {
+                    sum_vw += vel[f].xyz * w;
+                }
                 sum_w += w;
             }
         }
@@ -122,7 +126,9 @@ fn boundary_pressure(
     let vw = lane_sum(lid, vec4<f32>(sum_vw, sum_w));
     if at.writes {
         b_pressure_out[b] = wall_pressure(pw.w, pw.xyz, vw.w, params.gravity.xyz);
-        b_wall_vel_out[b] = vec4<f32>(wall_velocity(b_vel[b].xyz, vw.xyz, vw.w), b_local[b].w);
+        if laminar {
+            b_wall_vel_out[b] = vec4<f32>(wall_velocity(b_vel[b].xyz, vw.xyz, vw.w), b_local[b].w);
+        }
     }
 }
 
