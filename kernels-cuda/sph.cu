@@ -59,19 +59,13 @@ extern "C" __global__ void continuity_density(ContinuityDensityArgs args) {
     }
 }
 
-// Pressure of each wall particle extrapolated from its fluid neighbours, and its velocity in
-// the laminar term with its wall condition in w (Adami et al. 2012). Without a laminar
-// viscosity (nu = 0, the same in every thread) nothing reads that velocity (the forces skip
-// the laminar terms), so neither it nor the fluid velocities it sums are touched.
-extern "C" __global__ void boundary_pressure(BoundaryPressureArgs args) {
+// The sums of one wall particle's Adami extrapolation over its fluid neighbours, the velocities'
+// only with LAMINAR (a template parameter, so that the walk without them keeps no registers for
+// them).
+template <bool LAMINAR>
+__device__ inline void wall_sums(const BoundaryPressureArgs& args, const LaneGroup& g, unsigned b) {
     BOUNDARY_PRESSURE_ARGS(args);
-    LaneGroup g = lane_group(lanes);
-    unsigned b = g.item;
-    if (b >= n_boundary) {
-        return;
-    }
     float h = p.h;
-    bool laminar = p.kinematic_viscosity > 0.0f;
     float sum_pw = 0.0f;
     float3 sum_rho_rw = make_float3(0.0f, 0.0f, 0.0f);
     float3 sum_vw = make_float3(0.0f, 0.0f, 0.0f);
@@ -80,23 +74,40 @@ extern "C" __global__ void boundary_pressure(BoundaryPressureArgs args) {
         float w = kernel_w(r, h);
         sum_pw += pressure[f] * w;
         sum_rho_rw += d * (density[f] * w);
-        if (laminar) {
+        if (LAMINAR) {
             sum_vw += xyz(vel[f]) * w;
         }
         sum_w += w;
     });
     sum_pw = lane_sum(g, sum_pw);
     sum_rho_rw = lane_sum(g, sum_rho_rw);
-    sum_w = lane_sum(g, sum_w);
-    if (laminar) {
+    if (LAMINAR) {
         sum_vw = lane_sum(g, sum_vw);
     }
+    sum_w = lane_sum(g, sum_w);
     if (g.lane == 0u) {
         b_pressure[b] = wall_pressure(sum_pw, sum_rho_rw, sum_w, xyz(p.gravity));
-        if (laminar) {
+        if (LAMINAR) {
             float3 v_w = wall_velocity(xyz(b_vel[b]), sum_vw, sum_w);
             b_wall_velocity[b] = make_float4(v_w.x, v_w.y, v_w.z, b_local[b].w);
         }
+    }
+}
+
+// Pressure of each wall particle extrapolated from its fluid neighbours, and its velocity in
+// the laminar term with its wall condition in w (Adami et al. 2012). Without a laminar
+// viscosity (nu = 0, the same in every thread) nothing reads that velocity (the forces skip
+// the laminar terms), so neither it nor the fluid velocities it sums are touched.
+extern "C" __global__ void boundary_pressure(BoundaryPressureArgs args) {
+    LaneGroup g = lane_group(args.lanes);
+    unsigned b = g.item;
+    if (b >= args.n_boundary) {
+        return;
+    }
+    if (args.p.kinematic_viscosity > 0.0f) {
+        wall_sums<true>(args, g, b);
+    } else {
+        wall_sums<false>(args, g, b);
     }
 }
 
