@@ -65,6 +65,8 @@ extern "C" __global__ void continuity_density(ContinuityDensityArgs args) {
 template <bool LAMINAR>
 __device__ inline void wall_sums(const BoundaryPressureArgs& args, const LaneGroup& g, unsigned b) {
     BOUNDARY_PRESSURE_ARGS(args);
+    (void)n_boundary;  // the caller's bound and lane group
+    (void)lanes;
     float h = p.h;
     float sum_pw = 0.0f;
     float3 sum_rho_rw = make_float3(0.0f, 0.0f, 0.0f);

@@ -141,15 +141,34 @@ extern "C" __global__ void advance_subparticles(AdvanceSubparticlesArgs args) {
 }
 
 // Moves fluid particle i's rows to those of its sorted place start[key] + rank, as
-// `reorder_fluid` of grid.cu moves the particle (src/subparticles/state.rs `permute`).
+// `reorder_fluid` of grid.cu moves the particle (src/subparticles/state.rs `permute`). One
+// thread per particle walks its rows; with per_row, thread e moves row e of the pairs and of
+// the level energies (a particle has no more levels than pairs), so that a warp reads
+// consecutive rows.
 extern "C" __global__ void reorder_subparticles(ReorderSubparticlesArgs args) {
     REORDER_SUBPARTICLES_ARGS(args);
+    unsigned pairs = (1u << levels) - 1u;
+    if (per_row) {
+        unsigned e = thread_index();
+        if (e < n * pairs) {
+            unsigned i = e / pairs;
+            unsigned row = (start[key[i]] + rank[i]) * pairs + (e - i * pairs);
+            direction_out[row] = direction[e];
+            axis_out[row] = axis[e];
+            turned_out[row] = turned[e];
+        }
+        if (e < n * levels) {
+            unsigned i = e / levels;
+            level_energy_out[(start[key[i]] + rank[i]) * levels + (e - i * levels)] =
+                level_energy[e];
+        }
+        return;
+    }
     unsigned i = thread_index();
     if (i >= n) {
         return;
     }
     unsigned to = start[key[i]] + rank[i];
-    unsigned pairs = (1u << levels) - 1u;
     for (unsigned p = 0; p < pairs; p++) {
         direction_out[to * pairs + p] = direction[i * pairs + p];
         axis_out[to * pairs + p] = axis[i * pairs + p];

@@ -127,6 +127,15 @@ for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
     done
 done
 
+# The sort's move of the sub-particles one thread per row (WAVESPH_SUBPARTICLE_ROWS=1, README
+# "GPU switches"; the rows above move them one thread per particle).
+for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
+    export WAVESPH_SUBPARTICLE_ROWS=1
+    bench "flood 1M, turbulence + sub-particles, rows" $b paper-scenes/flood-1m.toml
+    bench "moving ball 23k, sub-particles L3, rows" $b paper-scenes/moving-ball-wake.toml
+    unset WAVESPH_SUBPARTICLE_ROWS
+done
+
 # ------------------------------------------------------------------------- surfaces
 frame="$(ls "$work"/valley/particles/*.ply 2>/dev/null | sort | tail -1)"
 if [[ -n "$frame" ]]; then

@@ -191,20 +191,41 @@ fn advance_subparticles(
     }
 }
 
+// Whether reorder_subparticles runs one thread per row rather than per particle
+// (src/backend/switches.rs `SUBPARTICLE_ROWS_VAR`).
+override PER_ROW: bool = false;
+
 // dst rows of sorted particle k = src rows of old particle order[k], as raw bits
-// (src/subparticles/state.rs `permute`).
+// (src/subparticles/state.rs `permute`). One thread per particle walks its rows; with PER_ROW,
+// thread e writes row e of the pairs and of the level energies (a particle has no more levels
+// than pairs), so that consecutive threads write consecutive rows.
 @compute @workgroup_size(PARTICLE_WG)
 fn reorder_subparticles(
     @builtin(workgroup_id) wid: vec3<u32>,
     @builtin(num_workgroups) nwg: vec3<u32>,
     @builtin(local_invocation_index) lid: u32,
 ) {
+    let pairs = (1u << sub.levels) - 1u;
+    if PER_ROW {
+        let e = linear_index(wid, nwg, lid, PARTICLE_WG);
+        if e < params.n_fluid * pairs {
+            let k = e / pairs;
+            let src = order[k] * pairs + (e - k * pairs);
+            dst_direction[e] = src_direction[src];
+            dst_axis[e] = src_axis[src];
+            dst_turned[e] = src_turned[src];
+        }
+        if e < params.n_fluid * sub.levels {
+            let k = e / sub.levels;
+            dst_energy[e] = src_energy[order[k] * sub.levels + (e - k * sub.levels)];
+        }
+        return;
+    }
     let k = linear_index(wid, nwg, lid, PARTICLE_WG);
     if k >= params.n_fluid {
         return;
     }
     let i = order[k];
-    let pairs = (1u << sub.levels) - 1u;
     for (var p = 0u; p < pairs; p++) {
         dst_direction[k * pairs + p] = src_direction[i * pairs + p];
         dst_axis[k * pairs + p] = src_axis[i * pairs + p];

@@ -10,6 +10,15 @@ use wavesph::backend::cuda::{CudaBackend, NoCudaDevice};
 common::parity::parity_suite!(cuda(CudaBackend::new()));
 common::parity::lanes_suite!(|lanes| cuda(CudaBackend::with_lanes(lanes)));
 
+/// The sort's per-row move of the sub-particles ([`wavesph::backend::switches`]) against the
+/// per-particle one, to the bit.
+#[test]
+fn subparticle_rows() {
+    common::parity::subparticle_rows_sort_as_particles(|switches| {
+        cuda(CudaBackend::with_switches(switches))
+    });
+}
+
 /// The backend, or `None` (with a message) when there is no CUDA device; any other failure
 /// to start it fails the test.
 fn cuda(opened: anyhow::Result<CudaBackend>) -> Option<CudaBackend> {

@@ -14,6 +14,15 @@ use wavesph::backend::Backend;
 common::parity::parity_suite!(started(WgpuBackend::new()));
 common::parity::lanes_suite!(|lanes| started(WgpuBackend::with_lanes(lanes)));
 
+/// The sort's per-row move of the sub-particles ([`wavesph::backend::switches`]) against the
+/// per-particle one, to the bit.
+#[test]
+fn subparticle_rows() {
+    common::parity::subparticle_rows_sort_as_particles(|switches| {
+        started(WgpuBackend::with_switches(switches))
+    });
+}
+
 /// The backend, or `None` after printing that there is no adapter.
 fn started(opened: anyhow::Result<WgpuBackend>) -> Option<WgpuBackend> {
     match opened {

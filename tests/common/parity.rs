@@ -11,6 +11,7 @@ use glam::Vec3;
 use rand::{Rng, SeedableRng};
 use wavesph::backend::cpu::CpuBackend;
 use wavesph::backend::lanes::{LaneChoice, Lanes};
+use wavesph::backend::switches::GpuSwitches;
 use wavesph::backend::{Backend, Extremes};
 use wavesph::mesh::surface_field::FieldGrid;
 use wavesph::mesh::topology::{enclosed_volume, is_closed, is_consistently_oriented};
@@ -905,6 +906,42 @@ fn sub_particles_after<B: Backend>(
     }
     b.sync().unwrap();
     b.download_fluid(&s).unwrap()
+}
+
+/// The sort moving the sub-particles' rows one thread per row
+/// ([`GpuSwitches::subparticle_rows`]) leaves the same bits as one thread per particle, through
+/// [`SUB_STEPS`] sub-particle steps each followed by a sort, on the backend `make` makes with
+/// the switches given.
+pub fn subparticle_rows_sort_as_particles<B: Backend>(make: impl Fn(GpuSwitches) -> Option<B>) {
+    let (state, sub, dt) = sub_particle_state(Model::Paper);
+    let after = |rows| {
+        let switches = GpuSwitches {
+            subparticle_rows: rows,
+            ..GpuSwitches::default()
+        };
+        make(switches).map(|b| sub_particles_after(&b, &state, &sub, dt))
+    };
+    let Some(by_particle) = after(false) else {
+        return;
+    };
+    let by_row = after(true).expect("the backend started once");
+    let (p, r) = (&by_particle.subparticles, &by_row.subparticles);
+    assert_eq!(by_particle.position, by_row.position);
+    assert!(p.len() > 0 && p.levels == sub.levels);
+    assert_eq!(p.direction, r.direction);
+    assert_eq!(p.axis, r.axis);
+    assert_eq!(
+        p.turned.iter().map(|t| t.to_bits()).collect::<Vec<_>>(),
+        r.turned.iter().map(|t| t.to_bits()).collect::<Vec<_>>()
+    );
+    assert_eq!(
+        p.energy.iter().map(|e| e.to_bits()).collect::<Vec<_>>(),
+        r.energy.iter().map(|e| e.to_bits()).collect::<Vec<_>>()
+    );
+    println!(
+        "{} sub-particle rows moved by row as by particle",
+        p.len() * p.pairs()
+    );
 }
 
 /// [`SUB_STEPS`] steps of the vortex sub-particles (Eq. 10-11) in `model`, with an append and

@@ -298,11 +298,13 @@ kernel_args! {
         pub level_energy: PtrMut<f32>,
     }
 
-    /// `reorder_subparticles`: every particle's rows to those of its sorted place.
+    /// `reorder_subparticles`: every particle's rows to those of its sorted place, one thread
+    /// per particle or, with `per_row`, one per row.
     #[kernel(reorder_subparticles)]
     pub struct ReorderSubparticlesArgs {
         pub n: u32,
         pub levels: u32,
+        pub per_row: u32,
         pub key: Ptr<u32>,
         pub rank: Ptr<u32>,
         pub start: Ptr<u32>,

@@ -33,6 +33,7 @@ mod subparticles;
 mod turbulence;
 
 use super::lanes::LaneChoice;
+use super::switches::GpuSwitches;
 use super::{Backend, Extremes};
 use crate::mesh::device::marching_tables;
 use crate::mesh::{Mesh, SurfaceSpec};
@@ -90,6 +91,9 @@ pub struct CudaBackend {
     multiprocessors: u32,
     /// Threads per particle of the neighbour sums (`sph.rs`, `turbulence.rs`).
     lanes: LaneChoice,
+    /// Whether the sort moves the sub-particles' rows one thread per row
+    /// ([`crate::backend::switches::SUBPARTICLE_ROWS_VAR`]).
+    subparticle_rows: bool,
     /// The events of [`Backend::mark_time`], created as marks are first asked for.
     clock: RefCell<Vec<Event>>,
     context: Rc<Context>,
@@ -261,13 +265,21 @@ impl CudaBackend {
     /// lanes per particle of [`LANES_VAR`]; [`NoCudaDevice`] when there is no driver or no
     /// device, an error naming the variable where it holds no lane count.
     pub fn new() -> anyhow::Result<Self> {
-        Self::with_lanes(LaneChoice::from_env(LANES_VAR)?)
+        Self::with_switches(GpuSwitches::from_env(LANES_VAR)?)
     }
 
     /// As [`Self::new`], with `lanes` threads per particle in the neighbour sums whatever the
     /// environment says.
     pub fn with_lanes(lanes: impl Into<LaneChoice>) -> anyhow::Result<Self> {
-        let lanes = lanes.into();
+        Self::with_switches(GpuSwitches {
+            lanes: lanes.into(),
+            ..GpuSwitches::default()
+        })
+    }
+
+    /// As [`Self::new`], with `switches` whatever the environment says.
+    pub fn with_switches(switches: GpuSwitches) -> anyhow::Result<Self> {
+        let lanes = switches.lanes;
         let context = cust::quick_init().map_err(NoCudaDevice)?;
         let dev = Device::get_device(0)?;
         let attr = |a| dev.get_attribute(a);
@@ -320,6 +332,7 @@ impl CudaBackend {
             device,
             multiprocessors,
             lanes,
+            subparticle_rows: switches.subparticle_rows,
             clock: RefCell::new(Vec::new()),
             context: Rc::new(context),
         })

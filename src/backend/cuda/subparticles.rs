@@ -143,23 +143,29 @@ impl CudaBackend {
     }
 
     /// Enqueues the move of every particle's rows to the place the sort's keys, ranks and
-    /// cell starts give it, as `reorder_fluid` moves the particle, and swaps the rows.
+    /// cell starts give it, as `reorder_fluid` moves the particle, and swaps the rows: one
+    /// thread per particle, or per row where the switch says so.
     pub(super) fn reorder_subparticles(&self, s: &mut CudaState) -> anyhow::Result<()> {
         let n = s.n_fluid;
         let Some(b) = &mut s.subparticles else {
             return Ok(());
         };
         let (from, to) = (&b.rows, &b.spare);
+        let threads = match self.subparticle_rows {
+            true => n * crate::subparticles::hierarchy::pair_count(b.levels),
+            false => n,
+        };
         // SAFETY: both row sets hold `capacity` particles, keys and ranks n_fluid, the cell
         // starts `cells + 1`.
         unsafe {
             self.launch(
                 &self.subparticles.reorder,
-                n,
+                threads,
                 STREAM_BLOCK,
                 &ReorderSubparticlesArgs {
                     n: n as u32,
                     levels: b.levels,
+                    per_row: self.subparticle_rows as u32,
                     key: ptr(&s.keys),
                     rank: ptr(&s.ranks),
                     start: ptr(&s.fluid_start),

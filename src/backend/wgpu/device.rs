@@ -430,28 +430,43 @@ impl Module {
     /// The pipeline of entry point `entry`, one thread per item; its bind group layout is
     /// derived from the bindings the entry point uses.
     pub fn kernel(&self, gpu: &Gpu, entry: &str) -> anyhow::Result<Kernel> {
-        self.pipeline(gpu, entry, None)
+        self.pipeline(gpu, entry, &[], None)
+    }
+
+    /// As [`Self::kernel`], with the source's `override` constants `constants` set.
+    pub fn kernel_with(
+        &self,
+        gpu: &Gpu,
+        entry: &str,
+        constants: &[(&str, f64)],
+    ) -> anyhow::Result<Kernel> {
+        self.pipeline(gpu, entry, constants, None)
     }
 
     /// The pipeline of the neighbour-sum entry point `entry` with `lanes` threads per item
     /// (common.wgsl's `LANES`, [`crate::backend::lanes`]). Its workgroup memory goes
     /// uninitialised: the lanes write their slots before they read them.
     pub fn kernel_in_lanes(&self, gpu: &Gpu, entry: &str, lanes: Lanes) -> anyhow::Result<Kernel> {
-        self.pipeline(gpu, entry, Some(lanes))
+        self.pipeline(gpu, entry, &[("LANES", lanes.get() as f64)], Some(lanes))
     }
 
-    fn pipeline(&self, gpu: &Gpu, entry: &str, lanes: Option<Lanes>) -> anyhow::Result<Kernel> {
+    fn pipeline(
+        &self,
+        gpu: &Gpu,
+        entry: &str,
+        constants: &[(&str, f64)],
+        lanes: Option<Lanes>,
+    ) -> anyhow::Result<Kernel> {
         let size = *self
             .workgroup
             .get(entry)
             .ok_or_else(|| anyhow!("{} has no entry point {entry}", self.name))?;
-        let constants = lanes.map(|l| [("LANES", l.get() as f64)]);
-        let compilation_options = match &constants {
-            Some(constants) => wgpu::PipelineCompilationOptions {
+        let compilation_options = match constants {
+            [] => Default::default(),
+            constants => wgpu::PipelineCompilationOptions {
                 constants,
-                zero_initialize_workgroup_memory: false,
+                zero_initialize_workgroup_memory: lanes.is_none(),
             },
-            None => Default::default(),
         };
         let pipeline = gpu
             .device

@@ -33,6 +33,7 @@ pub use device::{adapters, NoAdapter};
 pub(crate) use device::{backends, instance};
 
 use super::lanes::{LaneChoice, Lanes};
+use super::switches::GpuSwitches;
 use super::{Backend, Extremes};
 use crate::gpu::{Leapfrog, StepLength};
 use crate::mesh::{Mesh, SurfaceSpec};
@@ -90,24 +91,37 @@ impl WgpuBackend {
     /// [`NoAdapter`] ("no wgpu adapter: ...") where there is none, with an error naming the
     /// variable where it holds no lane count.
     pub fn new() -> anyhow::Result<Self> {
-        Self::open(None, LaneChoice::from_env(LANES_VAR)?)
+        Self::open(None, GpuSwitches::from_env(LANES_VAR)?)
     }
 
     /// As [`Self::new`], with `lanes` threads per particle in the neighbour sums whatever the
     /// environment says.
     pub fn with_lanes(lanes: impl Into<LaneChoice>) -> anyhow::Result<Self> {
-        Self::open(None, lanes.into())
+        Self::with_switches(GpuSwitches {
+            lanes: lanes.into(),
+            ..GpuSwitches::default()
+        })
+    }
+
+    /// As [`Self::new`], with `switches` whatever the environment says.
+    pub fn with_switches(switches: GpuSwitches) -> anyhow::Result<Self> {
+        Self::open(None, switches)
     }
 
     /// As [`Self::with_lanes`], with at most `workgroups` workgroups along a dispatch's x:
     /// grids that would exceed it go in rows, as grids beyond the adapter's limit (65,535 on
     /// most) do. For tests, which reach that path with small scenes this way.
     pub fn with_row_limit(workgroups: u32, lanes: impl Into<LaneChoice>) -> anyhow::Result<Self> {
-        Self::open(Some(workgroups), lanes.into())
+        let switches = GpuSwitches {
+            lanes: lanes.into(),
+            ..GpuSwitches::default()
+        };
+        Self::open(Some(workgroups), switches)
     }
 
-    fn open(row_limit: Option<u32>, lanes: LaneChoice) -> anyhow::Result<Self> {
+    fn open(row_limit: Option<u32>, switches: GpuSwitches) -> anyhow::Result<Self> {
         let gpu = Gpu::new(row_limit)?;
+        let lanes = switches.lanes;
         let sums = match lanes {
             LaneChoice::Fixed(l) => vec![(l, Rc::new(NeighbourSums::new(&gpu, l)?))],
             LaneChoice::Auto => Vec::new(),
@@ -118,7 +132,7 @@ impl WgpuBackend {
             integrate: IntegrateShader::new(&gpu)?,
             mesh: MeshShader::new(&gpu)?,
             lanes,
-            subparticles: SubParticleShader::new(&gpu)?,
+            subparticles: SubParticleShader::new(&gpu, switches.subparticle_rows)?,
             clock: Clock::new(&gpu),
             gpu,
         })

@@ -19,6 +19,8 @@ const SOURCE: &str = include_str!("../../../shaders-wgsl/subparticles.wgsl");
 pub(super) struct SubParticleShader {
     advance: Kernel,
     reorder: Kernel,
+    /// Whether `reorder` runs one thread per row.
+    per_row: bool,
     splats: Kernel,
 }
 
@@ -41,6 +43,8 @@ pub(super) struct SubParticleStages {
     scratch: Rows,
     advance: Bound,
     reorder: Bound,
+    /// Whether `reorder` runs one thread per row.
+    per_row: bool,
 }
 
 /// The splats of Eq. 14 of a state's fluid in particle order, for `params`: its uniform, a head
@@ -75,11 +79,18 @@ impl Rows {
 }
 
 impl SubParticleShader {
-    pub fn new(gpu: &Gpu) -> anyhow::Result<Self> {
+    /// The pipelines; the sort moves the rows one thread per row with `per_row`
+    /// ([`crate::backend::switches::SUBPARTICLE_ROWS_VAR`]), else one per particle.
+    pub fn new(gpu: &Gpu, per_row: bool) -> anyhow::Result<Self> {
         let m = gpu.module("subparticles.wgsl", SOURCE)?;
         Ok(Self {
             advance: m.kernel(gpu, "advance_subparticles")?,
-            reorder: m.kernel(gpu, "reorder_subparticles")?,
+            reorder: m.kernel_with(
+                gpu,
+                "reorder_subparticles",
+                &[("PER_ROW", per_row as u32 as f64)],
+            )?,
+            per_row,
             splats: m.kernel(gpu, "subparticle_splats")?,
         })
     }
@@ -151,6 +162,7 @@ impl SubParticleShader {
             scratch,
             advance,
             reorder,
+            per_row: self.per_row,
         };
         stages.write(gpu, 0, sub)?;
         Ok(Some(stages))
@@ -233,8 +245,9 @@ impl SubParticleStages {
         let pairs = n as u64 * crate::subparticles::hierarchy::pair_count(self.levels) as u64;
         let levels = n as u64 * self.levels as u64;
         let mut enc = gpu.encoder("sort sub-particles");
+        let threads = if self.per_row { pairs as u32 } else { n };
         self.reorder
-            .threads(&mut enc.begin_compute_pass(&Default::default()), n);
+            .threads(&mut enc.begin_compute_pass(&Default::default()), threads);
         let (s, r) = (&self.scratch, &self.rows);
         enc.copy_buffer_to_buffer(&s.direction, 0, &r.direction, 0, 16 * pairs);
         enc.copy_buffer_to_buffer(&s.axis, 0, &r.axis, 0, 16 * pairs);

@@ -1,0 +1,82 @@
+//! The switches of the GPU backends (README, "GPU switches"): paths built for speed that no GPU
+//! has measured yet wait behind an environment variable, the measured path the default, until
+//! the GPU run (`scripts/gpu.sh`) times both. [`GpuSwitches`] holds them all, read from the
+//! environment in one place; tests set them directly.
+
+use super::lanes::LaneChoice;
+use anyhow::bail;
+
+/// `1`: the sort moves the vortex sub-particles' rows one thread per row (pair or level
+/// energy), whose reads and writes run along the rows, instead of one thread per particle
+/// walking its own rows, whose threads of a warp touch rows a particle's row count apart.
+pub const SUBPARTICLE_ROWS_VAR: &str = "WAVESPH_SUBPARTICLE_ROWS";
+
+/// What a GPU backend's switches ask for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct GpuSwitches {
+    /// Threads per particle of the neighbour sums (the backend's lanes variable).
+    pub lanes: LaneChoice,
+    /// [`SUBPARTICLE_ROWS_VAR`].
+    pub subparticle_rows: bool,
+}
+
+impl Default for GpuSwitches {
+    /// The measured paths.
+    fn default() -> Self {
+        Self {
+            lanes: LaneChoice::Fixed(super::lanes::Lanes::ONE),
+            subparticle_rows: false,
+        }
+    }
+}
+
+impl GpuSwitches {
+    /// The switches the environment sets, the lanes from `lanes_var` (each backend has its
+    /// own); an error that names the variable where one holds a value it does not take.
+    pub fn from_env(lanes_var: &str) -> anyhow::Result<Self> {
+        Ok(Self {
+            lanes: LaneChoice::from_env(lanes_var)?,
+            subparticle_rows: flag_from_env(SUBPARTICLE_ROWS_VAR)?,
+        })
+    }
+}
+
+/// An on/off switch: unset, empty or `0` is off, `1` on, anything else an error naming `var`.
+pub fn flag_from_env(var: &str) -> anyhow::Result<bool> {
+    match std::env::var(var) {
+        Ok(v) => parse_flag(var, &v),
+        Err(std::env::VarError::NotPresent) => Ok(false),
+        Err(std::env::VarError::NotUnicode(v)) => bail!("{var}={v:?} is not 0 or 1"),
+    }
+}
+
+fn parse_flag(var: &str, value: &str) -> anyhow::Result<bool> {
+    match value.trim() {
+        "" | "0" => Ok(false),
+        "1" => Ok(true),
+        other => bail!("{var}={other} is not 0 or 1"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_flag_is_off_unless_one_and_anything_else_is_an_error_that_names_it() {
+        assert!(!parse_flag("V", "").unwrap());
+        assert!(!parse_flag("V", "0").unwrap());
+        assert!(parse_flag("V", " 1 ").unwrap());
+        for bad in ["2", "yes", "true", "-1"] {
+            let e = parse_flag("V", bad).unwrap_err().to_string();
+            assert_eq!(e, format!("V={bad} is not 0 or 1"));
+        }
+    }
+
+    #[test]
+    fn the_defaults_are_the_measured_paths() {
+        let d = GpuSwitches::default();
+        assert_eq!(d.lanes, LaneChoice::Fixed(super::super::lanes::Lanes::ONE));
+        assert!(!d.subparticle_rows);
+    }
+}
