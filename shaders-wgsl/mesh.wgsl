@@ -3,7 +3,10 @@
 // (src/mesh/surface_field.rs), and marching cubes over every node (src/mesh/marching_cubes.rs):
 // classify, then (after two block scans of grid.wgsl) emit vertices and triangles at their
 // scanned slots. One thread per particle or per node; no float atomics. The turbulence-aware
-// surface of the vortex sub-particles sums phi over their splats instead (splat_field).
+// surface of the vortex sub-particles sums phi over their splats instead (splat_field). The
+// sparse path (src/mesh/device.rs lists its stages) marks the bricks of nodes the splats reach,
+// compacts them, and runs the same field and marching cubes over their nodes only, a workgroup
+// per brick and a thread per node.
 
 @group(0) @binding(1) var<storage, read> pos: array<vec4<f32>>;
 @group(0) @binding(2) var<storage, read> fluid_start: array<u32>;
@@ -28,6 +31,25 @@
 @group(0) @binding(18) var<storage, read> heads: array<SplatHead>;
 // Per particle `slots` splats of subparticles.wgsl `subparticle_splats`: centre and support (w).
 @group(0) @binding(19) var<storage, read> splats: array<vec4<f32>>;
+// The sparse path's bricks, per brick in linear order (x fastest): 1 where some splat reaches.
+@group(0) @binding(20) var<storage, read_write> brick_marks: array<atomic<u32>>;
+// The exclusive scan of brick_marks, one past the last brick.
+@group(0) @binding(21) var<storage, read> brick_offsets: array<u32>;
+// Per brick its slot among the marked bricks, NO_BRICK where unmarked.
+@group(0) @binding(22) var<storage, read_write> brick_slots_out: array<u32>;
+@group(0) @binding(24) var<storage, read> brick_slots: array<u32>;
+// Per slot its brick; entry surface.bricks.w holds the count of marked bricks.
+@group(0) @binding(23) var<storage, read_write> brick_list_out: array<u32>;
+@group(0) @binding(25) var<storage, read> brick_list: array<u32>;
+// Per node of a marked brick (slot * BRICK_NODES + its index in the brick): its first vertex
+// (bits 0-15) and first triangle (bits 16-31) counted from the brick's first.
+@group(0) @binding(26) var<storage, read_write> node_offsets_out: array<u32>;
+@group(0) @binding(29) var<storage, read> node_offsets: array<u32>;
+// Per slot the brick's vertex and triangle counts, then (scanned) its first of each.
+@group(0) @binding(27) var<storage, read_write> brick_vertex_totals: array<u32>;
+@group(0) @binding(28) var<storage, read_write> brick_triangle_totals: array<u32>;
+@group(0) @binding(30) var<storage, read> brick_vertex_offsets: array<u32>;
+@group(0) @binding(31) var<storage, read> brick_triangle_offsets: array<u32>;
 
 // Offsets into `tables` (TABLE_CORNERS, TABLE_EDGES, TABLE_TRIANGLES of src/mesh/device.rs).
 const TABLE_CORNERS: u32 = 256u;
@@ -35,6 +57,10 @@ const TABLE_EDGES: u32 = 264u;
 const TABLE_TRIANGLES: u32 = 276u;
 // EDGE_T_EPS of src/mesh/marching_cubes.rs.
 const EDGE_T_EPS: f32 = 1.0e-3;
+// Nodes of a brick, the sparse path's workgroup.
+const BRICK_NODES: u32 = SURFACE_BRICK * SURFACE_BRICK * SURFACE_BRICK;
+// The slot of an unmarked brick.
+const NO_BRICK: u32 = 0xffffffffu;
 
 // ordered_bits of src/mesh/device.rs: u32 order is float order.
 fn ordered_bits(x: f32) -> u32 {
@@ -137,17 +163,7 @@ fn has_image(choice: u32, p: f32, lo: f32, hi: f32, support: f32) -> bool {
 
 // phi of Eq. 12 at node x: the splats of the particles, and with walls those of their
 // mirror images, each gathered from the neighbour grid's cells around the node's reflection.
-@compute @workgroup_size(PARTICLE_WG)
-fn surface_field(
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-    @builtin(local_invocation_index) lid: u32,
-) {
-    let n = linear_index(wid, nwg, lid, PARTICLE_WG);
-    if n >= surface.dims.w {
-        return;
-    }
-    let x = node_position(node_coords(n));
+fn particle_field_at(x: vec3<f32>) -> f32 {
     let lo = surface.wall_min.xyz;
     let hi = surface.wall_max.xyz;
     let h = surface.support;
@@ -194,7 +210,21 @@ fn surface_field(
             }
         }
     }
-    phi_out[n] = sum;
+    return sum;
+}
+
+// phi of Eq. 12 at every node (particle_field_at).
+@compute @workgroup_size(PARTICLE_WG)
+fn surface_field(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let n = linear_index(wid, nwg, lid, PARTICLE_WG);
+    if n >= surface.dims.w {
+        return;
+    }
+    phi_out[n] = particle_field_at(node_position(node_coords(n)));
 }
 
 // The terms at node x of particle j's splats (subparticles.wgsl `subparticle_splats`), or of
@@ -225,19 +255,9 @@ fn particle_splats_at(x: vec3<f32>, lo: vec3<f32>, hi: vec3<f32>, c: vec3<u32>, 
 
 // phi of Eq. 12 at node x over the vortex sub-particles' splats of Eq. 14 (paper §3.5,
 // src/subparticles/device.rs), and with walls over their mirror images, gathered as
-// surface_field gathers the particles' own: from the particles of the cells within the splats'
-// reach of the node's reflection, the splats of each particle within the reach of it.
-@compute @workgroup_size(PARTICLE_WG)
-fn splat_field(
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-    @builtin(local_invocation_index) lid: u32,
-) {
-    let n = linear_index(wid, nwg, lid, PARTICLE_WG);
-    if n >= surface.dims.w {
-        return;
-    }
-    let x = node_position(node_coords(n));
+// particle_field_at gathers the particles' own: from the particles of the cells within the
+// splats' reach of the node's reflection, the splats of each particle within the reach of it.
+fn splat_field_at(x: vec3<f32>) -> f32 {
     let lo = surface.wall_min.xyz;
     let hi = surface.wall_max.xyz;
     // Level 0's support, the largest.
@@ -275,7 +295,21 @@ fn splat_field(
             }
         }
     }
-    phi_out[n] = sum;
+    return sum;
+}
+
+// phi of Eq. 12 at every node over the sub-particles' splats (splat_field_at).
+@compute @workgroup_size(PARTICLE_WG)
+fn splat_field(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let n = linear_index(wid, nwg, lid, PARTICLE_WG);
+    if n >= surface.dims.w {
+        return;
+    }
+    phi_out[n] = splat_field_at(node_position(node_coords(n)));
 }
 
 // is_outside of src/mesh/marching_cubes.rs: strictly below the level.
@@ -347,8 +381,27 @@ fn gradient(n: u32, c: vec3<u32>) -> vec3<f32> {
     return g;
 }
 
+// The vertex on the crossed edge from node c along `axis` (src/mesh/marching_cubes.rs
+// `edge_vertex`), phi va and vb and the field's gradients ga and gb at its two ends, at `slot`.
+fn write_edge_vertex(slot: u32, c: vec3<u32>, axis: u32, va: f32, vb: f32, ga: vec3<f32>, gb: vec3<f32>) {
+    let t = clamp((surface.iso - va) / (vb - va), EDGE_T_EPS, 1.0 - EDGE_T_EPS);
+    var unit = vec3<f32>(0.0);
+    unit[axis] = 1.0;
+    let position = node_position(c) + unit * (t * surface.cell);
+    let g = -mix(ga, gb, t);
+    let len = length(g);
+    var normal = select(unit, -unit, is_outside(va));
+    if len > 0.0 && len < 3.0e38 {
+        normal = g * (1.0 / len);
+    }
+    for (var k = 0u; k < 3u; k++) {
+        vertices_out[3u * slot + k] = position[k];
+        normals_out[3u * slot + k] = normal[k];
+    }
+}
+
 // The vertex of every crossed edge leaving a node, at the node's scanned slot, +x, +y, +z in
-// order (src/mesh/marching_cubes.rs `edge_vertex`).
+// order.
 @compute @workgroup_size(PARTICLE_WG)
 fn emit_vertices(
     @builtin(workgroup_id) wid: vec3<u32>,
@@ -372,23 +425,9 @@ fn emit_vertices(
             continue;
         }
         let b = n + axis_stride(axis);
-        let vb = phi[b];
-        let t = clamp((surface.iso - va) / (vb - va), EDGE_T_EPS, 1.0 - EDGE_T_EPS);
-        var unit = vec3<f32>(0.0);
-        unit[axis] = 1.0;
         var next = c;
         next[axis] += 1u;
-        let position = node_position(c) + unit * (t * surface.cell);
-        let g = -mix(ga, gradient(b, next), t);
-        let len = length(g);
-        var normal = select(unit, -unit, is_outside(va));
-        if len > 0.0 && len < 3.0e38 {
-            normal = g * (1.0 / len);
-        }
-        for (var k = 0u; k < 3u; k++) {
-            vertices_out[3u * slot + k] = position[k];
-            normals_out[3u * slot + k] = normal[k];
-        }
+        write_edge_vertex(slot, c, axis, va, phi[b], ga, gradient(b, next));
         slot += 1u;
     }
 }
@@ -414,5 +453,266 @@ fn emit_triangles(
         let axis = edge >> 3u;
         let below = classes[m] & ((1u << axis) - 1u);
         triangles_out[3u * first + e] = vertex_offsets[m] + countOneBits(below);
+    }
+}
+
+// ------------------------------------------------------------------ the sparse path (bricks)
+
+// Every particle flags the bricks holding the nodes from one below the first node within its
+// splats' reach to the last, clipped to the grid (SurfaceParams::brick_span of
+// src/mesh/device.rs): phi is 0 in every other brick, and every cell or edge with a corner of
+// phi > 0 has its lowest node in a flagged brick.
+@compute @workgroup_size(PARTICLE_WG)
+fn mark_bricks(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let i = linear_index(wid, nwg, lid, PARTICLE_WG);
+    if i >= params.n_fluid {
+        return;
+    }
+    let p = pos[i].xyz;
+    if !(is_finite(p.x) && is_finite(p.y) && is_finite(p.z)) {
+        return;
+    }
+    let origin = surface.origin.xyz;
+    let top = vec3<f32>(surface.dims.xyz) - 1.0;
+    let lo = floor((p - surface.reach - origin) / surface.cell) - 1.0;
+    let hi = ceil((p + surface.reach - origin) / surface.cell);
+    if any(hi < vec3<f32>(0.0)) || any(lo > top) {
+        return;
+    }
+    let first = vec3<u32>(clamp(lo, vec3<f32>(0.0), top)) / SURFACE_BRICK;
+    let last = vec3<u32>(clamp(hi, vec3<f32>(0.0), top)) / SURFACE_BRICK;
+    let bd = surface.bricks;
+    for (var z = first.z; z <= last.z; z++) {
+        for (var y = first.y; y <= last.y; y++) {
+            for (var x = first.x; x <= last.x; x++) {
+                atomicStore(&brick_marks[x + bd.x * (y + bd.y * z)], 1u);
+            }
+        }
+    }
+}
+
+// Per brick (and one past the last): its slot among the marked bricks from the scanned marks,
+// the list of marked bricks by slot, and after them their count.
+@compute @workgroup_size(PARTICLE_WG)
+fn compact_bricks(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let b = linear_index(wid, nwg, lid, PARTICLE_WG);
+    let bricks = surface.bricks.w;
+    if b > bricks {
+        return;
+    }
+    let slot = brick_offsets[b];
+    if b == bricks {
+        brick_list_out[bricks] = slot;
+    } else if brick_offsets[b + 1u] > slot {
+        brick_slots_out[b] = slot;
+        brick_list_out[slot] = b;
+    } else {
+        brick_slots_out[b] = NO_BRICK;
+    }
+}
+
+// The coordinates of node `lid` (x fastest) of brick b.
+fn brick_node(b: u32, lid: u32) -> vec3<u32> {
+    let bd = surface.bricks;
+    let brick = vec3<u32>(b % bd.x, (b / bd.x) % bd.y, b / (bd.x * bd.y));
+    let within = vec3<u32>(
+        lid % SURFACE_BRICK,
+        (lid / SURFACE_BRICK) % SURFACE_BRICK,
+        lid / (SURFACE_BRICK * SURFACE_BRICK),
+    );
+    return brick * SURFACE_BRICK + within;
+}
+
+// Where node c's phi, class and offsets lie (slot * BRICK_NODES + its index in the brick), or
+// NO_BRICK where its brick is unmarked.
+fn stored_at(c: vec3<u32>) -> u32 {
+    let b = c / SURFACE_BRICK;
+    let bd = surface.bricks;
+    let slot = brick_slots[b.x + bd.x * (b.y + bd.y * b.z)];
+    if slot == NO_BRICK {
+        return NO_BRICK;
+    }
+    let l = c % SURFACE_BRICK;
+    return slot * BRICK_NODES + l.x + SURFACE_BRICK * (l.y + SURFACE_BRICK * l.z);
+}
+
+// The true phi at node c of the grid: 0 in an unmarked brick, which no splat reaches.
+fn brick_phi(c: vec3<u32>) -> f32 {
+    let at = stored_at(c);
+    if at == NO_BRICK {
+        return 0.0;
+    }
+    return phi[at];
+}
+
+// phi at the nodes of the marked bricks (0 past the grid's upper faces), a workgroup per brick
+// striding over the marked bricks, whose count follows their list.
+@compute @workgroup_size(BRICK_NODES)
+fn brick_field(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let count = brick_list[surface.bricks.w];
+    for (var s = wid.y * nwg.x + wid.x; s < count; s += nwg.x * nwg.y) {
+        let c = brick_node(brick_list[s], lid);
+        var value = 0.0;
+        if all(c < surface.dims.xyz) {
+            value = particle_field_at(node_position(c));
+        }
+        phi_out[s * BRICK_NODES + lid] = value;
+    }
+}
+
+// As brick_field, over the sub-particles' splats.
+@compute @workgroup_size(BRICK_NODES)
+fn brick_splat_field(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let count = brick_list[surface.bricks.w];
+    for (var s = wid.y * nwg.x + wid.x; s < count; s += nwg.x * nwg.y) {
+        let c = brick_node(brick_list[s], lid);
+        var value = 0.0;
+        if all(c < surface.dims.xyz) {
+            value = splat_field_at(node_position(c));
+        }
+        phi_out[s * BRICK_NODES + lid] = value;
+    }
+}
+
+// The vertex and triangle counts (bits 0-15, 16-31) of the brick's nodes, scanned.
+var<workgroup> brick_counts: array<u32, BRICK_NODES>;
+
+// classify over the nodes of the marked bricks: each node's crossed edges and its cell's case
+// from the true phi of every corner, also those in the neighbouring bricks, then its first
+// vertex and triangle within the brick (a workgroup scan) and the brick's totals.
+@compute @workgroup_size(BRICK_NODES)
+fn classify_bricks(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let count = brick_list[surface.bricks.w];
+    let d = surface.dims.xyz;
+    for (var s = wid.y * nwg.x + wid.x; s < count; s += nwg.x * nwg.y) {
+        let c = brick_node(brick_list[s], lid);
+        let at = s * BRICK_NODES + lid;
+        var node_class = 0u;
+        if all(c < d) {
+            let here = is_outside(phi[at]);
+            var mask = 0u;
+            for (var axis = 0u; axis < 3u; axis++) {
+                var next = c;
+                next[axis] += 1u;
+                if next[axis] < d[axis] && is_outside(brick_phi(next)) != here {
+                    mask |= 1u << axis;
+                }
+            }
+            var case_index = 0u;
+            if all(c + vec3<u32>(1u) < d) {
+                for (var corner = 0u; corner < 8u; corner++) {
+                    let o = tables[TABLE_CORNERS + corner];
+                    let at_corner = c + vec3<u32>(o & 1u, (o >> 1u) & 1u, (o >> 2u) & 1u);
+                    if is_outside(brick_phi(at_corner)) {
+                        case_index |= 1u << corner;
+                    }
+                }
+            }
+            node_class = mask | (case_index << 8u);
+        }
+        classes_out[at] = node_class;
+        let counts = countOneBits(node_class & 7u) | (tables[node_class >> 8u] << 16u);
+        brick_counts[lid] = counts;
+        workgroupBarrier();
+        // Hillis-Steele inclusive scan of the nodes' counts.
+        for (var offset = 1u; offset < BRICK_NODES; offset <<= 1u) {
+            var left = 0u;
+            if lid >= offset {
+                left = brick_counts[lid - offset];
+            }
+            workgroupBarrier();
+            brick_counts[lid] += left;
+            workgroupBarrier();
+        }
+        node_offsets_out[at] = brick_counts[lid] - counts;
+        if lid == BRICK_NODES - 1u {
+            brick_vertex_totals[s] = brick_counts[lid] & 0xffffu;
+            brick_triangle_totals[s] = brick_counts[lid] >> 16u;
+        }
+        workgroupBarrier();
+    }
+}
+
+// The field's gradient at node c as `gradient` takes it, from the true phi of its neighbours.
+fn brick_gradient(c: vec3<u32>) -> vec3<f32> {
+    let d = surface.dims.xyz;
+    var g = vec3<f32>(0.0);
+    for (var axis = 0u; axis < 3u; axis++) {
+        let lo = select(c[axis], c[axis] - 1u, c[axis] > 0u);
+        let hi = min(c[axis] + 1u, d[axis] - 1u);
+        if hi > lo {
+            var below = c;
+            below[axis] = lo;
+            var above = c;
+            above[axis] = hi;
+            g[axis] = (brick_phi(above) - brick_phi(below)) / (f32(hi - lo) * surface.cell);
+        }
+    }
+    return g;
+}
+
+// emit_vertices and emit_triangles over the nodes of the marked bricks: a node's vertices
+// and its cell's triangles at the brick's first (scanned) plus the node's offset within it; a
+// triangle's corner is the vertex of the node that owns its edge, which lies in a marked
+// brick (one end of a crossed edge has phi > 0).
+@compute @workgroup_size(BRICK_NODES)
+fn emit_bricks(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let count = brick_list[surface.bricks.w];
+    for (var s = wid.y * nwg.x + wid.x; s < count; s += nwg.x * nwg.y) {
+        let at = s * BRICK_NODES + lid;
+        let node_class = classes[at];
+        if node_class == 0u {
+            continue;
+        }
+        let c = brick_node(brick_list[s], lid);
+        let within = node_offsets[at];
+        let mask = node_class & 7u;
+        if mask != 0u {
+            let va = phi[at];
+            let ga = brick_gradient(c);
+            var slot = brick_vertex_offsets[s] + (within & 0xffffu);
+            for (var axis = 0u; axis < 3u; axis++) {
+                if (mask & (1u << axis)) == 0u {
+                    continue;
+                }
+                var next = c;
+                next[axis] += 1u;
+                write_edge_vertex(slot, c, axis, va, brick_phi(next), ga, brick_gradient(next));
+                slot += 1u;
+            }
+        }
+        let case_index = node_class >> 8u;
+        let first = brick_triangle_offsets[s] + (within >> 16u);
+        for (var e = 0u; e < 3u * tables[case_index]; e++) {
+            let edge = tables[TABLE_EDGES + tables[TABLE_TRIANGLES + 16u * case_index + e]];
+            let m = stored_at(c + vec3<u32>(edge & 1u, (edge >> 1u) & 1u, (edge >> 2u) & 1u));
+            let below = classes[m] & ((1u << (edge >> 3u)) - 1u);
+            let owned = brick_vertex_offsets[m / BRICK_NODES] + (node_offsets[m] & 0xffffu);
+            triangles_out[3u * first + e] = owned + countOneBits(below);
+        }
     }
 }

@@ -5,7 +5,9 @@
 
 mod common;
 
+use common::parity;
 use wavesph::backend::cuda::{CudaBackend, NoCudaDevice};
+use wavesph::backend::surface_path::SurfacePath;
 
 common::parity::parity_suite!(cuda(CudaBackend::new()));
 common::parity::lanes_suite!(|lanes| cuda(CudaBackend::with_lanes(lanes)));
@@ -23,4 +25,22 @@ fn cuda(opened: anyhow::Result<CudaBackend>) -> Option<CudaBackend> {
             None => panic!("the CUDA backend failed to start: {e:#}"),
         },
     }
+}
+
+/// The backend extracting its surfaces on `path`.
+fn on_path(path: SurfacePath) -> Option<CudaBackend> {
+    cuda(CudaBackend::new()).map(|b| b.with_surface_path(path))
+}
+
+/// The sparse surface path (bricks) against the dense path and the CPU, plain and of
+/// sub-particles, with walls and without.
+#[test]
+fn surface_bricks() {
+    parity::surface_bricks_match(on_path);
+}
+
+/// No fluid, and a lone particle below the level, have no surface on either path.
+#[test]
+fn empty_surfaces() {
+    parity::empty_surfaces_match(on_path);
 }

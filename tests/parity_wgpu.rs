@@ -8,6 +8,7 @@ mod common;
 
 use common::parity;
 use wavesph::backend::lanes::Lanes;
+use wavesph::backend::surface_path::SurfacePath;
 use wavesph::backend::wgpu::{NoAdapter, WgpuBackend};
 use wavesph::backend::Backend;
 
@@ -65,4 +66,22 @@ fn large_grid_sort_in_rows() {
     if let Some(b) = in_rows(16) {
         parity::large_grid_sort_keeps_every_field(b);
     }
+}
+
+/// The backend extracting its surfaces on `path`.
+fn on_path(path: SurfacePath) -> Option<WgpuBackend> {
+    started(WgpuBackend::new()).map(|b| b.with_surface_path(path))
+}
+
+/// The sparse surface path (bricks) against the dense path and the CPU, plain and of
+/// sub-particles, with walls and without.
+#[test]
+fn surface_bricks() {
+    parity::surface_bricks_match(on_path);
+}
+
+/// No fluid, and a lone particle below the level, have no surface on either path.
+#[test]
+fn empty_surfaces() {
+    parity::empty_surfaces_match(on_path);
 }

@@ -12,6 +12,7 @@ pub mod cpu;
 #[cfg(feature = "cuda")]
 pub mod cuda;
 pub mod lanes;
+pub mod surface_path;
 #[cfg(feature = "wgpu")]
 pub mod wgpu;
 

@@ -10,6 +10,10 @@ gpu_constants! {
     /// The most levels a run may split its particles into: 2^5 = 32 sub-particles each
     /// ([`crate::subparticles::hierarchy`]).
     pub const MAX_LEVELS: u32 = 5;
+    /// Nodes along each edge of a brick of the surface grid's sparse path
+    /// ([`crate::mesh::device`]): a brick of 4^3 = 64 nodes is one workgroup (one CUDA block)
+    /// of one thread per node.
+    pub const SURFACE_BRICK: u32 = 4;
 }
 
 gpu_structs! {
@@ -146,6 +150,9 @@ gpu_structs! {
         pub origin: [f32; 4],
         /// Nodes per axis and their product.
         pub dims: [u32; 4],
+        /// Bricks of [`SURFACE_BRICK`]^3 nodes per axis (the last of an axis may be cut by the
+        /// grid's upper face) and their product: the sparse path's brick grid.
+        pub bricks: [u32; 4],
         /// Lower corner of the walls (w unused).
         pub wall_min: [f32; 4],
         /// Upper corner of the walls (w unused).
@@ -160,8 +167,12 @@ gpu_structs! {
         pub iso: f32,
         /// 1 when the splats are mirrored across the walls, 0 without walls.
         pub walls: u32,
+        /// How far any particle's splats reach from its centre (m): the support, or the
+        /// sub-particles' [`crate::subparticles::surface::splat_reach`]; the sparse path marks
+        /// the bricks within it.
+        pub reach: f32,
         /// Padding to a 16-byte multiple.
-        pub pad: [u32; 3],
+        pub pad: [u32; 2],
     }
 
     /// The coefficients of one leapfrog update (`kick_drift`; the wgpu backend's uniform, the

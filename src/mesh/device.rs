@@ -3,7 +3,8 @@
 //! the order-preserving float encoding their bounds reduction uses.
 //!
 //! The kernels (`shaders-wgsl/mesh.wgsl`, `kernels-cuda/mesh.cu`) compute the mesh that
-//! [`super::SurfaceSpec::fluid_surface`] computes on the host, in the same order:
+//! [`super::SurfaceSpec::fluid_surface`] computes on the host. The dense path (the default)
+//! gives it in the same order:
 //!
 //! 1. bounds: the lowest and highest finite fluid position, reduced with u32 atomics on
 //!    [`ordered_bits`]; the host turns them into the node grid with
@@ -19,11 +20,44 @@
 //!
 //! The scans run over every node in linear order, x fastest, so that the vertices and
 //! triangles come out in the order of [`super::marching_cubes`].
+//!
+//! The sparse path (`WAVESPH_SURFACE_BRICKS=1`, [`crate::backend::surface_path`]) spends the
+//! field, classification and scans only where the liquid is. The node grid is cut into bricks
+//! of [`SURFACE_BRICK`]^3 nodes (a workgroup of one thread per node; small bricks hug the
+//! splats' reach, a few nodes of padding per face). After the bounds:
+//!
+//! 2. mark: every particle flags the bricks that hold a node within its splats' reach
+//!    ([`SurfaceParams::reach`]) or one node below it on any axis ([`SurfaceParams::brick_span`]).
+//!    A node of an unflagged brick is reached by no splat, so its phi is exactly 0, below any
+//!    positive level; and a mirror image across a wall reaches no node inside the walls that its
+//!    particle does not reach, so the particle's own reach covers its images. The node below
+//!    is there for the cells and edges that straddle brick borders: any cell with a corner of
+//!    phi > 0, and any edge with an end of phi > 0, has its lowest node in a flagged brick;
+//! 3. one exclusive scan of the flags (a word per brick) and a compaction: each flagged brick's
+//!    slot (in linear brick order) and the list of flagged bricks by slot;
+//! 4. field: phi at the nodes of the flagged bricks only, each by the same gather as the dense
+//!    path's, stored brick by brick;
+//! 5. classify: per node of a flagged brick its crossed edges and its cell's case, from the
+//!    true phi of all 8 corners (read from the neighbouring brick where a corner lies there,
+//!    0 where that brick is unflagged), the node's vertex and triangle offsets within its
+//!    brick (a workgroup scan), and the brick's totals;
+//! 6. two exclusive scans of the bricks' totals, a word per brick, whose two sums come back in
+//!    one read-back that sizes the mesh;
+//! 7. emit: per node of a flagged brick its vertices, and its cell's triangles, whose corners
+//!    are the vertices of the nodes (in this brick or a neighbour) that own their edges.
+//!
+//! phi at every node and so the classification are those of the dense path; the mesh is the
+//! same set of triangles, its vertices in brick order (flagged bricks in linear order, the
+//! nodes of a brick in linear order, x fastest) instead of node order. Three read-backs remain
+//! on either path: the bounds (which size the grid), the totals (which size the mesh), the
+//! mesh. The stages between them go to the device without a wait: the per-brick kernels run a
+//! fixed number of workgroups that stride over the flagged bricks, whose count only the device
+//! knows (it follows the list of flagged bricks).
 
 use super::surface_field::FieldGrid;
 use super::tables::{CASE_TRIANGLES, CORNER_OFFSETS, EDGE_AXIS, EDGE_ORIGIN, TRI_TABLE};
 use super::SurfaceSpec;
-pub use crate::gpu::SurfaceParams;
+pub use crate::gpu::{SurfaceParams, SURFACE_BRICK};
 use glam::Vec3;
 
 impl SurfaceParams {
@@ -56,10 +90,12 @@ impl SurfaceParams {
             );
         };
         let dims = dims.map(|n| n as u32);
+        let bricks = dims.map(|n| n.div_ceil(SURFACE_BRICK));
         let (wall_min, wall_max) = walls.map_or((Vec3::ZERO, Vec3::ZERO), |w| (w.min, w.max));
         Ok(Some(Self {
             origin: origin.extend(0.0).to_array(),
             dims: [dims[0], dims[1], dims[2], nodes],
+            bricks: [bricks[0], bricks[1], bricks[2], bricks.iter().product()],
             wall_min: wall_min.extend(0.0).to_array(),
             wall_max: wall_max.extend(0.0).to_array(),
             cell,
@@ -67,13 +103,62 @@ impl SurfaceParams {
             weight: spec.volume,
             iso: spec.iso,
             walls: u32::from(walls.is_some()),
-            pad: [0; 3],
+            reach,
+            pad: [0; 2],
         }))
     }
 
     /// Number of nodes.
     pub fn nodes(&self) -> u32 {
         self.dims[3]
+    }
+
+    /// Number of bricks of the sparse path.
+    pub fn brick_count(&self) -> u32 {
+        self.bricks[3]
+    }
+
+    /// The lowest and highest brick (per axis, inclusive) that a particle at `centre` flags on
+    /// the sparse path, as the `mark_bricks` kernels compute it: those holding the nodes from
+    /// one below the first node within [`Self::reach`] of the centre (rounded outwards by a
+    /// node, against rounding) to the last one, clipped to the grid; `None` for a centre that
+    /// is not finite or whose reach misses the grid.
+    pub fn brick_span(&self, centre: Vec3) -> Option<([u32; 3], [u32; 3])> {
+        if !centre.is_finite() {
+            return None;
+        }
+        let origin = Vec3::from_slice(&self.origin[..3]);
+        let top = Vec3::new(
+            self.dims[0] as f32,
+            self.dims[1] as f32,
+            self.dims[2] as f32,
+        ) - 1.0;
+        let lo = ((centre - self.reach - origin) / self.cell).floor() - 1.0;
+        let hi = ((centre + self.reach - origin) / self.cell).ceil();
+        if hi.cmplt(Vec3::ZERO).any() || lo.cmpgt(top).any() {
+            return None;
+        }
+        let brick = |v: Vec3| {
+            let v = v.clamp(Vec3::ZERO, top);
+            [v.x, v.y, v.z].map(|x| x as u32 / SURFACE_BRICK)
+        };
+        Some((brick(lo), brick(hi)))
+    }
+
+    /// The bricks that particles at `centres` flag ([`Self::brick_span`]), in linear order (x
+    /// fastest): what the sparse path computes phi over.
+    pub fn marked_bricks(&self, centres: &[Vec3]) -> Vec<bool> {
+        let [bx, by, _, n] = self.bricks.map(|b| b as usize);
+        let mut marked = vec![false; n];
+        for (lo, hi) in centres.iter().filter_map(|&c| self.brick_span(c)) {
+            for z in lo[2]..=hi[2] {
+                for y in lo[1]..=hi[1] {
+                    let row = (z as usize * by + y as usize) * bx;
+                    marked[row + lo[0] as usize..=row + hi[0] as usize].fill(true);
+                }
+            }
+        }
+        marked
     }
 }
 
@@ -211,6 +296,57 @@ mod tests {
             ..spec
         };
         assert!(SurfaceParams::of(&fine, lo, hi).is_err());
+    }
+
+    /// The flagged bricks hold every node within reach of a particle and the node below each
+    /// of those along every axis; the bricks beyond hold none of them.
+    #[test]
+    fn marked_bricks_cover_the_reach_and_the_node_below() {
+        let spec = SurfaceSpec {
+            support: 0.04,
+            volume: 8e-6,
+            grid: FieldGrid {
+                cell: 0.01,
+                walls: None,
+            },
+            iso: 0.5,
+        };
+        let centres = [Vec3::new(0.013, 0.2, 0.05), Vec3::new(0.31, 0.02, 0.27)];
+        let p = SurfaceParams::of(&spec, Vec3::ZERO, Vec3::splat(0.32))
+            .unwrap()
+            .unwrap();
+        assert_eq!(p.bricks[0], p.dims[0].div_ceil(SURFACE_BRICK));
+        let marked = p.marked_bricks(&centres);
+        let b = SURFACE_BRICK as usize;
+        let [nx, ny, nz, _] = p.dims.map(|d| d as usize);
+        let [bx, by, _, _] = p.bricks.map(|d| d as usize);
+        let origin = Vec3::from_slice(&p.origin[..3]);
+        let mut needed = vec![false; marked.len()];
+        for k in 0..nz {
+            for j in 0..ny {
+                for i in 0..nx {
+                    let x = origin + p.cell * Vec3::new(i as f32, j as f32, k as f32);
+                    if centres.iter().any(|c| (x - *c).length() < spec.support) {
+                        for below in 0..8usize {
+                            let n: [usize; 3] = std::array::from_fn(|a| {
+                                [i, j, k][a].saturating_sub(below >> a & 1) / b
+                            });
+                            needed[(n[2] * by + n[1]) * bx + n[0]] = true;
+                        }
+                    }
+                }
+            }
+        }
+        for (brick, (&m, &n)) in marked.iter().zip(&needed).enumerate() {
+            assert!(m || !n, "brick {brick} is needed but not marked");
+        }
+        let (m, n) = (
+            marked.iter().filter(|&&m| m).count(),
+            needed.iter().filter(|&&n| n).count(),
+        );
+        assert!(m < marked.len() / 4 && m <= 3 * n, "{m} marked, {n} needed");
+        assert_eq!(p.brick_span(Vec3::splat(f32::NAN)), None);
+        assert_eq!(p.brick_span(Vec3::splat(5.0)), None);
     }
 
     #[test]

@@ -5,6 +5,8 @@
 pub mod cli;
 #[allow(dead_code)]
 pub mod dam_break;
+#[allow(dead_code)]
+pub mod mesh_sets;
 #[allow(dead_code, unused_imports, unused_macros)]
 pub mod parity;
 #[allow(dead_code)]

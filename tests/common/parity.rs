@@ -5,13 +5,16 @@
 //! Backends may order particles differently within a cell, so per-particle results are
 //! matched by position (the sort only permutes; positions are copied bit for bit).
 
+use super::mesh_sets::MeshSet;
 use super::scenes;
 use bytemuck::Zeroable;
 use glam::Vec3;
 use rand::{Rng, SeedableRng};
 use wavesph::backend::cpu::CpuBackend;
 use wavesph::backend::lanes::Lanes;
+use wavesph::backend::surface_path::SurfacePath;
 use wavesph::backend::{Backend, Extremes};
+use wavesph::mesh::device::{SurfaceParams, SURFACE_BRICK};
 use wavesph::mesh::surface_field::FieldGrid;
 use wavesph::mesh::topology::{enclosed_volume, is_closed, is_consistently_oriented};
 use wavesph::mesh::{Mesh, SurfaceSpec, DEFAULT_CELL, DEFAULT_ISO};
@@ -24,7 +27,7 @@ use wavesph::subparticles::cascade::{
     cascade_energy, pair_speed, particle_radius, radius, LEVEL_ENERGY_RATIO,
 };
 use wavesph::subparticles::level_energy::kinematic_viscosity;
-use wavesph::subparticles::surface::{default_cell, surface_level};
+use wavesph::subparticles::surface::{default_cell, splat_reach, surface_level};
 use wavesph::subparticles::{Model, SubParticleParams, SubParticles};
 use wavesph::turbulence::noise::WaveletNoise;
 
@@ -677,7 +680,8 @@ pub fn surface_matches_cpu<B: Backend>(b: B) {
 }
 
 /// The checks of [`surface_matches_cpu`] on the `what` meshes of the CPU and of backend
-/// `name` for `spec`, which are `closed` or open along the walls.
+/// `name` for `spec`, which are `closed` or open along the walls; the meshes are compared as
+/// sets of triangles ([`MeshSet`]), whatever order each backend emits them in.
 fn assert_same_surface(
     name: &str,
     what: &str,
@@ -709,17 +713,13 @@ fn assert_same_surface(
     let n = dev.vertices.len() as u32;
     assert!(dev.triangles.iter().flatten().all(|&i| i < n));
     assert!(dev.normals.iter().all(|v| (v.length() - 1.0).abs() < 1e-4));
-    if dev.triangles == cpu.triangles {
-        let apart = |a: &[Vec3], b: &[Vec3]| {
-            a.iter()
-                .zip(b)
-                .map(|(x, y)| (*x - *y).length())
-                .fold(0.0, f32::max)
-        };
-        let (dx, dn) = (
-            apart(&cpu.vertices, &dev.vertices),
-            apart(&cpu.normals, &dev.normals),
-        );
+    let anchor = spec.grid.anchor();
+    let (sc, sd) = (
+        MeshSet::of(cpu, anchor, spec.grid.cell),
+        MeshSet::of(dev, anchor, spec.grid.cell),
+    );
+    if sc.triangles == sd.triangles {
+        let (dx, dn) = sc.apart(&sd);
         println!("same triangles; vertices within {dx:e} m, normals within {dn:e}");
         assert!(dx < 0.01 * spec.grid.cell && dn < 0.01, "{dx} m, {dn}");
     }
@@ -813,6 +813,158 @@ pub fn subparticle_surface_matches_cpu<B: Backend>(b: B) {
             (plain - split).abs() > TRIANGLE_TOL * split,
             "the plain surface has {plain} triangles, the sub-particles' {split}"
         );
+    }
+}
+
+/// The mesh `b` extracts for `spec` from `state`: the plain surface, or with `sub` the
+/// turbulence-aware one.
+fn surface_of<B: Backend>(
+    b: &B,
+    state: &Flowing,
+    spec: &SurfaceSpec,
+    sub: Option<&SubParticleParams>,
+) -> Mesh {
+    match sub {
+        Some(sub) => subparticle_surface_on(b, state, spec, sub),
+        None => surface_on(b, state, spec),
+    }
+}
+
+/// The sparse surface path (bricks, `crate::mesh::device`) of the backend that `make` makes
+/// for a [`SurfacePath`] gives the dense path's mesh as a set (the same triangles, vertices
+/// and normals within rounding; phi is summed by the same gather at every node) and passes
+/// [`surface_matches_cpu`]'s checks against the host reference, for the plain surface of
+/// [`block_and_ball`] and the sub-particle surface of [`block_and_ball_split`], against the
+/// walls (the block lies in their corner, its splats mirrored) and without them. The surface
+/// crosses brick borders: some of its edges join nodes of two bricks, some of its cells have
+/// corners in several, and both are classified from the true phi of the neighbouring brick.
+pub fn surface_bricks_match<B: Backend>(make: impl Fn(SurfacePath) -> Option<B>) {
+    let Some(dense) = make(SurfacePath::Dense) else {
+        return;
+    };
+    let bricks = make(SurfacePath::Bricks).expect("the backend starts");
+    let (state, sub, dp) = block_and_ball_split();
+    let plain = SurfaceSpec::for_run(&state.params, DEFAULT_CELL * dp, DEFAULT_ISO);
+    let fine = SurfaceSpec {
+        grid: FieldGrid {
+            cell: default_cell(SURFACE_LEVELS) * dp,
+            ..plain.grid
+        },
+        ..plain
+    };
+    let (lowest, highest) = state.fluid.position[..]
+        .iter()
+        .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &x| {
+            (lo.min(x), hi.max(x))
+        });
+    for (spec, sub, what) in [
+        (plain, None, "surface"),
+        (fine, Some(&sub), "sub-particle surface"),
+    ] {
+        for walls in [true, false] {
+            let spec = SurfaceSpec {
+                grid: FieldGrid {
+                    walls: spec.grid.walls.filter(|_| walls),
+                    ..spec.grid
+                },
+                ..spec
+            };
+            let cpu = surface_of(&CpuBackend, &state, &spec, sub);
+            let d = surface_of(&dense, &state, &spec, sub);
+            let b = surface_of(&bricks, &state, &spec, sub);
+            let what = format!("{what} in bricks");
+            assert_same_surface(bricks.name(), &what, &spec, !walls, &cpu, &b);
+            let anchor = spec.grid.anchor();
+            let (sd, sb) = (
+                MeshSet::of(&d, anchor, spec.grid.cell),
+                MeshSet::of(&b, anchor, spec.grid.cell),
+            );
+            assert_eq!(sd.triangles.len(), sb.triangles.len(), "{what}: triangles");
+            assert!(sd.triangles == sb.triangles, "{what}: other triangles");
+            let (dx, dn) = sd.apart(&sb);
+            println!(
+                "{what}: the dense path's triangles; vertices within {dx:e} m, normals {dn:e}"
+            );
+            assert!(dx <= 1e-4 * spec.grid.cell && dn <= 1e-4, "{dx} m, {dn}");
+            let reach = sub.map_or(spec.support, splat_reach);
+            let grid = SurfaceParams::reaching(&spec, lowest, highest, reach)
+                .unwrap()
+                .unwrap();
+            let first = ((Vec3::from_slice(&grid.origin[..3]) - anchor) / spec.grid.cell).round();
+            let origin = [first.x as i64, first.y as i64, first.z as i64];
+            let of = |node: [i64; 3]| -> [i64; 3] {
+                std::array::from_fn(|a| (node[a] - origin[a]).div_euclid(SURFACE_BRICK as i64))
+            };
+            let straddling = sb
+                .vertices
+                .keys()
+                .filter(|(node, axis)| {
+                    let mut next = *node;
+                    next[*axis] += 1;
+                    of(*node) != of(next)
+                })
+                .count();
+            let split_cells = sb
+                .triangles
+                .iter()
+                .filter(|t| {
+                    let bricks: Vec<[i64; 3]> = t.iter().map(|(n, _)| of(*n)).collect();
+                    bricks.iter().any(|b| *b != bricks[0])
+                })
+                .count();
+            println!(
+                "{what}: {straddling} of {} vertices on edges across brick borders, {split_cells} \
+                 triangles with corners in several bricks",
+                sb.vertices.len()
+            );
+            assert!(straddling > 100 && split_cells > 100);
+        }
+    }
+}
+
+/// On both surface paths of the backend that `make` makes, a state without fluid has no
+/// surface (plain or of sub-particles), and neither has a lone particle, whose phi peaks below
+/// the level: its grid has marked bricks but no crossing. As on the CPU.
+pub fn empty_surfaces_match<B: Backend>(make: impl Fn(SurfacePath) -> Option<B>) {
+    let (state, sub, dp) = block_and_ball_split();
+    let spec = SurfaceSpec::for_run(&state.params, DEFAULT_CELL * dp, DEFAULT_ISO);
+    let none = Flowing {
+        params: SimParams {
+            n_fluid: 0,
+            ..state.params
+        },
+        fluid: FluidParticles {
+            subparticles: SubParticles::new(sub.levels, 0, sub.seed, 0),
+            ..FluidParticles::at_rest(Vec::new(), Vec::new(), state.params.rest_density)
+        },
+        boundary: state.boundary.clone(),
+        capacity: 16,
+    };
+    let lone = Flowing {
+        params: SimParams {
+            n_fluid: 1,
+            ..state.params
+        },
+        fluid: FluidParticles::at_rest(
+            vec![Vec3::new(0.3, 0.3, 0.2)],
+            vec![Vec3::ZERO],
+            state.params.rest_density,
+        ),
+        boundary: state.boundary.clone(),
+        capacity: 16,
+    };
+    assert_eq!(surface_on(&CpuBackend, &lone, &spec), Mesh::default());
+    for path in [SurfacePath::Dense, SurfacePath::Bricks] {
+        let Some(b) = make(path) else {
+            return;
+        };
+        assert_eq!(surface_on(&b, &none, &spec), Mesh::default(), "{path:?}");
+        assert_eq!(
+            subparticle_surface_on(&b, &none, &spec, &sub),
+            Mesh::default(),
+            "{path:?}"
+        );
+        assert_eq!(surface_on(&b, &lone, &spec), Mesh::default(), "{path:?}");
     }
 }
 

@@ -33,6 +33,7 @@ pub use device::{adapters, NoAdapter};
 pub(crate) use device::{backends, instance};
 
 use super::lanes::Lanes;
+use super::surface_path::SurfacePath;
 use super::{Backend, Extremes};
 use crate::gpu::{Leapfrog, StepLength};
 use crate::mesh::{Mesh, SurfaceSpec};
@@ -73,9 +74,11 @@ pub const LANES_VAR: &str = "WAVESPH_WGPU_LANES";
 
 impl WgpuBackend {
     /// Opens the preferred adapter (`WGPU_BACKEND` restricts the APIs tried) and builds every
-    /// pipeline, the neighbour sums in the lanes per particle of [`LANES_VAR`]; fails with
-    /// [`NoAdapter`] ("no wgpu adapter: ...") where there is none, with an error naming the
-    /// variable where it holds no lane count.
+    /// pipeline, the neighbour sums in the lanes per particle of [`LANES_VAR`], the surfaces on
+    /// the path of
+    /// [`SURFACE_BRICKS_VAR`](crate::backend::surface_path::SURFACE_BRICKS_VAR) (on every constructor); fails with [`NoAdapter`] ("no
+    /// wgpu adapter: ...") where there is none, with an error naming the variable where one
+    /// holds no lane count or path.
     pub fn new() -> anyhow::Result<Self> {
         Self::open(None, Lanes::from_env(LANES_VAR)?)
     }
@@ -99,13 +102,19 @@ impl WgpuBackend {
             grid: GridShader::new(&gpu)?,
             sph: SphShader::new(&gpu, lanes)?,
             integrate: IntegrateShader::new(&gpu)?,
-            mesh: MeshShader::new(&gpu)?,
+            mesh: MeshShader::new(&gpu, SurfacePath::from_env()?)?,
             turbulence: TurbulenceShader::new(&gpu, lanes)?,
             lanes,
             subparticles: SubParticleShader::new(&gpu)?,
             clock: Clock::new(&gpu),
             gpu,
         })
+    }
+
+    /// The backend extracting its surfaces on `path` whatever the environment says.
+    pub fn with_surface_path(mut self, path: SurfacePath) -> Self {
+        self.mesh.path = path;
+        self
     }
 
     /// The backend's wgpu objects, for drawing on its device: a renderer that binds the
