@@ -3,6 +3,9 @@
 // nodes of a grid (src/mesh/surface_field.rs), and marching cubes over every node
 // (src/mesh/marching_cubes.rs): classify, two scans of the counts, emit vertices and
 // triangles at their scanned slots. One thread per particle or per node; no float atomics.
+// The sparse path (src/mesh/device.rs lists its stages) marks the bricks of nodes the splats
+// reach, compacts them, and runs the same field and marching cubes over their nodes only, a
+// block per brick and a thread per node.
 #include "common.cuh"
 
 // Offsets into `marching_tables()` of src/mesh/device.rs.
@@ -11,6 +14,11 @@ constexpr unsigned TABLE_EDGES = 264;
 constexpr unsigned TABLE_TRIANGLES = 276;
 // EDGE_T_EPS of src/mesh/marching_cubes.rs.
 constexpr float EDGE_T_EPS = 1.0e-3f;
+// Nodes of a brick, the sparse path's block: whole warps.
+constexpr unsigned BRICK_NODES = SURFACE_BRICK * SURFACE_BRICK * SURFACE_BRICK;
+static_assert(BRICK_NODES % 32 == 0 && BRICK_NODES <= 1024, "a brick is a block of whole warps");
+// The slot of an unmarked brick.
+constexpr unsigned NO_BRICK = 0xffffffffu;
 
 // ------------------------------------------------------------------------------ bounds
 
@@ -91,15 +99,11 @@ __device__ inline bool has_image(unsigned choice, float p, float lo, float hi, f
     return inside && (choice == 1 ? p - lo < support : hi - p < support);
 }
 
-// phi of Eq. 12 at every node: the splats of the particles, and with walls those of their
-// mirror images, each gathered from the neighbour grid's cells around the node's reflection.
-extern "C" __global__ void surface_field(SurfaceFieldArgs args) {
-    SURFACE_FIELD_ARGS(args);
-    unsigned n = thread_index();
-    if (n >= s.dims.w) {
-        return;
-    }
-    float3 x = node_position(s, node_coords(s, n));
+// phi of Eq. 12 at node x: the splats of the particles, and with walls those of their mirror
+// images, each gathered from the neighbour grid's cells around the node's reflection.
+__device__ inline float particle_field_at(const SimParams& p, const SurfaceParams& s,
+                                          const float4* __restrict__ pos,
+                                          const unsigned* __restrict__ start, float3 x) {
     float3 lo = xyz(s.wall_min);
     float3 hi = xyz(s.wall_max);
     float h = s.support;
@@ -149,7 +153,17 @@ extern "C" __global__ void surface_field(SurfaceFieldArgs args) {
             }
         }
     }
-    phi[n] = sum;
+    return sum;
+}
+
+// phi of Eq. 12 at every node (particle_field_at).
+extern "C" __global__ void surface_field(SurfaceFieldArgs args) {
+    SURFACE_FIELD_ARGS(args);
+    unsigned n = thread_index();
+    if (n >= s.dims.w) {
+        return;
+    }
+    phi[n] = particle_field_at(p, s, pos, start, node_position(s, node_coords(s, n)));
 }
 
 // The terms at node x of the splats of one particle (subparticles.cu `subparticle_splats`:
@@ -177,17 +191,15 @@ __device__ inline float particle_splats_at(float3 x, float3 lo, float3 hi, unsig
     return sum;
 }
 
-// phi of Eq. 12 at every node over the vortex sub-particles' splats of Eq. 14 (paper §3.5,
+// phi of Eq. 12 at node x over the vortex sub-particles' splats of Eq. 14 (paper §3.5,
 // src/subparticles/device.rs), and with walls over their mirror images, gathered as
-// surface_field gathers the particles' own: from the particles of the cells within t.reach of
-// the node's reflection along each axis, the splats of each particle within t.reach of it.
-extern "C" __global__ void splat_field(SplatFieldArgs args) {
-    SPLAT_FIELD_ARGS(args);
-    unsigned n = thread_index();
-    if (n >= s.dims.w) {
-        return;
-    }
-    float3 x = node_position(s, node_coords(s, n));
+// particle_field_at gathers the particles' own: from the particles of the cells within t.reach
+// of the node's reflection along each axis, the splats of each particle within t.reach of it.
+__device__ inline float splat_field_at(const SimParams& p, const SurfaceParams& s,
+                                       const SplatParams& t, const float4* __restrict__ pos,
+                                       const unsigned* __restrict__ start,
+                                       const SplatHead* __restrict__ heads,
+                                       const float4* __restrict__ splats, float3 x) {
     float3 lo = xyz(s.wall_min);
     float3 hi = xyz(s.wall_max);
     // Level 0's support, the largest.
@@ -229,7 +241,17 @@ extern "C" __global__ void splat_field(SplatFieldArgs args) {
             }
         }
     }
-    phi[n] = sum;
+    return sum;
+}
+
+// phi of Eq. 12 at every node over the sub-particles' splats (splat_field_at).
+extern "C" __global__ void splat_field(SplatFieldArgs args) {
+    SPLAT_FIELD_ARGS(args);
+    unsigned n = thread_index();
+    if (n >= s.dims.w) {
+        return;
+    }
+    phi[n] = splat_field_at(p, s, t, pos, start, heads, splats, node_position(s, node_coords(s, n)));
 }
 
 // ---------------------------------------------------------------------------- classify
@@ -306,8 +328,34 @@ __device__ inline float3 gradient(const SurfaceParams& s, const float* __restric
     return make_float3(g[0], g[1], g[2]);
 }
 
+// The vertex on the crossed edge from node c along `axis` (src/mesh/marching_cubes.rs
+// `edge_vertex`), phi va and vb and the field's gradients ga and gb at its two ends, at `slot`
+// as 3 floats each.
+__device__ inline void write_edge_vertex(const SurfaceParams& s, float* __restrict__ vertices,
+                                         float* __restrict__ normals, unsigned slot, uint3 c,
+                                         unsigned axis, float va, float vb, float3 ga, float3 gb) {
+    float t = fminf(fmaxf((s.iso - va) / (vb - va), EDGE_T_EPS), 1.0f - EDGE_T_EPS);
+    float3 unit = make_float3(axis == 0, axis == 1, axis == 2);
+    float3 position = node_position(s, c) + unit * (t * s.cell);
+    // glam's lerp: a (1 - t) + b t.
+    float3 g = (ga * (1.0f - t) + gb * t) * -1.0f;
+    float len = length(g);
+    float3 normal = is_outside(s, va) ? unit * -1.0f : unit;
+    if (len > 0.0f && isfinite(len)) {
+        normal = g * (1.0f / len);
+    }
+    float* v = vertices + 3 * slot;
+    float* m = normals + 3 * slot;
+    v[0] = position.x;
+    v[1] = position.y;
+    v[2] = position.z;
+    m[0] = normal.x;
+    m[1] = normal.y;
+    m[2] = normal.z;
+}
+
 // The vertex of every crossed edge leaving a node, at the node's scanned slot, +x, +y, +z in
-// order (src/mesh/marching_cubes.rs `edge_vertex`), as 3 floats each.
+// order.
 extern "C" __global__ void emit_vertices(EmitVerticesArgs args) {
     EMIT_VERTICES_ARGS(args);
     unsigned n = thread_index();
@@ -321,34 +369,15 @@ extern "C" __global__ void emit_vertices(EmitVerticesArgs args) {
     uint3 c = node_coords(s, n);
     float va = phi[n];
     float3 ga = gradient(s, phi, n, c);
-    float3 at = node_position(s, c);
     unsigned slot = vertex_offsets[n];
     for (unsigned axis = 0; axis < 3; ++axis) {
         if ((mask & (1u << axis)) == 0) {
             continue;
         }
         unsigned b = n + axis_stride(s, axis);
-        float vb = phi[b];
-        float t = fminf(fmaxf((s.iso - va) / (vb - va), EDGE_T_EPS), 1.0f - EDGE_T_EPS);
-        float3 unit = make_float3(axis == 0, axis == 1, axis == 2);
         uint3 next = make_uint3(c.x + (axis == 0), c.y + (axis == 1), c.z + (axis == 2));
-        float3 position = at + unit * (t * s.cell);
-        float3 gb = gradient(s, phi, b, next);
-        // glam's lerp: a (1 - t) + b t.
-        float3 g = (ga * (1.0f - t) + gb * t) * -1.0f;
-        float len = length(g);
-        float3 normal = is_outside(s, va) ? unit * -1.0f : unit;
-        if (len > 0.0f && isfinite(len)) {
-            normal = g * (1.0f / len);
-        }
-        float* v = vertices + 3 * slot;
-        float* m = normals + 3 * slot;
-        v[0] = position.x;
-        v[1] = position.y;
-        v[2] = position.z;
-        m[0] = normal.x;
-        m[1] = normal.y;
-        m[2] = normal.z;
+        write_edge_vertex(s, vertices, normals, slot, c, axis, va, phi[b], ga,
+                          gradient(s, phi, b, next));
         ++slot;
     }
 }
@@ -369,5 +398,256 @@ extern "C" __global__ void emit_triangles(EmitTrianglesArgs args) {
         unsigned m = n + offset_stride(s, edge);
         unsigned axis = edge >> 3;
         out[e] = vertex_offsets[m] + __popc(classes[m] & ((1u << axis) - 1u));
+    }
+}
+
+// ---------------------------------------------------------- the sparse path (bricks)
+
+// Every particle flags the bricks holding the nodes from one below the first node within its
+// splats' reach to the last, clipped to the grid (SurfaceParams::brick_span of
+// src/mesh/device.rs): phi is 0 in every other brick, and every cell or edge with a corner of
+// phi > 0 has its lowest node in a flagged brick. Flags of one value race harmlessly.
+extern "C" __global__ void mark_bricks(MarkBricksArgs args) {
+    MARK_BRICKS_ARGS(args);
+    unsigned i = thread_index();
+    if (i >= n) {
+        return;
+    }
+    float3 q = xyz(pos[i]);
+    if (!is_finite(q)) {
+        return;
+    }
+    float centre[3] = {q.x, q.y, q.z};
+    float origin[3] = {s.origin.x, s.origin.y, s.origin.z};
+    float top[3] = {s.dims.x - 1.0f, s.dims.y - 1.0f, s.dims.z - 1.0f};
+    unsigned first[3], last[3];
+    for (int a = 0; a < 3; ++a) {
+        float lo = floorf((centre[a] - s.reach - origin[a]) / s.cell) - 1.0f;
+        float hi = ceilf((centre[a] + s.reach - origin[a]) / s.cell);
+        if (hi < 0.0f || lo > top[a]) {
+            return;
+        }
+        first[a] = (unsigned)fminf(fmaxf(lo, 0.0f), top[a]) / SURFACE_BRICK;
+        last[a] = (unsigned)fminf(fmaxf(hi, 0.0f), top[a]) / SURFACE_BRICK;
+    }
+    for (unsigned z = first[2]; z <= last[2]; ++z) {
+        for (unsigned y = first[1]; y <= last[1]; ++y) {
+            for (unsigned x = first[0]; x <= last[0]; ++x) {
+                marks[x + s.bricks.x * (y + s.bricks.y * z)] = 1u;
+            }
+        }
+    }
+}
+
+// Per brick (and one past the last): its slot among the marked bricks from the scanned marks,
+// the list of marked bricks by slot, and after them their count.
+extern "C" __global__ void compact_bricks(CompactBricksArgs args) {
+    COMPACT_BRICKS_ARGS(args);
+    unsigned b = thread_index();
+    unsigned bricks = s.bricks.w;
+    if (b > bricks) {
+        return;
+    }
+    unsigned slot = offsets[b];
+    if (b == bricks) {
+        list[bricks] = slot;
+    } else if (offsets[b + 1] > slot) {
+        slots[b] = slot;
+        list[slot] = b;
+    } else {
+        slots[b] = NO_BRICK;
+    }
+}
+
+// The coordinates of node l (x fastest) of brick b.
+__device__ inline uint3 brick_node(const SurfaceParams& s, unsigned b, unsigned l) {
+    unsigned bx = s.bricks.x, by = s.bricks.y;
+    return make_uint3((b % bx) * SURFACE_BRICK + l % SURFACE_BRICK,
+                      ((b / bx) % by) * SURFACE_BRICK + (l / SURFACE_BRICK) % SURFACE_BRICK,
+                      (b / (bx * by)) * SURFACE_BRICK + l / (SURFACE_BRICK * SURFACE_BRICK));
+}
+
+__device__ inline bool in_grid(const SurfaceParams& s, uint3 c) {
+    return c.x < s.dims.x && c.y < s.dims.y && c.z < s.dims.z;
+}
+
+// Where node c's phi, class and offsets lie (slot * BRICK_NODES + its index in the brick), or
+// NO_BRICK where its brick is unmarked.
+__device__ inline unsigned stored_at(const SurfaceParams& s, const unsigned* __restrict__ slots,
+                                     uint3 c) {
+    unsigned brick = c.x / SURFACE_BRICK +
+                     s.bricks.x * (c.y / SURFACE_BRICK + s.bricks.y * (c.z / SURFACE_BRICK));
+    unsigned slot = slots[brick];
+    if (slot == NO_BRICK) {
+        return NO_BRICK;
+    }
+    return slot * BRICK_NODES + c.x % SURFACE_BRICK +
+           SURFACE_BRICK * (c.y % SURFACE_BRICK + SURFACE_BRICK * (c.z % SURFACE_BRICK));
+}
+
+// The true phi at node c of the grid: 0 in an unmarked brick, which no splat reaches.
+__device__ inline float brick_phi(const SurfaceParams& s, const unsigned* __restrict__ slots,
+                                  const float* __restrict__ phi, uint3 c) {
+    unsigned at = stored_at(s, slots, c);
+    return at == NO_BRICK ? 0.0f : phi[at];
+}
+
+__device__ inline uint3 step(uint3 c, unsigned axis) {
+    return make_uint3(c.x + (axis == 0), c.y + (axis == 1), c.z + (axis == 2));
+}
+
+// phi at the nodes of the marked bricks (0 past the grid's upper faces), a block per brick
+// striding over the marked bricks, whose count follows their list.
+extern "C" __global__ void brick_field(BrickFieldArgs args) {
+    BRICK_FIELD_ARGS(args);
+    unsigned count = list[s.bricks.w];
+    for (unsigned slot = blockIdx.x; slot < count; slot += gridDim.x) {
+        uint3 c = brick_node(s, list[slot], threadIdx.x);
+        phi[slot * BRICK_NODES + threadIdx.x] =
+            in_grid(s, c) ? particle_field_at(p, s, pos, start, node_position(s, c)) : 0.0f;
+    }
+}
+
+// As brick_field, over the sub-particles' splats.
+extern "C" __global__ void brick_splat_field(BrickSplatFieldArgs args) {
+    BRICK_SPLAT_FIELD_ARGS(args);
+    unsigned count = list[s.bricks.w];
+    for (unsigned slot = blockIdx.x; slot < count; slot += gridDim.x) {
+        uint3 c = brick_node(s, list[slot], threadIdx.x);
+        phi[slot * BRICK_NODES + threadIdx.x] =
+            in_grid(s, c) ? splat_field_at(p, s, t, pos, start, heads, splats, node_position(s, c))
+                          : 0.0f;
+    }
+}
+
+// The inclusive scan of v over the block's BRICK_NODES threads: in each warp by shuffles, then
+// the totals of the warps before it from `sums` (a word per warp).
+__device__ inline unsigned brick_inclusive_scan(unsigned v, unsigned* sums) {
+    unsigned lane = threadIdx.x & 31, warp = threadIdx.x >> 5;
+#pragma unroll
+    for (unsigned offset = 1; offset < 32; offset <<= 1) {
+        unsigned left = __shfl_up_sync(0xffffffffu, v, offset);
+        if (lane >= offset) {
+            v += left;
+        }
+    }
+    // The previous brick's scan has read `sums`.
+    __syncthreads();
+    if (lane == 31) {
+        sums[warp] = v;
+    }
+    __syncthreads();
+    for (unsigned w = 0; w < warp; ++w) {
+        v += sums[w];
+    }
+    return v;
+}
+
+// classify over the nodes of the marked bricks: each node's crossed edges and its cell's case
+// from the true phi of every corner, also those in the neighbouring bricks, then its first
+// vertex (bits 0-15) and triangle (bits 16-31) within the brick and the brick's totals.
+extern "C" __global__ void classify_bricks(ClassifyBricksArgs args) {
+    CLASSIFY_BRICKS_ARGS(args);
+    __shared__ unsigned sums[BRICK_NODES / 32];
+    unsigned count = list[s.bricks.w];
+    uint3 d = make_uint3(s.dims.x, s.dims.y, s.dims.z);
+    for (unsigned slot = blockIdx.x; slot < count; slot += gridDim.x) {
+        uint3 c = brick_node(s, list[slot], threadIdx.x);
+        unsigned at = slot * BRICK_NODES + threadIdx.x;
+        unsigned node_class = 0;
+        if (in_grid(s, c)) {
+            bool here = is_outside(s, phi[at]);
+            unsigned mask = 0;
+            for (unsigned axis = 0; axis < 3; ++axis) {
+                uint3 next = step(c, axis);
+                if (component(next, axis) < component(d, axis) &&
+                    is_outside(s, brick_phi(s, slots, phi, next)) != here) {
+                    mask |= 1u << axis;
+                }
+            }
+            unsigned case_index = 0;
+            if (c.x + 1 < d.x && c.y + 1 < d.y && c.z + 1 < d.z) {
+                for (unsigned corner = 0; corner < 8; ++corner) {
+                    unsigned o = tables[TABLE_CORNERS + corner];
+                    uint3 at_corner = make_uint3(c.x + (o & 1u), c.y + ((o >> 1) & 1u),
+                                                 c.z + ((o >> 2) & 1u));
+                    if (is_outside(s, brick_phi(s, slots, phi, at_corner))) {
+                        case_index |= 1u << corner;
+                    }
+                }
+            }
+            node_class = mask | (case_index << 8);
+        }
+        classes[at] = node_class;
+        unsigned counts = __popc(node_class & 7u) | (tables[node_class >> 8] << 16);
+        unsigned scanned = brick_inclusive_scan(counts, sums);
+        node_offsets[at] = scanned - counts;
+        if (threadIdx.x == BRICK_NODES - 1) {
+            vertex_totals[slot] = scanned & 0xffffu;
+            triangle_totals[slot] = scanned >> 16;
+        }
+    }
+}
+
+// The field's gradient at node c as `gradient` takes it, from the true phi of its neighbours.
+__device__ inline float3 brick_gradient(const SurfaceParams& s, const unsigned* __restrict__ slots,
+                                        const float* __restrict__ phi, uint3 c) {
+    float g[3] = {0.0f, 0.0f, 0.0f};
+    uint3 d = make_uint3(s.dims.x, s.dims.y, s.dims.z);
+    for (unsigned axis = 0; axis < 3; ++axis) {
+        unsigned at = component(c, axis);
+        unsigned lo = at > 0 ? at - 1 : at;
+        unsigned hi = min(at + 1, component(d, axis) - 1);
+        if (hi > lo) {
+            uint3 below = make_uint3(axis == 0 ? lo : c.x, axis == 1 ? lo : c.y, axis == 2 ? lo : c.z);
+            uint3 above = make_uint3(axis == 0 ? hi : c.x, axis == 1 ? hi : c.y, axis == 2 ? hi : c.z);
+            float rise = brick_phi(s, slots, phi, above) - brick_phi(s, slots, phi, below);
+            g[axis] = rise / ((float)(hi - lo) * s.cell);
+        }
+    }
+    return make_float3(g[0], g[1], g[2]);
+}
+
+// emit_vertices and emit_triangles over the nodes of the marked bricks: a node's vertices and
+// its cell's triangles at the brick's first (scanned) plus the node's offset within it; a
+// triangle's corner is the vertex of the node that owns its edge, which lies in a marked brick
+// (one end of a crossed edge has phi > 0).
+extern "C" __global__ void emit_bricks(EmitBricksArgs args) {
+    EMIT_BRICKS_ARGS(args);
+    unsigned count = list[s.bricks.w];
+    for (unsigned slot = blockIdx.x; slot < count; slot += gridDim.x) {
+        unsigned at = slot * BRICK_NODES + threadIdx.x;
+        unsigned node_class = classes[at];
+        if (node_class == 0) {
+            continue;
+        }
+        uint3 c = brick_node(s, list[slot], threadIdx.x);
+        unsigned within = node_offsets[at];
+        unsigned mask = node_class & 7u;
+        if (mask != 0) {
+            float va = phi[at];
+            float3 ga = brick_gradient(s, slots, phi, c);
+            unsigned first = vertex_offsets[slot] + (within & 0xffffu);
+            for (unsigned axis = 0; axis < 3; ++axis) {
+                if ((mask & (1u << axis)) == 0) {
+                    continue;
+                }
+                uint3 next = step(c, axis);
+                write_edge_vertex(s, vertices, normals, first, c, axis, va,
+                                  brick_phi(s, slots, phi, next), ga,
+                                  brick_gradient(s, slots, phi, next));
+                ++first;
+            }
+        }
+        unsigned case_index = node_class >> 8;
+        unsigned* out = triangles + 3 * (triangle_offsets[slot] + (within >> 16));
+        for (unsigned e = 0; e < 3 * tables[case_index]; ++e) {
+            unsigned edge = tables[TABLE_EDGES + tables[TABLE_TRIANGLES + 16 * case_index + e]];
+            unsigned m = stored_at(s, slots,
+                                   make_uint3(c.x + (edge & 1u), c.y + ((edge >> 1) & 1u),
+                                              c.z + ((edge >> 2) & 1u)));
+            unsigned below = classes[m] & ((1u << (edge >> 3)) - 1u);
+            out[e] = vertex_offsets[m / BRICK_NODES] + (node_offsets[m] & 0xffffu) + __popc(below);
+        }
     }
 }

@@ -393,4 +393,80 @@ kernel_args! {
         pub triangle_offsets: Ptr<u32>,
         pub triangles: PtrMut<u32>,
     }
+
+    /// `mark_bricks`: the bricks each of `n` particles' splats reach (the sparse path).
+    #[kernel(mark_bricks)]
+    pub struct MarkBricksArgs {
+        pub s: SurfaceParams,
+        pub n: u32,
+        pub pos: Ptr<[f32; 4]>,
+        pub marks: PtrMut<u32>,
+    }
+
+    /// `compact_bricks`: every brick's slot among the marked ones, and their list and count.
+    #[kernel(compact_bricks)]
+    pub struct CompactBricksArgs {
+        pub s: SurfaceParams,
+        pub offsets: Ptr<u32>,
+        pub slots: PtrMut<u32>,
+        pub list: PtrMut<u32>,
+    }
+
+    /// `brick_field`: phi of Eq. 12 at the nodes of the marked bricks over the particles.
+    #[kernel(brick_field)]
+    pub struct BrickFieldArgs {
+        pub p: SimParams,
+        pub s: SurfaceParams,
+        pub pos: Ptr<[f32; 4]>,
+        pub start: Ptr<u32>,
+        pub list: Ptr<u32>,
+        pub phi: PtrMut<f32>,
+    }
+
+    /// `brick_splat_field`: phi of Eq. 12 at the nodes of the marked bricks over the
+    /// sub-particles' splats.
+    #[kernel(brick_splat_field)]
+    pub struct BrickSplatFieldArgs {
+        pub p: SimParams,
+        pub s: SurfaceParams,
+        pub t: SplatParams,
+        pub pos: Ptr<[f32; 4]>,
+        pub start: Ptr<u32>,
+        pub heads: Ptr<SplatHead>,
+        pub splats: Ptr<[f32; 4]>,
+        pub list: Ptr<u32>,
+        pub phi: PtrMut<f32>,
+    }
+
+    /// `classify_bricks`: the classes of the marked bricks' nodes, their offsets within their
+    /// brick and the bricks' vertex and triangle totals.
+    #[kernel(classify_bricks)]
+    pub struct ClassifyBricksArgs {
+        pub s: SurfaceParams,
+        pub phi: Ptr<f32>,
+        pub tables: Ptr<u32>,
+        pub slots: Ptr<u32>,
+        pub list: Ptr<u32>,
+        pub classes: PtrMut<u32>,
+        pub node_offsets: PtrMut<u32>,
+        pub vertex_totals: PtrMut<u32>,
+        pub triangle_totals: PtrMut<u32>,
+    }
+
+    /// `emit_bricks`: the vertices and triangles of the marked bricks' nodes.
+    #[kernel(emit_bricks)]
+    pub struct EmitBricksArgs {
+        pub s: SurfaceParams,
+        pub phi: Ptr<f32>,
+        pub tables: Ptr<u32>,
+        pub slots: Ptr<u32>,
+        pub list: Ptr<u32>,
+        pub classes: Ptr<u32>,
+        pub node_offsets: Ptr<u32>,
+        pub vertex_offsets: Ptr<u32>,
+        pub triangle_offsets: Ptr<u32>,
+        pub vertices: PtrMut<f32>,
+        pub normals: PtrMut<f32>,
+        pub triangles: PtrMut<u32>,
+    }
 }

@@ -4,18 +4,21 @@
 //! triangle totals (8 bytes), and the finished mesh. The buffers stay with the state between
 //! frames and grow when a frame needs more. The turbulence-aware surface of the vortex
 //! sub-particles sums phi over their splats instead of the particles' (`splat_field`,
-//! [`crate::subparticles::device`]).
+//! [`crate::subparticles::device`]). [`SurfacePath`] picks the dense path or the bricks, whose
+//! read-backs are the same three.
 
 use super::args::{
-    ClassifyArgs, EmitTrianglesArgs, EmitVerticesArgs, FluidBoundsArgs, SplatFieldArgs,
-    SurfaceFieldArgs,
+    BrickFieldArgs, BrickSplatFieldArgs, ClassifyArgs, ClassifyBricksArgs, CompactBricksArgs,
+    EmitBricksArgs, EmitTrianglesArgs, EmitVerticesArgs, FluidBoundsArgs, MarkBricksArgs,
+    SplatFieldArgs, SurfaceFieldArgs,
 };
 use super::launch::{alloc, flat_ptr, grow, ptr, Kernel, NEIGHBOUR_BLOCK, STREAM_BLOCK};
 use super::scan::{ScanScratch, SCAN_TOTAL_LIMIT};
 use super::subparticles::SplatBuffers;
 use super::{CudaBackend, CudaState};
+use crate::backend::surface_path::SurfacePath;
 use crate::backend::Backend;
-use crate::mesh::device::{decode_bounds, SurfaceParams, EMPTY_BOUNDS};
+use crate::mesh::device::{decode_bounds, SurfaceParams, EMPTY_BOUNDS, SURFACE_BRICK};
 use crate::mesh::{Mesh, SurfaceSpec};
 use crate::params::SimParams;
 use crate::particles::FluidField as F;
@@ -34,7 +37,21 @@ pub(super) struct MeshKernels {
     classify: Kernel<ClassifyArgs>,
     vertices: Kernel<EmitVerticesArgs>,
     triangles: Kernel<EmitTrianglesArgs>,
+    mark: Kernel<MarkBricksArgs>,
+    compact: Kernel<CompactBricksArgs>,
+    brick_field: Kernel<BrickFieldArgs>,
+    brick_splat_field: Kernel<BrickSplatFieldArgs>,
+    classify_bricks: Kernel<ClassifyBricksArgs>,
+    emit_bricks: Kernel<EmitBricksArgs>,
 }
+
+/// Nodes of a brick, a block of the sparse path's per-brick kernels.
+const BRICK_NODES: u32 = SURFACE_BRICK * SURFACE_BRICK * SURFACE_BRICK;
+
+/// Blocks of [`BRICK_NODES`] threads an SM holds at most (Hopper's 32 resident blocks): the
+/// per-brick kernels run this many per SM, each striding over the marked bricks, whose count
+/// only the device knows.
+const BRICK_BLOCKS_PER_SM: u32 = 32;
 
 impl MeshKernels {
     pub fn find(module: &Module) -> anyhow::Result<Self> {
@@ -45,11 +62,18 @@ impl MeshKernels {
             classify: Kernel::find(module)?,
             vertices: Kernel::find(module)?,
             triangles: Kernel::find(module)?,
+            mark: Kernel::find(module)?,
+            compact: Kernel::find(module)?,
+            brick_field: Kernel::find(module)?,
+            brick_splat_field: Kernel::find(module)?,
+            classify_bricks: Kernel::find(module)?,
+            emit_bricks: Kernel::find(module)?,
         })
     }
 }
 
-/// A state's buffers of the surface extraction.
+/// A state's buffers of the surface extraction. On the sparse path `phi` and `classes` hold the
+/// nodes of the marked bricks, brick by brick.
 #[derive(Debug)]
 pub(super) struct MeshBuffers {
     bounds: DeviceBuffer<u32>,
@@ -62,6 +86,56 @@ pub(super) struct MeshBuffers {
     vertices: DeviceBuffer<[f32; 3]>,
     normals: DeviceBuffer<[f32; 3]>,
     triangles: DeviceBuffer<[u32; 3]>,
+    bricks: BrickBuffers,
+}
+
+/// The sparse path's buffers. `marks` and the two totals are zero between surfaces (zeroed
+/// when they grow, and by the scans that read them), so that a surface writes only what it
+/// marks and counts.
+#[derive(Debug)]
+struct BrickBuffers {
+    /// Per brick 1 where some splat reaches it.
+    marks: DeviceBuffer<u32>,
+    /// Their exclusive scan, one past the last brick.
+    offsets: DeviceBuffer<u32>,
+    /// Per brick its slot among the marked ones, or none.
+    slots: DeviceBuffer<u32>,
+    /// Per slot its brick, then the count of marked bricks.
+    list: DeviceBuffer<u32>,
+    /// Per node of a marked brick its first vertex and triangle within the brick.
+    node_offsets: DeviceBuffer<u32>,
+    /// Per slot the brick's vertex and triangle counts, and their scans.
+    vertex_totals: DeviceBuffer<u32>,
+    triangle_totals: DeviceBuffer<u32>,
+    vertex_offsets: DeviceBuffer<u32>,
+    triangle_offsets: DeviceBuffer<u32>,
+}
+
+/// Where the field kernel writes phi: every node of the grid (the dense path), or the nodes
+/// of the marked bricks of `list` in `blocks` blocks (the sparse path).
+pub(super) enum FieldNodes<'a> {
+    Dense {
+        phi: &'a DeviceBuffer<f32>,
+        nodes: usize,
+    },
+    Bricks {
+        phi: &'a DeviceBuffer<f32>,
+        list: &'a DeviceBuffer<u32>,
+        blocks: u32,
+    },
+}
+
+/// Makes `buf` hold at least `len` elements, all zero where it had to grow.
+fn grow_zeroed(
+    backend: &CudaBackend,
+    buf: &mut DeviceBuffer<u32>,
+    len: usize,
+) -> anyhow::Result<()> {
+    if buf.len() < len {
+        grow(buf, len)?;
+        backend.upload(buf, 0, &vec![0; buf.len()])?;
+    }
+    Ok(())
 }
 
 impl MeshBuffers {
@@ -77,6 +151,17 @@ impl MeshBuffers {
             vertices: alloc(0)?,
             normals: alloc(0)?,
             triangles: alloc(0)?,
+            bricks: BrickBuffers {
+                marks: alloc(0)?,
+                offsets: alloc(0)?,
+                slots: alloc(0)?,
+                list: alloc(0)?,
+                node_offsets: alloc(0)?,
+                vertex_totals: alloc(0)?,
+                triangle_totals: alloc(0)?,
+                vertex_offsets: alloc(0)?,
+                triangle_offsets: alloc(0)?,
+            },
         })
     }
 }
@@ -89,21 +174,38 @@ impl CudaBackend {
         p: &SimParams,
         spec: &SurfaceSpec,
     ) -> anyhow::Result<Mesh> {
-        self.extract(s, spec, spec.support, |surface, phi, nodes| {
-            // SAFETY: phi holds `nodes`, the fluid n_fluid, the cell starts `cells + 1`.
+        self.extract(s, spec, spec.support, |surface, target| {
+            let (pos, start) = (ptr(s.fluid.vec4(F::Position)?), ptr(&s.fluid_start));
+            // SAFETY: phi holds `nodes` (or BRICK_NODES per brick of the list, which holds one
+            // past the grid's bricks), the fluid n_fluid, the cell starts `cells + 1`.
             unsafe {
-                self.launch(
-                    &self.mesh.field,
-                    nodes,
-                    NEIGHBOUR_BLOCK,
-                    &SurfaceFieldArgs {
-                        p: *p,
-                        s: *surface,
-                        pos: ptr(s.fluid.vec4(F::Position)?),
-                        start: ptr(&s.fluid_start),
-                        phi: ptr(phi),
-                    },
-                )
+                match target {
+                    FieldNodes::Dense { phi, nodes } => self.launch(
+                        &self.mesh.field,
+                        nodes,
+                        NEIGHBOUR_BLOCK,
+                        &SurfaceFieldArgs {
+                            p: *p,
+                            s: *surface,
+                            pos,
+                            start,
+                            phi: ptr(phi),
+                        },
+                    ),
+                    FieldNodes::Bricks { phi, list, blocks } => self.launch_blocks(
+                        &self.mesh.brick_field,
+                        blocks,
+                        BRICK_NODES,
+                        &BrickFieldArgs {
+                            p: *p,
+                            s: *surface,
+                            pos,
+                            start,
+                            list: ptr(list),
+                            phi: ptr(phi),
+                        },
+                    ),
+                }
             }
         })
     }
@@ -118,38 +220,61 @@ impl CudaBackend {
         t: &SplatParams,
         splats: &SplatBuffers,
     ) -> anyhow::Result<Mesh> {
-        self.extract(s, spec, t.reach, |surface, phi, nodes| {
-            // SAFETY: phi holds `nodes`, the fluid n_fluid, the cell starts `cells + 1`, the
+        self.extract(s, spec, t.reach, |surface, target| {
+            let (pos, start) = (ptr(s.fluid.vec4(F::Position)?), ptr(&s.fluid_start));
+            let (heads, splats) = (ptr(&splats.heads), ptr(&splats.splats));
+            // SAFETY: phi holds `nodes` (or BRICK_NODES per brick of the list, which holds one
+            // past the grid's bricks), the fluid n_fluid, the cell starts `cells + 1`, the
             // splat buffers n_fluid heads and `t.slots` splats per particle.
             unsafe {
-                self.launch(
-                    &self.mesh.splat_field,
-                    nodes,
-                    NEIGHBOUR_BLOCK,
-                    &SplatFieldArgs {
-                        p: *p,
-                        s: *surface,
-                        t: *t,
-                        pos: ptr(s.fluid.vec4(F::Position)?),
-                        start: ptr(&s.fluid_start),
-                        heads: ptr(&splats.heads),
-                        splats: ptr(&splats.splats),
-                        phi: ptr(phi),
-                    },
-                )
+                match target {
+                    FieldNodes::Dense { phi, nodes } => self.launch(
+                        &self.mesh.splat_field,
+                        nodes,
+                        NEIGHBOUR_BLOCK,
+                        &SplatFieldArgs {
+                            p: *p,
+                            s: *surface,
+                            t: *t,
+                            pos,
+                            start,
+                            heads,
+                            splats,
+                            phi: ptr(phi),
+                        },
+                    ),
+                    FieldNodes::Bricks { phi, list, blocks } => self.launch_blocks(
+                        &self.mesh.brick_splat_field,
+                        blocks,
+                        BRICK_NODES,
+                        &BrickSplatFieldArgs {
+                            p: *p,
+                            s: *surface,
+                            t: *t,
+                            pos,
+                            start,
+                            heads,
+                            splats,
+                            list: ptr(list),
+                            phi: ptr(phi),
+                        },
+                    ),
+                }
             }
         })
     }
 
-    /// The mesh of phi, which `field` enqueues into the nodes' buffer (grid, buffer, node
-    /// count), on the grid covering the fluid's bounds widened by `reach`: the bounds, the
-    /// field, then classification, scans and emission.
+    /// The mesh of phi, which `field` enqueues for the grid into the nodes it is given, on the
+    /// grid covering the fluid's bounds widened by `reach`: the bounds, the field, then
+    /// classification, scans and emission, on the path of [`CudaBackend::surface_path`]. The
+    /// sparse path's unmarked bricks hold phi = 0, outside a positive level only; a level of 0
+    /// or below takes the dense path.
     fn extract(
         &self,
         s: &CudaState,
         spec: &SurfaceSpec,
         reach: f32,
-        field: impl FnOnce(&SurfaceParams, &DeviceBuffer<f32>, usize) -> anyhow::Result<()>,
+        field: impl FnOnce(&SurfaceParams, FieldNodes) -> anyhow::Result<()>,
     ) -> anyhow::Result<Mesh> {
         let k = &self.mesh;
         let b = &mut *s.mesh.borrow_mut();
@@ -176,6 +301,9 @@ impl CudaBackend {
         let Some(surface) = SurfaceParams::reaching(spec, lowest, highest, reach)? else {
             return Ok(Mesh::default());
         };
+        if self.surface_path == SurfacePath::Bricks && surface.iso > 0.0 {
+            return self.extract_bricks(s, b, &surface, field);
+        }
         let nodes = surface.nodes() as usize;
         // At most 3 vertices and 5 triangles per node.
         if 5 * nodes as u64 >= SCAN_TOTAL_LIMIT {
@@ -185,7 +313,7 @@ impl CudaBackend {
         grow(&mut b.classes, nodes)?;
         grow(&mut b.vertex_offsets, nodes + 1)?;
         grow(&mut b.triangle_offsets, nodes + 1)?;
-        field(&surface, &b.phi, nodes)?;
+        field(&surface, FieldNodes::Dense { phi: &b.phi, nodes })?;
         // SAFETY: phi and classes hold `nodes`, the offsets `nodes + 1`, the tables
         // marching_tables().
         unsafe {
@@ -248,6 +376,139 @@ impl CudaBackend {
                 },
             )?;
         }
+        self.download_mesh(b, vertex_count, triangle_count)
+    }
+
+    /// The sparse path of [`Self::extract`] (stages in [`crate::mesh::device`]) on the grid
+    /// `surface`: marking, compaction, the field `field` enqueues, classification and the
+    /// bricks' scans, one wait for the mesh totals, then the emission.
+    fn extract_bricks(
+        &self,
+        s: &CudaState,
+        b: &mut MeshBuffers,
+        surface: &SurfaceParams,
+        field: impl FnOnce(&SurfaceParams, FieldNodes) -> anyhow::Result<()>,
+    ) -> anyhow::Result<Mesh> {
+        let k = &self.mesh;
+        let bricks = surface.brick_count() as usize;
+        let stored = bricks * BRICK_NODES as usize;
+        // At most 3 vertices and 5 triangles per node.
+        if 5 * stored as u64 >= SCAN_TOTAL_LIMIT || stored >= u32::MAX as usize {
+            bail!("a surface grid of {bricks} bricks exceeds the device scan's limit");
+        }
+        let r = &mut b.bricks;
+        grow_zeroed(self, &mut r.marks, bricks)?;
+        grow_zeroed(self, &mut r.vertex_totals, bricks)?;
+        grow_zeroed(self, &mut r.triangle_totals, bricks)?;
+        grow(&mut r.offsets, bricks + 1)?;
+        grow(&mut r.slots, bricks)?;
+        grow(&mut r.list, bricks + 1)?;
+        grow(&mut r.vertex_offsets, bricks + 1)?;
+        grow(&mut r.triangle_offsets, bricks + 1)?;
+        grow(&mut r.node_offsets, stored)?;
+        grow(&mut b.phi, stored)?;
+        grow(&mut b.classes, stored)?;
+        let blocks = (bricks as u32).min(BRICK_BLOCKS_PER_SM * self.multiprocessors);
+        // SAFETY: the fluid holds n_fluid; marks, slots `bricks`, offsets and list one more.
+        unsafe {
+            self.launch(
+                &k.mark,
+                s.n_fluid,
+                STREAM_BLOCK,
+                &MarkBricksArgs {
+                    s: *surface,
+                    n: s.n_fluid as u32,
+                    pos: ptr(s.fluid.vec4(F::Position)?),
+                    marks: ptr(&r.marks),
+                },
+            )?;
+        }
+        self.exclusive_scan(&b.scan, bricks, &r.marks, &r.offsets, true)?;
+        // SAFETY: as above.
+        unsafe {
+            self.launch(
+                &k.compact,
+                bricks + 1,
+                STREAM_BLOCK,
+                &CompactBricksArgs {
+                    s: *surface,
+                    offsets: ptr(&r.offsets),
+                    slots: ptr(&r.slots),
+                    list: ptr(&r.list),
+                },
+            )?;
+        }
+        field(
+            surface,
+            FieldNodes::Bricks {
+                phi: &b.phi,
+                list: &r.list,
+                blocks,
+            },
+        )?;
+        // SAFETY: phi, classes and the node offsets hold BRICK_NODES per brick, slots and the
+        // totals a word per brick, the list one more, the tables marching_tables().
+        unsafe {
+            self.launch_blocks(
+                &k.classify_bricks,
+                blocks,
+                BRICK_NODES,
+                &ClassifyBricksArgs {
+                    s: *surface,
+                    phi: ptr(&b.phi),
+                    tables: ptr(&self.tables),
+                    slots: ptr(&r.slots),
+                    list: ptr(&r.list),
+                    classes: ptr(&b.classes),
+                    node_offsets: ptr(&r.node_offsets),
+                    vertex_totals: ptr(&r.vertex_totals),
+                    triangle_totals: ptr(&r.triangle_totals),
+                },
+            )?;
+        }
+        let (v, t) = (&r.vertex_offsets, &r.triangle_offsets);
+        self.exclusive_scan(&b.scan, bricks, &r.vertex_totals, v, true)?;
+        self.exclusive_scan(&b.scan, bricks, &r.triangle_totals, t, true)?;
+        let vertex_count = self.download_range(v, bricks..bricks + 1)?[0] as usize;
+        let triangle_count = self.download_range(t, bricks..bricks + 1)?[0] as usize;
+        self.sync()?;
+        grow(&mut b.vertices, vertex_count)?;
+        grow(&mut b.normals, vertex_count)?;
+        grow(&mut b.triangles, triangle_count)?;
+        let r = &b.bricks;
+        // SAFETY: as for classify_bricks; the outputs hold the scanned totals.
+        unsafe {
+            self.launch_blocks(
+                &k.emit_bricks,
+                blocks,
+                BRICK_NODES,
+                &EmitBricksArgs {
+                    s: *surface,
+                    phi: ptr(&b.phi),
+                    tables: ptr(&self.tables),
+                    slots: ptr(&r.slots),
+                    list: ptr(&r.list),
+                    classes: ptr(&b.classes),
+                    node_offsets: ptr(&r.node_offsets),
+                    vertex_offsets: ptr(&r.vertex_offsets),
+                    triangle_offsets: ptr(&r.triangle_offsets),
+                    vertices: flat_ptr(&b.vertices),
+                    normals: flat_ptr(&b.normals),
+                    triangles: flat_ptr(&b.triangles),
+                },
+            )?;
+        }
+        self.download_mesh(b, vertex_count, triangle_count)
+    }
+
+    /// The first `vertex_count` vertices and normals and `triangle_count` triangles of `b`,
+    /// after the stream's work.
+    fn download_mesh(
+        &self,
+        b: &MeshBuffers,
+        vertex_count: usize,
+        triangle_count: usize,
+    ) -> anyhow::Result<Mesh> {
         let vertices = self.download(&b.vertices, vertex_count)?;
         let normals = self.download(&b.normals, vertex_count)?;
         let triangles = self.download(&b.triangles, triangle_count)?;

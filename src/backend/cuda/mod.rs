@@ -33,6 +33,7 @@ mod subparticles;
 mod turbulence;
 
 use super::lanes::Lanes;
+use super::surface_path::SurfacePath;
 use super::{Backend, Extremes};
 use crate::mesh::device::marching_tables;
 use crate::mesh::{Mesh, SurfaceSpec};
@@ -90,6 +91,8 @@ pub struct CudaBackend {
     multiprocessors: u32,
     /// Threads per particle of the neighbour sums (`sph.rs`, `turbulence.rs`).
     lanes: Lanes,
+    /// The extraction the surfaces take (`mesh.rs`).
+    surface_path: SurfacePath,
     /// The events of [`Backend::mark_time`], created as marks are first asked for.
     clock: RefCell<Vec<Event>>,
     context: Rc<Context>,
@@ -258,15 +261,24 @@ pub const LANES_VAR: &str = "WAVESPH_CUDA_LANES";
 
 impl CudaBackend {
     /// Starts CUDA on the first device and loads the kernels, with the neighbour sums in the
-    /// lanes per particle of [`LANES_VAR`]; [`NoCudaDevice`] when there is no driver or no
-    /// device, an error naming the variable where it holds no lane count.
+    /// lanes per particle of [`LANES_VAR`] and the surfaces on the path of
+    /// [`SURFACE_BRICKS_VAR`](crate::backend::surface_path::SURFACE_BRICKS_VAR) (on every
+    /// constructor); [`NoCudaDevice`] when there is no driver or no device, an error naming
+    /// the variable where one holds no lane count or path.
     pub fn new() -> anyhow::Result<Self> {
         Self::with_lanes(Lanes::from_env(LANES_VAR)?)
+    }
+
+    /// The backend extracting its surfaces on `path` whatever the environment says.
+    pub fn with_surface_path(mut self, path: SurfacePath) -> Self {
+        self.surface_path = path;
+        self
     }
 
     /// As [`Self::new`], with `lanes` threads per particle in the neighbour sums whatever the
     /// environment says.
     pub fn with_lanes(lanes: Lanes) -> anyhow::Result<Self> {
+        let surface_path = SurfacePath::from_env()?;
         let context = cust::quick_init().map_err(NoCudaDevice)?;
         let dev = Device::get_device(0)?;
         let attr = |a| dev.get_attribute(a);
@@ -321,6 +333,7 @@ impl CudaBackend {
             device,
             multiprocessors,
             lanes,
+            surface_path,
             clock: RefCell::new(Vec::new()),
             context: Rc::new(context),
         })
