@@ -15,7 +15,10 @@
 //! uploaded once (bounds, field and marching cubes on the device, the mesh downloaded), in the
 //! `device surface/<backend>` group, and `Backend::subparticle_surface` of its sub-particles all
 //! split on their default grid (splats, field and marching cubes on the device), in the
-//! `device sub-particle surface/<backend>` group.
+//! `device sub-particle surface/<backend>` group; both again on the sparse path
+//! (`WAVESPH_SURFACE_BRICKS=1`, [`wavesph::mesh::device`]) in the `device surface bricks` and
+//! `device sub-particle surface bricks` groups, with the share of the grid's nodes that lie in
+//! marked bricks (computed on the host).
 //! `cargo bench --bench mesh`; the GPU groups alone:
 //! `cargo bench --bench mesh --features cuda -- "device "`.
 
@@ -24,8 +27,10 @@ use glam::Vec3;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 use wavesph::backend::cpu::CpuBackend;
+use wavesph::backend::surface_path::SurfacePath;
 use wavesph::backend::Backend;
 use wavesph::io::{frames::OutputDir, ply};
+use wavesph::mesh::device::{SurfaceParams, SURFACE_BRICK};
 use wavesph::mesh::marching_cubes::marching_cubes;
 use wavesph::mesh::surface_field::{particle_splats, surface_field, FieldGrid};
 use wavesph::mesh::{SurfaceSpec, DEFAULT_CELL, DEFAULT_ISO};
@@ -35,7 +40,7 @@ use wavesph::scene::Scene;
 use wavesph::setup;
 use wavesph::sim::Simulation;
 use wavesph::subparticles::cascade::{cascade_energy, particle_radius};
-use wavesph::subparticles::surface::{default_cell, splats};
+use wavesph::subparticles::surface::{default_cell, splat_reach, splats};
 use wavesph::subparticles::{Model, SubParticleParams, SubParticles};
 
 /// The valley frame's particle positions, their wavelet energies if the frame has them (a run
@@ -183,12 +188,36 @@ fn bench_subparticles(
     });
 }
 
+/// The share of the grid's nodes in the bricks that the sparse path marks for particles at
+/// `positions` whose splats reach `reach`, as text.
+fn marked_share(spec: &SurfaceSpec, positions: &[Vec3], reach: f32) -> String {
+    let finite = positions.iter().filter(|x| x.is_finite());
+    let (lo, hi) = finite.fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &x| {
+        (lo.min(x), hi.max(x))
+    });
+    match SurfaceParams::reaching(spec, lo, hi, reach) {
+        Ok(Some(grid)) => {
+            let marked = grid.marked_bricks(positions).iter().filter(|&&m| m).count();
+            let nodes = marked as f64 * SURFACE_BRICK.pow(3) as f64;
+            format!(
+                "{marked} of {} bricks of {SURFACE_BRICK}^3 marked, {:.1}% of the {} nodes",
+                grid.brick_count(),
+                100.0 * nodes / grid.nodes() as f64,
+                grid.nodes()
+            )
+        }
+        _ => "no grid".to_string(),
+    }
+}
+
 /// The surface of `positions` extracted by `backend` from the state it uploads them to (with
 /// the scene's boundary), which sorts them once: what `wavesph run --mesh` pays per frame. With
-/// `split`, the turbulence-aware surface of those sub-particles.
+/// `split`, the turbulence-aware surface of those sub-particles. `path` names the backend's
+/// surface path in the group (nothing for the dense one).
 fn bench_device<B: Backend>(
     c: &mut Criterion,
     backend: &B,
+    path: SurfacePath,
     setup: &setup::Setup,
     spec: &SurfaceSpec,
     positions: &[Vec3],
@@ -232,21 +261,41 @@ fn bench_device<B: Backend>(
         surface().triangles.len()
     );
     eprintln!("{}: {}", backend.name(), backend.device());
+    let group = match path {
+        SurfacePath::Dense => group.to_string(),
+        SurfacePath::Bricks => {
+            let reach = split.map_or(spec.support, |(sub, _)| splat_reach(sub));
+            eprintln!(
+                "{group} bricks, {frame}: {}",
+                marked_share(spec, positions, reach)
+            );
+            format!("{group} bricks")
+        }
+    };
     c.bench_function(&format!("{group}/{}/{what}", backend.name()), |b| {
         b.iter(surface)
     });
 }
 
-/// The plain and the sub-particle surface of the valley frame on `backend`.
+/// The plain and the sub-particle surface of the valley frame on the dense and the sparse path
+/// of the backends `open` opens for each path (plain surfaces first), or the error that none
+/// opened.
 fn bench_device_surfaces<B: Backend>(
     c: &mut Criterion,
-    backend: &B,
+    open: impl Fn(SurfacePath) -> anyhow::Result<B>,
     setup: &setup::Setup,
     spec: &SurfaceSpec,
     positions: &[Vec3],
     dp: f32,
-) {
-    bench_device(c, backend, setup, spec, positions, None);
+) -> anyhow::Result<()> {
+    let paths = [SurfacePath::Dense, SurfacePath::Bricks];
+    let backends = paths
+        .iter()
+        .map(|&path| Ok((open(path)?, path)))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    for (backend, path) in &backends {
+        bench_device(c, backend, *path, setup, spec, positions, None);
+    }
     let fine = SurfaceSpec {
         grid: FieldGrid {
             cell: default_cell(LEVELS) * dp,
@@ -255,7 +304,10 @@ fn bench_device_surfaces<B: Backend>(
         ..*spec
     };
     let all_split = split(spec, positions, None);
-    bench_device(c, backend, setup, &fine, positions, Some(&all_split));
+    for (backend, path) in &backends {
+        bench_device(c, backend, *path, setup, &fine, positions, Some(&all_split));
+    }
+    Ok(())
 }
 
 fn mesh(c: &mut Criterion) {
@@ -268,14 +320,26 @@ fn mesh(c: &mut Criterion) {
     eprintln!("valley frame: {source}");
     bench_surface(c, "valley frame", &spec, &positions);
     #[cfg(feature = "wgpu")]
-    match wavesph::backend::wgpu::WgpuBackend::new() {
-        Ok(b) => bench_device_surfaces(c, &b, &valley, &spec, &positions, dp),
-        Err(e) => eprintln!("no wgpu surface benchmark: {e:#}"),
+    if let Err(e) = bench_device_surfaces(
+        c,
+        |path| wavesph::backend::wgpu::WgpuBackend::new().map(|b| b.with_surface_path(path)),
+        &valley,
+        &spec,
+        &positions,
+        dp,
+    ) {
+        eprintln!("no wgpu surface benchmark: {e:#}");
     }
     #[cfg(feature = "cuda")]
-    match wavesph::backend::cuda::CudaBackend::new() {
-        Ok(b) => bench_device_surfaces(c, &b, &valley, &spec, &positions, dp),
-        Err(e) => eprintln!("no CUDA surface benchmark: {e:#}"),
+    if let Err(e) = bench_device_surfaces(
+        c,
+        |path| wavesph::backend::cuda::CudaBackend::new().map(|b| b.with_surface_path(path)),
+        &valley,
+        &spec,
+        &positions,
+        dp,
+    ) {
+        eprintln!("no CUDA surface benchmark: {e:#}");
     }
     for cell in [default_cell(LEVELS), DEFAULT_CELL] {
         bench_subparticles(c, &spec, &positions, None, dp, cell);

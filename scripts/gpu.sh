@@ -130,19 +130,21 @@ if [[ -n "$frame" ]]; then
     [[ "$quick" == 1 ]] && mesh_args+=(--warm-up-time 1 --measurement-time 2 --sample-size 10)
     WAVESPH_MESH_FRAME="$frame" "$bin/mesh" "${mesh_args[@]}" >"$out/mesh.log" 2>&1 ||
         echo "surface bench failed (mesh.log)"
-    # criterion prints "<group>/<backend>  time: [low median high]"
+    # criterion prints "<group>/<backend>/<frame>  time: [low median high]", or the name on a
+    # line of its own and the time on the next (names longer than 23 characters, as these are):
+    # "device surface[ bricks]/..." and "device sub-particle surface[ bricks]/...".
     python3 - "$out/mesh.log" >>"$work/rows.jsonl" <<'PY'
 import json, re, sys
 name = None
 units = {"ns": 1e-6, "us": 1e-3, "µs": 1e-3, "ms": 1.0, "s": 1e3}
 for line in open(sys.argv[1], encoding="utf-8", errors="replace"):
-    m = re.match(r"^(\S.*?)\s+time:\s+\[(.*)\]", line)
+    m = re.match(r"^(\S.*?)?\s*time:\s+\[(.*)\]", line)
     if not m:
         s = line.strip()
-        if s and not s.startswith(("time:", "Benchmarking", "Found", "change:", "thrpt:")) and " " not in s:
+        if s.startswith("device ") and "/" in s and ": " not in s:
             name = s
         continue
-    label = m.group(1).strip() or name
+    label = (m.group(1) or "").strip() or name
     parts = m.group(2).split()
     median = float(parts[2]) * units[parts[3]]
     print(json.dumps({"kind": "surface", "label": label, "median_ms": median}))
