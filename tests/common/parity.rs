@@ -834,8 +834,9 @@ fn surface_of<B: Backend>(
 /// for a [`SurfacePath`] gives the dense path's mesh as a set (the same triangles, vertices
 /// and normals within rounding; phi is summed by the same gather at every node) and passes
 /// [`surface_matches_cpu`]'s checks against the host reference, for the plain surface of
-/// [`block_and_ball`] and the sub-particle surface of [`block_and_ball_split`], against the
-/// walls (the block lies in their corner, its splats mirrored) and without them. The surface
+/// [`block_and_ball`] (also at a low level, near the edge of the splats' reach) and the
+/// sub-particle surface of [`block_and_ball_split`], against the walls (the block lies in
+/// their corner, its splats mirrored) and without them. The surface
 /// crosses brick borders: some of its edges join nodes of two bricks, some of its cells have
 /// corners in several, and both are classified from the true phi of the neighbouring brick.
 pub fn surface_bricks_match<B: Backend>(make: impl Fn(SurfacePath) -> Option<B>) {
@@ -857,8 +858,12 @@ pub fn surface_bricks_match<B: Backend>(make: impl Fn(SurfacePath) -> Option<B>)
         .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &x| {
             (lo.min(x), hi.max(x))
         });
+    // At a low level the surface lies near the edge of the splats' reach, where the marking's
+    // node below and its rounding margin matter.
+    let low = SurfaceSpec { iso: 0.02, ..plain };
     for (spec, sub, what) in [
         (plain, None, "surface"),
+        (low, None, "surface at phi = 0.02"),
         (fine, Some(&sub), "sub-particle surface"),
     ] {
         for walls in [true, false] {
