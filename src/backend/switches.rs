@@ -4,6 +4,7 @@
 //! environment in one place; tests set them directly.
 
 use super::lanes::LaneChoice;
+use super::surface_path::SurfacePath;
 use anyhow::bail;
 
 /// `1`: the sort moves the vortex sub-particles' rows one thread per row (pair or level
@@ -18,6 +19,8 @@ pub struct GpuSwitches {
     pub lanes: LaneChoice,
     /// [`SUBPARTICLE_ROWS_VAR`].
     pub subparticle_rows: bool,
+    /// The surface extraction ([`super::surface_path::SURFACE_BRICKS_VAR`]).
+    pub surface: SurfacePath,
 }
 
 impl Default for GpuSwitches {
@@ -26,6 +29,7 @@ impl Default for GpuSwitches {
         Self {
             lanes: LaneChoice::Fixed(super::lanes::Lanes::ONE),
             subparticle_rows: false,
+            surface: SurfacePath::Dense,
         }
     }
 }
@@ -37,6 +41,7 @@ impl GpuSwitches {
         Ok(Self {
             lanes: LaneChoice::from_env(lanes_var)?,
             subparticle_rows: flag_from_env(SUBPARTICLE_ROWS_VAR)?,
+            surface: SurfacePath::from_env()?,
         })
     }
 }
@@ -78,5 +83,6 @@ mod tests {
         let d = GpuSwitches::default();
         assert_eq!(d.lanes, LaneChoice::Fixed(super::super::lanes::Lanes::ONE));
         assert!(!d.subparticle_rows);
+        assert_eq!(d.surface, SurfacePath::Dense);
     }
 }

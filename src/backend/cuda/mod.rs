@@ -33,6 +33,7 @@ mod subparticles;
 mod turbulence;
 
 use super::lanes::LaneChoice;
+use super::surface_path::SurfacePath;
 use super::switches::GpuSwitches;
 use super::{Backend, Extremes};
 use crate::mesh::device::marching_tables;
@@ -94,6 +95,8 @@ pub struct CudaBackend {
     /// Whether the sort moves the sub-particles' rows one thread per row
     /// ([`crate::backend::switches::SUBPARTICLE_ROWS_VAR`]).
     subparticle_rows: bool,
+    /// The extraction the surfaces take (`mesh.rs`).
+    surface_path: SurfacePath,
     /// The events of [`Backend::mark_time`], created as marks are first asked for.
     clock: RefCell<Vec<Event>>,
     context: Rc<Context>,
@@ -261,15 +264,22 @@ impl BoundaryBuffers {
 pub const LANES_VAR: &str = "WAVESPH_CUDA_LANES";
 
 impl CudaBackend {
-    /// Starts CUDA on the first device and loads the kernels, with the neighbour sums in the
-    /// lanes per particle of [`LANES_VAR`]; [`NoCudaDevice`] when there is no driver or no
-    /// device, an error naming the variable where it holds no lane count.
+    /// Starts CUDA on the first device and loads the kernels, with the switches the
+    /// environment sets ([`GpuSwitches::from_env`], the lanes of [`LANES_VAR`]);
+    /// [`NoCudaDevice`] when there is no driver or no device, an error naming the variable
+    /// where one holds a value it does not take.
     pub fn new() -> anyhow::Result<Self> {
         Self::with_switches(GpuSwitches::from_env(LANES_VAR)?)
     }
 
-    /// As [`Self::new`], with `lanes` threads per particle in the neighbour sums whatever the
-    /// environment says.
+    /// The backend extracting its surfaces on `path` whatever the environment says.
+    pub fn with_surface_path(mut self, path: SurfacePath) -> Self {
+        self.surface_path = path;
+        self
+    }
+
+    /// As [`Self::with_switches`] of the measured paths but `lanes` threads per particle in the
+    /// neighbour sums, whatever the environment says.
     pub fn with_lanes(lanes: impl Into<LaneChoice>) -> anyhow::Result<Self> {
         Self::with_switches(GpuSwitches {
             lanes: lanes.into(),
@@ -333,6 +343,7 @@ impl CudaBackend {
             multiprocessors,
             lanes,
             subparticle_rows: switches.subparticle_rows,
+            surface_path: switches.surface,
             clock: RefCell::new(Vec::new()),
             context: Rc::new(context),
         })

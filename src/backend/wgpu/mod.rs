@@ -33,6 +33,7 @@ pub use device::{adapters, NoAdapter};
 pub(crate) use device::{backends, instance};
 
 use super::lanes::{LaneChoice, Lanes};
+use super::surface_path::SurfacePath;
 use super::switches::GpuSwitches;
 use super::{Backend, Extremes};
 use crate::gpu::{Leapfrog, StepLength};
@@ -87,15 +88,15 @@ pub const LANES_VAR: &str = "WAVESPH_WGPU_LANES";
 
 impl WgpuBackend {
     /// Opens the preferred adapter (`WGPU_BACKEND` restricts the APIs tried) and builds every
-    /// pipeline, the neighbour sums in the lanes per particle of [`LANES_VAR`]; fails with
-    /// [`NoAdapter`] ("no wgpu adapter: ...") where there is none, with an error naming the
-    /// variable where it holds no lane count.
+    /// pipeline, with the switches the environment sets ([`GpuSwitches::from_env`], the lanes
+    /// of [`LANES_VAR`]); fails with [`NoAdapter`] ("no wgpu adapter: ...") where there is
+    /// none, with an error naming the variable where one holds a value it does not take.
     pub fn new() -> anyhow::Result<Self> {
         Self::open(None, GpuSwitches::from_env(LANES_VAR)?)
     }
 
-    /// As [`Self::new`], with `lanes` threads per particle in the neighbour sums whatever the
-    /// environment says.
+    /// As [`Self::with_switches`] of the measured paths but `lanes` threads per particle in the
+    /// neighbour sums, whatever the environment says.
     pub fn with_lanes(lanes: impl Into<LaneChoice>) -> anyhow::Result<Self> {
         Self::with_switches(GpuSwitches {
             lanes: lanes.into(),
@@ -130,12 +131,18 @@ impl WgpuBackend {
             grid: GridShader::new(&gpu)?,
             sums: RefCell::new(sums),
             integrate: IntegrateShader::new(&gpu)?,
-            mesh: MeshShader::new(&gpu)?,
+            mesh: MeshShader::new(&gpu, switches.surface)?,
             lanes,
             subparticles: SubParticleShader::new(&gpu, switches.subparticle_rows)?,
             clock: Clock::new(&gpu),
             gpu,
         })
+    }
+
+    /// The backend extracting its surfaces on `path` whatever the environment says.
+    pub fn with_surface_path(mut self, path: SurfacePath) -> Self {
+        self.mesh.path = path;
+        self
     }
 
     /// The backend's wgpu objects, for drawing on its device: a renderer that binds the
