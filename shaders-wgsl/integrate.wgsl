@@ -20,6 +20,13 @@
 @group(0) @binding(11) var<storage, read> synthesised: array<vec4<f32>>;
 // The fluid sort's cell starts: entry grid_dims.w is the count it kept.
 @group(0) @binding(12) var<storage, read> fluid_start: array<u32>;
+// Device-resident steps (src/backend/resident.rs): the rule of the next dt, the records of
+// the batch's steps, and the next step's lengths as the stages' uniforms take them, copied
+// there before each stage: row 0 a StepLength, rows 1 and 2 the Leapfrog of the kick-drift
+// and of the kick.
+@group(0) @binding(13) var<uniform> dt_rule: DtRule;
+@group(0) @binding(14) var<storage, read_write> records: array<DeviceStep>;
+@group(0) @binding(15) var<storage, read_write> device_dt: array<vec4<f32>, 3>;
 
 const NONE: u32 = 0xffffffffu;
 const EXPONENT: u32 = 0x7f800000u;
@@ -35,7 +42,7 @@ fn kick_drift(
     @builtin(local_invocation_index) lid: u32,
 ) {
     let i = linear_index(wid, nwg, lid, PARTICLE_WG);
-    if i >= params.n_fluid {
+    if i >= params.n_fluid || (leapfrog.kept_only > 0.5 && i >= fluid_start[params.grid_dims.w]) {
         return;
     }
     let v = (vel[i].xyz + acc[i].xyz * leapfrog.kick) * leapfrog.keep;
@@ -135,4 +142,51 @@ fn find_fastest(
     if length_bits(vel[i].xyz) == atomicLoad(&extremes[0]) {
         atomicMin(&extremes[3], i);
     }
+}
+
+// The next dt from a step's extremes: src/timestep.rs `DtRule::next_dt`, the same operations
+// in the same order.
+fn next_dt(max_speed: f32, max_acceleration: f32) -> f32 {
+    let cfl = dt_rule.cfl_h / (dt_rule.sound_speed + max_speed);
+    let force = 0.25 * sqrt(dt_rule.h / max(max_acceleration, 1e-6));
+    return min(min(min(cfl, force), dt_rule.viscous), dt_rule.max_dt);
+}
+
+// Ends a device-resident step, after reduce_extremes and find_fastest: appends its record
+// (extremes[5] counts them), writes the next step's lengths, and resets the extremes for the
+// next step's reduction.
+@compute @workgroup_size(1)
+fn record_step() {
+    let k = atomicLoad(&extremes[5]);
+    let bad = atomicLoad(&extremes[2]);
+    let fastest = atomicLoad(&extremes[3]);
+    let n = params.n_fluid;
+    var r: DeviceStep;
+    r.dt = device_dt[0].x;
+    r.max_speed = bitcast<f32>(atomicLoad(&extremes[0]));
+    r.max_acceleration = bitcast<f32>(atomicLoad(&extremes[1]));
+    r.first_non_finite = bad;
+    r.fastest = fastest;
+    r.kept = min(atomicLoad(&extremes[4]), n);
+    r.next_dt = next_dt(r.max_speed, r.max_acceleration);
+    r.pad = 0u;
+    r.non_finite_position = vec4<f32>(0.0);
+    r.fastest_position = vec4<f32>(0.0);
+    if bad < n {
+        r.non_finite_position = pos[bad];
+    }
+    if fastest < n {
+        r.fastest_position = pos[fastest];
+    }
+    records[k] = r;
+    let dt = r.next_dt;
+    device_dt[0] = vec4<f32>(dt, 0.0, 0.0, 0.0);
+    device_dt[1] = vec4<f32>(0.5 * dt, dt, 1.0, 1.0);
+    device_dt[2] = vec4<f32>(0.5 * dt, 0.0, 1.0, 1.0);
+    atomicStore(&extremes[0], 0u);
+    atomicStore(&extremes[1], 0u);
+    atomicStore(&extremes[2], NONE);
+    atomicStore(&extremes[3], NONE);
+    atomicStore(&extremes[4], select(n, NONE, params.remove_outside != 0u));
+    atomicStore(&extremes[5], k + 1u);
 }

@@ -32,4 +32,5 @@ pub mod setup;
 pub mod sim;
 pub mod sph;
 pub mod subparticles;
+pub mod timestep;
 pub mod turbulence;

@@ -85,6 +85,10 @@ pub struct EmitterState {
     pub travelled: f32,
     /// Particles emitted so far.
     pub emitted: usize,
+    /// The run's capacity was full when a layer was due: the emitter has stopped for good, so
+    /// that a run whose inflow filled it is no longer fed, even where particles leave the
+    /// domain later (and batches of device-resident steps, which cannot emit, may follow).
+    pub full: bool,
 }
 
 /// The initial state and constants of a run.
@@ -617,11 +621,19 @@ impl EmitterState {
         Self {
             travelled: 0.0,
             emitted: 0,
+            full: false,
         }
     }
 
+    /// Whether the emitter `e` emits nothing at time `t` or later: it stopped at the run's
+    /// capacity ([`Self::full`]), emitted its `max_count`, or its `stop` time has come.
+    pub fn finished(&self, e: &crate::scene::Emitter, t: f64) -> bool {
+        self.full || self.emitted >= e.max_count || e.stop.is_some_and(|s| t >= s as f64)
+    }
+
     /// Advances the inflow over `[t, t + dt)`; returns the layers that crossed the inflow
-    /// rectangle in that time, at most `room` particles.
+    /// rectangle in that time, at most `room` particles. When a particle is due and there is
+    /// no room for it, the emitter stops for good ([`Self::full`]).
     pub fn emit(
         &mut self,
         e: &crate::scene::Emitter,
@@ -633,7 +645,7 @@ impl EmitterState {
     ) -> FluidParticles {
         let mut out = FluidParticles::default();
         let active = t >= e.start as f64 && e.stop.is_none_or(|s| t < s as f64);
-        if !active || self.emitted >= e.max_count {
+        if !active || self.full || self.emitted >= e.max_count {
             return out;
         }
         let v = Vec3::from(e.velocity);
@@ -648,7 +660,11 @@ impl EmitterState {
             let ahead = self.travelled;
             for j in 0..nw {
                 for i in 0..nu {
-                    if self.emitted + position.len() >= e.max_count || position.len() >= room {
+                    if self.emitted + position.len() >= e.max_count {
+                        break;
+                    }
+                    if position.len() >= room {
+                        self.full = true;
                         break;
                     }
                     let a = (i as f32 + 0.5 - nu as f32 * 0.5) * dp;
@@ -763,6 +779,34 @@ mod tests {
         let second = s.emit(&e, 0.01, 0.03, 0.01, 1000.0, usize::MAX);
         assert_eq!(second.len(), 150, "capped at max_count");
         assert!(s.emit(&e, 0.04, 1.0, 0.01, 1000.0, usize::MAX).is_empty());
+        assert!(!s.full, "stopped by its count, not by the capacity");
+        assert!(s.finished(&e, 0.05));
+    }
+
+    /// An emitter that finds the run's capacity full when a layer is due stops for good: it
+    /// emits what fits, then nothing, even once there is room again.
+    #[test]
+    fn emitter_stops_for_good_at_the_capacity() {
+        let e = crate::scene::Emitter {
+            center: [0.0, 0.0, 0.0],
+            velocity: [1.0, 0.0, 0.0],
+            size: [0.1, 0.1],
+            start: 0.0,
+            stop: None,
+            max_count: 1000,
+        };
+        let mut s = EmitterState::new();
+        assert_eq!(s.emit(&e, 0.0, 0.0101, 0.01, 1000.0, 1000).len(), 100);
+        assert!(!s.full && !s.finished(&e, 0.0101), "room was left");
+        assert_eq!(s.emit(&e, 0.0101, 0.01, 0.01, 1000.0, 30).len(), 30);
+        assert!(s.full && s.finished(&e, 0.02));
+        assert!(s.emit(&e, 0.02, 0.05, 0.01, 1000.0, 1000).is_empty());
+        let mut idle = EmitterState::new();
+        assert!(idle.emit(&e, 0.0, 0.001, 0.01, 1000.0, 0).is_empty());
+        assert!(
+            !idle.full,
+            "no layer was due, so the full run did not stop it"
+        );
     }
 
     /// A box's boundary particles take the condition of their face; those on an edge between

@@ -19,17 +19,25 @@
 //!     stop on NaN, on a particle that left under `solver.on_exit = "error"` or on explosion,
 //!     choose the next dt (CFL)
 //!
+//! With [`READBACK_VAR`](crate::backend::resident::READBACK_VAR) at K >= 2, [`Simulation::advance`] runs the same stages in batches
+//! of up to K device-resident steps where the scene allows ([`Simulation::advance_until`]
+//! says when): the device chooses each dt by the run's [`DtRule`] and records each step's
+//! extremes, which the host reads back once per batch and replays, step by step, as
+//! [`Simulation::step`] would have checked them.
+//!
 //! Stages 7 to 9 are not called at all for a scene without turbulence or sub-particles, so that
 //! such a run is the plain SPH run bit for bit, on backends that do not implement them too.
 //! Sub-particles only ride on their particles: they change neither the flow nor the time step.
 
-use crate::backend::{Backend, Extremes};
+use crate::backend::resident::steps_per_readback_from_env;
+use crate::backend::{Backend, Extremes, LeapfrogHalf, StepDt, StepRecord};
 use crate::mesh::{Mesh, SurfaceSpec};
 use crate::params::{SimParams, TurbulenceParams};
 use crate::particles::{BoundaryParticles, FluidParticles};
 use crate::scene::{OnExit, Scene};
 use crate::setup::{self, EmitterState, Motion};
 use crate::subparticles::{SubParticleParams, SubParticles};
+use crate::timestep::{self, DtRule};
 use crate::turbulence::noise::WaveletNoise;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -203,6 +211,12 @@ pub struct Simulation<B: Backend> {
     profile: bool,
     /// Whether this step's profile is timed by the backend's device clock.
     device_clock: bool,
+    /// The rule of the next dt ([`crate::timestep`]).
+    rule: DtRule,
+    /// The most steps between two read-backs ([`READBACK_VAR`](crate::backend::resident::READBACK_VAR)).
+    steps_per_readback: u64,
+    /// Steps taken in batches of device-resident steps.
+    batched_steps: u64,
 }
 
 impl<B: Backend> Simulation<B> {
@@ -212,6 +226,7 @@ impl<B: Backend> Simulation<B> {
     /// from the initial wavelet energy in a step of length zero.
     pub fn new(backend: B, scene: Scene) -> anyhow::Result<Self> {
         let setup = setup::build(&scene)?;
+        let (scene_cfl, scene_max_dt) = (scene.solver.cfl, scene.solver.max_dt);
         let turbulence = TurbulenceParams::from_scene(&scene);
         let subparticles = SubParticleParams::from_scene(&scene, &setup.params);
         let mut fluid = setup.fluid;
@@ -245,18 +260,22 @@ impl<B: Backend> Simulation<B> {
             times: StageTimes::default(),
             profile: false,
             device_clock: false,
+            rule: DtRule::new(&setup.params, scene_cfl, scene_max_dt),
+            steps_per_readback: steps_per_readback_from_env()?,
+            batched_steps: 0,
         };
-        sim.backend.density(&mut sim.state, &sim.params, 0.0)?;
+        sim.backend
+            .density(&mut sim.state, &sim.params, StepDt::Host(0.0))?;
         sim.backend.forces(&mut sim.state, &sim.params)?;
         if let Some(t) = &sim.turbulence {
             sim.backend.wavelet_energy(&mut sim.state, &sim.params, t)?;
         }
         if let Some(p) = &sim.subparticles {
             sim.backend
-                .subparticles(&mut sim.state, &sim.params, p, 0.0)?;
+                .subparticles(&mut sim.state, &sim.params, p, StepDt::Host(0.0))?;
         }
         sim.reduce()?;
-        sim.check()?;
+        sim.check(None)?;
         sim.dt = sim.next_dt();
         Ok(sim)
     }
@@ -277,6 +296,7 @@ impl<B: Backend> Simulation<B> {
     /// Continues from a checkpoint of the same scene.
     pub fn resume(backend: B, scene: Scene, ck: Checkpoint) -> anyhow::Result<Self> {
         let setup = setup::build(&scene)?;
+        let (scene_cfl, scene_max_dt) = (scene.solver.cfl, scene.solver.max_dt);
         let mut params = setup.params;
         params.n_fluid = ck.fluid.len() as u32;
         let turbulence = TurbulenceParams::from_scene(&scene);
@@ -319,6 +339,9 @@ impl<B: Backend> Simulation<B> {
             times: StageTimes::default(),
             profile: false,
             device_clock: false,
+            rule: DtRule::new(&params, scene_cfl, scene_max_dt),
+            steps_per_readback: steps_per_readback_from_env()?,
+            batched_steps: 0,
         };
         sim.reduce()?;
         Ok(sim)
@@ -359,26 +382,47 @@ impl<B: Backend> Simulation<B> {
     /// Advances one time step.
     pub fn step(&mut self) -> anyhow::Result<()> {
         let dt = self.dt;
-        let half = 0.5 * dt;
         self.device_clock = self.profile && self.backend.mark_time(0)?;
-        let keep = if self.time < self.scene.solver.settle_time as f64 {
-            (-self.scene.solver.settle_damping * half).exp()
-        } else {
-            1.0
+        self.stages(StepDt::Host(dt))?;
+        self.time += dt as f64;
+        self.step += 1;
+        self.timed(Stage::Reduce, Self::reduce)?;
+        self.read_device_clock()?;
+        self.check(None)?;
+        self.dt = self.next_dt();
+        Ok(())
+    }
+
+    /// Stages 1 to 10 of a step (the module's list) of length `dt`. A step of
+    /// [`StepDt::Device`] is one of a batch ([`Self::batch`]), which the scene allows only
+    /// without moving bodies, with no emitter that could emit and after the settling, so that
+    /// it needs neither the time nor dt on the host: it moves no bodies and emits nothing.
+    fn stages(&mut self, dt: StepDt) -> anyhow::Result<()> {
+        let keep = match dt {
+            StepDt::Host(dt) if self.time < self.scene.solver.settle_time as f64 => {
+                (-self.scene.solver.settle_damping * (0.5 * dt)).exp()
+            }
+            _ => 1.0,
         };
         self.timed(Stage::KickDrift, |s| {
             s.backend
-                .kick_drift(&mut s.state, &s.params, half, dt, keep)
+                .kick_drift(&mut s.state, &s.params, dt, LeapfrogHalf::KickDrift, keep)
         })?;
-        let t_new = self.time + dt as f64;
         self.timed(Stage::Bodies, |s| {
             if s.bodies.is_empty() {
                 return Ok(());
             }
+            let StepDt::Host(dt) = dt else {
+                anyhow::bail!("moving bodies need the step's length on the host");
+            };
+            let t_new = s.time + dt as f64;
             let poses: Vec<_> = s.bodies.iter().map(|m| m.pose(t_new)).collect();
             s.backend.move_bodies(&mut s.state, &s.params, &poses)
         })?;
-        self.timed(Stage::Emit, |s| s.emit(dt))?;
+        self.timed(Stage::Emit, |s| match dt {
+            StepDt::Host(dt) => s.emit(dt),
+            StepDt::Device => Ok(()),
+        })?;
         self.timed(Stage::Sort, |s| {
             if !s.bodies.is_empty() {
                 s.backend.sort_boundary(&mut s.state, &s.params)?;
@@ -405,15 +449,135 @@ impl<B: Backend> Simulation<B> {
         })?;
         self.timed(Stage::Kick, |s| {
             s.backend
-                .kick_drift(&mut s.state, &s.params, half, 0.0, keep)
-        })?;
-        self.time = t_new;
-        self.step += 1;
-        self.timed(Stage::Reduce, Self::reduce)?;
-        self.read_device_clock()?;
-        self.check()?;
-        self.dt = self.next_dt();
+                .kick_drift(&mut s.state, &s.params, dt, LeapfrogHalf::Kick, keep)
+        })
+    }
+
+    /// Takes `steps` steps: [`Self::advance_until`] without a time.
+    pub fn advance(&mut self, steps: u64) -> anyhow::Result<()> {
+        self.advance_until(steps, f64::INFINITY)
+    }
+
+    /// Takes steps while the time is below `time`, at most `steps`: it stops where
+    /// `while sim.time() < time { sim.step()? }` would, and gives the same state, the same
+    /// errors and the same dt. With [`READBACK_VAR`](crate::backend::resident::READBACK_VAR) at K >= 2 it takes them in batches of up
+    /// to K device-resident steps ([`Self::batch_len`] says when), else one [`Self::step`] at
+    /// a time. [`Self::stage_times`] is then the mean per step of the steps taken.
+    pub fn advance_until(&mut self, steps: u64, time: f64) -> anyhow::Result<()> {
+        let mut sum = StageTimes::default();
+        let mut taken = 0;
+        while taken < steps && self.time < time {
+            let n = self.batch_len(steps - taken, time);
+            if n >= 2 {
+                self.batch(n)?;
+            } else {
+                self.step()?;
+            }
+            for (a, b) in sum.0.iter_mut().zip(&self.times.0) {
+                *a += b * n as f64;
+            }
+            taken += n;
+        }
+        if taken > 1 {
+            self.times = StageTimes(sum.0.map(|t| t / taken as f64));
+        }
         Ok(())
+    }
+
+    /// How many steps the next batch takes, at most `steps`, none of them but the last
+    /// reaching `time`; 1 where the step must be taken alone. A batch needs a backend with
+    /// device-resident steps and a scene that needs nothing of the host between its steps:
+    /// no moving bodies (their poses need t), the settling over (its damping needs t and dt),
+    /// `solver.on_exit = "remove"` ("error" names the particles that left, read back), no
+    /// profiling (stages timed alone), and no emitter that may emit during it: each has
+    /// finished ([`EmitterState::finished`]) or starts only after the batch, which a bound of
+    /// every dt ([`DtRule::upper_bound`]) tells, as it tells how many steps surely stay short
+    /// of `time`.
+    fn batch_len(&self, steps: u64, time: f64) -> u64 {
+        let solver = &self.scene.solver;
+        if self.steps_per_readback < 2
+            || steps < 2
+            || !self.backend.resident()
+            || !self.bodies.is_empty()
+            || self.profile
+            || self.time < solver.settle_time as f64
+            || solver.on_exit != OnExit::Remove
+        {
+            return 1;
+        }
+        let upper = self.rule.upper_bound();
+        let within =
+            |n: u64, bound: f64| n.min(1 + timestep::steps_below(self.time, upper, bound, n - 1));
+        let mut n = within(self.steps_per_readback.min(steps), time);
+        for (e, st) in self.scene.emitter.iter().zip(&self.emitters) {
+            if st.finished(e, self.time) {
+                continue;
+            }
+            if self.time >= e.start as f64 {
+                return 1;
+            }
+            n = within(n, e.start as f64);
+        }
+        n
+    }
+
+    /// Takes `steps` device-resident steps with one read-back, then replays their records in
+    /// order as [`Self::step`] ends a step: the time, the step count, the removed particles,
+    /// the check (an error names the step it happened in, with the particle positions the
+    /// device recorded then) and the next dt.
+    fn batch(&mut self, steps: u64) -> anyhow::Result<()> {
+        self.device_clock = false;
+        let mut sum = StageTimes::default();
+        self.backend
+            .begin_batch(&mut self.state, &self.params, &self.rule, self.dt, steps)?;
+        for _ in 0..steps {
+            self.stages(StepDt::Device)?;
+            self.timed(Stage::Reduce, |s| {
+                s.backend.reduce_on_device(&mut s.state, &s.params)
+            })?;
+            for (a, b) in sum.0.iter_mut().zip(&self.times.0) {
+                *a += b;
+            }
+        }
+        let t0 = Instant::now();
+        let records = self.backend.end_batch(&mut self.state, &self.params)?;
+        sum.0[Stage::Reduce as usize] += t0.elapsed().as_secs_f64() * 1e3;
+        self.times = StageTimes(sum.0.map(|t| t / steps as f64));
+        anyhow::ensure!(
+            records.len() as u64 == steps,
+            "{}: {} records of a batch of {steps} steps",
+            self.backend.name(),
+            records.len()
+        );
+        self.params.n_fluid = self.backend.fluid_count(&self.state);
+        self.batched_steps += steps;
+        for r in &records {
+            self.time += r.dt as f64;
+            self.step += 1;
+            self.extremes = r.extremes;
+            self.removed += r.extremes.removed as u64;
+            self.check(Some(r))?;
+            self.dt = r.next_dt;
+        }
+        Ok(())
+    }
+
+    /// Takes at most `k` steps between two read-backs from now on (as [`READBACK_VAR`](crate::backend::resident::READBACK_VAR) = k);
+    /// an error for 0.
+    pub fn set_steps_per_readback(&mut self, k: u64) -> anyhow::Result<()> {
+        anyhow::ensure!(k >= 1, "the steps per read-back are at least 1");
+        self.steps_per_readback = k;
+        Ok(())
+    }
+
+    /// The most steps between two read-backs ([`READBACK_VAR`](crate::backend::resident::READBACK_VAR)).
+    pub fn steps_per_readback(&self) -> u64 {
+        self.steps_per_readback
+    }
+
+    /// Steps taken so far in batches of device-resident steps ([`Self::advance`]).
+    pub fn batched_steps(&self) -> u64 {
+        self.batched_steps
     }
 
     fn emit(&mut self, dt: f32) -> anyhow::Result<()> {
@@ -449,15 +613,24 @@ impl<B: Backend> Simulation<B> {
         Ok(())
     }
 
-    fn check(&self) -> anyhow::Result<()> {
+    /// Stops the run on the state of the last step: a non-finite particle, a particle that
+    /// left under `solver.on_exit = "error"`, a particle above the speed limit. The positions
+    /// come from the step's `record` where a batch took it, else from a download.
+    fn check(&self, record: Option<&StepRecord>) -> anyhow::Result<()> {
         let e = self.extremes;
+        let position =
+            |i: u32, recorded: fn(&StepRecord) -> [f32; 3]| -> anyhow::Result<[f32; 3]> {
+                Ok(match record {
+                    Some(r) => recorded(r),
+                    None => self.backend.download_fluid(&self.state)?.position[i as usize].into(),
+                })
+            };
         if let Some(i) = e.first_non_finite {
-            let f = self.backend.download_fluid(&self.state)?;
             return Err(RunError::NonFinite {
                 step: self.step,
                 time: self.time,
                 particle: i,
-                position: f.position[i as usize].into(),
+                position: position(i, |r| r.non_finite_position)?,
             }
             .into());
         }
@@ -474,12 +647,11 @@ impl<B: Backend> Simulation<B> {
             .into());
         }
         if e.max_speed > self.speed_limit {
-            let f = self.backend.download_fluid(&self.state)?;
             return Err(RunError::Exploded {
                 step: self.step,
                 time: self.time,
                 particle: e.fastest,
-                position: f.position[e.fastest as usize].into(),
+                position: position(e.fastest, |r| r.fastest_position)?,
                 speed: e.max_speed,
                 limit: self.speed_limit,
             }
@@ -488,16 +660,10 @@ impl<B: Backend> Simulation<B> {
         Ok(())
     }
 
-    /// dt = min(cfl h / (c_0 + v_max), 0.25 sqrt(h / a_max), 0.125 h_s^2 / nu, max_dt)
-    /// (Monaghan 1992 and Becker & Teschner 2007 conditions; the viscous one of Morris et al.
-    /// 1997 with h_s = h / 2, the cubic spline's smoothing length, where there is a laminar
-    /// viscosity nu).
+    /// The next dt from the last step's extremes ([`DtRule::next_dt`]).
     fn next_dt(&self) -> f32 {
-        let p = &self.params;
-        let cfl = self.scene.solver.cfl * p.h / (p.sound_speed + self.extremes.max_speed);
-        let force = 0.25 * (p.h / self.extremes.max_acceleration.max(1e-6)).sqrt();
-        let viscous = 0.125 * (0.5 * p.h) * (0.5 * p.h) / p.kinematic_viscosity;
-        cfl.min(force).min(viscous).min(self.scene.solver.max_dt)
+        self.rule
+            .next_dt(self.extremes.max_speed, self.extremes.max_acceleration)
     }
 
     /// The state needed to resume (downloads from the backend).

@@ -7,7 +7,7 @@ mod common;
 use common::scenes::{self, run_on_cpu as run};
 use glam::Vec3;
 use wavesph::backend::cpu::CpuBackend;
-use wavesph::backend::Backend;
+use wavesph::backend::{Backend, StepDt};
 use wavesph::params::{SimParams, TurbulenceParams};
 use wavesph::particles::FluidParticles;
 use wavesph::scene::{Scene, Turbulence};
@@ -42,7 +42,7 @@ fn vortex_energy() -> (FluidParticles, SimParams, TurbulenceParams, f32) {
     fluid.velocity = fluid.position.iter().map(|&x| vortex(x)).collect();
     let b = CpuBackend;
     let mut s = b.create(&p, &fluid, &setup.boundary, fluid.len()).unwrap();
-    b.density(&mut s, &p, 0.0).unwrap();
+    b.density(&mut s, &p, StepDt::Host(0.0)).unwrap();
     b.wavelet_energy(&mut s, &p, &t).unwrap();
     let f = b.download_fluid(&s).unwrap();
     (f, p, t, dp)

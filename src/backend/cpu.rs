@@ -11,7 +11,7 @@
 //! fluid and of the walls) are computed by the pass that produces them, and the extremes
 //! are one reduction, so that a plain step is seven parallel loops.
 
-use super::{Backend, Extremes};
+use super::{Backend, Extremes, LeapfrogHalf, StepDt, StepRecord};
 use crate::params::{SimParams, TurbulenceModel, TurbulenceParams};
 use crate::particles::{BoundaryParticles, FieldMut, FieldRef, FluidField, FluidParticles};
 use crate::sph::batch::{KernelBatch, Neighbour, PairForces, PairParams};
@@ -20,6 +20,7 @@ use crate::sph::grid::{self, CellIndex};
 use crate::sph::search::{Probe, SearchSet};
 use crate::sph::{eos, forces};
 use crate::subparticles::{advance, SubParticleParams, SubParticles};
+use crate::timestep::DtRule;
 use crate::turbulence::band::turbulence_field_tile;
 use crate::turbulence::force;
 use crate::turbulence::wavelet::WaveletSum;
@@ -74,6 +75,31 @@ pub struct CpuState {
     left: Vec<(u32, Vec3)>,
     /// Particles the fluid sorts removed since the last reduction.
     removed: u32,
+    /// The batch of device-resident steps under way, if any: the host is this backend's
+    /// device, so the batch is the rule, the step length it chose and the records.
+    batch: Option<CpuBatch>,
+}
+
+/// A batch of device-resident steps on the CPU ([`Backend::begin_batch`]).
+#[derive(Debug, Clone)]
+struct CpuBatch {
+    rule: DtRule,
+    /// The length of the step under way, [`StepDt::Device`].
+    dt: f32,
+    history: Vec<StepRecord>,
+}
+
+impl CpuState {
+    /// The step length `dt` stands for.
+    fn step_dt(&self, dt: StepDt) -> anyhow::Result<f32> {
+        match (dt, &self.batch) {
+            (StepDt::Host(dt), _) => Ok(dt),
+            (StepDt::Device, Some(b)) => Ok(b.dt),
+            (StepDt::Device, None) => {
+                bail!("cpu: a stage asks for the device's step length outside a batch")
+            }
+        }
+    }
 }
 
 /// The fluid arrays that the sort reorders, written in sorted order and swapped with the
@@ -384,8 +410,9 @@ impl Backend for CpuBackend {
         Ok(())
     }
 
-    fn density(&self, s: &mut CpuState, p: &SimParams, dt: f32) -> anyhow::Result<()> {
+    fn density(&self, s: &mut CpuState, p: &SimParams, dt: StepDt) -> anyhow::Result<()> {
         if p.continuity() {
+            let dt = s.step_dt(dt)?;
             self.continuity_density(s, p, dt);
         } else {
             self.summed_density(s, p);
@@ -520,8 +547,9 @@ impl Backend for CpuBackend {
         s: &mut CpuState,
         p: &SimParams,
         t: &TurbulenceParams,
-        dt: f32,
+        dt: StepDt,
     ) -> anyhow::Result<()> {
+        let dt = s.step_dt(dt)?;
         if s.noise_size != t.tile_size as usize {
             anyhow::bail!(
                 "the turbulence force needs a noise tile of size {} (set_noise), the state holds {}",
@@ -560,8 +588,9 @@ impl Backend for CpuBackend {
         s: &mut CpuState,
         _p: &SimParams,
         sub: &SubParticleParams,
-        dt: f32,
+        dt: StepDt,
     ) -> anyhow::Result<()> {
+        let dt = s.step_dt(dt)?;
         if s.subparticles.levels != sub.levels || s.subparticles.len() != s.energy.len() {
             anyhow::bail!(
                 "the state holds sub-particles of {} levels for {} of {} particles, the run asks for {} levels",
@@ -579,10 +608,11 @@ impl Backend for CpuBackend {
         &self,
         s: &mut CpuState,
         _p: &SimParams,
-        kick: f32,
-        drift: f32,
+        dt: StepDt,
+        half: LeapfrogHalf,
         keep: f32,
     ) -> anyhow::Result<()> {
+        let (kick, drift) = half.times(s.step_dt(dt)?);
         s.pos
             .par_iter_mut()
             .zip(s.vel.par_iter_mut())
@@ -645,6 +675,55 @@ impl Backend for CpuBackend {
 
     fn sync(&self) -> anyhow::Result<()> {
         Ok(())
+    }
+
+    fn resident(&self) -> bool {
+        true
+    }
+
+    fn begin_batch(
+        &self,
+        s: &mut CpuState,
+        _p: &SimParams,
+        rule: &DtRule,
+        dt: f32,
+        steps: u64,
+    ) -> anyhow::Result<()> {
+        s.batch = Some(CpuBatch {
+            rule: *rule,
+            dt,
+            history: Vec::with_capacity(steps as usize),
+        });
+        Ok(())
+    }
+
+    fn reduce_on_device(&self, s: &mut CpuState, p: &SimParams) -> anyhow::Result<()> {
+        let e = self.extremes(s, p)?;
+        let at = |i: Option<u32>| {
+            i.and_then(|i| s.pos.get(i as usize))
+                .map_or([0.0; 3], |&x| Vec3::from(x).into())
+        };
+        let (non_finite_position, fastest_position) = (at(e.first_non_finite), at(Some(e.fastest)));
+        let Some(b) = &mut s.batch else {
+            bail!("cpu: a device-resident step outside a batch");
+        };
+        let next_dt = b.rule.next_dt(e.max_speed, e.max_acceleration);
+        b.history.push(StepRecord {
+            dt: b.dt,
+            extremes: e,
+            next_dt,
+            non_finite_position,
+            fastest_position,
+        });
+        b.dt = next_dt;
+        Ok(())
+    }
+
+    fn end_batch(&self, s: &mut CpuState, _p: &SimParams) -> anyhow::Result<Vec<StepRecord>> {
+        match s.batch.take() {
+            Some(b) => Ok(b.history),
+            None => bail!("cpu: end of a batch that did not begin"),
+        }
     }
 }
 

@@ -12,6 +12,7 @@ pub mod cpu;
 #[cfg(feature = "cuda")]
 pub mod cuda;
 pub mod lanes;
+pub mod resident;
 #[cfg(feature = "wgpu")]
 pub mod wgpu;
 
@@ -19,7 +20,9 @@ use crate::mesh::{Mesh, SurfaceSpec};
 use crate::params::{SimParams, TurbulenceParams};
 use crate::particles::{BoundaryParticles, FluidParticles};
 use crate::subparticles::SubParticleParams;
+use crate::timestep::DtRule;
 use glam::Vec3;
+pub use resident::{LeapfrogHalf, StepDt, StepRecord};
 
 /// The boundary particles' offsets from their body's centre with their wall condition in w
 /// (1 no-slip, 0 free-slip), as the GPU backends hold them: one vec4 that the boundary sort
@@ -123,7 +126,12 @@ pub trait Backend {
     /// Eq. 3 with phi = rho), or, where `params.continuity()`, advanced over `dt` by the
     /// continuity equation at the positions and velocities of the drift before it
     /// ([`crate::sph::continuity`]).
-    fn density(&self, state: &mut Self::State, params: &SimParams, dt: f32) -> anyhow::Result<()>;
+    fn density(
+        &self,
+        state: &mut Self::State,
+        params: &SimParams,
+        dt: StepDt,
+    ) -> anyhow::Result<()>;
 
     /// Acceleration: gravity, pressure and viscosity from fluid and boundary neighbours
     /// (paper Eq. 2), after [`Backend::density`]. It first extrapolates each wall particle's
@@ -159,7 +167,7 @@ pub trait Backend {
         state: &mut Self::State,
         params: &SimParams,
         turbulence: &TurbulenceParams,
-        dt: f32,
+        dt: StepDt,
     ) -> anyhow::Result<()>;
 
     /// One step of length `dt` of the vortex sub-particles (paper §3.4, Eq. 10-11,
@@ -171,18 +179,18 @@ pub trait Backend {
         state: &mut Self::State,
         params: &SimParams,
         subparticles: &SubParticleParams,
-        dt: f32,
+        dt: StepDt,
     ) -> anyhow::Result<()>;
 
-    /// Leapfrog update: v = (v + a * kick) * keep, then x += (v + d) * drift, d the synthesised
-    /// velocity of [`Backend::turbulence_force`] (zero without it); `keep` < 1 only while a
-    /// scene settles.
+    /// Leapfrog update, `half` of a step of length `dt` ([`LeapfrogHalf::times`]):
+    /// v = (v + a * kick) * keep, then x += (v + d) * drift, d the synthesised velocity of
+    /// [`Backend::turbulence_force`] (zero without it); `keep` < 1 only while a scene settles.
     fn kick_drift(
         &self,
         state: &mut Self::State,
         params: &SimParams,
-        kick: f32,
-        drift: f32,
+        dt: StepDt,
+        half: LeapfrogHalf,
         keep: f32,
     ) -> anyhow::Result<()>;
 
@@ -230,6 +238,49 @@ pub trait Backend {
 
     /// Waits until all enqueued work has finished.
     fn sync(&self) -> anyhow::Result<()>;
+
+    /// Whether the backend runs device-resident steps ([`resident`]): [`StepDt::Device`] in
+    /// the stages, [`Backend::begin_batch`], [`Backend::reduce_on_device`] and
+    /// [`Backend::end_batch`]. False (this default) where it does not.
+    fn resident(&self) -> bool {
+        false
+    }
+
+    /// Starts a batch of `steps` device-resident steps: the device chooses each next step's
+    /// length by `rule`, the first's is `dt`.
+    fn begin_batch(
+        &self,
+        state: &mut Self::State,
+        params: &SimParams,
+        rule: &DtRule,
+        dt: f32,
+        steps: u64,
+    ) -> anyhow::Result<()> {
+        let _ = (state, params, rule, dt, steps);
+        anyhow::bail!("the {} backend has no device-resident steps", self.name())
+    }
+
+    /// Ends a step of a batch on the device: reduces the fluid to its extremes over the
+    /// particles the sorts kept, then records the step ([`StepRecord`]: its length, the
+    /// extremes, the positions of their first non-finite and fastest particles, the next
+    /// length) and makes the next length the one the stages read as [`StepDt::Device`].
+    /// Enqueues only; nothing is read back.
+    fn reduce_on_device(&self, state: &mut Self::State, params: &SimParams) -> anyhow::Result<()> {
+        let _ = (state, params);
+        anyhow::bail!("the {} backend has no device-resident steps", self.name())
+    }
+
+    /// Ends a batch: reads back the records of its steps, in step order (one read-back), and
+    /// commits the sorts' removals as [`Backend::extremes`] does; [`Backend::removed_fluid`]
+    /// names none after it.
+    fn end_batch(
+        &self,
+        state: &mut Self::State,
+        params: &SimParams,
+    ) -> anyhow::Result<Vec<StepRecord>> {
+        let _ = (state, params);
+        anyhow::bail!("the {} backend has no device-resident steps", self.name())
+    }
 
     /// Enqueues timing mark `index` of a step's stage profile on the device's queue (CUDA
     /// events, wgpu timestamp queries), so that stages are timed on the device without waits between them; false

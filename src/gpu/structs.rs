@@ -173,8 +173,10 @@ gpu_structs! {
         pub drift: f32,
         /// The velocity's damping factor, 1 but while a scene settles.
         pub keep: f32,
-        /// Padding to a 16-byte multiple.
-        pub pad: f32,
+        /// 1 in a batch of device-resident steps: the particles past the count the last fluid
+        /// sort kept (removed, not yet committed: [`crate::backend::resident`]) stay where
+        /// they are; 0 otherwise.
+        pub kept_only: f32,
     }
 
     /// The particle set a counting sort orders (the wgpu backend's uniform).
@@ -208,6 +210,50 @@ gpu_structs! {
         /// The colour map's scale of the particles drawn from the device: x, y the values at its
         /// ends (lo, hi); z 1 on a log scale, else 0.
         pub scale: [f32; 4],
+    }
+
+    /// The rule that chooses the next step's length from a step's extremes, as the host and
+    /// the device both apply it ([`crate::timestep`]; the kernels' `next_dt` in
+    /// `kernels-cuda/extremes.cu` and `shaders-wgsl/integrate.wgsl`): every term of it that
+    /// does not depend on the extremes, computed once on the host.
+    pub struct DtRule {
+        /// cfl h, the numerator of the CFL term (m).
+        pub cfl_h: f32,
+        /// The numerical speed of sound c_0 (m/s).
+        pub sound_speed: f32,
+        /// Kernel support h (m).
+        pub h: f32,
+        /// The viscous bound 0.125 h_s^2 / nu (s), infinite without a laminar viscosity.
+        pub viscous: f32,
+        /// The scene's largest step (s).
+        pub max_dt: f32,
+        /// Padding to a 16-byte multiple.
+        pub pad: [f32; 3],
+    }
+
+    /// One step of a batch of device-resident steps as the device records it
+    /// ([`crate::backend::StepRecord`]).
+    pub struct DeviceStep {
+        /// The step's length (s).
+        pub dt: f32,
+        /// Largest particle speed (m/s).
+        pub max_speed: f32,
+        /// Largest acceleration magnitude (m/s^2).
+        pub max_acceleration: f32,
+        /// The first non-finite particle, 0xffffffff for none.
+        pub first_non_finite: u32,
+        /// The fastest particle, 0xffffffff for none.
+        pub fastest: u32,
+        /// The fluid particles the step's sort kept.
+        pub kept: u32,
+        /// The next step's length (s).
+        pub next_dt: f32,
+        /// Padding of the first 32 bytes.
+        pub pad: u32,
+        /// The position of the first non-finite particle (w unused).
+        pub non_finite_position: [f32; 4],
+        /// The position of the fastest particle (w unused).
+        pub fastest_position: [f32; 4],
     }
 
     /// The length of the step a stage integrates over (the wgpu backend's uniform: the

@@ -18,7 +18,8 @@ const MAGIC: &[u8; 8] = b"WSPHCKPT";
 /// 6: the simulation counts the fluid particles removed for leaving the domain.
 /// 7: boundary particles carry their wall condition, and the parameters grew the laminar
 /// viscosity and the continuity equation's.
-const VERSION: u32 = 7;
+/// 8: an emitter records that it stopped for good at the run's capacity.
+const VERSION: u32 = 8;
 const HEADER: usize = 8 + 4 + 8 + 4;
 /// Checkpoints kept in the folder; the older one survives if the newer turns out damaged.
 pub const KEEP: usize = 2;

@@ -19,10 +19,15 @@ pub struct StageClock {
 impl StageClock {
     /// Adds one step's times.
     pub fn add(&mut self, t: &StageTimes) {
+        self.add_steps(t, 1);
+    }
+
+    /// Adds `steps` steps of mean times `t` ([`crate::sim::Simulation::advance`]).
+    pub fn add_steps(&mut self, t: &StageTimes, steps: u64) {
         for (s, x) in self.sum.iter_mut().zip(t.0) {
-            *s += x;
+            *s += x * steps as f64;
         }
-        self.steps += 1;
+        self.steps += steps;
     }
 
     /// The mean per step since the last call (zeros if no step was taken), and restarts.

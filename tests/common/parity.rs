@@ -11,7 +11,7 @@ use glam::Vec3;
 use rand::{Rng, SeedableRng};
 use wavesph::backend::cpu::CpuBackend;
 use wavesph::backend::lanes::Lanes;
-use wavesph::backend::{Backend, Extremes};
+use wavesph::backend::{Backend, Extremes, LeapfrogHalf, StepDt};
 use wavesph::mesh::surface_field::FieldGrid;
 use wavesph::mesh::topology::{enclosed_volume, is_closed, is_consistently_oriented};
 use wavesph::mesh::{Mesh, SurfaceSpec, DEFAULT_CELL, DEFAULT_ISO};
@@ -185,14 +185,14 @@ fn state_after<B: Backend>(b: &B, state: &Flowing, steps: &[Step]) -> B::State {
     for &st in steps {
         match st {
             Step::Sort => b.sort_fluid(&mut s, p).unwrap(),
-            Step::Density => b.density(&mut s, p, DENSITY_DT).unwrap(),
+            Step::Density => b.density(&mut s, p, StepDt::Host(DENSITY_DT)).unwrap(),
             Step::Forces => b.forces(&mut s, p).unwrap(),
             Step::WaveletEnergy => {
                 let t = turbulence(TurbulenceModel::default());
                 b.wavelet_energy(&mut s, p, &t).unwrap()
             }
             Step::TurbulenceForce(model) => b
-                .turbulence_force(&mut s, p, &turbulence(model), 1e-4)
+                .turbulence_force(&mut s, p, &turbulence(model), StepDt::Host(1e-4))
                 .unwrap(),
         }
     }
@@ -383,8 +383,14 @@ fn accelerations_match_cpu<B: Backend>(b: &B, state: &Flowing) {
 fn kicked<B: Backend>(b: &B, state: &Flowing) -> Vec<Vec3> {
     let mut s = state_after(b, state, &[Step::Sort, Step::Density, Step::Forces]);
     let before = b.download_fluid(&s).unwrap();
-    b.kick_drift(&mut s, &state.params, 1e-4, DRIFT, 1.0)
-        .unwrap();
+    b.kick_drift(
+        &mut s,
+        &state.params,
+        StepDt::Host(DRIFT),
+        LeapfrogHalf::KickDrift,
+        1.0,
+    )
+    .unwrap();
     b.sync().unwrap();
     let moved = b.download_fluid(&s).unwrap();
     by_position(&before)
@@ -393,7 +399,7 @@ fn kicked<B: Backend>(b: &B, state: &Flowing) -> Vec<Vec3> {
         .collect()
 }
 
-/// The drift of the suite's leapfrog update (s).
+/// The step of the suite's leapfrog update (s): it kicks by half of it and drifts by all.
 const DRIFT: f32 = 2e-4;
 
 /// The leapfrog update: positions agree to 1 um (the accelerations' differences move them
@@ -900,7 +906,7 @@ fn sub_particles_after<B: Backend>(
     b.append_fluid(&mut s, &p, &tail).unwrap();
     p.n_fluid = state.fluid.len() as u32;
     for _ in 0..SUB_STEPS {
-        b.subparticles(&mut s, &p, sub, dt).unwrap();
+        b.subparticles(&mut s, &p, sub, StepDt::Host(dt)).unwrap();
         b.sort_fluid(&mut s, &p).unwrap();
     }
     b.sync().unwrap();
@@ -978,7 +984,7 @@ fn reduced<B: Backend>(b: &B, state: &Flowing) -> (Extremes, FluidParticles) {
     let mut s = b
         .create(p, &state.fluid, &state.boundary, state.capacity)
         .unwrap();
-    b.density(&mut s, p, 0.0).unwrap();
+    b.density(&mut s, p, StepDt::Host(0.0)).unwrap();
     b.forces(&mut s, p).unwrap();
     (
         b.extremes(&mut s, p).unwrap(),

@@ -33,7 +33,7 @@ mod subparticles;
 mod turbulence;
 
 use super::lanes::Lanes;
-use super::{Backend, Extremes};
+use super::{Backend, Extremes, LeapfrogHalf, StepDt};
 use crate::mesh::device::marching_tables;
 use crate::mesh::{Mesh, SurfaceSpec};
 use crate::params::{SimParams, TurbulenceParams};
@@ -485,8 +485,8 @@ impl Backend for CudaBackend {
         self.enqueue_sort_boundary(s, params)
     }
 
-    fn density(&self, s: &mut CudaState, p: &SimParams, dt: f32) -> anyhow::Result<()> {
-        self.enqueue_density(s, p, dt)
+    fn density(&self, s: &mut CudaState, p: &SimParams, dt: StepDt) -> anyhow::Result<()> {
+        self.enqueue_density(s, p, dt.on_host("cuda")?)
     }
 
     fn forces(&self, s: &mut CudaState, p: &SimParams) -> anyhow::Result<()> {
@@ -512,9 +512,9 @@ impl Backend for CudaBackend {
         s: &mut CudaState,
         p: &SimParams,
         t: &TurbulenceParams,
-        dt: f32,
+        dt: StepDt,
     ) -> anyhow::Result<()> {
-        self.enqueue_turbulence_force(s, p, t, dt)
+        self.enqueue_turbulence_force(s, p, t, dt.on_host("cuda")?)
     }
 
     fn subparticles(
@@ -522,19 +522,20 @@ impl Backend for CudaBackend {
         s: &mut CudaState,
         _params: &SimParams,
         subparticles: &SubParticleParams,
-        dt: f32,
+        dt: StepDt,
     ) -> anyhow::Result<()> {
-        self.advance_subparticles(s, subparticles, dt)
+        self.advance_subparticles(s, subparticles, dt.on_host("cuda")?)
     }
 
     fn kick_drift(
         &self,
         s: &mut CudaState,
         _p: &SimParams,
-        kick: f32,
-        drift: f32,
+        dt: StepDt,
+        half: LeapfrogHalf,
         keep: f32,
     ) -> anyhow::Result<()> {
+        let (kick, drift) = half.times(dt.on_host("cuda")?);
         self.enqueue_kick_drift(s, kick, drift, keep)
     }
 

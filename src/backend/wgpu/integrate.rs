@@ -1,15 +1,17 @@
 //! Time integration and the step's reduction on the device (`shaders-wgsl/integrate.wgsl`):
-//! the leapfrog kick and drift, kinematic bodies, and the extremes.
+//! the leapfrog kick and drift, kinematic bodies, the extremes, and the record of a
+//! device-resident step ([`crate::backend::resident`]).
 
 use super::device::{Bound, Gpu, Kernel};
 use super::Buffers;
-use crate::backend::Extremes;
+use crate::backend::{Extremes, StepRecord};
+use crate::gpu::DeviceStep;
 use crate::particles::FluidField as F;
 
 const SOURCE: &str = include_str!("../../../shaders-wgsl/integrate.wgsl");
 
 /// "No particle" in the extremes' index slots, as the shader's `NONE`.
-const NONE: u32 = u32::MAX;
+pub(super) const NONE: u32 = u32::MAX;
 
 /// The pipelines of `integrate.wgsl`.
 pub(super) struct IntegrateShader {
@@ -17,6 +19,7 @@ pub(super) struct IntegrateShader {
     move_bodies: Kernel,
     reduce: Kernel,
     fastest: Kernel,
+    record: Kernel,
 }
 
 /// The integration kernels bound to one state's buffers.
@@ -35,6 +38,7 @@ impl IntegrateShader {
             move_bodies: m.kernel(gpu, "move_bodies")?,
             reduce: m.kernel(gpu, "reduce_extremes")?,
             fastest: m.kernel(gpu, "find_fastest")?,
+            record: m.kernel(gpu, "record_step")?,
         })
     }
 
@@ -50,6 +54,7 @@ impl IntegrateShader {
                     (3, &f[F::Velocity]),
                     (4, &f[F::Acceleration]),
                     (11, &f[F::SynthesisVelocity]),
+                    (12, s.fluid_sort.start()),
                 ],
             )?,
             move_bodies: self.move_bodies.bind(
@@ -79,6 +84,96 @@ impl IntegrateShader {
                 &[(0, &s.params), (3, &f[F::Velocity]), (10, &s.extremes)],
             )?,
         })
+    }
+}
+
+/// The records of a batch of device-resident steps: room for `capacity` steps, the buffer
+/// they are read back through, and the kernel that appends one.
+pub(super) struct StepRecords {
+    pub capacity: u64,
+    records: wgpu::Buffer,
+    readback: wgpu::Buffer,
+    record: Bound,
+}
+
+impl IntegrateShader {
+    /// Records for `capacity` steps of the state of `s`.
+    pub fn step_records(
+        &self,
+        gpu: &Gpu,
+        s: &Buffers,
+        capacity: u64,
+    ) -> anyhow::Result<StepRecords> {
+        let bytes = capacity * std::mem::size_of::<DeviceStep>() as u64;
+        let records = gpu.storage("step records", bytes);
+        let record = self.record.bind(
+            gpu,
+            &[
+                (0, &s.params),
+                (2, &s.fluid[F::Position]),
+                (10, &s.extremes),
+                (13, &s.dt_rule),
+                (14, &records),
+                (15, &s.device_dt),
+            ],
+        )?;
+        Ok(StepRecords {
+            capacity,
+            readback: gpu.staging("step records readback", bytes),
+            records,
+            record,
+        })
+    }
+}
+
+impl StepRecords {
+    /// The reduction of a device-resident step (as [`IntegrateStages::extremes`]'s, over the
+    /// particles the last sort kept where it removes), then its record: enqueued only.
+    pub fn reduce_and_record(
+        &self,
+        gpu: &Gpu,
+        stages: &IntegrateStages,
+        n: u32,
+    ) -> anyhow::Result<()> {
+        let mut enc = gpu.encoder("device-resident reduction");
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            stages.reduce.threads(&mut pass, n);
+            stages.fastest.threads(&mut pass, n);
+            self.record.groups(&mut pass, 1);
+        }
+        gpu.submit(enc)
+    }
+
+    /// Reads back the first `steps` records; `kept` is the fluid count before the first step,
+    /// from which each record's removals follow.
+    pub fn read(&self, gpu: &Gpu, steps: u64, mut kept: u32) -> anyhow::Result<Vec<StepRecord>> {
+        let bytes = steps * std::mem::size_of::<DeviceStep>() as u64;
+        let enc = gpu.encoder("step records");
+        let read = gpu.read(enc, &[(&self.records, &self.readback, bytes)])?;
+        let steps: Vec<DeviceStep> = bytemuck::pod_collect_to_vec(&read[0]);
+        Ok(steps
+            .iter()
+            .map(|d| {
+                let removed = kept.saturating_sub(d.kept);
+                kept = d.kept;
+                let xyz = |v: [f32; 4]| [v[0], v[1], v[2]];
+                StepRecord {
+                    dt: d.dt,
+                    extremes: Extremes {
+                        max_speed: d.max_speed,
+                        max_acceleration: d.max_acceleration,
+                        first_non_finite: (d.first_non_finite != NONE)
+                            .then_some(d.first_non_finite),
+                        fastest: if d.fastest == NONE { 0 } else { d.fastest },
+                        removed,
+                    },
+                    next_dt: d.next_dt,
+                    non_finite_position: xyz(d.non_finite_position),
+                    fastest_position: xyz(d.fastest_position),
+                }
+            })
+            .collect())
     }
 }
 

@@ -33,8 +33,8 @@ pub use device::{adapters, NoAdapter};
 pub(crate) use device::{backends, instance};
 
 use super::lanes::Lanes;
-use super::{Backend, Extremes};
-use crate::gpu::{Leapfrog, StepLength};
+use super::{Backend, Extremes, LeapfrogHalf, StepDt, StepRecord};
+use crate::gpu::{DtRule, Leapfrog, StepLength};
 use crate::mesh::{Mesh, SurfaceSpec};
 use crate::params::{SimParams, TurbulenceParams};
 use crate::particles::{BoundaryParticles, FieldKind, FluidField, FluidParticles};
@@ -45,7 +45,7 @@ use clock::Clock;
 use device::Gpu;
 use glam::Vec3;
 use grid::{CellSort, Fields, GridShader};
-use integrate::{IntegrateShader, IntegrateStages};
+use integrate::{IntegrateShader, IntegrateStages, StepRecords};
 use mesh::MeshShader;
 use sph::{SphShader, SphStages};
 use subparticles::{SubParticleShader, SubParticleStages};
@@ -199,6 +199,12 @@ struct Buffers {
     /// The continuity equation's dt (x).
     density_step: Buffer,
     leapfrog: Buffer,
+    /// The [`DtRule`] of a batch of device-resident steps.
+    dt_rule: Buffer,
+    /// The next step's lengths that a device-resident step chose, as the uniforms of the
+    /// stages take them (`integrate.wgsl` `device_dt`): a [`StepLength`], the [`Leapfrog`] of
+    /// the kick-drift and of the kick; copied into those uniforms before each stage.
+    device_dt: Buffer,
     poses: Buffer,
     extremes: Buffer,
     extremes_readback: Buffer,
@@ -227,6 +233,43 @@ pub struct WgpuState {
     capacity: usize,
     bodies: usize,
     grid_dims: [u32; 4],
+    /// The [`SimParams`] last written to the uniform, so that an unchanged one is not written
+    /// again (an ordered write is a copy and a command buffer).
+    written_params: std::sync::Mutex<Option<SimParams>>,
+    /// The records of device-resident steps, grown to the longest batch.
+    records: Option<StepRecords>,
+    /// The batch under way: its steps recorded so far, of room for how many, and the fluid
+    /// count before it.
+    batch: Option<Batch>,
+}
+
+/// A batch of device-resident steps under way ([`Backend::begin_batch`]).
+struct Batch {
+    recorded: u64,
+    steps: u64,
+    count_before: u32,
+}
+
+/// The rows of `integrate.wgsl`'s `device_dt` for a step of length `dt`, as the record kernel
+/// writes them: the [`StepLength`], then the [`Leapfrog`]s of the kick-drift and the kick of a
+/// device-resident step (damping 1: batches come after the settling).
+fn device_dt_rows(dt: f32) -> [[f32; 4]; 3] {
+    let first = LeapfrogHalf::KickDrift.times(dt);
+    let second = LeapfrogHalf::Kick.times(dt);
+    [
+        [dt, 0.0, 0.0, 0.0],
+        [first.0, first.1, 1.0, 1.0],
+        [second.0, second.1, 1.0, 1.0],
+    ]
+}
+
+/// The byte offset of the [`StepLength`] row in `device_dt`, and of the [`Leapfrog`] rows.
+const DEVICE_STEP_LENGTH: u64 = 0;
+fn device_leapfrog_row(half: LeapfrogHalf) -> u64 {
+    match half {
+        LeapfrogHalf::KickDrift => 16,
+        LeapfrogHalf::Kick => 32,
+    }
 }
 
 fn vec4s(v: &[Vec3]) -> Vec<[f32; 4]> {
@@ -254,8 +297,39 @@ impl WgpuBackend {
             n_boundary: s.n_boundary,
             ..*p
         };
-        self.gpu.write(&s.buffers.params, 0, bytemuck::bytes_of(&p));
+        let mut written = s.written_params.lock().unwrap();
+        if *written != Some(p) {
+            self.gpu.write(&s.buffers.params, 0, bytemuck::bytes_of(&p));
+            *written = Some(p);
+        }
         Ok(())
+    }
+
+    /// Copies `bytes` of the device-chosen lengths at `offset` of `device_dt` into the
+    /// uniform `to`, ordered as an ordered write.
+    fn copy_device_dt(
+        &self,
+        s: &WgpuState,
+        offset: u64,
+        to: &Buffer,
+        at: u64,
+        bytes: u64,
+    ) -> anyhow::Result<()> {
+        let mut enc = self.gpu.encoder("device dt");
+        enc.copy_buffer_to_buffer(&s.buffers.device_dt, offset, to, at, bytes);
+        self.gpu.submit(enc)
+    }
+
+    /// Writes the [`StepLength`] uniform `to` for `dt`: the host's length, or the device's.
+    fn step_length(&self, s: &WgpuState, to: &Buffer, dt: StepDt) -> anyhow::Result<()> {
+        match dt {
+            StepDt::Host(dt) => {
+                self.gpu
+                    .write(to, 0, bytemuck::bytes_of(&StepLength { dt, pad: [0.0; 3] }));
+                Ok(())
+            }
+            StepDt::Device => self.copy_device_dt(s, DEVICE_STEP_LENGTH, to, 0, 16),
+        }
     }
 
     fn fluid_buffers(&self, fluid: &FluidParticles, capacity: usize) -> FluidBuffers {
@@ -366,6 +440,8 @@ impl Backend for WgpuBackend {
             turbulence_step: g.uniform("turbulence step", std::mem::size_of::<StepLength>() as u64),
             density_step: g.uniform("density step", std::mem::size_of::<StepLength>() as u64),
             leapfrog: g.uniform("leapfrog", std::mem::size_of::<Leapfrog>() as u64),
+            dt_rule: g.uniform("dt rule", std::mem::size_of::<DtRule>() as u64),
+            device_dt: g.storage("device dt", 48),
             poses: g.storage("poses", 32 * bodies as u64),
             extremes: g.storage("extremes", 32),
             extremes_readback: g.staging("extremes readback", 32),
@@ -403,6 +479,9 @@ impl Backend for WgpuBackend {
             capacity,
             bodies,
             grid_dims: params.grid_dims,
+            written_params: Default::default(),
+            records: None,
+            batch: None,
         };
         self.sort_boundary(&mut s, params)?;
         self.sort_fluid(&mut s, params)?;
@@ -535,16 +614,12 @@ impl Backend for WgpuBackend {
             .sort(&self.gpu, &s.buffers.boundary_sort, s.n_boundary, false)
     }
 
-    fn density(&self, s: &mut WgpuState, params: &SimParams, dt: f32) -> anyhow::Result<()> {
+    fn density(&self, s: &mut WgpuState, params: &SimParams, dt: StepDt) -> anyhow::Result<()> {
         self.set_params(s, params)?;
         if !params.continuity() {
             return self.gpu.dispatch(&s.sph.density, s.n_fluid);
         }
-        self.gpu.write(
-            &s.buffers.density_step,
-            0,
-            bytemuck::bytes_of(&StepLength { dt, pad: [0.0; 3] }),
-        );
+        self.step_length(s, &s.buffers.density_step, dt)?;
         let f = &s.buffers.fluid;
         let mut enc = self.gpu.encoder("continuity density");
         s.sph
@@ -586,7 +661,7 @@ impl Backend for WgpuBackend {
         s: &mut WgpuState,
         params: &SimParams,
         turbulence: &TurbulenceParams,
-        dt: f32,
+        dt: StepDt,
     ) -> anyhow::Result<()> {
         let force = s.turbulence.force(turbulence.tile_size)?;
         self.set_params(s, params)?;
@@ -595,11 +670,7 @@ impl Backend for WgpuBackend {
             0,
             bytemuck::bytes_of(turbulence),
         );
-        self.gpu.write(
-            &s.buffers.turbulence_step,
-            0,
-            bytemuck::bytes_of(&StepLength { dt, pad: [0.0; 3] }),
-        );
+        self.step_length(s, &s.buffers.turbulence_step, dt)?;
         self.gpu.dispatch(force, s.n_fluid)
     }
 
@@ -608,7 +679,7 @@ impl Backend for WgpuBackend {
         s: &mut WgpuState,
         params: &SimParams,
         subparticles: &SubParticleParams,
-        dt: f32,
+        dt: StepDt,
     ) -> anyhow::Result<()> {
         let Some(sub) = &s.subparticles else {
             bail!(
@@ -617,28 +688,42 @@ impl Backend for WgpuBackend {
             );
         };
         self.set_params(s, params)?;
-        sub.advance(&self.gpu, subparticles, dt, s.n_fluid)
+        let device_dt =
+            (dt == StepDt::Device).then_some((&s.buffers.device_dt, DEVICE_STEP_LENGTH));
+        let host_dt = match dt {
+            StepDt::Host(dt) => dt,
+            StepDt::Device => 0.0,
+        };
+        sub.advance(&self.gpu, subparticles, host_dt, device_dt, s.n_fluid)
     }
 
     fn kick_drift(
         &self,
         s: &mut WgpuState,
         params: &SimParams,
-        kick: f32,
-        drift: f32,
+        dt: StepDt,
+        half: LeapfrogHalf,
         keep: f32,
     ) -> anyhow::Result<()> {
         self.set_params(s, params)?;
-        self.gpu.write(
-            &s.buffers.leapfrog,
-            0,
-            bytemuck::bytes_of(&Leapfrog {
-                kick,
-                drift,
-                keep,
-                pad: 0.0,
-            }),
-        );
+        match dt {
+            StepDt::Host(dt) => {
+                let (kick, drift) = half.times(dt);
+                self.gpu.write(
+                    &s.buffers.leapfrog,
+                    0,
+                    bytemuck::bytes_of(&Leapfrog {
+                        kick,
+                        drift,
+                        keep,
+                        kept_only: 0.0,
+                    }),
+                );
+            }
+            StepDt::Device => {
+                self.copy_device_dt(s, device_leapfrog_row(half), &s.buffers.leapfrog, 0, 16)?
+            }
+        }
         self.gpu.dispatch(&s.integrate.kick_drift, s.n_fluid)
     }
 
@@ -721,6 +806,79 @@ impl Backend for WgpuBackend {
 
     fn sync(&self) -> anyhow::Result<()> {
         self.gpu.wait()
+    }
+
+    fn resident(&self) -> bool {
+        true
+    }
+
+    fn begin_batch(
+        &self,
+        s: &mut WgpuState,
+        params: &SimParams,
+        rule: &DtRule,
+        dt: f32,
+        steps: u64,
+    ) -> anyhow::Result<()> {
+        ensure!(s.batch.is_none(), "wgpu: a batch begins inside another");
+        if s.records.as_ref().is_none_or(|r| r.capacity < steps) {
+            s.records = Some(self.integrate.step_records(&self.gpu, &s.buffers, steps)?);
+        }
+        self.set_params(s, params)?;
+        let g = &self.gpu;
+        g.write(&s.buffers.dt_rule, 0, bytemuck::bytes_of(rule));
+        g.write(
+            &s.buffers.device_dt,
+            0,
+            bytemuck::bytes_of(&device_dt_rows(dt)),
+        );
+        let kept = if params.remove_outside != 0 {
+            integrate::NONE
+        } else {
+            s.n_fluid
+        };
+        g.write(
+            &s.buffers.extremes,
+            0,
+            bytemuck::bytes_of(&[0, 0, integrate::NONE, integrate::NONE, kept, 0, 0, 0]),
+        );
+        s.batch = Some(Batch {
+            recorded: 0,
+            steps,
+            count_before: s.n_fluid,
+        });
+        Ok(())
+    }
+
+    fn reduce_on_device(&self, s: &mut WgpuState, params: &SimParams) -> anyhow::Result<()> {
+        self.set_params(s, params)?;
+        let (Some(batch), Some(records)) = (&mut s.batch, &s.records) else {
+            bail!("wgpu: a device-resident step outside a batch");
+        };
+        ensure!(
+            batch.recorded < batch.steps,
+            "wgpu: more than the {} steps the batch has room for",
+            batch.steps
+        );
+        batch.recorded += 1;
+        records.reduce_and_record(&self.gpu, &s.integrate, s.n_fluid)
+    }
+
+    fn end_batch(&self, s: &mut WgpuState, params: &SimParams) -> anyhow::Result<Vec<StepRecord>> {
+        let (Some(batch), Some(records)) = (s.batch.take(), &s.records) else {
+            bail!("wgpu: the end of a batch that did not begin");
+        };
+        let steps = records.read(&self.gpu, batch.recorded, batch.count_before)?;
+        if s.unreduced.take().is_some() {
+            ensure!(
+                params.remove_outside != 0,
+                "wgpu: removals in a batch of a scene that removes none"
+            );
+            let removed: u32 = steps.iter().map(|r| r.extremes.removed).sum();
+            s.n_fluid = batch.count_before - removed;
+        }
+        s.left = None;
+        Ok(steps)
     }
 
     fn mark_time(&self, index: usize) -> anyhow::Result<bool> {

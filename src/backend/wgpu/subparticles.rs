@@ -207,12 +207,15 @@ impl SubParticleStages {
         })
     }
 
-    /// One step of length `dt` of the first `n` particles' sub-particles, in one submission.
+    /// One step of length `dt` of the first `n` particles' sub-particles, in one submission;
+    /// with `device_dt` (a buffer and the byte offset of an f32 in it), of the length the
+    /// device chose there instead, copied into the level table's dt column.
     pub fn advance(
         &self,
         gpu: &Gpu,
         params: &SubParticleParams,
         dt: f32,
+        device_dt: Option<(&Buffer, u64)>,
         n: u32,
     ) -> anyhow::Result<()> {
         ensure!(
@@ -224,6 +227,13 @@ impl SubParticleStages {
         gpu.write(&self.params, 0, bytemuck::bytes_of(params));
         let table = level_table(params, dt);
         gpu.write(&self.table, 0, bytemuck::cast_slice(&table));
+        if let Some((from, at)) = device_dt {
+            let mut enc = gpu.encoder("sub-particle device dt");
+            for level in 0..params.levels as u64 {
+                enc.copy_buffer_to_buffer(from, at, &self.table, 16 * level + 8, 4);
+            }
+            gpu.submit(enc)?;
+        }
         gpu.dispatch(&self.advance, n)
     }
 

@@ -86,6 +86,9 @@ struct Report {
     profile: Profile,
     #[serde(flatten)]
     speed: Speed,
+    /// With `WAVESPH_STEPS_PER_READBACK` at 2 or more.
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    batched: Option<Batched>,
     /// With `--frames`.
     #[serde(skip_serializing_if = "Option::is_none")]
     frames: Option<Frames>,
@@ -104,6 +107,39 @@ struct Frames {
     triangles: usize,
     /// Node spacing of the surface grid, in particle spacings.
     mesh_cell: f32,
+}
+
+/// Batches of device-resident steps ([`Simulation::advance`]), timed whole.
+#[derive(Debug, Clone, serde::Serialize)]
+struct Batched {
+    /// The steps per read-back, K.
+    batched_steps_per_readback: u64,
+    /// The median over the batches of K steps of a batch's time from its start to its records'
+    /// read-back, per step (ms).
+    batched_median_step_ms: f64,
+    /// Of the steps timed, those that ran in device-resident batches (the others, one at a
+    /// time: where the backend or the scene allows no batch).
+    batched_steps: u64,
+    /// The steps timed.
+    batched_steps_timed: u64,
+}
+
+/// Times batches of `k` steps, as many as make up `steps` (at least one).
+fn batched<B: Backend>(sim: &mut Simulation<B>, steps: u64, k: u64) -> anyhow::Result<Batched> {
+    sim.set_profiling(false);
+    let (first_step, first_batched) = (sim.steps(), sim.batched_steps());
+    let mut step_ms = Vec::new();
+    for _ in 0..steps.div_ceil(k) {
+        let t0 = Instant::now();
+        sim.advance(k)?;
+        step_ms.push(ms_since(t0) / k as f64);
+    }
+    Ok(Batched {
+        batched_steps_per_readback: k,
+        batched_median_step_ms: median(step_ms),
+        batched_steps: sim.batched_steps() - first_batched,
+        batched_steps_timed: sim.steps() - first_step,
+    })
 }
 
 /// Times `count` frames of one step and its surface (`run --mesh`'s grid of `cell` spacings).
@@ -275,6 +311,10 @@ impl OnBackend for Bench {
         sim.set_profiling(true);
         warm_up(&mut sim, self.warmup, &quiet)?;
         let (profile, speed) = measure(&mut sim, self.steps, &quiet)?;
+        let batched = match sim.steps_per_readback() {
+            k if k >= 2 => Some(batched(&mut sim, self.steps, k)?),
+            _ => None,
+        };
         let frames = match self.frames {
             Some(n) => Some(frames(&mut sim, n, self.mesh_cell)?),
             None => None,
@@ -291,6 +331,7 @@ impl OnBackend for Bench {
             steps: self.steps,
             profile,
             speed,
+            batched,
             frames,
         })
     }
@@ -363,6 +404,13 @@ pub fn bench(args: BenchArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         "unprofiled ms per step: median {:.3}, mean {:.3} ({} steps)",
         r.speed.unprofiled_median_step_ms, r.speed.unprofiled_step_ms, r.steps
     )?;
+    if let Some(b) = &r.batched {
+        writeln!(
+            out,
+            "batched ms per step ({} steps per read-back): median {:.3} ({} of {} steps in batches)",
+            b.batched_steps_per_readback, b.batched_median_step_ms, b.batched_steps, b.batched_steps_timed
+        )?;
+    }
     writeln!(out, "median ms per stage ({}):", r.profile.stage_clock)?;
     for stage in Stage::ALL {
         writeln!(

@@ -358,7 +358,12 @@ impl OnBackend for RunJob {
         let mut checkpointed = self.resume.then_some(first_step);
         let progress = Progress::new(self.target, &sim);
         while !self.target.reached(&sim) {
-            if let Err(e) = sim.step() {
+            let (before, to_frame) = (sim.steps(), self.every - sim.steps() % self.every);
+            let advanced = match self.target {
+                Target::Steps(n) => sim.advance(to_frame.min(n - before)),
+                Target::Time(t) => sim.advance_until(to_frame, t),
+            };
+            if let Err(e) = advanced {
                 progress.bar.abandon();
                 let what = if e.is::<RunError>() {
                     "the run failed"
@@ -371,7 +376,7 @@ impl OnBackend for RunJob {
                     self.dir.particles().display()
                 )));
             }
-            w.clock.add(sim.stage_times());
+            w.clock.add_steps(sim.stage_times(), sim.steps() - before);
             if sim.steps().is_multiple_of(self.every) {
                 w.frame += 1;
                 w.write(&sim)?;

@@ -111,23 +111,23 @@ impl<B: Backend> Live<B> {
         self.sim.as_ref().expect("a simulation between restarts")
     }
 
-    /// Steps `n` times; a run that blows up stops (and says why) until restarted.
+    /// Steps `n` times ([`Simulation::advance`]); a run that blows up stops (and says why)
+    /// until restarted.
     fn forward(&mut self, n: u32) -> anyhow::Result<()> {
         if self.stopped.is_some() {
             return Ok(());
         }
         let sim = self.sim.as_mut().expect("a simulation between restarts");
-        let (started, before) = (Instant::now(), self.steps);
-        for _ in 0..n {
-            match sim.step() {
-                Ok(()) => self.steps += 1,
-                Err(e) if e.is::<RunError>() => {
-                    eprintln!("the run stopped: {e}; press r to restart it");
-                    self.stopped = Some(e.to_string());
-                    break;
-                }
-                Err(e) => return Err(e),
+        let (started, before, first) = (Instant::now(), self.steps, sim.steps());
+        let advanced = sim.advance(n as u64);
+        self.steps += sim.steps() - first;
+        match advanced {
+            Ok(()) => {}
+            Err(e) if e.is::<RunError>() => {
+                eprintln!("the run stopped: {e}; press r to restart it");
+                self.stopped = Some(e.to_string());
             }
+            Err(e) => return Err(e),
         }
         let seconds = started.elapsed().as_secs_f64();
         self.stepping += seconds;

@@ -1,0 +1,122 @@
+//! Device-resident steps: batches of steps that a GPU backend runs without reading anything
+//! back in between, the device choosing each step's length itself ([`crate::timestep`]) and
+//! recording each step's extremes, which the host reads once per batch and replays in order
+//! ([`crate::sim::Simulation::advance`]). [`READBACK_VAR`] sets the batch length.
+//!
+//! Between two read-backs the host does not learn which fluid particles the sorts removed
+//! (they left the domain): on the GPU backends they stay at the end of the arrays as inert
+//! "ghosts" until [`super::Backend::end_batch`] commits the count. Every sort puts them past
+//! the last cell again, so no neighbour sum meets them; the leapfrog update leaves the
+//! particles past the count the last sort kept where they are (so that none drifts back into
+//! the domain); the extremes reduce only the kept ones; the other kernels compute values of
+//! the ghosts' own that no kept particle reads. The kept particles' steps are thus those of
+//! the per-step path.
+
+use super::Extremes;
+use anyhow::bail;
+
+/// The environment variable of the steps per read-back: 1 (the default), one step at a
+/// time as before; K >= 2, batches of up to K device-resident steps where the scene allows.
+pub const READBACK_VAR: &str = "WAVESPH_STEPS_PER_READBACK";
+
+/// The steps per read-back that [`READBACK_VAR`] names, 1 where it is unset or empty; an
+/// error that names the variable where it is anything but a positive count.
+pub fn steps_per_readback_from_env() -> anyhow::Result<u64> {
+    match std::env::var(READBACK_VAR) {
+        Ok(v) if !v.trim().is_empty() => parse_steps_per_readback(READBACK_VAR, &v),
+        Ok(_) | Err(std::env::VarError::NotPresent) => Ok(1),
+        Err(std::env::VarError::NotUnicode(v)) => {
+            bail!("{READBACK_VAR}={v:?} is not a count of steps")
+        }
+    }
+}
+
+/// The steps per read-back `value` of the variable `var`.
+fn parse_steps_per_readback(var: &str, value: &str) -> anyhow::Result<u64> {
+    match value.trim().parse::<u64>() {
+        Ok(0) => bail!("{var}={value}: the steps per read-back are at least 1 (1: one step at a time)"),
+        Ok(k) => Ok(k),
+        Err(_) => bail!("{var}={value} is not a count of steps (1: one step at a time, K >= 2: batches of up to K steps)"),
+    }
+}
+
+/// The length of the step a stage integrates over.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StepDt {
+    /// Given by the host.
+    Host(f32),
+    /// The one the device chose at the end of the step before
+    /// ([`super::Backend::reduce_on_device`], or [`super::Backend::begin_batch`] for a batch's
+    /// first step).
+    Device,
+}
+
+impl StepDt {
+    /// The length the host gave; an error naming `backend` for [`StepDt::Device`], which a
+    /// backend without device-resident steps never gets.
+    pub fn on_host(self, backend: &str) -> anyhow::Result<f32> {
+        match self {
+            StepDt::Host(dt) => Ok(dt),
+            StepDt::Device => bail!("{backend}: a stage asks for the device's step length, which this backend does not keep"),
+        }
+    }
+}
+
+/// The two halves of a leapfrog step (kick-drift-kick) of length dt.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LeapfrogHalf {
+    /// v += a dt / 2, then x += (v + d) dt.
+    KickDrift,
+    /// v += a dt / 2.
+    Kick,
+}
+
+impl LeapfrogHalf {
+    /// The kick's and the drift's times of this half of a step of length `dt`: 0.5 dt and dt
+    /// or 0, products that are exact, so that a device computing them from its dt gets the
+    /// host's bits.
+    pub fn times(self, dt: f32) -> (f32, f32) {
+        let drift = match self {
+            LeapfrogHalf::KickDrift => dt,
+            LeapfrogHalf::Kick => 0.0,
+        };
+        (0.5 * dt, drift)
+    }
+}
+
+/// What the device recorded of one step of a batch.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepRecord {
+    /// The step's length (s).
+    pub dt: f32,
+    /// Its extremes; `removed` counts the particles its sort removed.
+    pub extremes: Extremes,
+    /// The next step's length, chosen from them (s).
+    pub next_dt: f32,
+    /// The position of the particle `extremes.first_non_finite`, when there is one.
+    pub non_finite_position: [f32; 3],
+    /// The position of the particle `extremes.fastest`.
+    pub fastest_position: [f32; 3],
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_variable_names_a_positive_count_or_is_an_error_that_names_it() {
+        assert_eq!(parse_steps_per_readback("V", "16").unwrap(), 16);
+        assert_eq!(parse_steps_per_readback("V", " 1 ").unwrap(), 1);
+        for bad in ["0", "-2", "eight", "1.5"] {
+            let e = parse_steps_per_readback("V", bad).unwrap_err().to_string();
+            assert!(e.starts_with(&format!("V={bad}")), "{e}");
+        }
+    }
+
+    #[test]
+    fn the_halves_of_a_step_kick_by_half_and_drift_by_all_or_nothing() {
+        let dt = 3.7e-4_f32;
+        assert_eq!(LeapfrogHalf::KickDrift.times(dt), (0.5 * dt, dt));
+        assert_eq!(LeapfrogHalf::Kick.times(dt), (0.5 * dt, 0.0));
+    }
+}
