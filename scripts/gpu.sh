@@ -122,6 +122,16 @@ for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
         unset "$var"
     done
 done
+# Device-resident steps (src/backend/resident.rs, README "GPU switches"): batches of 16 steps
+# between read-backs; the rows add the batched figure (batched_median_step_ms) and how many of
+# the steps timed ran in batches.
+export WAVESPH_STEPS_PER_READBACK=16
+for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
+    bench "valley 40k, turbulence, 16 steps/readback" $b paper-scenes/valley.toml --resume "$work/valley"
+    bench "dam break 1M, plain, 16 steps/readback" $b paper-scenes/dam-break-1m.toml --plain
+    bench "flood 1M, 16 steps/readback" $b paper-scenes/flood-1m.toml
+done
+unset WAVESPH_STEPS_PER_READBACK
 
 # ------------------------------------------------------------------------- surfaces
 frame="$(ls "$work"/valley/particles/*.ply 2>/dev/null | sort | tail -1)"
@@ -232,6 +242,9 @@ for r in rows:
         f = r["frames"]
         stages = (f"displayed frame {f['median_frame_ms']:.3f} (surface {f['median_surface_ms']:.3f}, "
                   f"{f['triangles']:,} triangles); {stages}")
+    if "batched_median_step_ms" in r:
+        stages = (f"batched {r['batched_median_step_ms']:.3f} ms/step ({r['batched_steps']} of "
+                  f"{r['batched_steps_timed']} steps in batches of {r['batched_steps_per_readback']}); {stages}")
     print(f"{r['label']:40} {r['backend']:7} {parts:>19} {r['median_step_ms']:8.3f} "
           f"{r['unprofiled_median_step_ms']:8.3f}  {stages}")
 print()
