@@ -150,7 +150,9 @@ impl Probe {
 }
 
 /// The rows of cells of [`Probe::new`] around `x_i` in cell `c`, as cell keys
-/// `first..past`, and their number.
+/// `first..past`, and their number. Inlined, so that the cell coordinates stay in registers:
+/// passed through memory, their loads wait on the stores that wrote them.
+#[inline(always)]
 fn rows(spec: &GridSpec, c: [i32; 3], x_i: Vec3A, h: f32) -> ([(u32, u32); 9], usize) {
     let origin = Vec3A::from(spec.origin);
     let corner = origin + Vec3A::new(c[0] as f32, c[1] as f32, c[2] as f32) * spec.cell;
