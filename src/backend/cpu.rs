@@ -423,9 +423,9 @@ impl Backend for CpuBackend {
         let (vel, density, p_rho2) = (&vel[..n], &density[..n], &p_rho2[..n]);
         let (b_vel, b_psi, b_p_rho2) = (&b_vel[..nb], &b_psi[..nb], &b_p_rho2[..nb]);
         let (b_no_slip, b_wall_velocity) = (&b_no_slip[..nb], &b_wall_velocity[..nb]);
-        acc.par_iter_mut().enumerate().for_each_init(
-            || PairForces::new(PairParams::default(), Vec3A::ZERO),
-            |sum, (i, a)| {
+        acc.par_iter_mut()
+            .enumerate()
+            .for_each_init(PairForces::default, |forces, (i, a)| {
                 let (x_i, v_i) = (pos[i], vel[i]);
                 let fluid = PairParams {
                     h: p.h,
@@ -435,7 +435,7 @@ impl Backend for CpuBackend {
                     c0: p.sound_speed,
                     nu: p.kinematic_viscosity,
                 };
-                sum.restart(fluid, g);
+                let mut sum = forces.sum(fluid, g);
                 fluid_neighbours.for_each(i, (&spec, fluid_index, pos), x_i, p.h, |j, d, _| {
                     if j != i {
                         let v = v_i - vel[j];
@@ -454,7 +454,7 @@ impl Backend for CpuBackend {
                     ..fluid
                 };
                 let fluid_total = sum.total();
-                sum.restart(wall, fluid_total);
+                let mut sum = forces.sum(wall, fluid_total);
                 boundary_neighbours.for_each(
                     i,
                     (&spec, boundary_index, b_pos),
@@ -476,8 +476,7 @@ impl Backend for CpuBackend {
                     },
                 );
                 *a = sum.total();
-            },
-        );
+            });
         Ok(())
     }
 
@@ -676,17 +675,16 @@ impl CpuBackend {
                     let x_b = bpos[b];
                     let (mut sum_pw, mut sum_rho_rw, mut sum_w) = (0.0, Vec3A::ZERO, 0.0);
                     let mut sum_vw = Vec3A::ZERO;
-                    let mut sum = |f: usize, w: f32| {
+                    let mut sum = batch.sum(|f: usize, w: f32| {
                         sum_pw += pr[f] * w;
                         sum_rho_rw += (x_b - pos[f]) * (rho[f] * w);
                         sum_vw += vel[f] * w;
                         sum_w += w;
-                    };
+                    });
                     if fset.near(&spec, x_b) {
-                        Probe::new(&spec, x_b, h)
-                            .for_each(fi, fset, |f, r2| batch.add(f, r2, &mut sum));
+                        Probe::new(&spec, x_b, h).for_each(fi, fset, |f, r2| sum.add(f, r2));
                     }
-                    batch.finish(&mut sum);
+                    sum.finish();
                     *out = forces::wall_pressure(sum_pw, sum_rho_rw, sum_w, g);
                     *p_rho2 = *out / rho0_2;
                     *wall_velocity = forces::wall_velocity(bvel[b], sum_vw, sum_w);
@@ -722,20 +720,20 @@ impl CpuBackend {
                 |batch, (i, ((((rho, pr), p_rho2), mut fluid_row), mut wall_row))| {
                     let probe = Probe::new(&spec, pos[i], h);
                     let mut fluid = 0.0;
-                    let mut sum_fluid = |_, w| fluid += w;
+                    let mut sum = batch.sum(|_, w| fluid += w);
                     probe.for_each(fi, fset, |j, r2| {
                         fluid_row.push(j);
-                        batch.add(j, r2, &mut sum_fluid)
+                        sum.add(j, r2)
                     });
-                    batch.finish(&mut sum_fluid);
+                    sum.finish();
                     fluid_row.finish();
                     let mut wall = 0.0;
-                    let mut sum_wall = |b, w| wall += bpsi[b] * w;
+                    let mut sum = batch.sum(|b, w| wall += bpsi[b] * w);
                     probe.for_each(bi, bset, |b, r2| {
                         wall_row.push(b);
-                        batch.add(b, r2, &mut sum_wall)
+                        sum.add(b, r2)
                     });
-                    batch.finish(&mut sum_wall);
+                    sum.finish();
                     wall_row.finish();
                     *rho = p.mass * fluid + wall;
                     *pr = eos::pressure(*rho, p.rest_density, p.stiffness, p.gamma);

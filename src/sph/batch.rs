@@ -34,14 +34,13 @@ fn lanes(v: &[f32; BATCH], start: usize) -> f32x8 {
     f32x8::from(chunk)
 }
 
-/// Neighbours waiting for their kernel value W(r, h), given by index and squared distance:
-/// [`Self::add`] hands `f(j, W_j)` on, a batch at a time, in the order they were added.
+/// The buffers of kernel values W(r, h) computed a batch at a time, for one particle's
+/// neighbours after another ([`Self::sum`]).
 #[derive(Debug, Clone)]
 pub struct KernelBatch {
     h: f32,
     r2: [f32; BATCH],
     j: [u32; BATCH],
-    n: usize,
 }
 
 impl KernelBatch {
@@ -51,47 +50,68 @@ impl KernelBatch {
             h,
             r2: [0.0; BATCH],
             j: [0; BATCH],
+        }
+    }
+
+    /// One particle's neighbours, given by index and squared distance to
+    /// [`KernelSum::add`], which hands `f(j, W_j)` on, a batch at a time, in the order they
+    /// were added.
+    #[inline]
+    pub fn sum<F: FnMut(usize, f32)>(&mut self, f: F) -> KernelSum<'_, F> {
+        KernelSum {
+            batch: self,
             n: 0,
+            f,
         }
     }
 
-    /// Adds neighbour `j` at squared distance `r2`; calls `f` for the batch when it is full.
+    /// kernel::w on every lane of the first `n` neighbours, then `f` for them in order.
     #[inline]
-    pub fn add(&mut self, j: usize, r2: f32, f: &mut impl FnMut(usize, f32)) {
-        let n = self.n;
-        self.r2[n] = r2;
-        self.j[n] = j as u32;
-        self.n = n + 1;
-        if n + 1 == BATCH {
-            self.flush(f);
-        }
-    }
-
-    /// Calls `f` for the neighbours still waiting, leaving the batch empty for the next
-    /// particle's neighbours.
-    #[inline]
-    pub fn finish(&mut self, f: &mut impl FnMut(usize, f32)) {
-        self.flush(f);
-    }
-
-    /// kernel::w on every lane, then `f` for the filled lanes in order.
-    #[inline]
-    fn flush(&mut self, f: &mut impl FnMut(usize, f32)) {
+    fn flush(&self, n: usize, f: &mut impl FnMut(usize, f32)) {
         let h = self.h;
         let k = f32x8::splat(8.0 / (PI * h * h * h));
         let one = f32x8::splat(1.0);
-        for start in (0..self.n).step_by(LANES) {
+        for start in (0..n).step_by(LANES) {
             let q = lanes(&self.r2, start).sqrt() / f32x8::splat(h);
             let rest = one - q;
             let inner = k * (f32x8::splat(6.0) * (q * q * q - q * q) + one);
             let outer = k * f32x8::splat(2.0) * rest * rest * rest;
             let w = q.cmp_le(f32x8::splat(0.5)).blend(inner, outer);
             let w = q.cmp_le(one).blend(w, f32x8::ZERO).to_array();
-            for (l, &w) in w.iter().enumerate().take(self.n - start) {
+            for (l, &w) in w.iter().enumerate().take(n - start) {
                 f(self.j[start + l] as usize, w);
             }
         }
-        self.n = 0;
+    }
+}
+
+/// The neighbours of one particle on their way through a [`KernelBatch`]. Their count is a
+/// field of this value, which lives in the particle's loop, so that it stays in a register
+/// rather than being stored and loaded back for every neighbour.
+pub struct KernelSum<'a, F: FnMut(usize, f32)> {
+    batch: &'a mut KernelBatch,
+    n: usize,
+    f: F,
+}
+
+impl<F: FnMut(usize, f32)> KernelSum<'_, F> {
+    /// Adds neighbour `j` at squared distance `r2`; calls `f` for the batch when it is full.
+    #[inline]
+    pub fn add(&mut self, j: usize, r2: f32) {
+        let n = self.n % BATCH;
+        self.batch.r2[n] = r2;
+        self.batch.j[n] = j as u32;
+        self.n = n + 1;
+        if n + 1 == BATCH {
+            self.batch.flush(BATCH, &mut self.f);
+            self.n = 0;
+        }
+    }
+
+    /// Calls `f` for the neighbours still waiting.
+    #[inline]
+    pub fn finish(mut self) {
+        self.batch.flush(self.n, &mut self.f);
     }
 }
 
@@ -130,85 +150,66 @@ pub struct Neighbour {
     pub scale: f32,
 }
 
-/// The acceleration of particle i summed over neighbours in the order they are added:
-/// -scale_j (p_i / rho_i^2 + p_j / rho_j^2 + Pi_ij) grad W_ij plus the laminar term each. One
-/// sum serves particle after particle ([`Self::restart`]), so that its buffers are neither
-/// cleared nor moved per particle.
+/// The buffers of the pair forces on particle i, gathered by axis a batch at a time, for one
+/// particle's sums after another ([`Self::sum`]), so that they are neither cleared nor moved
+/// per particle.
 #[derive(Debug, Clone)]
 pub struct PairForces {
-    p: PairParams,
     d: [[f32; BATCH]; 3],
     v: [[f32; BATCH]; 3],
     v_laminar: [[f32; BATCH]; 3],
     rho: [f32; BATCH],
     p_rho2: [f32; BATCH],
     scale: [f32; BATCH],
-    n: usize,
-    acc: Vec3A,
 }
 
-impl PairForces {
-    /// A sum that starts at `acc`.
-    pub fn new(p: PairParams, acc: Vec3A) -> Self {
+impl Default for PairForces {
+    fn default() -> Self {
         Self {
-            p,
             d: [[0.0; BATCH]; 3],
             v: [[0.0; BATCH]; 3],
             v_laminar: [[0.0; BATCH]; 3],
             rho: [1.0; BATCH],
             p_rho2: [0.0; BATCH],
             scale: [0.0; BATCH],
+        }
+    }
+}
+
+impl PairForces {
+    /// The acceleration of particle i with the parameters `p`, from `acc` on, summed over
+    /// the neighbours given to [`PairSum::add`] in the order they are added:
+    /// -scale_j (p_i / rho_i^2 + p_j / rho_j^2 + Pi_ij) grad W_ij plus the laminar term each.
+    #[inline]
+    pub fn sum(&mut self, p: PairParams, acc: Vec3A) -> PairSum<'_> {
+        PairSum {
+            batch: self,
+            p,
             n: 0,
             acc,
         }
     }
 
-    /// Starts a new sum at `acc` with the parameters `p`, after adding up what was waiting.
-    #[inline]
-    pub fn restart(&mut self, p: PairParams, acc: Vec3A) {
-        self.flush();
-        self.p = p;
-        self.acc = acc;
-    }
-
-    /// Adds neighbour `j`'s pair force.
-    #[inline]
-    pub fn add(&mut self, j: Neighbour) {
-        let l = self.n;
-        for axis in 0..3 {
-            self.d[axis][l] = j.d[axis];
-            self.v[axis][l] = j.v[axis];
-            self.v_laminar[axis][l] = j.v_laminar[axis];
-        }
-        self.rho[l] = j.rho;
-        self.p_rho2[l] = j.p_rho2;
-        self.scale[l] = j.scale;
-        self.n = l + 1;
-        if l + 1 == BATCH {
-            self.flush();
-        }
-    }
-
+    /// `acc` plus the pair forces of the first `n` neighbours gathered, in order.
     /// The pair force on every lane, then the sum of the filled lanes in order, axis by axis
     /// (the same float additions as adding the lanes' vectors).
     #[inline]
-    fn flush(&mut self) {
-        let [mut x, mut y, mut z] = self.acc.to_array();
-        for start in (0..self.n).step_by(LANES) {
-            let [ax, ay, az] = self.pair_forces(start);
-            for l in 0..LANES.min(self.n - start) {
+    fn flush(&self, p: &PairParams, n: usize, acc: Vec3A) -> Vec3A {
+        let [mut x, mut y, mut z] = acc.to_array();
+        for start in (0..n).step_by(LANES) {
+            let [ax, ay, az] = self.pair_forces(p, start);
+            for l in 0..LANES.min(n - start) {
                 x += ax[l];
                 y += ay[l];
                 z += az[l];
             }
         }
-        self.acc = Vec3A::new(x, y, z);
-        self.n = 0;
+        Vec3A::new(x, y, z)
     }
 
     /// The pair forces of lanes `start..start + LANES`, by axis.
     #[inline(always)]
-    fn pair_forces(&self, start: usize) -> [[f32; LANES]; 3] {
+    fn pair_forces(&self, p: &PairParams, start: usize) -> [[f32; LANES]; 3] {
         let PairParams {
             h,
             rho_i,
@@ -216,7 +217,7 @@ impl PairForces {
             alpha,
             c0,
             nu,
-        } = self.p;
+        } = *p;
         let [dx, dy, dz] = [0, 1, 2].map(|axis| lanes(&self.d[axis], start));
         let [vx, vy, vz] = [0, 1, 2].map(|axis| lanes(&self.v[axis], start));
         let splat = f32x8::splat;
@@ -260,12 +261,48 @@ impl PairForces {
         }
         out
     }
+}
+
+/// One particle's sum of pair forces ([`PairForces::sum`]). Its count of gathered neighbours
+/// and its running sum are fields of this value, which lives in the particle's loop, so that
+/// they stay in registers rather than being stored and loaded back for every neighbour.
+pub struct PairSum<'a> {
+    batch: &'a mut PairForces,
+    p: PairParams,
+    n: usize,
+    acc: Vec3A,
+}
+
+impl PairSum<'_> {
+    /// Adds neighbour `j`'s pair force. Without a laminar viscosity its velocity is not
+    /// gathered: the batch leaves its term out.
+    #[inline]
+    pub fn add(&mut self, j: Neighbour) {
+        let l = self.n % BATCH;
+        let b = &mut *self.batch;
+        for axis in 0..3 {
+            b.d[axis][l] = j.d[axis];
+            b.v[axis][l] = j.v[axis];
+        }
+        if self.p.nu != 0.0 {
+            for axis in 0..3 {
+                b.v_laminar[axis][l] = j.v_laminar[axis];
+            }
+        }
+        b.rho[l] = j.rho;
+        b.p_rho2[l] = j.p_rho2;
+        b.scale[l] = j.scale;
+        self.n = l + 1;
+        if l + 1 == BATCH {
+            self.acc = self.batch.flush(&self.p, BATCH, self.acc);
+            self.n = 0;
+        }
+    }
 
     /// The sum.
     #[inline]
-    pub fn total(&mut self) -> Vec3A {
-        self.flush();
-        self.acc
+    pub fn total(self) -> Vec3A {
+        self.batch.flush(&self.p, self.n, self.acc)
     }
 }
 
@@ -297,11 +334,11 @@ mod tests {
                 .collect();
             r2.extend([0.0, (0.5 * h) * (0.5 * h), h * h]);
             let mut seen = Vec::new();
-            let mut record = |j: usize, w: f32| seen.push((j, w.to_bits()));
+            let mut sum = batch.sum(|j: usize, w: f32| seen.push((j, w.to_bits())));
             for (j, &r2) in r2.iter().enumerate() {
-                batch.add(j, r2, &mut record);
+                sum.add(j, r2);
             }
-            batch.finish(&mut record);
+            sum.finish();
             let plain: Vec<_> = r2
                 .iter()
                 .enumerate()
@@ -323,7 +360,7 @@ mod tests {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
         let h = 0.04;
         let (alpha, wall_alpha, c0, m) = (0.05, 0.2, 30.0, 0.008);
-        let mut batch = PairForces::new(PairParams::default(), Vec3A::ZERO);
+        let mut batch = PairForces::default();
         let sums = [1e-3, 0.0].map(|nu| [1, 8, 13, 40, 5].map(|n| (nu, n)));
         for (nu, n) in sums.into_iter().flatten() {
             let p = PairParams {
@@ -339,7 +376,7 @@ mod tests {
                 ..p
             };
             let start = random_vec(&mut rng, 10.0);
-            batch.restart(p, start);
+            let mut sum = batch.sum(p, start);
             let mut plain = start;
             for k in 0..n {
                 let d = match k % 10 {
@@ -366,10 +403,10 @@ mod tests {
                 };
                 let on_wall = k >= n / 2;
                 if k == n / 2 {
-                    let fluid = batch.total();
-                    batch.restart(wall, fluid);
+                    let fluid = sum.total();
+                    sum = batch.sum(wall, fluid);
                 }
-                batch.add(j);
+                sum.add(j);
                 let a = if on_wall { wall_alpha } else { alpha };
                 let visc = forces::artificial_viscosity(j.v, j.d, p.rho_i, j.rho, h, a, c0);
                 let r = d.length();
@@ -381,7 +418,7 @@ mod tests {
                     forces::boundary_pair(j.scale, p.pi_rho2, j.p_rho2, visc, d, r, h)
                 } + laminar;
             }
-            let total = batch.total();
+            let total = sum.total();
             for axis in 0..3 {
                 assert_eq!(
                     total[axis].to_bits(),
