@@ -34,6 +34,16 @@ fn lanes(v: &[f32; BATCH], start: usize) -> f32x8 {
     f32x8::from(chunk)
 }
 
+/// Lanes `start..start + LANES` of a vector gathered by axis, as three vectors.
+#[inline(always)]
+fn axes(v: &[[f32; BATCH]; 3], start: usize) -> [f32x8; 3] {
+    [
+        lanes(&v[0], start),
+        lanes(&v[1], start),
+        lanes(&v[2], start),
+    ]
+}
+
 /// The buffers of kernel values W(r, h) computed a batch at a time, for one particle's
 /// neighbours after another ([`Self::sum`]).
 #[derive(Debug, Clone)]
@@ -218,8 +228,10 @@ impl PairForces {
             c0,
             nu,
         } = *p;
-        let [dx, dy, dz] = [0, 1, 2].map(|axis| lanes(&self.d[axis], start));
-        let [vx, vy, vz] = [0, 1, 2].map(|axis| lanes(&self.v[axis], start));
+        // Written out axis by axis, without closures (array::map), which the compiler left as
+        // calls in some builds.
+        let [dx, dy, dz] = axes(&self.d, start);
+        let [vx, vy, vz] = axes(&self.v, start);
         let splat = f32x8::splat;
         // forces::artificial_viscosity
         let vd = vx * dx + vy * dy + vz * dz;
@@ -237,29 +249,32 @@ impl PairForces {
         let s = q.cmp_le(splat(0.5)).blend(inner, outer);
         let zero = r.cmp_le(splat(1.0e-9 * h)) | q.cmp_gt(splat(1.0));
         let rh = r * splat(h);
-        let [gx, gy, gz] = [dx, dy, dz].map(|d| zero.blend(f32x8::ZERO, d / rh * s));
+        let gx = zero.blend(f32x8::ZERO, dx / rh * s);
+        let gy = zero.blend(f32x8::ZERO, dy / rh * s);
+        let gz = zero.blend(f32x8::ZERO, dz / rh * s);
         // forces::fluid_pair and forces::boundary_pair
         let scale = lanes(&self.scale, start);
         let m = -scale * (splat(pi_rho2) + lanes(&self.p_rho2, start) + visc);
-        let mut out = [[0.0; LANES]; 3];
         if nu == 0.0 {
             // Without a laminar viscosity its term is a signed zero, which leaves every sum
             // that starts from a non-negative zero or a non-zero value (gravity) as it is.
-            for (axis, g) in [gx, gy, gz].into_iter().enumerate() {
-                out[axis] = (g * m).to_array();
-            }
-            return out;
+            return [
+                (gx * m).to_array(),
+                (gy * m).to_array(),
+                (gz * m).to_array(),
+            ];
         }
         // forces::laminar_viscosity
-        let laminar = [0, 1, 2].map(|axis| lanes(&self.v_laminar[axis], start));
+        let [lx, ly, lz] = axes(&self.v_laminar, start);
         let rho_j = lanes(&self.rho, start);
         let xg = dx * gx + dy * gy + dz * gz;
         let lam = scale * splat(nu) * (splat(rho_i) + rho_j) / (splat(rho_i) * rho_j) * xg
             / (r2 + splat(0.01 * h * h));
-        for (axis, g) in [gx, gy, gz].into_iter().enumerate() {
-            out[axis] = (g * m + laminar[axis] * lam).to_array();
-        }
-        out
+        [
+            (gx * m + lx * lam).to_array(),
+            (gy * m + ly * lam).to_array(),
+            (gz * m + lz * lam).to_array(),
+        ]
     }
 }
 
