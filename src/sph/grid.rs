@@ -114,8 +114,11 @@ impl CellIndex {
         key: impl Fn(Vec3A) -> u32 + Sync + Send,
     ) {
         use rayon::prelude::*;
-        self.keys.clear();
-        self.keys.par_extend(positions.par_iter().map(|&p| key(p)));
+        self.keys.resize(positions.len(), 0);
+        self.keys
+            .par_iter_mut()
+            .zip(positions.par_iter())
+            .for_each(|(k, &p)| *k = key(p));
         self.start.clear();
         self.start.resize(cells + 2, 0);
         for &k in &self.keys {

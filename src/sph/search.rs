@@ -42,15 +42,14 @@ pub struct SearchSet {
 impl SearchSet {
     /// Copies `sorted` by axis and marks the occupied blocks of `index`, reusing the buffers.
     pub fn fill(&mut self, spec: &GridSpec, index: &CellIndex, sorted: &[Vec3A]) {
-        let far = std::iter::repeat_n(f32::INFINITY, LANES);
-        for (axis, out) in [&mut self.x, &mut self.y, &mut self.z]
-            .into_iter()
-            .enumerate()
-        {
-            out.clear();
-            out.extend(sorted.iter().map(|p| p[axis]));
-            out.extend(far.clone());
+        let n = sorted.len();
+        for out in [&mut self.x, &mut self.y, &mut self.z] {
+            out.resize(n + LANES, f32::INFINITY);
+            out[n..].fill(f32::INFINITY);
         }
+        (&mut self.x[..n], &mut self.y[..n], &mut self.z[..n], sorted)
+            .into_par_iter()
+            .for_each(|(x, y, z, p)| (*x, *y, *z) = (p.x, p.y, p.z));
         let [nx, ny, nz] = spec.dims.map(|d| d as usize);
         let (plane, start) = (nx * ny, &index.start);
         // A row of three cells along x is one range of the sorted set: three such rows per
