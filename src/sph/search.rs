@@ -42,15 +42,14 @@ pub struct SearchSet {
 impl SearchSet {
     /// Copies `sorted` by axis and marks the occupied blocks of `index`, reusing the buffers.
     pub fn fill(&mut self, spec: &GridSpec, index: &CellIndex, sorted: &[Vec3A]) {
-        let far = std::iter::repeat_n(f32::INFINITY, LANES);
-        for (axis, out) in [&mut self.x, &mut self.y, &mut self.z]
-            .into_iter()
-            .enumerate()
-        {
-            out.clear();
-            out.extend(sorted.iter().map(|p| p[axis]));
-            out.extend(far.clone());
+        let n = sorted.len();
+        for out in [&mut self.x, &mut self.y, &mut self.z] {
+            out.resize(n + LANES, f32::INFINITY);
+            out[n..].fill(f32::INFINITY);
         }
+        (&mut self.x[..n], &mut self.y[..n], &mut self.z[..n], sorted)
+            .into_par_iter()
+            .for_each(|(x, y, z, p)| (*x, *y, *z) = (p.x, p.y, p.z));
         let [nx, ny, nz] = spec.dims.map(|d| d as usize);
         let (plane, start) = (nx * ny, &index.start);
         // A row of three cells along x is one range of the sorted set: three such rows per
@@ -150,7 +149,9 @@ impl Probe {
 }
 
 /// The rows of cells of [`Probe::new`] around `x_i` in cell `c`, as cell keys
-/// `first..past`, and their number.
+/// `first..past`, and their number. Inlined, so that the cell coordinates stay in registers:
+/// passed through memory, their loads wait on the stores that wrote them.
+#[inline(always)]
 fn rows(spec: &GridSpec, c: [i32; 3], x_i: Vec3A, h: f32) -> ([(u32, u32); 9], usize) {
     let origin = Vec3A::from(spec.origin);
     let corner = origin + Vec3A::new(c[0] as f32, c[1] as f32, c[2] as f32) * spec.cell;
