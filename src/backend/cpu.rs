@@ -728,10 +728,13 @@ impl Backend for CpuBackend {
 
 impl CpuBackend {
     /// The wall pressures and no-slip wall velocities of [`Backend::forces`]; needs the
-    /// density pass of the same step (its fluid positions by axis).
+    /// density pass of the same step (its fluid positions by axis). Without a laminar
+    /// viscosity (nu = 0) nothing reads the wall velocities (the pair forces skip the laminar
+    /// term), so they and the fluid velocities' sum are left out, as on the GPUs.
     fn wall_pressure(&self, s: &mut CpuState, p: &SimParams) {
         let spec = p.grid();
         let (h, g) = (p.h, Vec3A::from(p.gravity()));
+        let laminar = p.kinematic_viscosity > 0.0;
         let rho0_2 = p.rest_density * p.rest_density;
         let (pos, vel, fi, fset, rho, pr) = (
             &s.pos,
@@ -757,7 +760,9 @@ impl CpuBackend {
                     let mut sum = batch.sum(|f: usize, w: f32| {
                         sum_pw += pr[f] * w;
                         sum_rho_rw += (x_b - pos[f]) * (rho[f] * w);
-                        sum_vw += vel[f] * w;
+                        if laminar {
+                            sum_vw += vel[f] * w;
+                        }
                         sum_w += w;
                     });
                     if fset.near(&spec, x_b) {
@@ -766,7 +771,9 @@ impl CpuBackend {
                     sum.finish();
                     *out = forces::wall_pressure(sum_pw, sum_rho_rw, sum_w, g);
                     *p_rho2 = *out / rho0_2;
-                    *wall_velocity = forces::wall_velocity(bvel[b], sum_vw, sum_w);
+                    if laminar {
+                        *wall_velocity = forces::wall_velocity(bvel[b], sum_vw, sum_w);
+                    }
                 },
             );
     }
