@@ -1,7 +1,8 @@
 //! The switches of the GPU backends (README, "GPU switches"): paths built for speed that no GPU
 //! has measured yet wait behind an environment variable, the measured path the default, until
-//! the GPU run (`scripts/gpu.sh`) times both. [`GpuSwitches`] holds them all, read from the
-//! environment in one place; tests set them directly.
+//! the GPU run (`scripts/gpu.sh`) times both. [`GpuSwitches`] holds those a backend is built
+//! with, read from the environment in one place; tests set them directly. The one the
+//! simulation reads, the steps between read-backs, is [`super::resident::READBACK_VAR`].
 
 use super::lanes::LaneChoice;
 use super::surface_path::SurfacePath;
