@@ -144,6 +144,10 @@ __device__ inline unsigned cell_key(const SimParams& p, int x, int y, int z) {
 // The index of this thread in a 1D launch.
 __device__ inline unsigned thread_index() { return blockIdx.x * blockDim.x + threadIdx.x; }
 
+// The length of the step a stage integrates over: the host's, or in a batch of device-resident
+// steps (src/backend/resident.rs) the one the device chose, where `device` points to it.
+__device__ inline float step_length(float host, const float* device) { return device ? *device : host; }
+
 // ------------------------------------------------------------ lanes of a particle
 // The neighbour sums run `lanes` threads per particle (WAVESPH_CUDA_LANES, a power of two up to
 // a warp; src/backend/lanes.rs): consecutive threads of a warp (the launch's blocks are whole

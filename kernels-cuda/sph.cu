@@ -52,7 +52,7 @@ extern "C" __global__ void continuity_density(ContinuityDensityArgs args) {
     for_each_neighbour(p, boundary_start, b_pos, x_i, g, [&](unsigned b, float3 d, float r) {
         rate += continuity_wall_rate(b_psi[b], v_i - xyz(b_vel[b]), d, r, h);
     });
-    float rho = rho_i + dt * lane_sum(g, rate);
+    float rho = rho_i + step_length(dt, dt_device) * lane_sum(g, rate);
     if (g.lane == 0u) {
         density_next[i] = rho;
         pressure[i] = tait_pressure(rho, p.rest_density, p.stiffness, p.gamma);

@@ -112,7 +112,7 @@ extern "C" __global__ void advance_subparticles(AdvanceSubparticlesArgs args) {
     float e0 = energy[i];
     for (unsigned level = 0; level < sp.levels; level++) {
         float r = table.level[level].x;
-        float dt = table.level[level].z;
+        float dt = step_length(table.level[level].z, dt_device);
         float cascade = e0 * table.level[level].y;
         unsigned e = i * sp.levels + level;
         float held = level_energy[e];

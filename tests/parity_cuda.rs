@@ -36,6 +36,36 @@ fn cuda(opened: anyhow::Result<CudaBackend>) -> Option<CudaBackend> {
     }
 }
 
+/// Device-resident steps (tests/common/resident.rs): 8 steps per read-back against one on the
+/// dam break and the jet within the run tolerance, with the same removals.
+#[test]
+fn resident_batches_agree_with_single_steps() {
+    common::resident::batches_agree_with_single_steps(|| cuda(CudaBackend::new()));
+}
+
+#[test]
+fn resident_batches_remove_what_single_steps_remove() {
+    common::resident::batches_remove_what_single_steps_remove(|| cuda(CudaBackend::new()));
+}
+
+/// `record_step`'s dt (kernels-cuda/extremes.cu `next_dt`) equals [`wavesph::timestep::DtRule::next_dt`]
+/// to the bit: the same operations in the same order, IEEE division and square root (no
+/// fast-math).
+#[test]
+fn resident_dt_is_the_rust_rule_to_the_bit() {
+    if let Some(b) = cuda(CudaBackend::new()) {
+        common::resident::the_device_chooses_the_dt_of_the_rust_rule(b, 0);
+    }
+}
+
+/// A blow-up inside a batch names the step, particle and position of single steps.
+#[test]
+fn resident_blow_up_names_the_error_of_single_steps() {
+    common::resident::a_blow_up_in_a_batch_names_the_error_of_single_steps(|| {
+        cuda(CudaBackend::new())
+    });
+}
+
 /// The backend extracting its surfaces on `path`.
 fn on_path(path: SurfacePath) -> Option<CudaBackend> {
     cuda(CudaBackend::new()).map(|b| b.with_surface_path(path))

@@ -6,18 +6,12 @@
 mod common;
 
 use common::cli::{assert_ok, stderr, DAM};
+use common::resident::{advanced, exploding_dam, parsed};
 use std::path::Path;
 use wavesph::backend::cpu::CpuBackend;
 use wavesph::backend::Backend;
 use wavesph::io::checkpoint::{self, Saved};
-use wavesph::scene::Scene;
 use wavesph::sim::Simulation;
-
-fn parsed(text: &str) -> Scene {
-    let scene = Scene::parse(text, "scene.toml").unwrap();
-    scene.validate("scene.toml").unwrap();
-    scene
-}
 
 /// The bytes of `sim`'s checkpoint file.
 fn checkpoint_bytes<B: Backend>(sim: &Simulation<B>) -> Vec<u8> {
@@ -26,15 +20,6 @@ fn checkpoint_bytes<B: Backend>(sim: &Simulation<B>) -> Vec<u8> {
         sim: sim.checkpoint().unwrap(),
     };
     checkpoint::to_bytes(&saved).unwrap()
-}
-
-/// `scene` on `backend` after `steps` steps ([`Simulation::advance`]) at `k` steps per
-/// read-back.
-fn advanced<B: Backend>(backend: B, scene: Scene, k: u64, steps: u64) -> Simulation<B> {
-    let mut sim = Simulation::new(backend, scene).unwrap();
-    sim.set_steps_per_readback(k).unwrap();
-    sim.advance(steps).unwrap();
-    sim
 }
 
 /// The files of folder `dir` under `out`, by name, with their bytes.
@@ -163,14 +148,8 @@ fn bodies_and_running_inflows_keep_single_steps() {
 /// batch ran on past it.
 #[test]
 fn a_blow_up_in_a_batch_names_the_step_particle_and_position_of_single_steps() {
-    let boom = DAM
-        .replace("max = [0.15, 0.15, 0.06]", "max = [0.1, 0.29, 0.06]")
-        .replace(
-            "[[boundary]]",
-            "[solver]\nsound_speed = 0.01\nmax_speed = 0.5\n\n[[boundary]]",
-        );
     let failed = |k| {
-        let mut sim = Simulation::new(CpuBackend, parsed(&boom)).unwrap();
+        let mut sim = Simulation::new(CpuBackend, exploding_dam()).unwrap();
         sim.set_steps_per_readback(k).unwrap();
         let e = sim.advance(500).expect_err("the run explodes");
         (e.to_string(), sim.batched_steps())
@@ -199,13 +178,11 @@ fn a_blow_up_in_a_batch_names_the_step_particle_and_position_of_single_steps() {
 }
 
 /// The wgpu backend on lavapipe (or whatever adapter wgpu finds); without one each test says
-/// so and passes.
+/// so and passes. The checks are those of every GPU backend (tests/common/resident.rs).
 #[cfg(feature = "wgpu")]
 mod on_wgpu {
-    use super::*;
-    use crate::common::parity::{self, RUN_TOL};
+    use crate::common::resident;
     use wavesph::backend::wgpu::{NoAdapter, WgpuBackend};
-    use wavesph::timestep::DtRule;
 
     fn wgpu() -> Option<WgpuBackend> {
         match WgpuBackend::new() {
@@ -220,136 +197,27 @@ mod on_wgpu {
         }
     }
 
-    /// The jet of tests/scenes/open-top-jet.toml: its top layers leave the domain in the
-    /// first tens of steps, inside batches, as ghosts until the batch ends.
-    fn jet() -> Scene {
-        parsed(include_str!("scenes/open-top-jet.toml"))
-    }
-
-    /// 8 steps per read-back against one: the same steps and removals, the kinetic energy
-    /// within the parity suite's run tolerance ([`RUN_TOL`]) and the time within 1e-5 of
-    /// itself. Not bit for bit: the sort's ranks within a cell come from atomics, so two runs
-    /// of the same K differ already in the order of the sums.
     #[test]
     fn wgpu_batches_agree_with_single_steps() {
-        for scene in [parsed(DAM), jet()] {
-            let (Some(a), Some(b)) = (wgpu(), wgpu()) else {
-                return;
-            };
-            let (one, eight) = (advanced(a, scene.clone(), 1, 80), advanced(b, scene, 8, 80));
-            assert!(
-                eight.batched_steps() >= 48,
-                "{} batched",
-                eight.batched_steps()
-            );
-            assert_eq!(one.steps(), eight.steps());
-            assert_eq!(one.removed(), eight.removed(), "removed particles");
-            assert_eq!(one.params().n_fluid, eight.params().n_fluid);
-            assert!((one.time() - eight.time()).abs() <= 1e-5 * one.time());
-            let m = one.params().mass;
-            let (k1, k8) = (
-                one.fluid().unwrap().kinetic_energy(m),
-                eight.fluid().unwrap().kinetic_energy(m),
-            );
-            println!(
-                "kinetic energy {k1} (K = 1) vs {k8} (K = 8), {} removed",
-                one.removed()
-            );
-            assert!((k1 - k8).abs() <= RUN_TOL * k1, "{k1} vs {k8}");
-        }
+        resident::batches_agree_with_single_steps(wgpu);
     }
 
-    /// The jet's removals: the batches remove the particles that single steps remove.
     #[test]
     fn wgpu_batches_remove_what_single_steps_remove() {
-        let (Some(a), Some(b)) = (wgpu(), wgpu()) else {
-            return;
-        };
-        let (one, eight) = (advanced(a, jet(), 1, 80), advanced(b, jet(), 8, 80));
-        assert!(one.removed() > 0, "the jet leaves the domain");
-        assert_eq!(one.removed(), eight.removed());
+        resident::batches_remove_what_single_steps_remove(wgpu);
     }
 
-    /// The record kernel's dt (`integrate.wgsl` `next_dt`) against [`DtRule::next_dt`] of
-    /// the extremes it recorded, in a flowing state, under rules in which each term binds in
-    /// turn: equal to the bit on lavapipe (LLVM's IEEE division and square root); WGSL
-    /// promises less, so elsewhere within 2 ulps.
+    /// Equal to the bit on lavapipe (LLVM's IEEE division and square root); WGSL promises
+    /// less, so elsewhere within 2 ulps.
     #[test]
     fn the_device_chooses_the_dt_of_the_rust_rule() {
-        let Some(b) = wgpu() else {
-            return;
-        };
-        let state = parity::flowing(40);
-        let p = &state.params;
-        let mut s = b
-            .create(p, &state.fluid, &state.boundary, state.capacity)
-            .unwrap();
-        b.density(&mut s, p, wavesph::backend::StepDt::Host(0.0))
-            .unwrap();
-        b.forces(&mut s, p).unwrap();
-        let base = DtRule::new(p, 0.4, 1e-3);
-        let rules = [
-            base,
-            DtRule {
-                max_dt: 1e-6,
-                ..base
-            },
-            DtRule {
-                viscous: 2e-6,
-                ..base
-            },
-            DtRule {
-                cfl_h: 1e-6,
-                ..base
-            },
-            DtRule {
-                cfl_h: 1.0,
-                sound_speed: 1e-3,
-                h: 1e-9,
-                ..base
-            },
-        ];
-        let mut binding = std::collections::BTreeSet::new();
-        for rule in rules {
-            b.begin_batch(&mut s, p, &rule, 1e-4, 1).unwrap();
-            b.reduce_on_device(&mut s, p).unwrap();
-            let [r] = b.end_batch(&mut s, p).unwrap()[..] else {
-                panic!("one record");
-            };
-            let e = r.extremes;
-            assert!(e.max_speed > 0.0 && e.max_acceleration > 0.0);
-            let host = rule.next_dt(e.max_speed, e.max_acceleration);
-            let ulps = (host.to_bits() as i64 - r.next_dt.to_bits() as i64).abs();
-            println!("dt {host:e} (rust) vs {:e} (wgsl), {ulps} ulps", r.next_dt);
-            assert!(ulps <= 2, "{host:e} vs {:e}", r.next_dt);
-            assert_eq!(r.dt, 1e-4, "the batch's first dt");
-            binding.insert(host.to_bits());
+        if let Some(b) = wgpu() {
+            resident::the_device_chooses_the_dt_of_the_rust_rule(b, 2);
         }
-        assert_eq!(binding.len(), rules.len(), "each rule binds another term");
     }
 
-    /// The exploding dam break of the CPU test: the same step, particle and position with 8
-    /// steps per read-back as with one.
     #[test]
     fn a_wgpu_blow_up_in_a_batch_names_the_step_particle_and_position_of_single_steps() {
-        let boom = DAM
-            .replace("max = [0.15, 0.15, 0.06]", "max = [0.1, 0.29, 0.06]")
-            .replace(
-                "[[boundary]]",
-                "[solver]\nsound_speed = 0.01\nmax_speed = 0.5\n\n[[boundary]]",
-            );
-        let failed = |b: WgpuBackend, k| {
-            let mut sim = Simulation::new(b, parsed(&boom)).unwrap();
-            sim.set_steps_per_readback(k).unwrap();
-            let e = sim.advance(500).expect_err("the run explodes");
-            (e.to_string(), sim.batched_steps())
-        };
-        let (Some(a), Some(b)) = (wgpu(), wgpu()) else {
-            return;
-        };
-        let ((one, _), (eight, batched)) = (failed(a, 1), failed(b, 8));
-        assert!(batched > 0, "the failing step was one of a batch");
-        println!("{eight}");
-        assert_eq!(one, eight);
+        resident::a_blow_up_in_a_batch_names_the_error_of_single_steps(wgpu);
     }
 }

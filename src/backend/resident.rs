@@ -13,6 +13,7 @@
 //! the per-step path.
 
 use super::Extremes;
+use crate::gpu::DeviceStep;
 use anyhow::bail;
 
 /// The environment variable of the steps per read-back: 1 (the default), one step at a
@@ -97,6 +98,41 @@ pub struct StepRecord {
     pub non_finite_position: [f32; 3],
     /// The position of the particle `extremes.fastest`.
     pub fastest_position: [f32; 3],
+}
+
+/// "No particle" in a [`DeviceStep`]'s index slots.
+pub const NO_PARTICLE: u32 = u32::MAX;
+
+/// The records of a batch's `steps` as a GPU backend's record kernel wrote them, in step
+/// order; `kept` is the fluid count before the first step, from which each step's removals
+/// follow (the count its sort kept below the step before's).
+pub fn device_records(steps: &[DeviceStep], mut kept: u32) -> Vec<StepRecord> {
+    steps
+        .iter()
+        .map(|d| {
+            let removed = kept.saturating_sub(d.kept);
+            kept = d.kept;
+            let xyz = |v: [f32; 4]| [v[0], v[1], v[2]];
+            StepRecord {
+                dt: d.dt,
+                extremes: Extremes {
+                    max_speed: d.max_speed,
+                    max_acceleration: d.max_acceleration,
+                    first_non_finite: (d.first_non_finite != NO_PARTICLE)
+                        .then_some(d.first_non_finite),
+                    fastest: if d.fastest == NO_PARTICLE {
+                        0
+                    } else {
+                        d.fastest
+                    },
+                    removed,
+                },
+                next_dt: d.next_dt,
+                non_finite_position: xyz(d.non_finite_position),
+                fastest_position: xyz(d.fastest_position),
+            }
+        })
+        .collect()
 }
 
 #[cfg(test)]

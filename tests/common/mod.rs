@@ -10,4 +10,6 @@ pub mod mesh_sets;
 #[allow(dead_code, unused_imports, unused_macros)]
 pub mod parity;
 #[allow(dead_code)]
+pub mod resident;
+#[allow(dead_code)]
 pub mod scenes;

@@ -6,8 +6,8 @@
 
 use crate::gpu::declare::{gpu_constants, gpu_structs, kernel_args, Ptr, PtrAliased, PtrMut};
 use crate::gpu::structs::{
-    SimParams, SplatHead, SplatParams, SubParticleParams, SurfaceParams, TurbulenceParams,
-    MAX_LEVELS,
+    DeviceStep, DtRule, SimParams, SplatHead, SplatParams, SubParticleParams, SurfaceParams,
+    TurbulenceParams, MAX_LEVELS,
 };
 
 gpu_constants! {
@@ -153,6 +153,9 @@ kernel_args! {
         /// Threads per particle, `crate::backend::lanes::Lanes` (common.cuh `LaneGroup`).
         pub lanes: u32,
         pub dt: f32,
+        /// The step's length the device chose, in a batch of device-resident steps (read in
+        /// place of `dt`); null otherwise.
+        pub dt_device: Ptr<f32>,
         pub pos: Ptr<[f32; 4]>,
         pub vel: Ptr<[f32; 4]>,
         pub fluid_start: Ptr<u32>,
@@ -219,6 +222,15 @@ kernel_args! {
         pub kick: f32,
         pub drift: f32,
         pub keep: f32,
+        /// In a batch of device-resident steps, the step's length the device chose, from which
+        /// the kick (0.5 dt) and the drift (dt where `drifts`, else 0) follow in place of
+        /// `kick` and `drift` (`crate::backend::LeapfrogHalf::times`); null otherwise.
+        pub dt_device: Ptr<f32>,
+        pub drifts: u32,
+        /// In a batch, the count the last fluid sort kept (its cell starts' entry past the
+        /// last cell): the particles from it on stay where they are
+        /// (`crate::backend::resident`); null otherwise.
+        pub kept: Ptr<u32>,
     }
 
     /// `move_bodies`: the particles of bodies first + 1 ..= first + count at their poses.
@@ -241,11 +253,30 @@ kernel_args! {
     #[kernel(extremes)]
     pub struct ExtremesArgs {
         pub n: u32,
+        /// In a batch of device-resident steps where the sorts remove, the count the last
+        /// fluid sort kept, which the reduction covers in place of `n`; null otherwise.
+        pub kept: Ptr<u32>,
         pub pos: Ptr<[f32; 4]>,
         pub vel: Ptr<[f32; 4]>,
         pub acc: Ptr<[f32; 4]>,
         pub total: PtrMut<ExtremesAccumulator>,
         pub result: PtrMut<ExtremesResult>,
+    }
+
+    /// `record_step`: ends a device-resident step after `extremes` (one thread): appends
+    /// the step's record at `records[step]` and writes the next step's length, by `rule`,
+    /// to `dt_device`, where the stages read it.
+    #[kernel(record_step)]
+    pub struct RecordStepArgs {
+        pub rule: DtRule,
+        pub n: u32,
+        pub step: u32,
+        /// The count the last fluid sort kept, as `ExtremesArgs::kept`; null: `n`.
+        pub kept: Ptr<u32>,
+        pub pos: Ptr<[f32; 4]>,
+        pub result: Ptr<ExtremesResult>,
+        pub dt_device: PtrMut<f32>,
+        pub records: PtrMut<DeviceStep>,
     }
 
     // ---------------------------------------------------------------------- turbulence.cu
@@ -274,6 +305,9 @@ kernel_args! {
         /// Threads per particle, `crate::backend::lanes::Lanes` (common.cuh `LaneGroup`).
         pub lanes: u32,
         pub dt: f32,
+        /// The step's length the device chose, in a batch of device-resident steps (read in
+        /// place of `dt`); null otherwise.
+        pub dt_device: Ptr<f32>,
         pub tile: Ptr<f32>,
         pub pos: Ptr<[f32; 4]>,
         pub energy: Ptr<f32>,
@@ -291,6 +325,9 @@ kernel_args! {
         pub sp: SubParticleParams,
         pub table: LevelTable,
         pub n: u32,
+        /// The step's length the device chose, in a batch of device-resident steps (read in
+        /// place of the table's dt column); null otherwise.
+        pub dt_device: Ptr<f32>,
         pub energy: Ptr<f32>,
         pub direction: PtrMut<[f32; 4]>,
         pub axis: PtrMut<[f32; 4]>,

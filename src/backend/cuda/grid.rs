@@ -64,7 +64,9 @@ impl CudaBackend {
         self.exclusive_scan(&s.grid_scan, s.cells + 1, &s.counts, start, true)
     }
 
-    /// Sorts the fluid by cell (the stage `sort_fluid`).
+    /// Sorts the fluid by cell (the stage `sort_fluid`); where it removes, the count it kept is
+    /// read back, but in a batch of device-resident steps, which leaves the removed particles
+    /// in the count as ghosts ([`crate::backend::resident`]).
     pub(super) fn enqueue_sort_fluid(
         &self,
         s: &mut CudaState,
@@ -72,7 +74,9 @@ impl CudaBackend {
     ) -> anyhow::Result<()> {
         let n = s.n_fluid;
         self.count_cells(s, params, n, s.fluid.vec4(F::Position)?, &s.fluid_start)?;
-        let kept = if params.remove_outside != 0 {
+        // In a batch the count stays on the device (the cell starts' entry past the last
+        // cell, which the kernels read) and the host learns it at the batch's end.
+        let kept = if params.remove_outside != 0 && s.batch.is_none() {
             let kept = self.download_range(&s.fluid_start, s.cells..s.cells + 1)?;
             self.sync()?;
             kept[0] as usize

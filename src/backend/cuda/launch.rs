@@ -56,6 +56,21 @@ pub(super) fn ptr<T: DeviceCopy, P: DevicePointer<T>>(buffer: &DeviceBuffer<T>) 
     P::from_address(buffer.as_device_ptr().as_raw())
 }
 
+/// The device address of `buffer[index]`, which must be within it.
+pub(super) fn ptr_at<T: DeviceCopy, P: DevicePointer<T>>(
+    buffer: &DeviceBuffer<T>,
+    index: usize,
+) -> P {
+    assert!(index < buffer.len(), "a pointer past the buffer's end");
+    let offset = (index * std::mem::size_of::<T>()) as u64;
+    P::from_address(buffer.as_device_ptr().as_raw() + offset)
+}
+
+/// The null pointer of an optional argument left out.
+pub(super) fn null<T, P: DevicePointer<T>>() -> P {
+    P::from_address(0)
+}
+
 /// As [`ptr`], for a buffer of `[T; N]` that the kernel reads as a flat array of `T`.
 pub(super) fn flat_ptr<T, const N: usize, P>(buffer: &DeviceBuffer<[T; N]>) -> P
 where

@@ -1,7 +1,10 @@
 //! The CUDA backend: every stage a kernel of `kernels-cuda/*.cu`, compiled to PTX by
 //! `build.rs` and loaded through cust. All state stays on the device as structure-of-arrays
 //! buffers (vec3 as float4); stages only enqueue work on one stream, and data reaches the host
-//! only in the downloads and the one small read-back of [`Backend::extremes`].
+//! only in the downloads and the one small read-back of [`Backend::extremes`], or, in a batch
+//! of device-resident steps ([`crate::backend::resident`]), of [`Backend::end_batch`]: the
+//! device chooses each step's dt (`record_step` of `kernels-cuda/extremes.cu`), which the
+//! stages read through a pointer in their arguments.
 //!
 //! A step without moving bodies is 9 launches: kick-drift, the counting sort (cell keys and
 //! counts, prefix sum, reorder), density with pressure, wall pressure, forces, kick and the
@@ -35,7 +38,9 @@ mod turbulence;
 use super::lanes::LaneChoice;
 use super::surface_path::SurfacePath;
 use super::switches::GpuSwitches;
-use super::{Backend, Extremes, LeapfrogHalf, StepDt};
+use super::{Backend, Extremes, LeapfrogHalf, StepDt, StepRecord};
+use crate::gpu::declare::DevicePointer;
+use crate::gpu::{DeviceStep, DtRule};
 use crate::mesh::device::marching_tables;
 use crate::mesh::{Mesh, SurfaceSpec};
 use crate::params::{SimParams, TurbulenceParams};
@@ -55,8 +60,8 @@ use cust::module::Module;
 use cust::stream::{Stream, StreamFlags};
 use glam::Vec3;
 use grid::GridKernels;
-use integrate::{IntegrateKernels, ACCUMULATOR_EMPTY};
-use launch::{alloc, from_float4, to_float4};
+use integrate::{CudaBatch, IntegrateKernels, ACCUMULATOR_EMPTY};
+use launch::{alloc, from_float4, null, ptr, ptr_at, to_float4};
 use mesh::{MeshBuffers, MeshKernels};
 use scan::{ScanKernel, ScanScratch, SCAN_TOTAL_LIMIT};
 use sph::SphKernels;
@@ -154,6 +159,13 @@ pub struct CudaState {
     ranks: DeviceBuffer<u32>,
     accumulator: DeviceBuffer<ExtremesAccumulator>,
     result: DeviceBuffer<ExtremesResult>,
+    /// The length of the step under way in a batch of device-resident steps, which
+    /// `record_step` writes at the end of each step and the stages read.
+    step_dt: DeviceBuffer<f32>,
+    /// The records of a batch's steps, grown to the longest batch.
+    records: DeviceBuffer<DeviceStep>,
+    /// The batch of device-resident steps under way, if any.
+    batch: Option<CudaBatch>,
     /// The surface extraction's buffers, grown by [`Backend::fluid_surface`].
     mesh: RefCell<MeshBuffers>,
     /// The noise tile of Eq. 8 and its size, once uploaded.
@@ -162,6 +174,30 @@ pub struct CudaState {
     subparticles: Option<SubParticleBuffers>,
     /// Declared last, so the buffers are freed before the context can be released.
     _context: Rc<Context>,
+}
+
+impl CudaState {
+    /// The host's length and the pointer to the device's that a kernel takes for `dt`: null
+    /// where the host gives it, in a batch the device's of the step under way.
+    fn step_dt<P: DevicePointer<f32>>(&self, dt: StepDt) -> anyhow::Result<(f32, P)> {
+        match (dt, &self.batch) {
+            (StepDt::Host(dt), _) => Ok((dt, null())),
+            (StepDt::Device, Some(_)) => Ok((0.0, ptr(&self.step_dt))),
+            (StepDt::Device, None) => {
+                bail!("cuda: a stage asks for the device's step length outside a batch")
+            }
+        }
+    }
+
+    /// In a batch, the count the last fluid sort kept where the kernels read it, the cell
+    /// starts' entry past the last cell (the start of the particles it removed); null outside
+    /// a batch, where the host knows the count.
+    fn device_kept<P: DevicePointer<u32>>(&self) -> P {
+        match self.batch {
+            Some(_) => ptr_at(&self.fluid_start, self.cells),
+            None => null(),
+        }
+    }
 }
 
 impl FluidBuffers {
@@ -406,6 +442,9 @@ impl Backend for CudaBackend {
             ranks: alloc(capacity.max(nb))?,
             accumulator: alloc(1)?,
             result: alloc(1)?,
+            step_dt: alloc(1)?,
+            records: alloc(0)?,
+            batch: None,
             mesh: RefCell::new(MeshBuffers::new(self)?),
             noise: None,
             subparticles: SubParticleBuffers::new(capacity, fluid.subparticles.levels)?,
@@ -509,7 +548,7 @@ impl Backend for CudaBackend {
     }
 
     fn density(&self, s: &mut CudaState, p: &SimParams, dt: StepDt) -> anyhow::Result<()> {
-        self.enqueue_density(s, p, dt.on_host("cuda")?)
+        self.enqueue_density(s, p, dt)
     }
 
     fn forces(&self, s: &mut CudaState, p: &SimParams) -> anyhow::Result<()> {
@@ -537,7 +576,7 @@ impl Backend for CudaBackend {
         t: &TurbulenceParams,
         dt: StepDt,
     ) -> anyhow::Result<()> {
-        self.enqueue_turbulence_force(s, p, t, dt.on_host("cuda")?)
+        self.enqueue_turbulence_force(s, p, t, dt)
     }
 
     fn subparticles(
@@ -547,7 +586,7 @@ impl Backend for CudaBackend {
         subparticles: &SubParticleParams,
         dt: StepDt,
     ) -> anyhow::Result<()> {
-        self.advance_subparticles(s, subparticles, dt.on_host("cuda")?)
+        self.advance_subparticles(s, subparticles, dt)
     }
 
     fn kick_drift(
@@ -558,8 +597,7 @@ impl Backend for CudaBackend {
         half: LeapfrogHalf,
         keep: f32,
     ) -> anyhow::Result<()> {
-        let (kick, drift) = half.times(dt.on_host("cuda")?);
-        self.enqueue_kick_drift(s, kick, drift, keep)
+        self.enqueue_kick_drift(s, dt, half, keep)
     }
 
     fn extremes(&self, s: &mut CudaState, _p: &SimParams) -> anyhow::Result<Extremes> {
@@ -602,6 +640,29 @@ impl Backend for CudaBackend {
         self.stream
             .synchronize()
             .context("waiting for the CUDA stream (a kernel failed)")
+    }
+
+    fn resident(&self) -> bool {
+        true
+    }
+
+    fn begin_batch(
+        &self,
+        s: &mut CudaState,
+        _params: &SimParams,
+        rule: &DtRule,
+        dt: f32,
+        steps: u64,
+    ) -> anyhow::Result<()> {
+        self.start_batch(s, rule, dt, steps)
+    }
+
+    fn reduce_on_device(&self, s: &mut CudaState, _params: &SimParams) -> anyhow::Result<()> {
+        self.record_step(s)
+    }
+
+    fn end_batch(&self, s: &mut CudaState, _params: &SimParams) -> anyhow::Result<Vec<StepRecord>> {
+        self.finish_batch(s)
     }
 
     fn mark_time(&self, index: usize) -> anyhow::Result<bool> {

@@ -5,6 +5,7 @@
 use super::args::{BoundaryPressureArgs, ContinuityDensityArgs, DensityPressureArgs, ForcesArgs};
 use super::launch::{ptr, Kernel};
 use super::{CudaBackend, CudaState};
+use crate::backend::StepDt;
 use crate::params::SimParams;
 use crate::particles::FluidField as F;
 use cust::module::Module;
@@ -31,17 +32,18 @@ impl SphKernels {
 
 impl CudaBackend {
     /// Density and Tait pressure of every fluid particle (the stage `density`): summed, or
-    /// advanced over `dt` by the continuity equation into the spare set's density buffer (free
+    /// advanced over `dt` (the host's or the device's) by the continuity equation into the spare set's density buffer (free
     /// between sorts), which then takes the place of the density.
     pub(super) fn enqueue_density(
         &self,
         s: &mut CudaState,
         p: &SimParams,
-        dt: f32,
+        dt: StepDt,
     ) -> anyhow::Result<()> {
         let n = s.n_fluid;
         let (f, b) = (&s.fluid, &s.boundary);
         if p.continuity() {
+            let (dt, dt_device) = s.step_dt(dt)?;
             // SAFETY: the fluid buffers (the spare's too) hold n_fluid, the boundary's
             // n_boundary, the cell starts of both `cells + 1`.
             unsafe {
@@ -53,6 +55,7 @@ impl CudaBackend {
                         n: n as u32,
                         lanes: self.lanes_for(n).get(),
                         dt,
+                        dt_device,
                         pos: ptr(f.vec4(F::Position)?),
                         vel: ptr(f.vec4(F::Velocity)?),
                         fluid_start: ptr(&s.fluid_start),

@@ -8,6 +8,7 @@ use super::args::{
 };
 use super::launch::{alloc, from_float4, grow, ptr, to_float4, Kernel, STREAM_BLOCK};
 use super::{CudaBackend, CudaState};
+use crate::backend::StepDt;
 use crate::particles::FluidField as F;
 use crate::subparticles::advance::level_table;
 use crate::subparticles::device::{SplatHead, SplatParams};
@@ -184,13 +185,15 @@ impl CudaBackend {
         Ok(())
     }
 
-    /// Enqueues one step of length `dt` of every particle's sub-particles.
+    /// Enqueues one step of length `dt` (the host's or the device's) of every particle's
+    /// sub-particles.
     pub(super) fn advance_subparticles(
         &self,
         s: &mut CudaState,
         sub: &SubParticleParams,
-        dt: f32,
+        dt: StepDt,
     ) -> anyhow::Result<()> {
+        let (dt, dt_device) = s.step_dt(dt)?;
         let n = s.n_fluid;
         let Some(b) = &s.subparticles else {
             bail!(
@@ -216,6 +219,7 @@ impl CudaBackend {
                         level: level_table(sub, dt),
                     },
                     n: n as u32,
+                    dt_device,
                     energy: ptr(s.fluid.scalar(F::WaveletEnergy)?),
                     direction: ptr(&b.rows.direction),
                     axis: ptr(&b.rows.axis),

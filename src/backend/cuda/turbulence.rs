@@ -5,6 +5,7 @@
 use super::args::{TurbulenceForceArgs, WaveletEnergyArgs};
 use super::launch::{alloc, ptr, Kernel};
 use super::{CudaBackend, CudaState};
+use crate::backend::StepDt;
 use crate::params::{SimParams, TurbulenceParams};
 use crate::particles::FluidField as F;
 use anyhow::bail;
@@ -84,8 +85,9 @@ impl CudaBackend {
         s: &CudaState,
         p: &SimParams,
         t: &TurbulenceParams,
-        dt: f32,
+        dt: StepDt,
     ) -> anyhow::Result<()> {
+        let (dt, dt_device) = s.step_dt(dt)?;
         let tile = match &s.noise {
             Some((size, tile)) if *size == t.tile_size => tile,
             held => bail!(
@@ -108,6 +110,7 @@ impl CudaBackend {
                     n: n as u32,
                     lanes: self.lanes_for(n).get(),
                     dt,
+                    dt_device,
                     tile: ptr(tile),
                     pos: ptr(f.vec4(F::Position)?),
                     energy: ptr(f.scalar(F::WaveletEnergy)?),

@@ -4,6 +4,7 @@
 
 use super::device::{Bound, Gpu, Kernel};
 use super::Buffers;
+use crate::backend::resident::{device_records, NO_PARTICLE};
 use crate::backend::{Extremes, StepRecord};
 use crate::gpu::DeviceStep;
 use crate::particles::FluidField as F;
@@ -11,7 +12,7 @@ use crate::particles::FluidField as F;
 const SOURCE: &str = include_str!("../../../shaders-wgsl/integrate.wgsl");
 
 /// "No particle" in the extremes' index slots, as the shader's `NONE`.
-pub(super) const NONE: u32 = u32::MAX;
+pub(super) const NONE: u32 = NO_PARTICLE;
 
 /// The pipelines of `integrate.wgsl`.
 pub(super) struct IntegrateShader {
@@ -147,33 +148,12 @@ impl StepRecords {
 
     /// Reads back the first `steps` records; `kept` is the fluid count before the first step,
     /// from which each record's removals follow.
-    pub fn read(&self, gpu: &Gpu, steps: u64, mut kept: u32) -> anyhow::Result<Vec<StepRecord>> {
+    pub fn read(&self, gpu: &Gpu, steps: u64, kept: u32) -> anyhow::Result<Vec<StepRecord>> {
         let bytes = steps * std::mem::size_of::<DeviceStep>() as u64;
         let enc = gpu.encoder("step records");
         let read = gpu.read(enc, &[(&self.records, &self.readback, bytes)])?;
         let steps: Vec<DeviceStep> = bytemuck::pod_collect_to_vec(&read[0]);
-        Ok(steps
-            .iter()
-            .map(|d| {
-                let removed = kept.saturating_sub(d.kept);
-                kept = d.kept;
-                let xyz = |v: [f32; 4]| [v[0], v[1], v[2]];
-                StepRecord {
-                    dt: d.dt,
-                    extremes: Extremes {
-                        max_speed: d.max_speed,
-                        max_acceleration: d.max_acceleration,
-                        first_non_finite: (d.first_non_finite != NONE)
-                            .then_some(d.first_non_finite),
-                        fastest: if d.fastest == NONE { 0 } else { d.fastest },
-                        removed,
-                    },
-                    next_dt: d.next_dt,
-                    non_finite_position: xyz(d.non_finite_position),
-                    fastest_position: xyz(d.fastest_position),
-                }
-            })
-            .collect())
+        Ok(device_records(&steps, kept))
     }
 }
 
