@@ -93,8 +93,9 @@ extern "C" __global__ void record_step(RecordStepArgs args) {
     r.kept = count;
     r.next_dt = next_dt(rule, e.max_speed, e.max_acceleration);
     r.pad = 0;
-    r.non_finite_position = e.first_non_finite < count ? pos[e.first_non_finite] : make_float4(0.0f, 0.0f, 0.0f, 0.0f);
-    r.fastest_position = r.fastest < count ? pos[r.fastest] : make_float4(0.0f, 0.0f, 0.0f, 0.0f);
+    float4 none = make_float4(0.0f, 0.0f, 0.0f, 0.0f);
+    r.non_finite_position = e.first_non_finite < count ? pos[e.first_non_finite] : none;
+    r.fastest_position = r.fastest < count ? pos[r.fastest] : none;
     records[step] = r;
     *dt_device = r.next_dt;
 }

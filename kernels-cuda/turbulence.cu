@@ -39,7 +39,8 @@ extern "C" __global__ void turbulence_force(TurbulenceForceArgs args) {
     float3 y = turbulence_field_tile(tile, t, xyz(pos[i]), g);
     if (t.model == 0) {
         if (g.lane == 0u) {
-            acc[i] = with_w0(xyz(acc[i]) + paper_acceleration(t.amplitude, step_length(dt, dt_device), e, y));
+            float step = step_length(dt, dt_device);
+            acc[i] = with_w0(xyz(acc[i]) + paper_acceleration(t.amplitude, step, e, y));
         }
     } else {
         float wall = p.h;

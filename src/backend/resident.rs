@@ -52,17 +52,6 @@ pub enum StepDt {
     Device,
 }
 
-impl StepDt {
-    /// The length the host gave; an error naming `backend` for [`StepDt::Device`], which a
-    /// backend without device-resident steps never gets.
-    pub fn on_host(self, backend: &str) -> anyhow::Result<f32> {
-        match self {
-            StepDt::Host(dt) => Ok(dt),
-            StepDt::Device => bail!("{backend}: a stage asks for the device's step length, which this backend does not keep"),
-        }
-    }
-}
-
 /// The two halves of a leapfrog step (kick-drift-kick) of length dt.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum LeapfrogHalf {
