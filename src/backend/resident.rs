@@ -139,6 +139,36 @@ mod tests {
     }
 
     #[test]
+    fn device_records_count_each_steps_removals_from_the_kept_counts() {
+        let step = |kept, first_non_finite, fastest| DeviceStep {
+            dt: 1e-4,
+            max_speed: 0.5,
+            max_acceleration: 9.81,
+            first_non_finite,
+            fastest,
+            kept,
+            next_dt: 2e-4,
+            pad: 0,
+            non_finite_position: [1.0, 2.0, 3.0, 0.0],
+            fastest_position: [4.0, 5.0, 6.0, 0.0],
+        };
+        let steps = [
+            step(100, NO_PARTICLE, 7),
+            step(97, NO_PARTICLE, 3),
+            step(97, 12, NO_PARTICLE),
+        ];
+        let r = device_records(&steps, 100);
+        let removed: Vec<u32> = r.iter().map(|r| r.extremes.removed).collect();
+        assert_eq!(removed, [0, 3, 0]);
+        assert_eq!(r[0].extremes.first_non_finite, None);
+        assert_eq!(r[2].extremes.first_non_finite, Some(12));
+        assert_eq!(r[2].non_finite_position, [1.0, 2.0, 3.0]);
+        assert_eq!((r[1].extremes.fastest, r[2].extremes.fastest), (3, 0));
+        assert_eq!(r[0].fastest_position, [4.0, 5.0, 6.0]);
+        assert_eq!((r[0].dt, r[0].next_dt), (1e-4, 2e-4));
+    }
+
+    #[test]
     fn the_halves_of_a_step_kick_by_half_and_drift_by_all_or_nothing() {
         let dt = 3.7e-4_f32;
         assert_eq!(LeapfrogHalf::KickDrift.times(dt), (0.5 * dt, dt));
