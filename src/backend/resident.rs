@@ -13,6 +13,7 @@
 //! the per-step path.
 
 use super::Extremes;
+use crate::gpu::DeviceStep;
 use anyhow::bail;
 
 /// The environment variable of the steps per read-back: 1 (the default), one step at a
@@ -49,17 +50,6 @@ pub enum StepDt {
     /// ([`super::Backend::reduce_on_device`], or [`super::Backend::begin_batch`] for a batch's
     /// first step).
     Device,
-}
-
-impl StepDt {
-    /// The length the host gave; an error naming `backend` for [`StepDt::Device`], which a
-    /// backend without device-resident steps never gets.
-    pub fn on_host(self, backend: &str) -> anyhow::Result<f32> {
-        match self {
-            StepDt::Host(dt) => Ok(dt),
-            StepDt::Device => bail!("{backend}: a stage asks for the device's step length, which this backend does not keep"),
-        }
-    }
 }
 
 /// The two halves of a leapfrog step (kick-drift-kick) of length dt.
@@ -99,6 +89,41 @@ pub struct StepRecord {
     pub fastest_position: [f32; 3],
 }
 
+/// "No particle" in a [`DeviceStep`]'s index slots.
+pub const NO_PARTICLE: u32 = u32::MAX;
+
+/// The records of a batch's `steps` as a GPU backend's record kernel wrote them, in step
+/// order; `kept` is the fluid count before the first step, from which each step's removals
+/// follow (the count its sort kept below the step before's).
+pub fn device_records(steps: &[DeviceStep], mut kept: u32) -> Vec<StepRecord> {
+    steps
+        .iter()
+        .map(|d| {
+            let removed = kept.saturating_sub(d.kept);
+            kept = d.kept;
+            let xyz = |v: [f32; 4]| [v[0], v[1], v[2]];
+            StepRecord {
+                dt: d.dt,
+                extremes: Extremes {
+                    max_speed: d.max_speed,
+                    max_acceleration: d.max_acceleration,
+                    first_non_finite: (d.first_non_finite != NO_PARTICLE)
+                        .then_some(d.first_non_finite),
+                    fastest: if d.fastest == NO_PARTICLE {
+                        0
+                    } else {
+                        d.fastest
+                    },
+                    removed,
+                },
+                next_dt: d.next_dt,
+                non_finite_position: xyz(d.non_finite_position),
+                fastest_position: xyz(d.fastest_position),
+            }
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -111,6 +136,36 @@ mod tests {
             let e = parse_steps_per_readback("V", bad).unwrap_err().to_string();
             assert!(e.starts_with(&format!("V={bad}")), "{e}");
         }
+    }
+
+    #[test]
+    fn device_records_count_each_steps_removals_from_the_kept_counts() {
+        let step = |kept, first_non_finite, fastest| DeviceStep {
+            dt: 1e-4,
+            max_speed: 0.5,
+            max_acceleration: 9.81,
+            first_non_finite,
+            fastest,
+            kept,
+            next_dt: 2e-4,
+            pad: 0,
+            non_finite_position: [1.0, 2.0, 3.0, 0.0],
+            fastest_position: [4.0, 5.0, 6.0, 0.0],
+        };
+        let steps = [
+            step(100, NO_PARTICLE, 7),
+            step(97, NO_PARTICLE, 3),
+            step(97, 12, NO_PARTICLE),
+        ];
+        let r = device_records(&steps, 100);
+        let removed: Vec<u32> = r.iter().map(|r| r.extremes.removed).collect();
+        assert_eq!(removed, [0, 3, 0]);
+        assert_eq!(r[0].extremes.first_non_finite, None);
+        assert_eq!(r[2].extremes.first_non_finite, Some(12));
+        assert_eq!(r[2].non_finite_position, [1.0, 2.0, 3.0]);
+        assert_eq!((r[1].extremes.fastest, r[2].extremes.fastest), (3, 0));
+        assert_eq!(r[0].fastest_position, [4.0, 5.0, 6.0]);
+        assert_eq!((r[0].dt, r[0].next_dt), (1e-4, 2e-4));
     }
 
     #[test]
