@@ -129,11 +129,22 @@ done
 # Device-resident steps (src/backend/resident.rs, README "GPU switches"): batches of 16 steps
 # between read-backs; the rows add the batched figure (batched_median_step_ms) and how many of
 # the steps timed ran in batches.
+# The 1M flood's inflow runs until its capacity is full (about 0.27 s simulated), and a step
+# with an emitter that may still emit is never batched: its batched rows resume from a CUDA
+# run to t = 0.35 s, beside a row of one step per read-back from the same checkpoint.
+flood_time=0.35
+[[ "$quick" == 1 ]] && flood_time=0.002
+"$bin/wavesph" run paper-scenes/flood-1m.toml --backend cuda --time "$flood_time" --every 1000000 \
+    --checkpoint-every 1 --out "$work/flood" >"$out/flood-fill.log" 2>&1 ||
+    echo "flood fill failed (flood-fill.log)"
+for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
+    bench "flood 1M filled" $b paper-scenes/flood-1m.toml --resume "$work/flood"
+done
 export WAVESPH_STEPS_PER_READBACK=16
 for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
     bench "valley 40k, turbulence, 16 steps/readback" $b paper-scenes/valley.toml --resume "$work/valley"
     bench "dam break 1M, plain, 16 steps/readback" $b paper-scenes/dam-break-1m.toml --plain
-    bench "flood 1M, 16 steps/readback" $b paper-scenes/flood-1m.toml
+    bench "flood 1M filled, 16 steps/readback" $b paper-scenes/flood-1m.toml --resume "$work/flood"
 done
 unset WAVESPH_STEPS_PER_READBACK
 
