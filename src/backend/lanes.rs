@@ -74,10 +74,9 @@ impl LaneChoice {
     /// [`Lanes::ONE`] where it is unset or empty; an error that names the variable where it
     /// is anything else.
     pub fn from_env(var: &str) -> anyhow::Result<Self> {
-        match std::env::var(var) {
-            Ok(v) if !v.trim().is_empty() => Self::parse(var, &v),
-            Ok(_) | Err(std::env::VarError::NotPresent) => Ok(LaneChoice::Fixed(Lanes::ONE)),
-            Err(std::env::VarError::NotUnicode(v)) => bail!("{var}={v:?} is not a lane count"),
+        match super::switches::env_value(var, "a lane count")? {
+            Some(v) => Self::parse(var, &v),
+            None => Ok(LaneChoice::Fixed(Lanes::ONE)),
         }
     }
 

@@ -23,12 +23,9 @@ pub const READBACK_VAR: &str = "WAVESPH_STEPS_PER_READBACK";
 /// The steps per read-back that [`READBACK_VAR`] names, 1 where it is unset or empty; an
 /// error that names the variable where it is anything but a positive count.
 pub fn steps_per_readback_from_env() -> anyhow::Result<u64> {
-    match std::env::var(READBACK_VAR) {
-        Ok(v) if !v.trim().is_empty() => parse_steps_per_readback(READBACK_VAR, &v),
-        Ok(_) | Err(std::env::VarError::NotPresent) => Ok(1),
-        Err(std::env::VarError::NotUnicode(v)) => {
-            bail!("{READBACK_VAR}={v:?} is not a count of steps")
-        }
+    match super::switches::env_value(READBACK_VAR, "a count of steps")? {
+        Some(v) => parse_steps_per_readback(READBACK_VAR, &v),
+        None => Ok(1),
     }
 }
 

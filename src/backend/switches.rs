@@ -47,12 +47,22 @@ impl GpuSwitches {
     }
 }
 
+/// The value of the switch `var` as its parser reads it: `None` where it is unset or empty
+/// (blank), an error naming it as not `what` where it is not Unicode. Every switch's
+/// `from_env` reads its variable through this.
+pub fn env_value(var: &str, what: &str) -> anyhow::Result<Option<String>> {
+    match std::env::var(var) {
+        Ok(v) if !v.trim().is_empty() => Ok(Some(v)),
+        Ok(_) | Err(std::env::VarError::NotPresent) => Ok(None),
+        Err(std::env::VarError::NotUnicode(v)) => bail!("{var}={v:?} is not {what}"),
+    }
+}
+
 /// An on/off switch: unset, empty or `0` is off, `1` on, anything else an error naming `var`.
 pub fn flag_from_env(var: &str) -> anyhow::Result<bool> {
-    match std::env::var(var) {
-        Ok(v) => parse_flag(var, &v),
-        Err(std::env::VarError::NotPresent) => Ok(false),
-        Err(std::env::VarError::NotUnicode(v)) => bail!("{var}={v:?} is not 0 or 1"),
+    match env_value(var, "0 or 1")? {
+        Some(v) => parse_flag(var, &v),
+        None => Ok(false),
     }
 }
 
