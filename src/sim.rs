@@ -118,6 +118,19 @@ impl StageTimes {
     pub fn total(&self) -> f64 {
         self.0.iter().sum()
     }
+
+    /// Adds `steps` steps of `per_step` each: a sum of steps that [`Self::per_step`] turns
+    /// into their mean.
+    fn add(&mut self, per_step: &StageTimes, steps: u64) {
+        for (a, b) in self.0.iter_mut().zip(&per_step.0) {
+            *a += b * steps as f64;
+        }
+    }
+
+    /// The mean per step of a sum of `steps` steps.
+    fn per_step(&self, steps: u64) -> StageTimes {
+        StageTimes(self.0.map(|t| t / steps as f64))
+    }
 }
 
 /// Why a run cannot go on.
@@ -473,13 +486,11 @@ impl<B: Backend> Simulation<B> {
             } else {
                 self.step()?;
             }
-            for (a, b) in sum.0.iter_mut().zip(&self.times.0) {
-                *a += b * n as f64;
-            }
+            sum.add(&self.times, n);
             taken += n;
         }
         if taken > 1 {
-            self.times = StageTimes(sum.0.map(|t| t / taken as f64));
+            self.times = sum.per_step(taken);
         }
         Ok(())
     }
@@ -535,14 +546,12 @@ impl<B: Backend> Simulation<B> {
             self.timed(Stage::Reduce, |s| {
                 s.backend.reduce_on_device(&mut s.state, &s.params)
             })?;
-            for (a, b) in sum.0.iter_mut().zip(&self.times.0) {
-                *a += b;
-            }
+            sum.add(&self.times, 1);
         }
         let t0 = Instant::now();
         let records = self.backend.end_batch(&mut self.state, &self.params)?;
         sum.0[Stage::Reduce as usize] += t0.elapsed().as_secs_f64() * 1e3;
-        self.times = StageTimes(sum.0.map(|t| t / steps as f64));
+        self.times = sum.per_step(steps);
         anyhow::ensure!(
             records.len() as u64 == steps,
             "{}: {} records of a batch of {steps} steps",
