@@ -2,13 +2,22 @@
 # scripts/gpu.sh: the whole GPU run, on a machine with an NVIDIA GPU and its driver, from the
 # binaries that scripts/gpu-build.sh put in .devbin/ (no Rust toolchain needed here).
 #
-#   bash scripts/gpu.sh [OUT_DIR]     (default: $OUT where set, else out/gpu)
+#   bash scripts/gpu.sh [OUT_DIR] [PART ...]   (OUT_DIR default: $OUT where set, else out/gpu)
 #
-# 1. the CUDA parity suite (through cust) and the wgpu parity suite (through Vulkan);
-# 2. `wavesph bench --json` of every scene of the GPU targets on cuda and on wgpu;
-# 3. the surface benchmarks (benches/mesh.rs, the valley frame, on the device);
-# then one table (scene, backend, particles, ms per step, per stage) on stdout and all of it
-# as OUT_DIR/gpu.json; logs in OUT_DIR/*.log. A row that did not run says so.
+# The parts, in the order they run (no PART: all of them, from a fresh state):
+#   parity     the CUDA parity suite (through cust) and the wgpu parity suite (through Vulkan);
+#   bench      `wavesph bench --json` of every scene of the GPU targets on cuda and on wgpu;
+#   switches   the same scenes with each GPU switch (README, "GPU switches") beside the default;
+#   surfaces   the surface benchmarks (benches/mesh.rs, the valley frame, on the device);
+#   ncu        Nsight Compute profiles of a few steps of the valley and the 1M dam break;
+# then one table (scene, backend, particles, ms per step, per stage) on stdout, of every row of
+# the state so far, and all of it as OUT_DIR/gpu.json; logs in OUT_DIR/*.log. A row that did
+# not run says so. The rows and the fills the parts share (the valley's and the flood's
+# checkpoints) stay in the git-ignored out/gpu-state/ between calls, so that a run longer than
+# one call of the device's limit goes as several calls on the same machine, e.g.
+#   bash scripts/gpu.sh OUT fresh parity bench;  bash scripts/gpu.sh OUT switches;
+#   bash scripts/gpu.sh OUT surfaces ncu
+# (`fresh` empties the state; a part whose fill is missing makes it first.)
 # WAVESPH_GPU_QUICK=1 runs each benchmark for a few steps only (to try the script out);
 # WAVESPH_GPU_BACKENDS (default "cuda wgpu") names the backends benchmarked. The valley and the
 # 1M dam break also run with WAVESPH_CUDA_LANES = 2, 4, 8, auto and WAVESPH_WGPU_LANES = 4, auto
@@ -19,7 +28,6 @@ repo="$(pwd -P)"
 out="${1:-${OUT:-out/gpu}}"
 mkdir -p "$out"
 out="$(cd "$out" && pwd -P)"
-work="$(mktemp -d /tmp/wavesph-gpu.XXXXXX)"
 bin="$repo/.devbin"
 [[ -x "$bin/wavesph" ]] || { echo "gpu.sh: no $bin/wavesph: run scripts/gpu-build.sh first" >&2; exit 1; }
 
@@ -37,6 +45,18 @@ if [[ "$built_at" != "$repo" && ! -e "$built_at" ]]; then
     mkdir -p "$(dirname "$built_at")" && ln -s "$repo" "$built_at"
 fi
 
+all_parts="parity bench switches surfaces ncu"
+parts="${*:2}"
+[[ -z "$parts" ]] && parts="fresh $all_parts"
+for p in $parts; do
+    [[ " fresh $all_parts " == *" $p "* ]] || { echo "gpu.sh: no part \"$p\" (the parts: fresh $all_parts)" >&2; exit 2; }
+done
+work="$repo/out/gpu-state"
+[[ " $parts " == *" fresh "* ]] && rm -rf "$work"
+mkdir -p "$work"
+touch "$work/rows.jsonl"
+wants() { [[ " $parts " == *" $1 "* ]]; }
+
 quick="${WAVESPH_GPU_QUICK:-0}"
 steps=200; warmup=20; fill=1600
 if [[ "$quick" == 1 ]]; then steps=5; warmup=2; fill=50; fi
@@ -46,6 +66,29 @@ if [[ "$quick" == 1 ]]; then steps=5; warmup=2; fill=50; fi
     nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader
     "$bin/wavesph" info
 } 2>&1 | tee "$out/device.log"
+
+# A part's rows carry its name; running a part again replaces them.
+part=""
+part_start=0
+begin_part() { # name
+    end_part
+    part="$1"
+    part_start=$SECONDS
+    python3 - "$work/rows.jsonl" "$part" <<'PY'
+import json, sys
+rows = [l for l in open(sys.argv[1]) if l.strip() and json.loads(l).get("part") != sys.argv[2]]
+open(sys.argv[1], "w").writelines(rows)
+PY
+    echo "== part $part"
+}
+end_part() {
+    [[ -n "$part" ]] && echo "== part $part: $((SECONDS - part_start)) s"
+    part=""
+}
+row() { # json: appends it to the state's rows, tagged with the part
+    python3 -c 'import json,sys; r=json.loads(sys.argv[1]); r["part"]=sys.argv[2]; print(json.dumps(r))' \
+        "$1" "$part" >>"$work/rows.jsonl"
+}
 
 # -------------------------------------------------------------------------- parity
 # Each test in a process of its own: the NVIDIA Vulkan driver stopped handing out adapters to
@@ -65,11 +108,14 @@ parity() { # name binary
     local result="$passed passed; $failed failed"
     local skipped
     skipped="$(grep -o 'skipped: ' "$log" | wc -l)"
-    echo "{\"kind\":\"parity\",\"suite\":\"$1\",\"rc\":$rc,\"skipped\":$skipped,\"result\":\"$result\"}" >>"$work/rows.jsonl"
+    row "{\"kind\":\"parity\",\"suite\":\"$1\",\"rc\":$rc,\"skipped\":$skipped,\"result\":\"$result\"}"
     echo "parity $1: rc $rc, $result, $skipped skipped"
 }
-parity cuda parity_cuda
-parity wgpu parity_wgpu
+if wants parity; then
+    begin_part parity
+    parity cuda parity_cuda
+    parity wgpu parity_wgpu
+fi
 
 # ---------------------------------------------------------------------- benchmarks
 bench() { # label backend scene [bench args...]
@@ -80,22 +126,44 @@ bench() { # label backend scene [bench args...]
     local json
     if json="$("$bin/wavesph" bench "$scene" --backend "$backend" --steps "$steps" --warmup "$warmup" --json "$@" 2>>"$log")"; then
         echo "$json" >>"$log"
-        python3 -c 'import json,sys; r=json.loads(sys.argv[3]); r["kind"]="bench"; r["label"]=sys.argv[1]; print(json.dumps(r))' \
-            "$label" "$backend" "$json" >>"$work/rows.jsonl"
+        row "$(python3 -c 'import json,sys; r=json.loads(sys.argv[3]); r["kind"]="bench"; r["label"]=sys.argv[1]; print(json.dumps(r))' \
+            "$label" "$backend" "$json")"
         echo "bench $label / $backend: ok"
     else
-        echo "{\"kind\":\"bench\",\"label\":\"$label\",\"backend\":\"$backend\",\"error\":\"see bench.log\"}" >>"$work/rows.jsonl"
+        row "{\"kind\":\"bench\",\"label\":\"$label\",\"backend\":\"$backend\",\"error\":\"see bench.log\"}"
         echo "bench $label / $backend: FAILED (bench.log)"
     fi
 }
 
 # The valley fills from its emitter: a CUDA run to step $fill with a checkpoint, measured from
 # there (40,000 fluid particles) on both backends; its frame at that step is the surface
-# benchmarks' input.
-"$bin/wavesph" run paper-scenes/valley.toml --backend cuda --steps "$fill" --every "$fill" \
-    --checkpoint-every 1 --out "$work/valley" >"$out/valley-fill.log" 2>&1 ||
-    echo "valley fill failed (valley-fill.log)"
-for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
+# benchmarks' input. Made once per state, by the first part that needs it.
+need_valley() {
+    [[ -f "$work/valley.done" ]] && return
+    if "$bin/wavesph" run paper-scenes/valley.toml --backend cuda --steps "$fill" --every "$fill" \
+        --checkpoint-every 1 --out "$work/valley" >"$out/valley-fill.log" 2>&1; then
+        touch "$work/valley.done"
+    else
+        echo "valley fill failed (valley-fill.log)"
+    fi
+}
+# The 1M flood's inflow runs until its capacity is full (about 0.27 s simulated), and a step
+# with an emitter that may still emit is never batched: its batched rows resume from a CUDA
+# run to t = 0.35 s, beside a row of one step per read-back from the same checkpoint.
+need_flood() {
+    [[ -f "$work/flood.done" ]] && return
+    local flood_time=0.35
+    [[ "$quick" == 1 ]] && flood_time=0.002
+    if "$bin/wavesph" run paper-scenes/flood-1m.toml --backend cuda --time "$flood_time" --every 1000000 \
+        --checkpoint-every 1 --out "$work/flood" >"$out/flood-fill.log" 2>&1; then
+        touch "$work/flood.done"
+    else
+        echo "flood fill failed (flood-fill.log)"
+    fi
+}
+
+wants bench && begin_part bench && need_valley
+wants bench && for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
     bench "valley 40k, turbulence" $b paper-scenes/valley.toml --resume "$work/valley"
     bench "dam break 1M, plain" $b paper-scenes/dam-break-1m.toml --plain
     bench "flood 1M, turbulence + sub-particles" $b paper-scenes/flood-1m.toml
@@ -108,7 +176,8 @@ for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
 done
 # The neighbour sums in lanes of threads per particle (src/backend/lanes.rs; the rows above
 # have one lane, the default): the valley and the 1M dam break at each count below.
-for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
+wants switches && begin_part switches && need_valley && need_flood
+wants switches && for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
     case "$b" in
         cuda) var=WAVESPH_CUDA_LANES counts="2 4 8 auto" ;;
         wgpu) var=WAVESPH_WGPU_LANES counts="4 auto" ;;
@@ -129,28 +198,19 @@ done
 # Device-resident steps (src/backend/resident.rs, README "GPU switches"): batches of 16 steps
 # between read-backs; the rows add the batched figure (batched_median_step_ms) and how many of
 # the steps timed ran in batches.
-# The 1M flood's inflow runs until its capacity is full (about 0.27 s simulated), and a step
-# with an emitter that may still emit is never batched: its batched rows resume from a CUDA
-# run to t = 0.35 s, beside a row of one step per read-back from the same checkpoint.
-flood_time=0.35
-[[ "$quick" == 1 ]] && flood_time=0.002
-"$bin/wavesph" run paper-scenes/flood-1m.toml --backend cuda --time "$flood_time" --every 1000000 \
-    --checkpoint-every 1 --out "$work/flood" >"$out/flood-fill.log" 2>&1 ||
-    echo "flood fill failed (flood-fill.log)"
-for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
+# (need_flood: the flood's rows resume after its inflow.)
+wants switches && for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
     bench "flood 1M filled" $b paper-scenes/flood-1m.toml --resume "$work/flood"
-done
-export WAVESPH_STEPS_PER_READBACK=16
-for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
+    export WAVESPH_STEPS_PER_READBACK=16
     bench "valley 40k, turbulence, 16 steps/readback" $b paper-scenes/valley.toml --resume "$work/valley"
     bench "dam break 1M, plain, 16 steps/readback" $b paper-scenes/dam-break-1m.toml --plain
     bench "flood 1M filled, 16 steps/readback" $b paper-scenes/flood-1m.toml --resume "$work/flood"
+    unset WAVESPH_STEPS_PER_READBACK
 done
-unset WAVESPH_STEPS_PER_READBACK
 
 # The sort's move of the sub-particles one thread per row (WAVESPH_SUBPARTICLE_ROWS=1, README
 # "GPU switches"; the rows above move them one thread per particle).
-for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
+wants switches && for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
     export WAVESPH_SUBPARTICLE_ROWS=1
     bench "flood 1M, turbulence + sub-particles, rows" $b paper-scenes/flood-1m.toml
     bench "moving ball 23k, sub-particles L3, rows" $b paper-scenes/moving-ball-wake.toml
@@ -158,8 +218,11 @@ for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
 done
 
 # ------------------------------------------------------------------------- surfaces
+wants surfaces && begin_part surfaces && need_valley
 frame="$(ls "$work"/valley/particles/*.ply 2>/dev/null | sort | tail -1)"
-if [[ -n "$frame" ]]; then
+if ! wants surfaces; then
+    :
+elif [[ -n "$frame" ]]; then
     mesh_args=(--bench "device ")
     [[ "$quick" == 1 ]] && mesh_args+=(--warm-up-time 1 --measurement-time 2 --sample-size 10)
     WAVESPH_MESH_FRAME="$frame" "$bin/mesh" "${mesh_args[@]}" >"$out/mesh.log" 2>&1 ||
@@ -167,7 +230,7 @@ if [[ -n "$frame" ]]; then
     # criterion prints "<group>/<backend>/<frame>  time: [low median high]", or the name on a
     # line of its own and the time on the next (names longer than 23 characters, as these are):
     # "device surface[ bricks]/..." and "device sub-particle surface[ bricks]/...".
-    python3 - "$out/mesh.log" >>"$work/rows.jsonl" <<'PY'
+    python3 - "$out/mesh.log" "$part" >>"$work/rows.jsonl" <<'PY'
 import json, re, sys
 name = None
 units = {"ns": 1e-6, "us": 1e-3, "µs": 1e-3, "ms": 1.0, "s": 1e3}
@@ -181,12 +244,12 @@ for line in open(sys.argv[1], encoding="utf-8", errors="replace"):
     label = (m.group(1) or "").strip() or name
     parts = m.group(2).split()
     median = float(parts[2]) * units[parts[3]]
-    print(json.dumps({"kind": "surface", "label": label, "median_ms": median}))
+    print(json.dumps({"kind": "surface", "label": label, "median_ms": median, "part": sys.argv[2]}))
 PY
+    grep -E "triangles|frame" "$out/mesh.log" 2>/dev/null | head -20 >"$out/mesh-notes.log"
 else
-    echo '{"kind":"surface","label":"valley frame","error":"no valley frame (valley-fill.log)"}' >>"$work/rows.jsonl"
+    row '{"kind":"surface","label":"valley frame","error":"no valley frame (valley-fill.log)"}'
 fi
-grep -E "triangles|frame" "$out/mesh.log" 2>/dev/null | head -20 >"$out/mesh-notes.log"
 
 # ----------------------------------------------------------------- kernel profiles
 # Nsight Compute on a few steps of the valley (one lane and eight) and of the 1M dam break:
@@ -201,7 +264,7 @@ ncu_profile() { # name env scene [bench args...]
         --csv --page details \
         "$bin/wavesph" bench "$scene" --backend cuda --steps 10 --warmup 20 "$@" \
         >"$out/ncu-$name.csv" 2>"$out/ncu-$name.log" || echo "ncu $name failed (ncu-$name.log)"
-    python3 - "$out/ncu-$name.csv" "$name" >>"$work/rows.jsonl" <<'PY'
+    python3 - "$out/ncu-$name.csv" "$name" "$part" >>"$work/rows.jsonl" <<'PY'
 import csv, json, sys
 keep = {
     "Duration": "us", "Compute (SM) Throughput": "sm_pct", "Memory Throughput": "mem_pct",
@@ -226,7 +289,7 @@ try:
                 v = v * {"ns": 1e-3, "usecond": 1, "us": 1, "msecond": 1e3, "ms": 1e3, "nsecond": 1e-3}.get(unit, 1)
             k[keep[m]] = v
 except (OSError, KeyError) as e:
-    print(json.dumps({"kind": "ncu", "label": sys.argv[2], "error": str(e)}))
+    print(json.dumps({"kind": "ncu", "label": sys.argv[2], "error": str(e), "part": sys.argv[3]}))
     sys.exit()
 per = {}
 for (_, name), k in kernels.items():
@@ -236,14 +299,17 @@ for (_, name), k in kernels.items():
     for f in keep.values():
         if f != "us" and f in k:
             a[f] = k[f]
-print(json.dumps({"kind": "ncu", "label": sys.argv[2], "kernels": per}))
+print(json.dumps({"kind": "ncu", "label": sys.argv[2], "kernels": per, "part": sys.argv[3]}))
 PY
 }
-if [[ "${WAVESPH_GPU_NCU:-1}" == 1 ]] && command -v ncu >/dev/null 2>&1 && [[ -d "$work/valley" ]]; then
+wants ncu && begin_part ncu && need_valley
+if wants ncu && [[ "${WAVESPH_GPU_NCU:-1}" == 1 ]] && command -v ncu >/dev/null 2>&1 && [[ -f "$work/valley.done" ]]; then
     ncu_profile valley "WAVESPH_CUDA_LANES=1" paper-scenes/valley.toml --resume "$work/valley"
     ncu_profile valley-8-lanes "WAVESPH_CUDA_LANES=8" paper-scenes/valley.toml --resume "$work/valley"
     ncu_count=20 ncu_profile dam-break-1m "WAVESPH_CUDA_LANES=1" paper-scenes/dam-break-1m.toml --plain
 fi
+
+end_part
 
 # ------------------------------------------------------------------------- the table
 python3 - "$work/rows.jsonl" "$out/gpu.json" "$(cat "$bin/COMMIT")" <<'PY'
@@ -292,4 +358,3 @@ for r in rows:
         v = f"{r['median_ms']:.3f} ms" if "median_ms" in r else "not run (" + r["error"] + ")"
         print(f"surface {r['label']:60} {v}")
 PY
-rm -rf "$work"
