@@ -841,7 +841,8 @@ fn surface_of<B: Backend>(
 /// for a [`SurfacePath`] gives the dense path's mesh as a set (the same triangles, vertices
 /// and normals within rounding; phi is summed by the same gather at every node) and passes
 /// [`surface_matches_cpu`]'s checks against the host reference, for the plain surface of
-/// [`block_and_ball`] (also at a low level, near the edge of the splats' reach) and the
+/// [`block_and_ball`] (also at two low levels, near the edge of the splats' reach, where a
+/// marking two nodes short on either side changes the mesh) and the
 /// sub-particle surface of [`block_and_ball_split`], against the walls (the block lies in
 /// their corner, its splats mirrored) and without them. The surface
 /// crosses brick borders: some of its edges join nodes of two bricks, some of its cells have
@@ -866,11 +867,13 @@ pub fn surface_bricks_match<B: Backend>(make: impl Fn(SurfacePath) -> Option<B>)
             (lo.min(x), hi.max(x))
         });
     // At a low level the surface lies near the edge of the splats' reach, where the marking's
-    // node below and its rounding margin matter.
+    // node below and its rounding margin matter; at 1e-4 within a fraction of a node of it.
     let low = SurfaceSpec { iso: 0.02, ..plain };
+    let lowest_level = SurfaceSpec { iso: 1e-4, ..plain };
     for (spec, sub, what) in [
         (plain, None, "surface"),
         (low, None, "surface at phi = 0.02"),
+        (lowest_level, None, "surface at phi = 1e-4"),
         (fine, Some(&sub), "sub-particle surface"),
     ] {
         for walls in [true, false] {
