@@ -1,8 +1,9 @@
 // Weakly compressible SPH (Becker & Teschner 2007) with Akinci et al. (2012) boundary
 // particles and Adami et al. (2012) wall pressures and no-slip wall velocities: the
 // per-particle loops of src/backend/cpu.rs, `lanes` threads per particle (common.cuh's
-// LaneGroup; one lane visits the neighbours in grid order, as the CPU does).
-#include "common.cuh"
+// LaneGroup; one lane visits the neighbours in grid order, as the CPU does). `forces_energy`
+// adds the wavelet sums of Eq. 6 (turbulence.cuh) to the forces' walk.
+#include "turbulence.cuh"
 
 // Density (paper Eq. 3 with phi = rho) from fluid and boundary neighbours, then the Tait
 // pressure, in one pass.
@@ -115,8 +116,12 @@ extern "C" __global__ void boundary_pressure(BoundaryPressureArgs args) {
 
 // Acceleration (paper Eq. 2): gravity, symmetric pressure gradient, artificial and laminar
 // viscosity from fluid neighbours, pressure, friction and the no-slip laminar term from
-// boundary particles.
-extern "C" __global__ void forces(ForcesArgs args) {
+// boundary particles. With ENERGY (a template parameter, so that the forces alone keep no
+// registers for it), also e_i of Eq. 4-6 into `energy`: the wavelet sums over the same fluid
+// neighbours, the particle itself included, as `wavelet_energy` (turbulence.cu) adds them.
+template <bool ENERGY>
+__device__ inline void forces_of(const ForcesArgs& args, const TurbulenceParams& t,
+                                 float* __restrict__ energy) {
     FORCES_ARGS(args);
     LaneGroup g = lane_group(lanes);
     unsigned i = g.item;
@@ -129,15 +134,21 @@ extern "C" __global__ void forces(ForcesArgs args) {
     float rho_i = density[i];
     float pi_rho2 = pressure[i] / (rho_i * rho_i);
     float nu = p.kinematic_viscosity;
+    float inv_scale = ENERGY ? 1.0f / t.scale : 0.0f;
+    WaveletSum wavelet;
     // Gravity starts lane 0's sum, so that one lane adds as the CPU does. Without a laminar
     // viscosity (nu = 0, the same in every thread) its terms are zero and skipped, and the
     // wall velocities are not read.
     float3 a = g.lane == 0u ? xyz(p.gravity) : make_float3(0.0f, 0.0f, 0.0f);
     for_each_neighbour(p, fluid_start, pos, x_i, g, [&](unsigned j, float3 d, float r) {
+        float3 v_j = xyz(vel[j]);
+        if (ENERGY) {
+            wavelet.add(v_j - v_i, r, inv_scale);
+        }
         if (j != i) {
             float rho_j = density[j];
             float pj_rho2 = pressure[j] / (rho_j * rho_j);
-            float3 v_ij = v_i - xyz(vel[j]);
+            float3 v_ij = v_i - v_j;
             float visc = artificial_viscosity(v_ij, d, rho_i, rho_j, h, p.viscosity, p.sound_speed);
             a += fluid_pair(p.mass, pi_rho2, pj_rho2, visc, d, r, h);
             if (nu > 0.0f) {
@@ -157,7 +168,25 @@ extern "C" __global__ void forces(ForcesArgs args) {
         }
     });
     a = lane_sum(g, a);
+    if (ENERGY) {
+        wavelet.weighted = lane_sum(g, wavelet.weighted);
+        wavelet.total = lane_sum(g, wavelet.total);
+    }
     if (g.lane == 0u) {
         acc[i] = with_w0(a);
+        if (ENERGY) {
+            energy[i] = wavelet.energy(t.norm);
+        }
     }
+}
+
+// The acceleration of every fluid particle.
+extern "C" __global__ void forces(ForcesArgs args) {
+    forces_of<false>(args, TurbulenceParams{}, nullptr);
+}
+
+// The acceleration and the wavelet energy of every fluid particle, in one walk
+// (WAVESPH_FUSED_ENERGY=1, src/backend/switches.rs).
+extern "C" __global__ void forces_energy(ForcesEnergyArgs args) {
+    forces_of<true>(args.forces, args.t, args.energy);
 }

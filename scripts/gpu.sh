@@ -11,8 +11,9 @@
 # as OUT_DIR/gpu.json; logs in OUT_DIR/*.log. A row that did not run says so.
 # WAVESPH_GPU_QUICK=1 runs each benchmark for a few steps only (to try the script out);
 # WAVESPH_GPU_BACKENDS (default "cuda wgpu") names the backends benchmarked. The valley and the
-# 1M dam break also run with WAVESPH_CUDA_LANES = 2, 4, 8, auto and WAVESPH_WGPU_LANES = 4, auto
-# (README, "GPU switches"); the parity suites check every lane count on the device.
+# 1M dam break also run with WAVESPH_CUDA_LANES = 2, 4, 8, auto and WAVESPH_WGPU_LANES = 4, auto,
+# and the valley and the 1M flood with WAVESPH_FUSED_ENERGY=1 (README, "GPU switches"); the
+# parity suites check every lane count and the fused energy on the device.
 set -uo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 repo="$(pwd -P)"
@@ -157,6 +158,25 @@ for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
     unset WAVESPH_SUBPARTICLE_ROWS
 done
 
+# The forces with the wavelet energy in their walk over the fluid neighbours
+# (WAVESPH_FUSED_ENERGY=1, README "GPU switches"; the rows above walk them twice, forces then
+# energy): the valley in one lane and in auto lanes, the 1M flood from its start and filled.
+for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
+    case "$b" in
+        cuda) var=WAVESPH_CUDA_LANES ;;
+        wgpu) var=WAVESPH_WGPU_LANES ;;
+        *) continue ;;
+    esac
+    export WAVESPH_FUSED_ENERGY=1
+    bench "valley 40k, turbulence, fused energy" $b paper-scenes/valley.toml --resume "$work/valley"
+    export "$var=auto"
+    bench "valley 40k, turbulence, auto lanes, fused energy" $b paper-scenes/valley.toml --resume "$work/valley"
+    unset "$var"
+    bench "flood 1M, turbulence + sub-particles, fused energy" $b paper-scenes/flood-1m.toml
+    bench "flood 1M filled, fused energy" $b paper-scenes/flood-1m.toml --resume "$work/flood"
+    unset WAVESPH_FUSED_ENERGY
+done
+
 # ------------------------------------------------------------------------- surfaces
 frame="$(ls "$work"/valley/particles/*.ply 2>/dev/null | sort | tail -1)"
 if [[ -n "$frame" ]]; then
@@ -264,6 +284,8 @@ for r in rows:
         continue
     parts = f"{r['fluid_particles']:,} + {r['boundary_particles']:,}"
     stages = ", ".join(f"{k} {v:.3f}" for k, v in r["median_stage_ms"].items() if v > 0)
+    if r.get("wavelet_energy_in_forces"):
+        stages = f"wavelet_energy in forces; {stages}"
     if "frames" in r:
         f = r["frames"]
         stages = (f"displayed frame {f['median_frame_ms']:.3f} (surface {f['median_surface_ms']:.3f}, "

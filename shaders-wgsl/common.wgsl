@@ -1,7 +1,7 @@
 // common.wgsl: what every stage family shares, concatenated in front of each of them at load
 // (src/backend/wgpu/device.rs), after the structs and constants of src/gpu/structs.rs that
 // build.rs declares (crate::gpu::WGSL). Line by line the formulas of
-// src/sph/{kernel,eos,forces,grid}.rs; the CPU backend is the reference they are tested
+// src/sph/{kernel,eos,forces,grid}.rs and src/turbulence/wavelet.rs; the CPU backend is the reference they are tested
 // against (tests/parity_wgpu.rs).
 
 @group(0) @binding(0) var<uniform> params: SimParams;
@@ -184,6 +184,42 @@ fn row_keys(cells: CellBlock, r: u32) -> vec2<u32> {
 // clipped to the grid.
 fn reach_block(x: vec3<f32>, reach: f32) -> CellBlock {
     return CellBlock(cell_coords(x - vec3<f32>(reach)), cell_coords(x + vec3<f32>(reach)));
+}
+
+// ------------------------------------------------------- src/turbulence/wavelet.rs
+// The sums of Eq. 6, in turbulence.wgsl's `wavelet_energy` and sph.wgsl's `forces_energy`.
+
+// The 3D Mexican hat psi(q) = (3 - q^2) exp(-q^2 / 2) at q^2 (`mexican_hat`).
+fn mexican_hat(q2: f32) -> f32 {
+    return (3.0 - q2) * exp(-0.5 * q2);
+}
+
+// The running sums of Eq. 6: sum_j (u_j - u_i) psi_j and Psi_sum = sum_j |psi_j| (`WaveletSum`).
+struct WaveletSum {
+    weighted: vec3<f32>,
+    total: f32,
+}
+
+// Adds neighbour j at distance r with velocity difference du = u_j - u_i (`WaveletSum::add`).
+fn wavelet_add(sum: ptr<function, WaveletSum>, du: vec3<f32>, r: f32, inv_scale: f32) {
+    let q = r * inv_scale;
+    let psi = mexican_hat(q * q);
+    (*sum).weighted += du * psi;
+    (*sum).total += abs(psi);
+}
+
+// u_hat_i of Eq. 6; norm = 1 / sqrt(s / h) (`WaveletSum::transform`).
+fn wavelet_transform(sum: WaveletSum, norm: f32) -> vec3<f32> {
+    if sum.total > 0.0 {
+        return sum.weighted * (norm / sum.total);
+    }
+    return vec3<f32>(0.0);
+}
+
+// e_i = 1/2 |u_hat_i|^2 (Eq. 4) (`WaveletSum::energy`).
+fn wavelet_energy_of(sum: WaveletSum, norm: f32) -> f32 {
+    let u_hat = wavelet_transform(sum, norm);
+    return 0.5 * dot(u_hat, u_hat);
 }
 
 // ------------------------------------------------------------- lanes of a particle

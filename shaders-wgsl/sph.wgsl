@@ -2,7 +2,8 @@
 // nine cell rows around it in sorted order, as in src/backend/cpu.rs: density (summed, or advanced by the
 // continuity equation) and Tait pressure (Becker & Teschner 2007), wall pressures and no-slip
 // wall velocities (Adami et al. 2012), and the pressure, viscosity, gravity and boundary forces
-// (Akinci et al. 2012; laminar viscosity of Morris et al. 1997).
+// (Akinci et al. 2012; laminar viscosity of Morris et al. 1997), with the wavelet sums of Eq. 6
+// in the same walk in `forces_energy`.
 //
 // Inputs are declared read-only so drivers may cache them; what a kernel writes has its own
 // binding, bound to the same buffer as the read-only one in the kernels after it.
@@ -32,6 +33,9 @@
 
 // The time step of the continuity equation (x; the rest unused).
 @group(0) @binding(19) var<uniform> density_step: StepLength;
+// The wavelet transform's parameters and the energies `forces_energy` writes.
+@group(0) @binding(20) var<uniform> turbulence: TurbulenceParams;
+@group(0) @binding(21) var<storage, read_write> energy_out: array<f32>;
 
 // rho_i = m sum_j W_ij + sum_b Psi_b W_ib (paper Eq. 3 with phi = rho; Akinci et al. 2012,
 // Eq. 6), then p_i from the Tait equation.
@@ -132,14 +136,17 @@ fn boundary_pressure(
     }
 }
 
-// a_i = g + sum_j fluid_pair + sum_b boundary_pair (paper Eq. 2).
-@compute @workgroup_size(PARTICLE_WG)
-fn forces(
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-    @builtin(local_invocation_index) lid: u32,
-) {
-    let at = lane_of(wid, nwg, lid, params.n_fluid);
+// What one lane sums of a_i = g + sum_j fluid_pair + sum_b boundary_pair (paper Eq. 2) over
+// its share of the neighbours (gravity in lane 0's), and, with `energy`, the wavelet sums of
+// Eq. 6 over its share of the same fluid neighbours, the particle itself included, as
+// turbulence.wgsl's `wavelet_energy` adds them. `energy` is a constant at each call, which the
+// compiler folds into the kernel that inlines it.
+struct ForceSums {
+    a: vec3<f32>,
+    wavelet: WaveletSum,
+}
+
+fn force_sums(at: Lane, energy: bool, inv_scale: f32) -> ForceSums {
     let i = at.item;
     let h = params.h;
     let h2 = h * h;
@@ -150,6 +157,7 @@ fn forces(
     let rho_0 = params.rest_density;
     let nu = params.kinematic_viscosity;
     let cells = lane_block(at, x_i);
+    var wavelet = WaveletSum(vec3<f32>(0.0), 0.0);
     // Gravity starts lane 0's sum, so that one lane adds as the CPU does.
     var a = select(vec3<f32>(0.0), params.gravity.xyz, at.lane == 0u);
     // Fluid rows first, then boundary rows, as the CPU reference adds them.
@@ -160,16 +168,23 @@ fn forces(
         var j = fluid_start[row.x] + next;
         for (; j < end; j += LANES) {
             let d = x_i - pos[j].xyz;
-            if j != i && dot(d, d) < h2 {
-                let rho_j = density[j];
-                let pj_rho2 = pressure[j] / (rho_j * rho_j);
-                let v_ij = v_i - vel[j].xyz;
-                let visc = artificial_viscosity(
-                    v_ij, d, rho_i, rho_j, h, params.viscosity, params.sound_speed,
-                );
-                a += fluid_pair(params.mass, pi_rho2, pj_rho2, visc, d, h);
-                if nu > 0.0 {
-                    a += laminar_viscosity(params.mass, nu, rho_i, rho_j, v_ij, d, h);
+            let r2 = dot(d, d);
+            if r2 < h2 {
+                let v_j = vel[j].xyz;
+                if energy {
+                    wavelet_add(&wavelet, v_j - v_i, sqrt(r2), inv_scale);
+                }
+                if j != i {
+                    let rho_j = density[j];
+                    let pj_rho2 = pressure[j] / (rho_j * rho_j);
+                    let v_ij = v_i - v_j;
+                    let visc = artificial_viscosity(
+                        v_ij, d, rho_i, rho_j, h, params.viscosity, params.sound_speed,
+                    );
+                    a += fluid_pair(params.mass, pi_rho2, pj_rho2, visc, d, h);
+                    if nu > 0.0 {
+                        a += laminar_viscosity(params.mass, nu, rho_i, rho_j, v_ij, d, h);
+                    }
                 }
             }
         }
@@ -198,9 +213,39 @@ fn forces(
         }
         next = b - end;
     }
-    let total = lane_sum(lid, vec4<f32>(a, 0.0));
+    return ForceSums(a, wavelet);
+}
+
+// a_i (paper Eq. 2).
+@compute @workgroup_size(PARTICLE_WG)
+fn forces(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let at = lane_of(wid, nwg, lid, params.n_fluid);
+    let sums = force_sums(at, false, 0.0);
+    let total = lane_sum(lid, vec4<f32>(sums.a, 0.0));
     if at.writes {
-        acc_out[i] = vec4<f32>(total.xyz, 0.0);
+        acc_out[at.item] = vec4<f32>(total.xyz, 0.0);
+    }
+}
+
+// a_i (paper Eq. 2) and e_i = 1/2 |u_hat_i|^2 (Eq. 4, 6) of the SPH velocity in one walk
+// (WAVESPH_FUSED_ENERGY=1, src/backend/switches.rs).
+@compute @workgroup_size(PARTICLE_WG)
+fn forces_energy(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let at = lane_of(wid, nwg, lid, params.n_fluid);
+    let sums = force_sums(at, true, 1.0 / turbulence.scale);
+    let total = lane_sum(lid, vec4<f32>(sums.a, 0.0));
+    let wavelet = lane_sum(lid, vec4<f32>(sums.wavelet.weighted, sums.wavelet.total));
+    if at.writes {
+        acc_out[at.item] = vec4<f32>(total.xyz, 0.0);
+        energy_out[at.item] = wavelet_energy_of(WaveletSum(wavelet.xyz, wavelet.w), turbulence.norm);
     }
 }
 

@@ -1,8 +1,9 @@
 // turbulence.wgsl: particle wavelet turbulence (Fujisawa et al. §3.2-3.3), LANES threads per
 // fluid particle (common.wgsl): the wavelet energy of Eq. 4-6 over the neighbours in sorted order, and the
 // turbulence force of Eq. 8-9 from a periodic wavelet noise tile. The scalar functions mirror
-// src/turbulence/{wavelet,noise,curl,band,force}.rs line by line; the CPU backend is the
-// reference they are tested against (tests/parity_wgpu.rs).
+// src/turbulence/{noise,curl,band,force}.rs line by line (those of wavelet.rs are in
+// common.wgsl, which sph.wgsl's `forces_energy` shares); the CPU backend is the reference they
+// are tested against (tests/parity_wgpu.rs).
 
 @group(0) @binding(1) var<uniform> turbulence: TurbulenceParams;
 // dt of the step the force is added in (x; yzw unused).
@@ -19,41 +20,6 @@
 @group(0) @binding(10) var<storage, read_write> synthesised: array<vec4<f32>>;
 @group(0) @binding(11) var<storage, read> b_pos: array<vec4<f32>>;
 @group(0) @binding(12) var<storage, read> boundary_start: array<u32>;
-
-// ------------------------------------------------------- src/turbulence/wavelet.rs
-
-// The 3D Mexican hat psi(q) = (3 - q^2) exp(-q^2 / 2) at q^2 (`mexican_hat`).
-fn mexican_hat(q2: f32) -> f32 {
-    return (3.0 - q2) * exp(-0.5 * q2);
-}
-
-// The running sums of Eq. 6: sum_j (u_j - u_i) psi_j and Psi_sum = sum_j |psi_j| (`WaveletSum`).
-struct WaveletSum {
-    weighted: vec3<f32>,
-    total: f32,
-}
-
-// Adds neighbour j at distance r with velocity difference du = u_j - u_i (`WaveletSum::add`).
-fn wavelet_add(sum: ptr<function, WaveletSum>, du: vec3<f32>, r: f32, inv_scale: f32) {
-    let q = r * inv_scale;
-    let psi = mexican_hat(q * q);
-    (*sum).weighted += du * psi;
-    (*sum).total += abs(psi);
-}
-
-// u_hat_i of Eq. 6; norm = 1 / sqrt(s / h) (`WaveletSum::transform`).
-fn wavelet_transform(sum: WaveletSum, norm: f32) -> vec3<f32> {
-    if sum.total > 0.0 {
-        return sum.weighted * (norm / sum.total);
-    }
-    return vec3<f32>(0.0);
-}
-
-// e_i = 1/2 |u_hat_i|^2 (Eq. 4) (`WaveletSum::energy`).
-fn wavelet_energy_of(sum: WaveletSum, norm: f32) -> f32 {
-    let u_hat = wavelet_transform(sum, norm);
-    return 0.5 * dot(u_hat, u_hat);
-}
 
 // --------------------------------------------------------- src/turbulence/noise.rs
 

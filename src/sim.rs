@@ -9,7 +9,10 @@
 //!    the fluid particles outside the domain
 //! 5. density and pressure
 //! 6. forces: wall pressures, then pressure, viscosity, gravity, boundaries -> a
-//! 7. wavelet energy e_i (Eq. 4-6), when the scene has a `[turbulence]` table
+//! 7. wavelet energy e_i (Eq. 4-6), when the scene has a `[turbulence]` table; where the
+//!    backend sums it in the forces' walk over the fluid neighbours
+//!    ([`Backend::fuses_wavelet_energy`], the CPU does), stage 6 computes it and this stage is
+//!    empty
 //! 8. turbulence force (Eq. 8-9; the paper's a += A e_i y(x_i) / dt or the synthesis model),
 //!    when its amplitude is positive
 //! 9. vortex sub-particles: level energies from e_i, pair rotations (§3.4, Eq. 10-11), when the
@@ -56,9 +59,11 @@ pub enum Stage {
     Sort,
     /// Density and pressure.
     Density,
-    /// Forces.
+    /// Forces; with the wavelet energy where the backend fuses them
+    /// ([`Simulation::wavelet_energy_in_forces`]).
     Forces,
-    /// Wavelet energy.
+    /// Wavelet energy: empty, its time inside [`Stage::Forces`]'s, where the backend sums it
+    /// in the forces' walk ([`Simulation::wavelet_energy_in_forces`]).
     WaveletEnergy,
     /// Turbulence force.
     TurbulenceForce,
@@ -279,10 +284,8 @@ impl<B: Backend> Simulation<B> {
         };
         sim.backend
             .density(&mut sim.state, &sim.params, StepDt::Host(0.0))?;
-        sim.backend.forces(&mut sim.state, &sim.params)?;
-        if let Some(t) = &sim.turbulence {
-            sim.backend.wavelet_energy(&mut sim.state, &sim.params, t)?;
-        }
+        sim.forces()?;
+        sim.wavelet_energy()?;
         if let Some(p) = &sim.subparticles {
             sim.backend
                 .subparticles(&mut sim.state, &sim.params, p, StepDt::Host(0.0))?;
@@ -445,11 +448,8 @@ impl<B: Backend> Simulation<B> {
         self.timed(Stage::Density, |s| {
             s.backend.density(&mut s.state, &s.params, dt)
         })?;
-        self.timed(Stage::Forces, |s| s.backend.forces(&mut s.state, &s.params))?;
-        self.timed(Stage::WaveletEnergy, |s| match &s.turbulence {
-            Some(t) => s.backend.wavelet_energy(&mut s.state, &s.params, t),
-            None => Ok(()),
-        })?;
+        self.timed(Stage::Forces, Self::forces)?;
+        self.timed(Stage::WaveletEnergy, Self::wavelet_energy)?;
         self.timed(Stage::TurbulenceForce, |s| match &s.turbulence {
             Some(t) if t.amplitude > 0.0 => {
                 s.backend.turbulence_force(&mut s.state, &s.params, t, dt)
@@ -464,6 +464,31 @@ impl<B: Backend> Simulation<B> {
             s.backend
                 .kick_drift(&mut s.state, &s.params, dt, LeapfrogHalf::Kick, keep)
         })
+    }
+
+    /// The stage forces, with the wavelet energy where the backend fuses them.
+    fn forces(&mut self) -> anyhow::Result<()> {
+        let fused = self.wavelet_energy_in_forces();
+        let energy = self.turbulence.as_ref().filter(|_| fused);
+        self.backend.forces(&mut self.state, &self.params, energy)
+    }
+
+    /// The stage wavelet energy, unless the forces computed it.
+    fn wavelet_energy(&mut self) -> anyhow::Result<()> {
+        match &self.turbulence {
+            Some(t) if !self.backend.fuses_wavelet_energy() => {
+                self.backend
+                    .wavelet_energy(&mut self.state, &self.params, t)
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// Whether the stage forces computes the wavelet energy too (the run has turbulence and
+    /// the backend [fuses](Backend::fuses_wavelet_energy) them), leaving
+    /// [`Stage::WaveletEnergy`] empty.
+    pub fn wavelet_energy_in_forces(&self) -> bool {
+        self.turbulence.is_some() && self.backend.fuses_wavelet_energy()
     }
 
     /// Takes `steps` steps: [`Self::advance_until`] without a time.

@@ -7,6 +7,7 @@ mod common;
 
 use common::parity;
 use wavesph::backend::cuda::{CudaBackend, NoCudaDevice};
+use wavesph::backend::lanes::{LaneChoice, Lanes};
 use wavesph::backend::surface_path::SurfacePath;
 
 common::parity::parity_suite!(cuda(CudaBackend::new()));
@@ -19,6 +20,25 @@ fn subparticle_rows() {
     common::parity::subparticle_rows_sort_as_particles(|switches| {
         cuda(CudaBackend::with_switches(switches))
     });
+}
+
+/// The forces with the wavelet energy in their walk (`WAVESPH_FUSED_ENERGY=1`) against the
+/// forces and the energy apart and against the CPU, in one lane per particle and in the lanes
+/// chosen by particle count.
+#[test]
+fn fused_energy() {
+    parity::fused_energy_matches(
+        |switches| cuda(CudaBackend::with_switches(switches)),
+        LaneChoice::Fixed(Lanes::ONE),
+    );
+}
+
+#[test]
+fn fused_energy_auto_lanes() {
+    parity::fused_energy_matches(
+        |switches| cuda(CudaBackend::with_switches(switches)),
+        LaneChoice::Auto,
+    );
 }
 
 /// The backend, or `None` (with a message) when there is no CUDA device; any other failure

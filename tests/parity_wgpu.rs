@@ -7,7 +7,7 @@
 mod common;
 
 use common::parity;
-use wavesph::backend::lanes::Lanes;
+use wavesph::backend::lanes::{LaneChoice, Lanes};
 use wavesph::backend::surface_path::SurfacePath;
 use wavesph::backend::wgpu::{NoAdapter, WgpuBackend};
 use wavesph::backend::Backend;
@@ -22,6 +22,25 @@ fn subparticle_rows() {
     common::parity::subparticle_rows_sort_as_particles(|switches| {
         started(WgpuBackend::with_switches(switches))
     });
+}
+
+/// The forces with the wavelet energy in their walk (`WAVESPH_FUSED_ENERGY=1`) against the
+/// forces and the energy apart and against the CPU, in one lane per particle and in the lanes
+/// chosen by particle count (8 for the suite's small scene).
+#[test]
+fn fused_energy() {
+    parity::fused_energy_matches(
+        |switches| started(WgpuBackend::with_switches(switches)),
+        LaneChoice::Fixed(Lanes::ONE),
+    );
+}
+
+#[test]
+fn fused_energy_auto_lanes() {
+    parity::fused_energy_matches(
+        |switches| started(WgpuBackend::with_switches(switches)),
+        LaneChoice::Auto,
+    );
 }
 
 /// The backend, or `None` after printing that there is no adapter.

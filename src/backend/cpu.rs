@@ -420,16 +420,26 @@ impl Backend for CpuBackend {
         Ok(())
     }
 
-    /// Needs the density pass of the same step (its neighbour lists).
-    fn forces(&self, s: &mut CpuState, p: &SimParams) -> anyhow::Result<()> {
+    /// Needs the density pass of the same step (its neighbour lists). With `turbulence`, each
+    /// particle's [`WaveletSum`] adds its fluid neighbours in the walk of its fluid forces,
+    /// the particle itself included, as [`Backend::wavelet_energy`] adds them: the same
+    /// expressions in the same order, so the same bits.
+    fn forces(
+        &self,
+        s: &mut CpuState,
+        p: &SimParams,
+        turbulence: Option<&TurbulenceParams>,
+    ) -> anyhow::Result<()> {
         self.wall_pressure(s, p);
         let spec = p.grid();
         let g = Vec3A::from(p.gravity());
         s.acc.resize(s.pos.len(), Vec3A::ZERO);
+        let wavelet = turbulence.map(|t| (1.0 / t.scale, t.norm));
         let CpuState {
             pos,
             vel,
             acc,
+            energy,
             density,
             p_rho2,
             fluid_index,
@@ -451,8 +461,9 @@ impl Backend for CpuBackend {
         let (b_vel, b_psi, b_p_rho2) = (&b_vel[..nb], &b_psi[..nb], &b_p_rho2[..nb]);
         let (b_no_slip, b_wall_velocity) = (&b_no_slip[..nb], &b_wall_velocity[..nb]);
         acc.par_iter_mut()
+            .zip(energy.par_iter_mut())
             .enumerate()
-            .for_each_init(PairForces::default, |forces, (i, a)| {
+            .for_each_init(PairForces::default, |forces, (i, (a, e))| {
                 let (x_i, v_i) = (pos[i], vel[i]);
                 let fluid = PairParams {
                     h: p.h,
@@ -463,7 +474,11 @@ impl Backend for CpuBackend {
                     nu: p.kinematic_viscosity,
                 };
                 let mut sum = forces.sum(fluid, g);
-                fluid_neighbours.for_each(i, (&spec, fluid_index, pos), x_i, p.h, |j, d, _| {
+                let mut energy_sum = WaveletSum::default();
+                fluid_neighbours.for_each(i, (&spec, fluid_index, pos), x_i, p.h, |j, d, r| {
+                    if let Some((inv_scale, _)) = wavelet {
+                        energy_sum.add(vel[j] - v_i, r, inv_scale);
+                    }
                     if j != i {
                         let v = v_i - vel[j];
                         sum.add(Neighbour {
@@ -503,8 +518,15 @@ impl Backend for CpuBackend {
                     },
                 );
                 *a = sum.total();
+                if let Some((_, norm)) = wavelet {
+                    *e = energy_sum.energy(norm);
+                }
             });
         Ok(())
+    }
+
+    fn fuses_wavelet_energy(&self) -> bool {
+        true
     }
 
     fn set_noise(&self, s: &mut CpuState, tile: &[f32], n: u32) -> anyhow::Result<()> {

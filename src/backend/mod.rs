@@ -140,8 +140,26 @@ pub trait Backend {
     /// pressure from the fluid ([`crate::sph::forces::wall_pressure`]) and the velocity of the
     /// no-slip ones in the viscous term ([`crate::sph::forces::wall_velocity`]), which the
     /// boundary terms then read: one call, so that no caller can take the forces with the
-    /// walls of an earlier step.
-    fn forces(&self, state: &mut Self::State, params: &SimParams) -> anyhow::Result<()>;
+    /// walls of an earlier step. With `energy`, the run's turbulence parameters, the same walk
+    /// over the fluid neighbours also sums the wavelet energy of [`Backend::wavelet_energy`]
+    /// (Eq. 4-6): both read the step's positions and velocities of the same neighbours, and
+    /// neither reads what the other writes. [`crate::sim`] passes it where
+    /// [`Backend::fuses_wavelet_energy`].
+    fn forces(
+        &self,
+        state: &mut Self::State,
+        params: &SimParams,
+        energy: Option<&TurbulenceParams>,
+    ) -> anyhow::Result<()>;
+
+    /// Whether a run with turbulence takes its wavelet energy from [`Backend::forces`] (one
+    /// walk over the fluid neighbours fewer a step) rather than from
+    /// [`Backend::wavelet_energy`], which [`crate::sim`] then does not call: the stage
+    /// [`crate::sim::Stage::WaveletEnergy`] is empty and its time inside the forces'. False
+    /// (this default) where the backend computes them apart.
+    fn fuses_wavelet_energy(&self) -> bool {
+        false
+    }
 
     /// Uploads the periodic wavelet noise tile of Eq. 8 (`n`^3 coefficients, x fastest) that
     /// [`Backend::turbulence_force`] evaluates; called once, before the first step, when the
@@ -150,8 +168,9 @@ pub trait Backend {
 
     /// Particle wavelet energy e_i = 1/2 |u_hat_i|^2 (paper Eq. 4, 6) from the fluid
     /// neighbours ([`crate::turbulence::wavelet`]); after [`Backend::forces`], whose
-    /// neighbours it may reuse. It transforms the SPH velocity u, not the synthesised velocity
-    /// d of the synthesis model.
+    /// neighbours it may reuse, and in place of the energy [`Backend::forces`] sums where the
+    /// backend fuses them ([`Backend::fuses_wavelet_energy`]). It transforms the SPH velocity
+    /// u, not the synthesised velocity d of the synthesis model.
     fn wavelet_energy(
         &self,
         state: &mut Self::State,

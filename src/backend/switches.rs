@@ -13,6 +13,11 @@ use anyhow::bail;
 /// walking its own rows, whose threads of a warp touch rows a particle's row count apart.
 pub const SUBPARTICLE_ROWS_VAR: &str = "WAVESPH_SUBPARTICLE_ROWS";
 
+/// `1`: the forces sum the wavelet energy of Eq. 4-6 in their walk over the fluid neighbours
+/// (one kernel, [`crate::backend::Backend::fuses_wavelet_energy`]), instead of a kernel of the
+/// energy walking the same neighbours again after them.
+pub const FUSED_ENERGY_VAR: &str = "WAVESPH_FUSED_ENERGY";
+
 /// What a GPU backend's switches ask for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct GpuSwitches {
@@ -22,6 +27,8 @@ pub struct GpuSwitches {
     pub subparticle_rows: bool,
     /// The surface extraction ([`super::surface_path::SURFACE_BRICKS_VAR`]).
     pub surface: SurfacePath,
+    /// [`FUSED_ENERGY_VAR`].
+    pub fused_energy: bool,
 }
 
 impl Default for GpuSwitches {
@@ -31,6 +38,7 @@ impl Default for GpuSwitches {
             lanes: LaneChoice::Fixed(super::lanes::Lanes::ONE),
             subparticle_rows: false,
             surface: SurfacePath::Dense,
+            fused_energy: false,
         }
     }
 }
@@ -43,6 +51,7 @@ impl GpuSwitches {
             lanes: LaneChoice::from_env(lanes_var)?,
             subparticle_rows: flag_from_env(SUBPARTICLE_ROWS_VAR)?,
             surface: SurfacePath::from_env()?,
+            fused_energy: flag_from_env(FUSED_ENERGY_VAR)?,
         })
     }
 }
@@ -95,5 +104,6 @@ mod tests {
         assert_eq!(d.lanes, LaneChoice::Fixed(super::super::lanes::Lanes::ONE));
         assert!(!d.subparticle_rows);
         assert_eq!(d.surface, SurfacePath::Dense);
+        assert!(!d.fused_energy);
     }
 }

@@ -168,6 +168,8 @@ pub enum Step {
     Forces,
     /// Wavelet energy (Eq. 4-6) with [`turbulence`].
     WaveletEnergy,
+    /// Wall pressure and forces with the wavelet energy of [`turbulence`] in their walk.
+    ForcesWithEnergy,
     /// Turbulence force (Eq. 8-9) with [`turbulence`] of the model and a step of 1e-4 s.
     TurbulenceForce(TurbulenceModel),
 }
@@ -190,10 +192,14 @@ fn state_after<B: Backend>(b: &B, state: &Flowing, steps: &[Step]) -> B::State {
         match st {
             Step::Sort => b.sort_fluid(&mut s, p).unwrap(),
             Step::Density => b.density(&mut s, p, StepDt::Host(DENSITY_DT)).unwrap(),
-            Step::Forces => b.forces(&mut s, p).unwrap(),
+            Step::Forces => b.forces(&mut s, p, None).unwrap(),
             Step::WaveletEnergy => {
                 let t = turbulence(TurbulenceModel::default());
                 b.wavelet_energy(&mut s, p, &t).unwrap()
+            }
+            Step::ForcesWithEnergy => {
+                let t = turbulence(TurbulenceModel::default());
+                b.forces(&mut s, p, Some(&t)).unwrap()
             }
             Step::TurbulenceForce(model) => b
                 .turbulence_force(&mut s, p, &turbulence(model), StepDt::Host(1e-4))
@@ -1071,6 +1077,97 @@ fn sub_particles_after<B: Backend>(
     b.download_fluid(&s).unwrap()
 }
 
+/// The largest difference of the accelerations and of the wavelet energies of `a` and `b`
+/// (particles matched by position), each relative to the largest of `a`'s, which must be
+/// positive.
+fn force_and_energy_differences(a: &FluidParticles, b: &FluidParticles) -> (f32, f32) {
+    let a_scale = largest(&a.acceleration);
+    let e_scale = a.wavelet_energy.iter().cloned().fold(0.0, f32::max);
+    assert!(
+        a_scale > 0.0 && e_scale > 0.0,
+        "the state has forces and wavelet energy"
+    );
+    let (mut da, mut de) = (0.0f32, 0.0f32);
+    for (i, j) in by_position(a).into_iter().zip(by_position(b)) {
+        da = da.max((a.acceleration[i] - b.acceleration[j]).length() / a_scale);
+        de = de.max((a.wavelet_energy[i] - b.wavelet_energy[j]).abs() / e_scale);
+    }
+    (da, de)
+}
+
+/// The forces and the wavelet energy of the flowing turbulent state (whose synthesised
+/// velocities the transform must leave out) from the forces' walk with the energy in it
+/// ([`Backend::forces`] given the turbulence), and from the forces and then the energy apart.
+fn fused_and_apart<B: Backend>(b: &B) -> (FluidParticles, FluidParticles) {
+    let state = flowing_turbulent(40);
+    let fused = after(
+        b,
+        &state,
+        &[Step::Sort, Step::Density, Step::ForcesWithEnergy],
+    );
+    let apart = [Step::Sort, Step::Density, Step::Forces, Step::WaveletEnergy];
+    (fused, after(b, &state, &apart))
+}
+
+/// On the CPU the forces' walk with the wavelet energy in it leaves the bits of the forces and
+/// the energy apart: each sum adds the same terms in the same order.
+pub fn fused_energy_is_the_same_bits_on_the_cpu() {
+    let (fused, apart) = fused_and_apart(&CpuBackend);
+    let bits = |f: &FluidParticles| {
+        let a = f.acceleration.iter().flat_map(|a| a.to_array());
+        a.chain(f.wavelet_energy.iter().copied())
+            .map(f32::to_bits)
+            .collect::<Vec<_>>()
+    };
+    assert!(largest(&apart.acceleration) > 0.0);
+    assert!(apart.wavelet_energy.iter().any(|&e| e > 0.0));
+    assert_eq!(bits(&fused), bits(&apart));
+}
+
+/// The forces with the wavelet energy in their walk ([`GpuSwitches::fused_energy`]) in
+/// `lanes`, on the backend `make` makes with the switches given (`None`: it cannot start
+/// here): every acceleration within [`FORCE_TOL`] and every energy within [`ENERGY_TOL`] of the
+/// largest, against the same backend's forces and energy apart and against the CPU's; and a
+/// turbulent run of each model, whose steps take the energy from the forces only, agrees with
+/// the CPU's. One backend is alive at a time.
+pub fn fused_energy_matches<B: Backend>(
+    make: impl Fn(GpuSwitches) -> Option<B>,
+    lanes: LaneChoice,
+) {
+    let switches = |fused_energy| GpuSwitches {
+        lanes,
+        fused_energy,
+        ..GpuSwitches::default()
+    };
+    let Some(apart) = make(switches(false)) else {
+        return;
+    };
+    assert!(!apart.fuses_wavelet_energy());
+    let (_, reference) = fused_and_apart(&apart);
+    drop(apart);
+    let (_, cpu) = fused_and_apart(&CpuBackend);
+    let b = make(switches(true)).expect("the backend started without the switch");
+    assert!(b.fuses_wavelet_energy());
+    let (fused, _) = fused_and_apart(&b);
+    for (what, other) in [("apart", &reference), ("cpu", &cpu)] {
+        let (da, de) = force_and_energy_differences(other, &fused);
+        println!(
+            "{}: fused vs {what}: accelerations within {da:e}, energies within {de:e} of the largest",
+            b.device()
+        );
+        assert!(
+            da <= FORCE_TOL,
+            "accelerations differ by {da} of the largest ({what})"
+        );
+        assert!(
+            de <= ENERGY_TOL,
+            "energies differ by {de} of the largest ({what})"
+        );
+    }
+    turbulent_run_matches_cpu(b, TurbulenceModel::Paper);
+    turbulent_run_matches_cpu(make(switches(true)).unwrap(), TurbulenceModel::Synthesis);
+}
+
 /// The sort moving the sub-particles' rows one thread per row
 /// ([`GpuSwitches::subparticle_rows`]) leaves the same bits as one thread per particle, through
 /// [`SUB_STEPS`] sub-particle steps each followed by a sort, on the backend `make` makes with
@@ -1179,7 +1276,7 @@ fn reduced<B: Backend>(b: &B, state: &Flowing) -> (Extremes, FluidParticles) {
         .create(p, &state.fluid, &state.boundary, state.capacity)
         .unwrap();
     b.density(&mut s, p, StepDt::Host(0.0)).unwrap();
-    b.forces(&mut s, p).unwrap();
+    b.forces(&mut s, p, None).unwrap();
     (
         b.extremes(&mut s, p).unwrap(),
         b.download_fluid(&s).unwrap(),

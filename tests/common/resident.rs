@@ -96,7 +96,7 @@ pub fn the_device_chooses_the_dt_of_the_rust_rule<B: Backend>(b: B, max_ulps: i6
         .create(p, &state.fluid, &state.boundary, state.capacity)
         .unwrap();
     b.density(&mut s, p, StepDt::Host(0.0)).unwrap();
-    b.forces(&mut s, p).unwrap();
+    b.forces(&mut s, p, None).unwrap();
     let base = DtRule::new(p, 0.4, 1e-3);
     let rules = [
         base,

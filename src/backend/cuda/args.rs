@@ -209,6 +209,15 @@ kernel_args! {
         pub acc: PtrMut<[f32; 4]>,
     }
 
+    /// `forces_energy`: the acceleration of every fluid particle, and its wavelet energy
+    /// e_i of Eq. 4-6 from the same walk over the fluid neighbours.
+    #[kernel(forces_energy)]
+    pub struct ForcesEnergyArgs {
+        pub forces: ForcesArgs,
+        pub t: TurbulenceParams,
+        pub energy: PtrMut<f32>,
+    }
+
     // ----------------------------------------------------------------------- integrate.cu
 
     /// `kick_drift`: the leapfrog update of every fluid particle.

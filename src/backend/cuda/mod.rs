@@ -102,6 +102,9 @@ pub struct CudaBackend {
     subparticle_rows: bool,
     /// The extraction the surfaces take (`mesh.rs`).
     surface_path: SurfacePath,
+    /// Whether the forces sum the wavelet energy in their walk
+    /// ([`crate::backend::switches::FUSED_ENERGY_VAR`]).
+    fused_energy: bool,
     /// The events of [`Backend::mark_time`], created as marks are first asked for.
     clock: RefCell<Vec<Event>>,
     context: Rc<Context>,
@@ -380,6 +383,7 @@ impl CudaBackend {
             lanes,
             subparticle_rows: switches.subparticle_rows,
             surface_path: switches.surface,
+            fused_energy: switches.fused_energy,
             clock: RefCell::new(Vec::new()),
             context: Rc::new(context),
         })
@@ -551,9 +555,18 @@ impl Backend for CudaBackend {
         self.enqueue_density(s, p, dt)
     }
 
-    fn forces(&self, s: &mut CudaState, p: &SimParams) -> anyhow::Result<()> {
+    fn forces(
+        &self,
+        s: &mut CudaState,
+        p: &SimParams,
+        energy: Option<&TurbulenceParams>,
+    ) -> anyhow::Result<()> {
         self.enqueue_boundary_pressure(s, p)?;
-        self.enqueue_forces(s, p)
+        self.enqueue_forces(s, p, energy)
+    }
+
+    fn fuses_wavelet_energy(&self) -> bool {
+        self.fused_energy
     }
 
     fn set_noise(&self, s: &mut CudaState, tile: &[f32], n: u32) -> anyhow::Result<()> {

@@ -1,12 +1,15 @@
 //! The SPH sums on the device (`kernels-cuda/sph.cu`): density (summed or by the continuity
 //! equation) and pressure, wall pressure and no-slip wall velocity, forces, over the sorted
-//! neighbour grid in the backend's lanes per particle ([`crate::backend::lanes`]).
+//! neighbour grid in the backend's lanes per particle ([`crate::backend::lanes`]); the forces
+//! with the wavelet energy of Eq. 4-6 in the same walk (`forces_energy`).
 
-use super::args::{BoundaryPressureArgs, ContinuityDensityArgs, DensityPressureArgs, ForcesArgs};
+use super::args::{
+    BoundaryPressureArgs, ContinuityDensityArgs, DensityPressureArgs, ForcesArgs, ForcesEnergyArgs,
+};
 use super::launch::{ptr, Kernel};
 use super::{CudaBackend, CudaState};
 use crate::backend::StepDt;
-use crate::params::SimParams;
+use crate::params::{SimParams, TurbulenceParams};
 use crate::particles::FluidField as F;
 use cust::module::Module;
 
@@ -17,6 +20,7 @@ pub(super) struct SphKernels {
     continuity_density: Kernel<ContinuityDensityArgs>,
     boundary_pressure: Kernel<BoundaryPressureArgs>,
     forces: Kernel<ForcesArgs>,
+    forces_energy: Kernel<ForcesEnergyArgs>,
 }
 
 impl SphKernels {
@@ -26,6 +30,7 @@ impl SphKernels {
             continuity_density: Kernel::find(module)?,
             boundary_pressure: Kernel::find(module)?,
             forces: Kernel::find(module)?,
+            forces_energy: Kernel::find(module)?,
         })
     }
 }
@@ -128,34 +133,48 @@ impl CudaBackend {
         }
     }
 
-    /// The acceleration of every fluid particle (the stage `forces`).
-    pub(super) fn enqueue_forces(&self, s: &CudaState, p: &SimParams) -> anyhow::Result<()> {
+    /// The acceleration of every fluid particle (the stage `forces`), and with `energy` the
+    /// wavelet energy of every fluid particle from the same walk (`forces_energy`).
+    pub(super) fn enqueue_forces(
+        &self,
+        s: &CudaState,
+        p: &SimParams,
+        energy: Option<&TurbulenceParams>,
+    ) -> anyhow::Result<()> {
         let n = s.n_fluid;
         let (f, b) = (&s.fluid, &s.boundary);
+        let forces = ForcesArgs {
+            p: *p,
+            n: n as u32,
+            lanes: self.lanes_for(n).get(),
+            pos: ptr(f.vec4(F::Position)?),
+            vel: ptr(f.vec4(F::Velocity)?),
+            density: ptr(f.scalar(F::Density)?),
+            pressure: ptr(f.scalar(F::Pressure)?),
+            fluid_start: ptr(&s.fluid_start),
+            b_pos: ptr(&b.pos),
+            b_vel: ptr(&b.vel),
+            b_psi: ptr(&b.psi),
+            b_pressure: ptr(&s.b_pressure),
+            b_wall_velocity: ptr(&s.b_wall_velocity),
+            boundary_start: ptr(&s.boundary_start),
+            acc: ptr(f.vec4(F::Acceleration)?),
+        };
         // SAFETY: the fluid buffers hold n_fluid, the boundary's n_boundary, the cell starts
         // of both `cells + 1`.
         unsafe {
-            self.launch_lanes(
-                &self.sph.forces,
-                n,
-                &ForcesArgs {
-                    p: *p,
-                    n: n as u32,
-                    lanes: self.lanes_for(n).get(),
-                    pos: ptr(f.vec4(F::Position)?),
-                    vel: ptr(f.vec4(F::Velocity)?),
-                    density: ptr(f.scalar(F::Density)?),
-                    pressure: ptr(f.scalar(F::Pressure)?),
-                    fluid_start: ptr(&s.fluid_start),
-                    b_pos: ptr(&b.pos),
-                    b_vel: ptr(&b.vel),
-                    b_psi: ptr(&b.psi),
-                    b_pressure: ptr(&s.b_pressure),
-                    b_wall_velocity: ptr(&s.b_wall_velocity),
-                    boundary_start: ptr(&s.boundary_start),
-                    acc: ptr(f.vec4(F::Acceleration)?),
-                },
-            )
+            match energy {
+                None => self.launch_lanes(&self.sph.forces, n, &forces),
+                Some(t) => self.launch_lanes(
+                    &self.sph.forces_energy,
+                    n,
+                    &ForcesEnergyArgs {
+                        forces,
+                        t: *t,
+                        energy: ptr(f.scalar(F::WaveletEnergy)?),
+                    },
+                ),
+            }
         }
     }
 }

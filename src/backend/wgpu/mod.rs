@@ -69,6 +69,9 @@ pub struct WgpuBackend {
     clock: Option<Clock>,
     /// Threads per particle of the neighbour sums (`sph.rs`, `turbulence.rs`).
     lanes: LaneChoice,
+    /// Whether the forces sum the wavelet energy in their walk (`sph.wgsl`'s
+    /// `forces_energy`, [`crate::backend::switches::FUSED_ENERGY_VAR`]).
+    fused_energy: bool,
 }
 
 /// The pipelines of the neighbour sums in one lane count.
@@ -124,7 +127,10 @@ impl WgpuBackend {
         let gpu = Gpu::new(row_limit)?;
         let lanes = switches.lanes;
         let sums = match lanes {
-            LaneChoice::Fixed(l) => vec![(l, Rc::new(NeighbourSums::new(&gpu, l)?))],
+            LaneChoice::Fixed(l) => vec![(
+                l,
+                Rc::new(NeighbourSums::new(&gpu, l, switches.fused_energy)?),
+            )],
             LaneChoice::Auto => Vec::new(),
         };
         Ok(Self {
@@ -133,6 +139,7 @@ impl WgpuBackend {
             integrate: IntegrateShader::new(&gpu)?,
             mesh: MeshShader::new(&gpu, switches.surface)?,
             lanes,
+            fused_energy: switches.fused_energy,
             subparticles: SubParticleShader::new(&gpu, switches.subparticle_rows)?,
             clock: Clock::new(&gpu),
             gpu,
@@ -417,16 +424,16 @@ impl WgpuBackend {
         if let Some((_, sums)) = built.iter().find(|(l, _)| *l == lanes) {
             return Ok(sums.clone());
         }
-        let sums = Rc::new(NeighbourSums::new(&self.gpu, lanes)?);
+        let sums = Rc::new(NeighbourSums::new(&self.gpu, lanes, self.fused_energy)?);
         built.push((lanes, sums.clone()));
         Ok(sums)
     }
 }
 
 impl NeighbourSums {
-    fn new(gpu: &Gpu, lanes: Lanes) -> anyhow::Result<Self> {
+    fn new(gpu: &Gpu, lanes: Lanes, fused_energy: bool) -> anyhow::Result<Self> {
         Ok(Self {
-            sph: SphShader::new(gpu, lanes)?,
+            sph: SphShader::new(gpu, lanes, fused_energy)?,
             turbulence: TurbulenceShader::new(gpu, lanes)?,
         })
     }
@@ -687,10 +694,36 @@ impl Backend for WgpuBackend {
         self.gpu.submit(enc)
     }
 
-    fn forces(&self, s: &mut WgpuState, params: &SimParams) -> anyhow::Result<()> {
+    fn forces(
+        &self,
+        s: &mut WgpuState,
+        params: &SimParams,
+        energy: Option<&TurbulenceParams>,
+    ) -> anyhow::Result<()> {
         self.set_params(s, params)?;
+        let forces = match energy {
+            None => &s.sph.forces,
+            Some(turbulence) => {
+                let Some(fused) = &s.sph.forces_energy else {
+                    bail!(
+                        "wgpu: the forces sum the wavelet energy only in a backend built with {}=1",
+                        super::switches::FUSED_ENERGY_VAR
+                    );
+                };
+                self.gpu.write(
+                    &s.buffers.turbulence_params,
+                    0,
+                    bytemuck::bytes_of(turbulence),
+                );
+                fused
+            }
+        };
         self.gpu.dispatch(&s.sph.boundary_pressure, s.n_boundary)?;
-        self.gpu.dispatch(&s.sph.forces, s.n_fluid)
+        self.gpu.dispatch(forces, s.n_fluid)
+    }
+
+    fn fuses_wavelet_energy(&self) -> bool {
+        self.fused_energy
     }
 
     fn set_noise(&self, s: &mut WgpuState, tile: &[f32], n: u32) -> anyhow::Result<()> {

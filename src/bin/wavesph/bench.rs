@@ -176,6 +176,20 @@ pub struct Profile {
     /// How the stages were timed: "device clock" (CUDA events or wgpu timestamp queries, no
     /// waits between the stages) or "host, waiting after each".
     pub stage_clock: &'static str,
+    /// Whether the forces computed the wavelet energy in their walk, leaving the stage
+    /// wavelet_energy empty and its time inside the forces'
+    /// ([`Simulation::wavelet_energy_in_forces`]).
+    pub wavelet_energy_in_forces: bool,
+}
+
+/// A stage's median in a stage table: "in forces" for the wavelet energy where the forces
+/// computed it.
+pub fn stage_cell(profile: &Profile, stage: Stage, ms: impl Fn(f64) -> String) -> String {
+    if stage == Stage::WaveletEnergy && profile.wavelet_energy_in_forces {
+        "in forces".to_string()
+    } else {
+        ms(profile.median_stage_ms.0[stage as usize])
+    }
 }
 
 /// The steps of a run as it goes, unprofiled.
@@ -269,6 +283,7 @@ pub fn measure<B: Backend>(
         median_step_ms: median(step_ms),
         median_stage_ms: stages,
         stage_clock,
+        wavelet_energy_in_forces: sim.wavelet_energy_in_forces(),
     };
     let speed = Speed {
         unprofiled_step_ms: unprofiled_ms.iter().sum::<f64>() / steps.max(1) as f64,
@@ -413,12 +428,8 @@ pub fn bench(args: BenchArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     }
     writeln!(out, "median ms per stage ({}):", r.profile.stage_clock)?;
     for stage in Stage::ALL {
-        writeln!(
-            out,
-            "  {:<16} {:.4}",
-            stage.name(),
-            r.profile.median_stage_ms.0[stage as usize]
-        )?;
+        let cell = stage_cell(&r.profile, stage, |ms| format!("{ms:.4}"));
+        writeln!(out, "  {:<16} {cell}", stage.name())?;
     }
     if let Some(f) = &r.frames {
         writeln!(

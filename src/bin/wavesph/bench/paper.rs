@@ -21,7 +21,7 @@
 //! that was not run says so instead of a number. `--quick` runs the same cases at three times
 //! the spacing (1/27 of the particles) and a few steps, to check that they run.
 
-use super::{measure, median, ms_since, warm_up, Profile};
+use super::{measure, median, ms_since, stage_cell, warm_up, Profile};
 use crate::backends::{with_backend, BackendChoice, OnBackend};
 use crate::paper_scenes::{MOVING_BALL, MOVING_BALL_184K, VALLEY};
 use crate::progress;
@@ -195,7 +195,9 @@ struct SubparticleResult {
 #[derive(Debug, Clone, serde::Serialize)]
 struct Results {
     valley: StepResult,
-    /// Wavelet energy and turbulence force over the sum of the stages of the valley's step.
+    /// Wavelet energy and turbulence force over the sum of the stages of the valley's step;
+    /// the turbulence force alone where the forces computed the energy
+    /// (`valley.profile.wavelet_energy_in_forces`).
     valley_turbulence_share: f64,
     surface: SurfaceResult,
     subparticles: SubparticleResult,
@@ -541,7 +543,14 @@ fn write_table(r: &PaperReport, out: &mut dyn Write) -> anyhow::Result<()> {
         (
             "its wavelet energy + turbulence force".to_string(),
             format!("~{:.0}%", 100.0 * p.valley_turbulence_share),
-            |r| format!("{:.0}%", 100.0 * r.valley_turbulence_share),
+            |r| {
+                let share = 100.0 * r.valley_turbulence_share;
+                if r.valley.profile.wavelet_energy_in_forces {
+                    format!("{share:.0}% + the energy inside the forces")
+                } else {
+                    format!("{share:.0}%")
+                }
+            },
         ),
         (
             "valley surface mesh (Eq. 12, marching cubes)".to_string(),
@@ -619,13 +628,14 @@ fn write_table(r: &PaperReport, out: &mut dyn Write) -> anyhow::Result<()> {
             .iter()
             .map(|c| match &c.results {
                 Some(res) => {
-                    let stages = &res.valley.profile.median_stage_ms.0;
-                    let total: f64 = stages.iter().sum();
-                    let ms = stages[stage as usize];
-                    format!(
-                        "{ms:.3} ({:.0}%)",
-                        100.0 * ms / total.max(f64::MIN_POSITIVE)
-                    )
+                    let profile = &res.valley.profile;
+                    let total: f64 = profile.median_stage_ms.0.iter().sum();
+                    stage_cell(profile, stage, |ms| {
+                        format!(
+                            "{ms:.3} ({:.0}%)",
+                            100.0 * ms / total.max(f64::MIN_POSITIVE)
+                        )
+                    })
                 }
                 None => "not run".to_string(),
             })
