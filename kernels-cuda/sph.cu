@@ -186,7 +186,8 @@ extern "C" __global__ void forces(ForcesArgs args) {
 }
 
 // The acceleration and the wavelet energy of every fluid particle, in one walk
-// (WAVESPH_FUSED_ENERGY=1, src/backend/switches.rs).
-extern "C" __global__ void forces_energy(ForcesEnergyArgs args) {
+// (WAVESPH_FUSED_ENERGY=1, src/backend/switches.rs), in as many resident threads as `forces`.
+extern "C" __global__ void __launch_bounds__(NEIGHBOUR_THREADS, FORCES_ENERGY_BLOCKS)
+    forces_energy(ForcesEnergyArgs args) {
     forces_of<true>(args.forces, args.t, args.energy);
 }

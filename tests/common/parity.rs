@@ -1097,22 +1097,22 @@ fn force_and_energy_differences(a: &FluidParticles, b: &FluidParticles) -> (f32,
 
 /// The forces and the wavelet energy of the flowing turbulent state (whose synthesised
 /// velocities the transform must leave out) from the forces' walk with the energy in it
-/// ([`Backend::forces`] given the turbulence), and from the forces and then the energy apart.
-fn fused_and_apart<B: Backend>(b: &B) -> (FluidParticles, FluidParticles) {
-    let state = flowing_turbulent(40);
-    let fused = after(
-        b,
-        &state,
-        &[Step::Sort, Step::Density, Step::ForcesWithEnergy],
-    );
-    let apart = [Step::Sort, Step::Density, Step::Forces, Step::WaveletEnergy];
-    (fused, after(b, &state, &apart))
+/// ([`Backend::forces`] given the turbulence).
+fn energy_in_forces<B: Backend>(b: &B) -> FluidParticles {
+    let steps = [Step::Sort, Step::Density, Step::ForcesWithEnergy];
+    after(b, &flowing_turbulent(40), &steps)
+}
+
+/// [`energy_in_forces`]' state after the forces and then the energy apart.
+fn energy_apart<B: Backend>(b: &B) -> FluidParticles {
+    let steps = [Step::Sort, Step::Density, Step::Forces, Step::WaveletEnergy];
+    after(b, &flowing_turbulent(40), &steps)
 }
 
 /// On the CPU the forces' walk with the wavelet energy in it leaves the bits of the forces and
 /// the energy apart: each sum adds the same terms in the same order.
 pub fn fused_energy_is_the_same_bits_on_the_cpu() {
-    let (fused, apart) = fused_and_apart(&CpuBackend);
+    let (fused, apart) = (energy_in_forces(&CpuBackend), energy_apart(&CpuBackend));
     let bits = |f: &FluidParticles| {
         let a = f.acceleration.iter().flat_map(|a| a.to_array());
         a.chain(f.wavelet_energy.iter().copied())
@@ -1121,7 +1121,13 @@ pub fn fused_energy_is_the_same_bits_on_the_cpu() {
     };
     assert!(largest(&apart.acceleration) > 0.0);
     assert!(apart.wavelet_energy.iter().any(|&e| e > 0.0));
-    assert_eq!(bits(&fused), bits(&apart));
+    let (f, a) = (bits(&fused), bits(&apart));
+    let differing = f.iter().zip(&a).filter(|(x, y)| x != y).count();
+    assert!(
+        f.len() == a.len() && differing == 0,
+        "{differing} of {} acceleration components and energies differ",
+        a.len()
+    );
 }
 
 /// The forces with the wavelet energy in their walk ([`GpuSwitches::fused_energy`]) in
@@ -1143,12 +1149,12 @@ pub fn fused_energy_matches<B: Backend>(
         return;
     };
     assert!(!apart.fuses_wavelet_energy());
-    let (_, reference) = fused_and_apart(&apart);
+    let reference = energy_apart(&apart);
     drop(apart);
-    let (_, cpu) = fused_and_apart(&CpuBackend);
+    let cpu = energy_apart(&CpuBackend);
     let b = make(switches(true)).expect("the backend started without the switch");
     assert!(b.fuses_wavelet_energy());
-    let (fused, _) = fused_and_apart(&b);
+    let fused = energy_in_forces(&b);
     for (what, other) in [("apart", &reference), ("cpu", &cpu)] {
         let (da, de) = force_and_energy_differences(other, &fused);
         println!(

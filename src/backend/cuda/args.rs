@@ -20,6 +20,13 @@ gpu_constants! {
     /// Elements each thread of `exclusive_scan` scans: a block's tile is
     /// SCAN_THREADS * SCAN_ITEMS.
     pub const SCAN_ITEMS: u32 = 8;
+    /// Threads per block of the neighbour sums (`launch.rs` `NEIGHBOUR_BLOCK`, which `sph.rs`
+    /// checks against it), the launch bound of `forces_energy`.
+    pub const NEIGHBOUR_THREADS: u32 = 128;
+    /// The blocks of `forces_energy` its launch bound keeps resident on a multiprocessor: its
+    /// registers held to 64, so that it keeps the 1,024 threads `forces` keeps
+    /// (`RESIDENT_PER_MULTIPROCESSOR` of `launch.rs`; its sums alone would take 65).
+    pub const FORCES_ENERGY_BLOCKS: u32 = 8;
 }
 
 gpu_structs! {

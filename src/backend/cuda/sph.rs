@@ -6,12 +6,15 @@
 use super::args::{
     BoundaryPressureArgs, ContinuityDensityArgs, DensityPressureArgs, ForcesArgs, ForcesEnergyArgs,
 };
-use super::launch::{ptr, Kernel};
+use super::launch::{ptr, Kernel, NEIGHBOUR_BLOCK};
 use super::{CudaBackend, CudaState};
 use crate::backend::StepDt;
 use crate::params::{SimParams, TurbulenceParams};
 use crate::particles::FluidField as F;
 use cust::module::Module;
+
+// `forces_energy`'s launch bound is the block the neighbour sums are launched in.
+const _: () = assert!(NEIGHBOUR_BLOCK == super::args::NEIGHBOUR_THREADS);
 
 /// The kernels of `kernels-cuda/sph.cu`.
 #[derive(Debug)]
