@@ -791,6 +791,31 @@ fn bench_frames_time_a_step_and_its_surface() {
     );
 }
 
+/// With turbulence the CPU's forces compute the wavelet energy in their walk: the bench says
+/// so, in the JSON and in the stage table, rather than a time of the empty stage.
+#[test]
+fn bench_says_the_wavelet_energy_is_inside_the_forces() {
+    let (dir, _) = scene(&format!("{}\n[turbulence]\n", *DAM));
+    let args = ["bench", "scene.toml", "--steps", "2", "--warmup", "1"];
+    let o = wavesph(&[&args[..], &["--json"]].concat(), dir.path());
+    assert_ok(&o);
+    let r: serde_json::Value = serde_json::from_str(stdout(&o).trim()).unwrap();
+    assert_eq!(r["wavelet_energy_in_forces"], true, "{r}");
+    let o = wavesph(&args, dir.path());
+    assert_ok(&o);
+    let table = stdout(&o);
+    assert!(
+        table
+            .lines()
+            .any(|l| l.split_whitespace().collect::<Vec<_>>() == ["wavelet_energy", "in", "forces"]),
+        "{table}"
+    );
+    let (plain, _) = scene(&DAM);
+    let o = wavesph(&[&args[..], &["--json"]].concat(), plain.path());
+    let r: serde_json::Value = serde_json::from_str(stdout(&o).trim()).unwrap();
+    assert_eq!(r["wavelet_energy_in_forces"], false, "{r}");
+}
+
 /// On wgpu the stages are timed by timestamp queries where the adapter has them (lavapipe
 /// does): every stage that does work takes time, and the stages this scene does not have
 /// (no bodies, inflow, turbulence or sub-particles) take less than the density.
