@@ -221,7 +221,7 @@ done
 # The forces with the wavelet energy in their walk over the fluid neighbours
 # (WAVESPH_FUSED_ENERGY=1, README "GPU switches"; the rows above walk them twice, forces then
 # energy): the valley in one lane and in auto lanes, the 1M flood from its start and filled.
-for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
+wants switches && for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
     case "$b" in
         cuda) var=WAVESPH_CUDA_LANES ;;
         wgpu) var=WAVESPH_WGPU_LANES ;;
