@@ -4,7 +4,7 @@
 
 use glam::Vec3;
 
-use super::noise::{eval_tile_grad, WaveletNoise};
+use super::noise::{eval_tile_grad, eval_tile_gradients, WaveletNoise};
 
 /// Offsets of the potential's second and third components, as fractions of the tile size n:
 /// `psi(p) = (N(p), N(p + n * CHANNEL_OFFSETS[0]), N(p + n * CHANNEL_OFFSETS[1]))`.
@@ -15,22 +15,35 @@ use super::noise::{eval_tile_grad, WaveletNoise};
 /// of the period rather than large absolute offsets, they add no f32 rounding.
 pub const CHANNEL_OFFSETS: [Vec3; 2] = [Vec3::new(0.5, 0.25, 0.75), Vec3::new(0.25, 0.75, 0.5)];
 
+/// The points at which the three channels of the potential read one tile of size `n`: `p`
+/// and `p` offset by [`CHANNEL_OFFSETS`] tile sizes.
+#[inline(always)]
+fn channel_points(n: usize, p: Vec3) -> [Vec3; 3] {
+    let size = n as f32;
+    [
+        p,
+        p + size * CHANNEL_OFFSETS[0],
+        p + size * CHANNEL_OFFSETS[1],
+    ]
+}
+
 /// The vector potential psi(p) of [`curl_tile`]: three decorrelated channels of one tile of
 /// size `n`, with their analytic gradients (row k is grad psi_k), `p` in tile cells.
 pub fn potential_tile(tile: &[f32], n: usize, p: Vec3) -> (Vec3, [Vec3; 3]) {
-    let size = n as f32;
-    let (x, gx) = eval_tile_grad(tile, n, p);
-    let (y, gy) = eval_tile_grad(tile, n, p + size * CHANNEL_OFFSETS[0]);
-    let (z, gz) = eval_tile_grad(tile, n, p + size * CHANNEL_OFFSETS[1]);
+    let [px, py, pz] = channel_points(n, p);
+    let (x, gx) = eval_tile_grad(tile, n, px);
+    let (y, gy) = eval_tile_grad(tile, n, py);
+    let (z, gz) = eval_tile_grad(tile, n, pz);
     (Vec3::new(x, y, z), [gx, gy, gz])
 }
 
 /// The curl-noise velocity w = curl psi (Bridson et al. 2007; the w(x) of Eq. 8) of a
-/// tile of size `n`, from the analytic gradients of [`potential_tile`], `p` and derivatives in
-/// tile cells: w = (dpsi_z/dy - dpsi_y/dz, dpsi_x/dz - dpsi_z/dx, dpsi_y/dx - dpsi_x/dy).
+/// tile of size `n`, from the analytic gradients of the channels of [`potential_tile`] (their
+/// values are not needed), `p` and derivatives in tile cells:
+/// w = (dpsi_z/dy - dpsi_y/dz, dpsi_x/dz - dpsi_z/dx, dpsi_y/dx - dpsi_x/dy).
 /// The scalar form that GPU kernels mirror.
 pub fn curl_tile(tile: &[f32], n: usize, p: Vec3) -> Vec3 {
-    let (_, [gx, gy, gz]) = potential_tile(tile, n, p);
+    let [gx, gy, gz] = eval_tile_gradients(tile, n, channel_points(n, p));
     Vec3::new(gz.y - gy.z, gx.z - gz.x, gy.x - gx.y)
 }
 

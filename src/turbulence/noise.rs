@@ -8,6 +8,7 @@
 use glam::Vec3;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
+use wide::f32x4;
 
 /// Two-scale refinement coefficients p_k of the quadratic B-spline B (support [0, 3]):
 /// B(x/2) = sum_{k=0}^{3} p_k B(x - k) (Cook & DeRose 2005, the p_k of up-sampling).
@@ -105,7 +106,7 @@ impl WaveletNoise {
 
     /// The analytic gradient dN/dp of [`WaveletNoise::eval`], in units per tile cell.
     pub fn eval_grad(&self, p: Vec3) -> Vec3 {
-        eval_tile_grad(&self.tile, self.n, p).1
+        eval_tile_gradient(&self.tile, self.n, p)
     }
 }
 
@@ -120,57 +121,106 @@ pub fn bspline_weights(t: f32) -> ([f32; 3], [f32; 3]) {
 
 /// The three periodic node indices touching coordinate `x` (tile cells) along one axis, and
 /// the fractional offset for [`bspline_weights`]: b = floor(x - 1/2), t = x - 1/2 - b, nodes
-/// (b + k) mod n for k = 0, 1, 2 (in C: `((b + k) % n + n) % n`).
+/// (b + k) mod n for k = 0, 1, 2 (in C: `((b + k) % n + n) % n`). The remainder is taken once,
+/// for b, by a mask where n is a power of two, and the next two nodes wrap by a comparison:
+/// the same integers without the divisions.
+#[inline(always)]
 pub fn bspline_nodes(x: f32, n: usize) -> ([usize; 3], f32) {
     let shifted = x - 0.5;
-    let base = shifted.floor();
+    let base = floor(shifted);
     let b = base as i64;
-    let n = n as i64;
-    (
-        [0, 1, 2].map(|k| (b + k).rem_euclid(n) as usize),
-        shifted - base,
-    )
+    let first = if n.is_power_of_two() {
+        b as usize & (n - 1)
+    } else {
+        b.rem_euclid(n as i64) as usize
+    };
+    let wrap = |k: usize| if k >= n { k - n } else { k };
+    ([first, wrap(first + 1), wrap(first + 2)], shifted - base)
+}
+
+/// `x.floor()`, to the bit, without the library call that `floor` is on x86-64 without
+/// SSE4.1: below 2^23 in magnitude the cast truncates towards zero, one less below zero
+/// unless `x` is whole (itself then, which keeps -0); from 2^23 on every float is whole, and
+/// infinities and NaN are their own floor.
+#[inline(always)]
+fn floor(x: f32) -> f32 {
+    if !(x.abs() < 8_388_608.0) {
+        return x;
+    }
+    let t = x as i32 as f32;
+    if t == x {
+        x
+    } else if t > x {
+        t - 1.0
+    } else {
+        t
+    }
+}
+
+/// The 3 x 3 x 3 nodes of a tile that touch a point, with their quadratic B-spline weights
+/// and derivatives along each axis ([`bspline_nodes`], [`bspline_weights`]), worked out once
+/// for the value and the gradient.
+struct Stencil {
+    /// Offsets into the tile of the nodes along x.
+    ix: [usize; 3],
+    /// Offsets into the tile of the rows of nodes along y and z, `n * (y + n * z)`, by z.
+    rows: [[usize; 3]; 3],
+    /// Weights along x, y, z.
+    w: [[f32; 3]; 3],
+    /// Their derivatives.
+    dw: [[f32; 3]; 3],
+}
+
+impl Stencil {
+    #[inline(always)]
+    fn new(n: usize, p: Vec3) -> Self {
+        let (ix, tx) = bspline_nodes(p.x, n);
+        let (iy, ty) = bspline_nodes(p.y, n);
+        let (iz, tz) = bspline_nodes(p.z, n);
+        let (wx, dx) = bspline_weights(tx);
+        let (wy, dy) = bspline_weights(ty);
+        let (wz, dz) = bspline_weights(tz);
+        // Written out: `array::map` closures were left as calls here.
+        let row = |z: usize| [n * (iy[0] + n * z), n * (iy[1] + n * z), n * (iy[2] + n * z)];
+        Self {
+            ix,
+            rows: [row(iz[0]), row(iz[1]), row(iz[2])],
+            w: [wx, wy, wz],
+            dw: [dx, dy, dz],
+        }
+    }
 }
 
 /// The wavelet noise N(p) of a tile of size `n` (x fastest), a periodic quadratic B-spline
 /// (Cook & DeRose 2005); the scalar form that GPU kernels mirror.
 pub fn eval_tile(tile: &[f32], n: usize, p: Vec3) -> f32 {
-    let (ix, tx) = bspline_nodes(p.x, n);
-    let (iy, ty) = bspline_nodes(p.y, n);
-    let (iz, tz) = bspline_nodes(p.z, n);
-    let (wx, _) = bspline_weights(tx);
-    let (wy, _) = bspline_weights(ty);
-    let (wz, _) = bspline_weights(tz);
+    let s = Stencil::new(n, p);
+    let [wx, wy, wz] = s.w;
     let mut value = 0.0;
     for c in 0..3 {
         for b in 0..3 {
-            let row = n * (iy[b] + n * iz[c]);
+            let row = s.rows[c][b];
             let wyz = wy[b] * wz[c];
             for a in 0..3 {
-                value += wx[a] * wyz * tile[row + ix[a]];
+                value += wx[a] * wyz * tile[row + s.ix[a]];
             }
         }
     }
     value
 }
 
-/// The wavelet noise N(p) and its analytic gradient dN/dp (per tile cell) of a tile of size
-/// `n`; the scalar form that GPU kernels mirror, used by the curl of Eq. 8's w(x).
-pub fn eval_tile_grad(tile: &[f32], n: usize, p: Vec3) -> (f32, Vec3) {
-    let (ix, tx) = bspline_nodes(p.x, n);
-    let (iy, ty) = bspline_nodes(p.y, n);
-    let (iz, tz) = bspline_nodes(p.z, n);
-    let (wx, dx) = bspline_weights(tx);
-    let (wy, dy) = bspline_weights(ty);
-    let (wz, dz) = bspline_weights(tz);
-    let mut value = 0.0;
+/// The analytic gradient dN/dp (per tile cell) of the wavelet noise of a tile of size `n`;
+/// the scalar form that GPU kernels mirror, used by the curl of Eq. 8's w(x).
+#[inline]
+pub fn eval_tile_gradient(tile: &[f32], n: usize, p: Vec3) -> Vec3 {
+    let s = Stencil::new(n, p);
+    let ([wx, wy, wz], [dx, dy, dz]) = (s.w, s.dw);
     let mut grad = Vec3::ZERO;
     for c in 0..3 {
         for b in 0..3 {
-            let row = n * (iy[b] + n * iz[c]);
+            let row = s.rows[c][b];
             for a in 0..3 {
-                let coefficient = tile[row + ix[a]];
-                value += wx[a] * wy[b] * wz[c] * coefficient;
+                let coefficient = tile[row + s.ix[a]];
                 grad += Vec3::new(
                     dx[a] * wy[b] * wz[c],
                     wx[a] * dy[b] * wz[c],
@@ -179,7 +229,74 @@ pub fn eval_tile_grad(tile: &[f32], n: usize, p: Vec3) -> (f32, Vec3) {
             }
         }
     }
-    (value, grad)
+    grad
+}
+
+/// Three points' values of the nodes k = 0, 1, 2 (`v[point][k]`) as three vectors, one per
+/// node, with the points in lanes 0 to 2.
+#[inline(always)]
+fn by_lane(v: [&[f32; 3]; 3]) -> [f32x4; 3] {
+    [
+        f32x4::from([v[0][0], v[1][0], v[2][0], 0.0]),
+        f32x4::from([v[0][1], v[1][1], v[2][1], 0.0]),
+        f32x4::from([v[0][2], v[1][2], v[2][2], 0.0]),
+    ]
+}
+
+/// [`eval_tile_gradient`] at three points at once, one per lane of a vector (the fourth lane
+/// idle): each lane computes the float operations of the scalar form in its order, so the
+/// gradients are the same to the bit, with a third of the arithmetic instructions. The
+/// three channels of the curl noise ([`super::curl::curl_tile`]) are such three points.
+#[inline]
+pub fn eval_tile_gradients(tile: &[f32], n: usize, points: [Vec3; 3]) -> [Vec3; 3] {
+    let [p0, p1, p2] = points;
+    let (s0, s1, s2) = (Stencil::new(n, p0), Stencil::new(n, p1), Stencil::new(n, p2));
+    let lanes = |axis: usize| {
+        (
+            by_lane([&s0.w[axis], &s1.w[axis], &s2.w[axis]]),
+            by_lane([&s0.dw[axis], &s1.dw[axis], &s2.dw[axis]]),
+        )
+    };
+    let ((wx, dx), (wy, dy), (wz, dz)) = (lanes(0), lanes(1), lanes(2));
+    let (mut gx, mut gy, mut gz) = (f32x4::ZERO, f32x4::ZERO, f32x4::ZERO);
+    for c in 0..3 {
+        for b in 0..3 {
+            let rows = [s0.rows[c][b], s1.rows[c][b], s2.rows[c][b]];
+            for a in 0..3 {
+                let coefficient = f32x4::from([
+                    tile[rows[0] + s0.ix[a]],
+                    tile[rows[1] + s1.ix[a]],
+                    tile[rows[2] + s2.ix[a]],
+                    0.0,
+                ]);
+                gx += dx[a] * wy[b] * wz[c] * coefficient;
+                gy += wx[a] * dy[b] * wz[c] * coefficient;
+                gz += wx[a] * wy[b] * dz[c] * coefficient;
+            }
+        }
+    }
+    let (gx, gy, gz) = (gx.to_array(), gy.to_array(), gz.to_array());
+    [
+        Vec3::new(gx[0], gy[0], gz[0]),
+        Vec3::new(gx[1], gy[1], gz[1]),
+        Vec3::new(gx[2], gy[2], gz[2]),
+    ]
+}
+
+/// The wavelet noise N(p) and its analytic gradient dN/dp (per tile cell) of a tile of size
+/// `n` ([`eval_tile_gradient`]), the value summed tap by tap beside it as w_x w_y w_z N_i.
+pub fn eval_tile_grad(tile: &[f32], n: usize, p: Vec3) -> (f32, Vec3) {
+    let s = Stencil::new(n, p);
+    let [wx, wy, wz] = s.w;
+    let mut value = 0.0;
+    for c in 0..3 {
+        for b in 0..3 {
+            for a in 0..3 {
+                value += wx[a] * wy[b] * wz[c] * tile[s.rows[c][b] + s.ix[a]];
+            }
+        }
+    }
+    (value, eval_tile_gradient(tile, n, p))
 }
 
 /// The periodic least-squares analysis filter a of the quadratic B-spline (Cook &
@@ -553,6 +670,61 @@ pub(crate) mod tests {
         println!("largest |analytic - central difference| = {worst:e} over {compared}");
         assert!(compared > 2800, "only {compared} components compared");
         assert!(worst < 5e-4, "gradient error {worst}");
+    }
+
+    /// The nodes and offset of `bspline_nodes` are b = floor(x - 1/2), (b + k) mod n and
+    /// x - 1/2 - b, as the library's `floor` and Euclidean remainders give them, to the bit:
+    /// at whole and half-whole coordinates, either side of zero (-0 included), far outside the
+    /// tile, at 2^23 and beyond, infinite and NaN, for tile sizes that are and are not powers
+    /// of two.
+    #[test]
+    fn nodes_are_the_floor_and_the_periodic_remainders() {
+        let mut xs: Vec<f32> = random_points(2000, 300.0, 12)
+            .iter()
+            .flat_map(|p| [p.x - 150.0, p.y, p.z * 1e5])
+            .collect();
+        for k in -40..40 {
+            let x = k as f32 * 0.5;
+            xs.extend([x, x.next_up(), x.next_down()]);
+        }
+        xs.extend([0.5, -0.0, 0.0, 8_388_608.0, -8_388_608.5, 1e30, -1e30]);
+        xs.extend([f32::INFINITY, f32::NEG_INFINITY, f32::NAN, f32::MIN_POSITIVE]);
+        for n in [8, 12, 64, 250] {
+            for &x in &xs {
+                let (nodes, t) = bspline_nodes(x, n);
+                let base = (x - 0.5).floor();
+                let b = base as i64;
+                let expected = [0, 1, 2].map(|k| b.wrapping_add(k).rem_euclid(n as i64) as usize);
+                assert_eq!(nodes, expected, "nodes of {x} in a tile of {n}");
+                assert_eq!(
+                    t.to_bits(),
+                    ((x - 0.5) - base).to_bits(),
+                    "offset of {x} in a tile of {n}"
+                );
+            }
+        }
+    }
+
+    /// The three-lane gradients are the scalar gradients to the bit, point by point, in tiles
+    /// whose size is and is not a power of two, at points inside and far outside the tile.
+    #[test]
+    fn three_lane_gradients_are_the_scalar_gradients() {
+        for (n, seed) in [(8, 3), (12, 4), (16, 5)] {
+            let noise = WaveletNoise::new(n, seed);
+            let points = random_points(900, 3.0 * n as f32, seed);
+            for p in points.chunks_exact(3) {
+                let points = [p[0], p[1], p[2]];
+                let lanes = eval_tile_gradients(noise.tile(), n, points);
+                for (point, lane) in points.iter().zip(lanes) {
+                    let scalar = eval_tile_gradient(noise.tile(), n, *point);
+                    assert_eq!(
+                        lane.to_array().map(f32::to_bits),
+                        scalar.to_array().map(f32::to_bits),
+                        "gradient at {point} in a tile of {n}"
+                    );
+                }
+            }
+        }
     }
 
     /// Reproducibility: the same seed gives bit-identical tiles, different seeds differ.
