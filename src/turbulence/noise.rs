@@ -181,7 +181,13 @@ impl Stencil {
         let (wy, dy) = bspline_weights(ty);
         let (wz, dz) = bspline_weights(tz);
         // Written out: `array::map` closures were left as calls here.
-        let row = |z: usize| [n * (iy[0] + n * z), n * (iy[1] + n * z), n * (iy[2] + n * z)];
+        let row = |z: usize| {
+            [
+                n * (iy[0] + n * z),
+                n * (iy[1] + n * z),
+                n * (iy[2] + n * z),
+            ]
+        };
         Self {
             ix,
             rows: [row(iz[0]), row(iz[1]), row(iz[2])],
@@ -250,7 +256,11 @@ fn by_lane(v: [&[f32; 3]; 3]) -> [f32x4; 3] {
 #[inline]
 pub fn eval_tile_gradients(tile: &[f32], n: usize, points: [Vec3; 3]) -> [Vec3; 3] {
     let [p0, p1, p2] = points;
-    let (s0, s1, s2) = (Stencil::new(n, p0), Stencil::new(n, p1), Stencil::new(n, p2));
+    let (s0, s1, s2) = (
+        Stencil::new(n, p0),
+        Stencil::new(n, p1),
+        Stencil::new(n, p2),
+    );
     let lanes = |axis: usize| {
         (
             by_lane([&s0.w[axis], &s1.w[axis], &s2.w[axis]]),
@@ -687,8 +697,13 @@ pub(crate) mod tests {
             let x = k as f32 * 0.5;
             xs.extend([x, x.next_up(), x.next_down()]);
         }
-        xs.extend([0.5, -0.0, 0.0, 8_388_608.0, -8_388_608.5, 1e30, -1e30]);
-        xs.extend([f32::INFINITY, f32::NEG_INFINITY, f32::NAN, f32::MIN_POSITIVE]);
+        xs.extend([0.5, -0.0, 0.0, 8_388_608.0, -8_388_609.0, 1e30, -1e30]);
+        xs.extend([
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            f32::MIN_POSITIVE,
+        ]);
         for n in [8, 12, 64, 250] {
             for &x in &xs {
                 let (nodes, t) = bspline_nodes(x, n);
