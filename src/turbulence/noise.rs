@@ -121,21 +121,21 @@ pub fn bspline_weights(t: f32) -> ([f32; 3], [f32; 3]) {
 
 /// The three periodic node indices touching coordinate `x` (tile cells) along one axis, and
 /// the fractional offset for [`bspline_weights`]: b = floor(x - 1/2), t = x - 1/2 - b, nodes
-/// (b + k) mod n for k = 0, 1, 2 (in C: `((b + k) % n + n) % n`). The remainder is taken once,
-/// for b, by a mask where n is a power of two, and the next two nodes wrap by a comparison:
-/// the same integers without the divisions.
+/// (b + k) mod n for k = 0, 1, 2 (in C: `((b + k) % n + n) % n`). Where n is a power of two
+/// (the default tile) the remainders are masks, the same integers without the divisions.
 #[inline(always)]
 pub fn bspline_nodes(x: f32, n: usize) -> ([usize; 3], f32) {
     let shifted = x - 0.5;
     let base = floor(shifted);
     let b = base as i64;
-    let first = if n.is_power_of_two() {
-        b as usize & (n - 1)
+    let nodes = if n.is_power_of_two() {
+        let (b, mask) = (b as usize, n - 1);
+        [b & mask, b.wrapping_add(1) & mask, b.wrapping_add(2) & mask]
     } else {
-        b.rem_euclid(n as i64) as usize
+        let node = |k: i64| b.wrapping_add(k).rem_euclid(n as i64) as usize;
+        [node(0), node(1), node(2)]
     };
-    let wrap = |k: usize| if k >= n { k - n } else { k };
-    ([first, wrap(first + 1), wrap(first + 2)], shifted - base)
+    (nodes, shifted - base)
 }
 
 /// `x.floor()`, to the bit, without the library call that `floor` is on x86-64 without
