@@ -13,6 +13,11 @@ use anyhow::bail;
 /// walking its own rows, whose threads of a warp touch rows a particle's row count apart.
 pub const SUBPARTICLE_ROWS_VAR: &str = "WAVESPH_SUBPARTICLE_ROWS";
 
+/// `1`: the CUDA backend captures each batch of device-resident steps
+/// ([`super::resident`]) as a CUDA graph and launches it as one (`src/backend/cuda/graph.rs`),
+/// instead of enqueueing its launches one by one.
+pub const CUDA_GRAPH_VAR: &str = "WAVESPH_CUDA_GRAPH";
+
 /// What a GPU backend's switches ask for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct GpuSwitches {
@@ -22,6 +27,8 @@ pub struct GpuSwitches {
     pub subparticle_rows: bool,
     /// The surface extraction ([`super::surface_path::SURFACE_BRICKS_VAR`]).
     pub surface: SurfacePath,
+    /// [`CUDA_GRAPH_VAR`] (the CUDA backend alone reads it).
+    pub cuda_graph: bool,
 }
 
 impl Default for GpuSwitches {
@@ -31,6 +38,7 @@ impl Default for GpuSwitches {
             lanes: LaneChoice::Fixed(super::lanes::Lanes::ONE),
             subparticle_rows: false,
             surface: SurfacePath::Dense,
+            cuda_graph: false,
         }
     }
 }
@@ -43,6 +51,7 @@ impl GpuSwitches {
             lanes: LaneChoice::from_env(lanes_var)?,
             subparticle_rows: flag_from_env(SUBPARTICLE_ROWS_VAR)?,
             surface: SurfacePath::from_env()?,
+            cuda_graph: flag_from_env(CUDA_GRAPH_VAR)?,
         })
     }
 }
@@ -95,5 +104,6 @@ mod tests {
         assert_eq!(d.lanes, LaneChoice::Fixed(super::super::lanes::Lanes::ONE));
         assert!(!d.subparticle_rows);
         assert_eq!(d.surface, SurfacePath::Dense);
+        assert!(!d.cuda_graph);
     }
 }

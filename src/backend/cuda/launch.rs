@@ -189,6 +189,7 @@ impl CudaBackend {
         if host.is_empty() {
             return Ok(());
         }
+        self.outside_capture("an upload")?;
         let mut dst = buf.index(at..at + host.len());
         // SAFETY: from pageable memory the driver stages `host` before returning, so it may
         // be dropped as soon as this returns.

@@ -23,9 +23,11 @@
 //! Each kernel file has its module: `grid.rs` (`grid.cu`, with `scan.rs` for `scan.cu`),
 //! `sph.rs`, `integrate.rs` (`integrate.cu` and `extremes.cu`), `turbulence.rs`,
 //! `subparticles.rs` and `mesh.rs`; `launch.rs` launches a kernel with its argument struct of
-//! `args.rs` (whose CUDA declarations build.rs generates, [`crate::gpu`]) and moves data.
+//! `args.rs` (whose CUDA declarations build.rs generates, [`crate::gpu`]) and moves data;
+//! `graph.rs` captures a batch as a CUDA graph where the switch says so.
 
 mod args;
+mod graph;
 mod grid;
 mod integrate;
 mod launch;
@@ -59,6 +61,7 @@ use cust::memory::DeviceBuffer;
 use cust::module::Module;
 use cust::stream::{Stream, StreamFlags};
 use glam::Vec3;
+use graph::{BatchGraphs, BatchStart};
 use grid::GridKernels;
 use integrate::{CudaBatch, IntegrateKernels, ACCUMULATOR_EMPTY};
 use launch::{alloc, from_float4, null, ptr, ptr_at, to_float4};
@@ -69,6 +72,8 @@ use std::cell::RefCell;
 use std::rc::Rc;
 use subparticles::{SubParticleBuffers, SubParticleKernels};
 use turbulence::TurbulenceKernels;
+
+pub use graph::GraphCounts;
 
 mod ptx {
     include!(concat!(env!("OUT_DIR"), "/kernels.rs"));
@@ -82,6 +87,9 @@ pub struct NoCudaDevice(pub CudaError);
 /// The CUDA backend on the first device.
 #[derive(Debug)]
 pub struct CudaBackend {
+    /// The graphs of the batches, where [`GpuSwitches::cuda_graph`] asks for them; declared
+    /// first, so that they go before the stream and the modules.
+    graphs: RefCell<Option<BatchGraphs>>,
     grid: GridKernels,
     sph: SphKernels,
     integrate: IntegrateKernels,
@@ -166,6 +174,8 @@ pub struct CudaState {
     records: DeviceBuffer<DeviceStep>,
     /// The batch of device-resident steps under way, if any.
     batch: Option<CudaBatch>,
+    /// Where the batch under way is captured as a graph, the state as it began.
+    captured: Option<BatchStart>,
     /// The surface extraction's buffers, grown by [`Backend::fluid_surface`].
     mesh: RefCell<MeshBuffers>,
     /// The noise tile of Eq. 8 and its size, once uploaded.
@@ -295,6 +305,54 @@ impl BoundaryBuffers {
     }
 }
 
+impl CudaBackend {
+    /// Runs `enqueue`, a stage of a step; where it fails inside a batch captured as a graph,
+    /// the batch is abandoned (`graph.rs`): the capture ended, its graph destroyed, the state
+    /// put back as it was before the batch.
+    fn stage(
+        &self,
+        s: &mut CudaState,
+        enqueue: impl FnOnce(&Self, &mut CudaState) -> anyhow::Result<()>,
+    ) -> anyhow::Result<()> {
+        let r = enqueue(self, s);
+        let Err(e) = r else {
+            return r;
+        };
+        let Some(start) = s.captured.take() else {
+            return Err(e);
+        };
+        if let Some(graphs) = self.graphs.borrow_mut().as_mut() {
+            graphs.abort();
+        }
+        start.restore(s);
+        Err(e.context(
+            "the batch captured as a CUDA graph was abandoned: none of it ran, and the state \
+             is the one before it",
+        ))
+    }
+
+    /// An error naming `what` while a batch is being captured as a graph, which no read-back,
+    /// wait or upload may enter.
+    pub(super) fn outside_capture(&self, what: &str) -> anyhow::Result<()> {
+        let capturing = self
+            .graphs
+            .borrow()
+            .as_ref()
+            .is_some_and(BatchGraphs::capturing);
+        anyhow::ensure!(
+            !capturing,
+            "cuda: {what} inside a batch captured as a CUDA graph"
+        );
+        Ok(())
+    }
+
+    /// What the graphs of the batches cost so far; `None` where the backend runs its
+    /// batches without graphs ([`GpuSwitches::cuda_graph`]).
+    pub fn graph_counts(&self) -> Option<GraphCounts> {
+        self.graphs.borrow().as_ref().map(BatchGraphs::counts)
+    }
+}
+
 /// The environment variable of the lanes per particle of the neighbour sums
 /// ([`crate::backend::lanes`]): 1 (the default), 2, 4, 8, 16 or 32, or `auto`.
 pub const LANES_VAR: &str = "WAVESPH_CUDA_LANES";
@@ -338,6 +396,9 @@ impl CudaBackend {
             attr(DeviceAttribute::MultiprocessorCount)?,
         );
         device.push_str(&lanes.describe());
+        if switches.cuda_graph {
+            device.push_str(", batches as CUDA graphs");
+        }
         let multiprocessors = attr(DeviceAttribute::MultiprocessorCount)? as u32;
         let load = |file: &str, text: &str| {
             Module::from_ptx(text, &[]).with_context(|| {
@@ -355,7 +416,9 @@ impl CudaBackend {
         let turbulence = load("turbulence", ptx::TURBULENCE_PTX)?;
         let subparticles = load("subparticles", ptx::SUBPARTICLES_PTX)?;
         let scan = load("scan", ptx::SCAN_PTX)?;
+        let stream = Stream::new(StreamFlags::NON_BLOCKING, None)?;
         Ok(Self {
+            graphs: RefCell::new(switches.cuda_graph.then(|| BatchGraphs::new(&stream))),
             grid: GridKernels::find(&grid)?,
             sph: SphKernels::find(&sph)?,
             integrate: IntegrateKernels::find(&integrate, &extremes)?,
@@ -364,7 +427,7 @@ impl CudaBackend {
             scan: ScanKernel::find(&scan)?,
             subparticles: SubParticleKernels::find(&subparticles)?,
             tables: DeviceBuffer::from_slice(&marching_tables())?,
-            stream: Stream::new(StreamFlags::NON_BLOCKING, None)?,
+            stream,
             _modules: vec![
                 grid,
                 sph,
@@ -445,6 +508,7 @@ impl Backend for CudaBackend {
             step_dt: alloc(1)?,
             records: alloc(0)?,
             batch: None,
+            captured: None,
             mesh: RefCell::new(MeshBuffers::new(self)?),
             noise: None,
             subparticles: SubParticleBuffers::new(capacity, fluid.subparticles.levels)?,
@@ -536,24 +600,26 @@ impl Backend for CudaBackend {
         _params: &SimParams,
         poses: &[(Vec3, Vec3)],
     ) -> anyhow::Result<()> {
-        self.enqueue_move_bodies(s, poses)
+        self.stage(s, |b, s| b.enqueue_move_bodies(s, poses))
     }
 
     fn sort_fluid(&self, s: &mut CudaState, params: &SimParams) -> anyhow::Result<()> {
-        self.enqueue_sort_fluid(s, params)
+        self.stage(s, |b, s| b.enqueue_sort_fluid(s, params))
     }
 
     fn sort_boundary(&self, s: &mut CudaState, params: &SimParams) -> anyhow::Result<()> {
-        self.enqueue_sort_boundary(s, params)
+        self.stage(s, |b, s| b.enqueue_sort_boundary(s, params))
     }
 
     fn density(&self, s: &mut CudaState, p: &SimParams, dt: StepDt) -> anyhow::Result<()> {
-        self.enqueue_density(s, p, dt)
+        self.stage(s, |b, s| b.enqueue_density(s, p, dt))
     }
 
     fn forces(&self, s: &mut CudaState, p: &SimParams) -> anyhow::Result<()> {
-        self.enqueue_boundary_pressure(s, p)?;
-        self.enqueue_forces(s, p)
+        self.stage(s, |b, s| {
+            b.enqueue_boundary_pressure(s, p)?;
+            b.enqueue_forces(s, p)
+        })
     }
 
     fn set_noise(&self, s: &mut CudaState, tile: &[f32], n: u32) -> anyhow::Result<()> {
@@ -566,7 +632,7 @@ impl Backend for CudaBackend {
         p: &SimParams,
         t: &TurbulenceParams,
     ) -> anyhow::Result<()> {
-        self.enqueue_wavelet_energy(s, p, t)
+        self.stage(s, |b, s| b.enqueue_wavelet_energy(s, p, t))
     }
 
     fn turbulence_force(
@@ -576,7 +642,7 @@ impl Backend for CudaBackend {
         t: &TurbulenceParams,
         dt: StepDt,
     ) -> anyhow::Result<()> {
-        self.enqueue_turbulence_force(s, p, t, dt)
+        self.stage(s, |b, s| b.enqueue_turbulence_force(s, p, t, dt))
     }
 
     fn subparticles(
@@ -586,7 +652,7 @@ impl Backend for CudaBackend {
         subparticles: &SubParticleParams,
         dt: StepDt,
     ) -> anyhow::Result<()> {
-        self.advance_subparticles(s, subparticles, dt)
+        self.stage(s, |b, s| b.advance_subparticles(s, subparticles, dt))
     }
 
     fn kick_drift(
@@ -597,7 +663,7 @@ impl Backend for CudaBackend {
         half: LeapfrogHalf,
         keep: f32,
     ) -> anyhow::Result<()> {
-        self.enqueue_kick_drift(s, dt, half, keep)
+        self.stage(s, |b, s| b.enqueue_kick_drift(s, dt, half, keep))
     }
 
     fn extremes(&self, s: &mut CudaState, _p: &SimParams) -> anyhow::Result<Extremes> {
@@ -637,6 +703,7 @@ impl Backend for CudaBackend {
     }
 
     fn sync(&self) -> anyhow::Result<()> {
+        self.outside_capture("waiting for the stream")?;
         self.stream
             .synchronize()
             .context("waiting for the CUDA stream (a kernel failed)")
@@ -654,14 +721,30 @@ impl Backend for CudaBackend {
         dt: f32,
         steps: u64,
     ) -> anyhow::Result<()> {
-        self.start_batch(s, rule, dt, steps)
+        self.start_batch(s, rule, dt, steps)?;
+        if let Some(graphs) = self.graphs.borrow_mut().as_mut() {
+            let start = BatchStart::of(s);
+            if let Err(e) = graphs.begin() {
+                start.restore(s);
+                return Err(e);
+            }
+            s.captured = Some(start);
+        }
+        Ok(())
     }
 
     fn reduce_on_device(&self, s: &mut CudaState, _params: &SimParams) -> anyhow::Result<()> {
-        self.record_step(s)
+        self.stage(s, Self::record_step)
     }
 
     fn end_batch(&self, s: &mut CudaState, _params: &SimParams) -> anyhow::Result<Vec<StepRecord>> {
+        if s.captured.is_some() {
+            self.stage(s, |b, _| match b.graphs.borrow_mut().as_mut() {
+                Some(graphs) => graphs.end_and_launch(),
+                None => bail!("cuda: a captured batch on a backend without graphs"),
+            })?;
+            s.captured = None;
+        }
         self.finish_batch(s)
     }
 

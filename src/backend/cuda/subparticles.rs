@@ -99,6 +99,18 @@ impl SubParticleBuffers {
     }
 }
 
+impl SubParticleBuffers {
+    /// The device address of the rows in use, which tells them from the spare rows.
+    pub fn rows_address(&self) -> u64 {
+        self.rows.direction.as_device_ptr().as_raw()
+    }
+
+    /// Swaps the rows in use and the spare rows, as a sort does.
+    pub fn swap_rows(&mut self) {
+        std::mem::swap(&mut self.rows, &mut self.spare);
+    }
+}
+
 impl CudaBackend {
     /// Enqueues the upload of `sub`'s rows from particle `first` on.
     pub(super) fn upload_subparticles(
@@ -181,7 +193,7 @@ impl CudaBackend {
                 },
             )?;
         }
-        std::mem::swap(&mut b.rows, &mut b.spare);
+        b.swap_rows();
         Ok(())
     }
 
