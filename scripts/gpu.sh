@@ -146,6 +146,16 @@ for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
     bench "dam break 1M, plain, 16 steps/readback" $b paper-scenes/dam-break-1m.toml --plain
     bench "flood 1M filled, 16 steps/readback" $b paper-scenes/flood-1m.toml --resume "$work/flood"
 done
+# The same batches each captured as one CUDA graph and launched as one (WAVESPH_CUDA_GRAPH=1,
+# src/backend/cuda/graph.rs; CUDA alone), beside the rows above: the host's launches and the
+# device's gaps between them are what the graph saves.
+if [[ " ${WAVESPH_GPU_BACKENDS:-cuda wgpu} " == *" cuda "* ]]; then
+    export WAVESPH_CUDA_GRAPH=1
+    bench "valley 40k, 16 steps/readback, graph" cuda paper-scenes/valley.toml --resume "$work/valley"
+    bench "dam break 1M, 16 steps/readback, graph" cuda paper-scenes/dam-break-1m.toml --plain
+    bench "flood 1M filled, 16 steps/readback, graph" cuda paper-scenes/flood-1m.toml --resume "$work/flood"
+    unset WAVESPH_CUDA_GRAPH
+fi
 unset WAVESPH_STEPS_PER_READBACK
 
 # The sort's move of the sub-particles one thread per row (WAVESPH_SUBPARTICLE_ROWS=1, README

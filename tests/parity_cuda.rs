@@ -5,9 +5,15 @@
 
 mod common;
 
-use common::parity;
-use wavesph::backend::cuda::{CudaBackend, NoCudaDevice};
+use common::cli::DAM;
+use common::parity::{self, RUN_TOL};
+use common::resident::{advanced, jet, parsed};
+use wavesph::backend::cuda::{CudaBackend, CudaState, GraphCounts, NoCudaDevice};
 use wavesph::backend::surface_path::SurfacePath;
+use wavesph::backend::switches::GpuSwitches;
+use wavesph::backend::{Backend, LeapfrogHalf, StepDt};
+use wavesph::subparticles::SubParticles;
+use wavesph::timestep::DtRule;
 
 common::parity::parity_suite!(cuda(CudaBackend::new()));
 common::parity::lanes_suite!(|lanes| cuda(CudaBackend::with_lanes(lanes)));
@@ -54,7 +60,7 @@ fn resident_batches_remove_what_single_steps_remove() {
 #[test]
 fn resident_dt_is_the_rust_rule_to_the_bit() {
     if let Some(b) = cuda(CudaBackend::new()) {
-        common::resident::the_device_chooses_the_dt_of_the_rust_rule(b, 0);
+        common::resident::the_device_chooses_the_dt_of_the_rust_rule(&b, 0);
     }
 }
 
@@ -64,6 +70,115 @@ fn resident_blow_up_names_the_error_of_single_steps() {
     common::resident::a_blow_up_in_a_batch_names_the_error_of_single_steps(|| {
         cuda(CudaBackend::new())
     });
+}
+
+/// The backend capturing its batches as CUDA graphs (`WAVESPH_CUDA_GRAPH=1`).
+fn graphed() -> Option<CudaBackend> {
+    cuda(CudaBackend::with_switches(GpuSwitches {
+        cuda_graph: true,
+        ..GpuSwitches::default()
+    }))
+}
+
+/// Batches of 8 steps launched as graphs against the same batches launched one kernel at a
+/// time, 80 steps of the dam break and of the jet (which removes particles inside batches):
+/// the same steps in batches, removals and time (within 1e-5 of itself), the kinetic energy
+/// within the run tolerance (the sorts' atomic ranks order the sums differently in every run,
+/// graph or not). Each shape of batch (8 steps, and the shorter last one) is instantiated once
+/// and every later batch of it updates that graph.
+#[test]
+fn graph_batches_agree_with_batches_of_single_launches() {
+    for scene in [parsed(DAM), jet()] {
+        let (Some(a), Some(b)) = (cuda(CudaBackend::new()), graphed()) else {
+            return;
+        };
+        let (plain, graph) = (advanced(a, scene.clone(), 8, 80), advanced(b, scene, 8, 80));
+        assert!(plain.backend().graph_counts().is_none());
+        assert_eq!(plain.batched_steps(), graph.batched_steps());
+        assert_eq!(plain.steps(), graph.steps());
+        assert_eq!(plain.removed(), graph.removed(), "removed particles");
+        assert_eq!(plain.params().n_fluid, graph.params().n_fluid);
+        assert!((plain.time() - graph.time()).abs() <= 1e-5 * plain.time());
+        let m = plain.params().mass;
+        let (kp, kg) = (
+            plain.fluid().unwrap().kinetic_energy(m),
+            graph.fluid().unwrap().kinetic_energy(m),
+        );
+        let c = graph.backend().graph_counts().unwrap();
+        println!("kinetic energy {kp} (launches) vs {kg} (graphs), {c:?}");
+        assert!((kp - kg).abs() <= RUN_TOL * kp, "{kp} vs {kg}");
+        let batches = graph.batched_steps().div_ceil(8);
+        assert!(c.launched >= batches && c.launched < batches + 2, "{c:?}");
+        assert_eq!(c.instantiated + c.updated, c.launched, "{c:?}");
+        assert!(c.instantiated <= 2, "a graph per shape of batch: {c:?}");
+    }
+}
+
+/// The dt rule's five one-step batches as graphs: the device's dt to the bit, the first batch's
+/// graph instantiated and updated by the four after it.
+#[test]
+fn graph_batches_update_the_graph_of_the_batch_before() {
+    if let Some(b) = graphed() {
+        common::resident::the_device_chooses_the_dt_of_the_rust_rule(&b, 0);
+        let expected = GraphCounts {
+            launched: 5,
+            instantiated: 1,
+            updated: 4,
+        };
+        assert_eq!(b.graph_counts(), Some(expected));
+    }
+}
+
+/// A blow-up inside a batch launched as a graph names the step, particle and position of
+/// single steps.
+#[test]
+fn graph_blow_up_names_the_error_of_single_steps() {
+    common::resident::a_blow_up_in_a_batch_names_the_error_of_single_steps(graphed);
+}
+
+/// A stage that fails inside a captured batch (a second record of a one-step batch) abandons
+/// it: the error says so, none of the batch ran and the state, sub-particle rows included, is
+/// the one before it, though the batch's sort and continuity density swapped buffers on the
+/// host; the stream runs again, and the next batch is launched as a graph.
+#[test]
+fn a_failure_inside_a_captured_batch_puts_the_state_back() {
+    let Some(b) = graphed() else {
+        return;
+    };
+    let mut state = parity::flowing(40);
+    state.fluid.subparticles = SubParticles::new(2, state.fluid.len(), 3, 0);
+    let mut p = state.params;
+    p.continuity = 1;
+    let mut s = b
+        .create(&p, &state.fluid, &state.boundary, state.capacity)
+        .unwrap();
+    let before = b.download_fluid(&s).unwrap();
+    let rule = DtRule::new(&p, 0.4, 1e-3);
+    let step = |s: &mut CudaState| {
+        b.kick_drift(s, &p, StepDt::Device, LeapfrogHalf::KickDrift, 1.0)
+            .unwrap();
+        b.sort_fluid(s, &p).unwrap();
+        b.density(s, &p, StepDt::Device).unwrap();
+        b.forces(s, &p).unwrap();
+        b.kick_drift(s, &p, StepDt::Device, LeapfrogHalf::Kick, 1.0)
+            .unwrap();
+        b.reduce_on_device(s, &p).unwrap();
+    };
+    b.begin_batch(&mut s, &p, &rule, 1e-5, 1).unwrap();
+    step(&mut s);
+    let e = b.reduce_on_device(&mut s, &p).unwrap_err();
+    assert!(format!("{e:#}").contains("abandoned"), "{e:#}");
+    b.sync().unwrap();
+    assert_eq!(b.download_fluid(&s).unwrap(), before);
+    assert_eq!(b.graph_counts().unwrap().launched, 0);
+    b.begin_batch(&mut s, &p, &rule, 1e-5, 1).unwrap();
+    step(&mut s);
+    let records = b.end_batch(&mut s, &p).unwrap();
+    assert_eq!(records.len(), 1);
+    assert_eq!(records[0].dt, 1e-5);
+    assert!(records[0].extremes.max_speed > 0.0);
+    assert_ne!(b.download_fluid(&s).unwrap().position, before.position);
+    assert_eq!(b.graph_counts().unwrap().launched, 1);
 }
 
 /// The backend extracting its surfaces on `path`.

@@ -212,7 +212,7 @@ mod on_wgpu {
     #[test]
     fn the_device_chooses_the_dt_of_the_rust_rule() {
         if let Some(b) = wgpu() {
-            resident::the_device_chooses_the_dt_of_the_rust_rule(b, 2);
+            resident::the_device_chooses_the_dt_of_the_rust_rule(&b, 2);
         }
     }
 

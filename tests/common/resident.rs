@@ -88,8 +88,8 @@ pub fn batches_remove_what_single_steps_remove<B: Backend>(open: impl Fn() -> Op
 
 /// The record kernel's dt (the backend's `next_dt`) against [`DtRule::next_dt`] of the
 /// extremes it recorded, in a flowing state, under rules in which each term binds in turn:
-/// within `max_ulps` of it (0: to the bit).
-pub fn the_device_chooses_the_dt_of_the_rust_rule<B: Backend>(b: B, max_ulps: i64) {
+/// within `max_ulps` of it (0: to the bit). Five batches of one step each.
+pub fn the_device_chooses_the_dt_of_the_rust_rule<B: Backend>(b: &B, max_ulps: i64) {
     let state = parity::flowing(40);
     let p = &state.params;
     let mut s = b

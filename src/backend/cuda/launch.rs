@@ -212,6 +212,7 @@ impl CudaBackend {
         buf: &DeviceBuffer<T>,
         range: Range<usize>,
     ) -> anyhow::Result<Vec<T>> {
+        self.outside_capture("a download")?;
         let mut host = vec![T::zeroed(); range.len()];
         if !range.is_empty() {
             // SAFETY: into pageable memory the copy completes before this returns.
