@@ -82,10 +82,7 @@ impl<T> Kept<T> {
 /// Whether cuGraphExecUpdate's `r` updated the graph (true) or refused the new one (false: a
 /// changed topology, node type, function or parameter it cannot update, which instantiating
 /// the new graph answers); an error for any other failure.
-fn updated(
-    r: sys::CUresult,
-    result: sys::CUgraphExecUpdateResult,
-) -> anyhow::Result<bool> {
+fn updated(r: sys::CUresult, result: sys::CUgraphExecUpdateResult) -> anyhow::Result<bool> {
     match r {
         sys::cudaError_enum::CUDA_SUCCESS => Ok(true),
         sys::cudaError_enum::CUDA_ERROR_GRAPH_EXEC_UPDATE_FAILURE => Ok(false),
@@ -331,7 +328,11 @@ mod tests {
             assert_eq!(kept.put(nodes, g), None);
         }
         let a = kept.take(160).unwrap();
-        assert_eq!(kept.put(160, a), None, "launched again: now the most recent");
+        assert_eq!(
+            kept.put(160, a),
+            None,
+            "launched again: now the most recent"
+        );
         assert_eq!(kept.put(120, 'e'), Some('b'));
         assert_eq!(kept.take(150), None);
         assert_eq!(kept.take(160), Some('a'));
