@@ -84,8 +84,9 @@ fn graphed() -> Option<CudaBackend> {
 /// time, 80 steps of the dam break and of the jet (which removes particles inside batches):
 /// the same steps in batches, removals and time (within 1e-5 of itself), the kinetic energy
 /// within the run tolerance (the sorts' atomic ranks order the sums differently in every run,
-/// graph or not). Each shape of batch (8 steps, and the shorter last one) is instantiated once
-/// and every later batch of it updates that graph.
+/// graph or not). Each shape of batch (8 steps, and a shorter last one) is instantiated once
+/// and every later batch of it updates that graph, though the jet's removals change the
+/// launches' grids between batches.
 #[test]
 fn graph_batches_agree_with_batches_of_single_launches() {
     for scene in [parsed(DAM), jet()] {
@@ -107,10 +108,11 @@ fn graph_batches_agree_with_batches_of_single_launches() {
         let c = graph.backend().graph_counts().unwrap();
         println!("kinetic energy {kp} (launches) vs {kg} (graphs), {c:?}");
         assert!((kp - kg).abs() <= RUN_TOL * kp, "{kp} vs {kg}");
-        let batches = graph.batched_steps().div_ceil(8);
-        assert!(c.launched >= batches && c.launched < batches + 2, "{c:?}");
-        assert_eq!(c.instantiated + c.updated, c.launched, "{c:?}");
-        assert!(c.instantiated <= 2, "a graph per shape of batch: {c:?}");
+        let batched = graph.batched_steps();
+        assert_eq!(c.launched, batched.div_ceil(8), "{c:?}");
+        let shapes = 1 + u64::from(batched % 8 != 0);
+        assert_eq!(c.instantiated, shapes, "a graph per shape of batch: {c:?}");
+        assert_eq!(c.updated, c.launched - shapes, "{c:?}");
     }
 }
 
