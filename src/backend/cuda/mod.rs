@@ -306,14 +306,15 @@ impl BoundaryBuffers {
 }
 
 impl CudaBackend {
-    /// Runs `enqueue`, a stage of a step; where it fails inside a batch captured as a graph,
+    /// Runs `enqueue`, a stage of a step or another call that enqueues work on a state; where
+    /// it fails inside a batch captured as a graph,
     /// the batch is abandoned (`graph.rs`): the capture ended, its graph destroyed, the state
     /// put back as it was before the batch.
-    fn stage(
+    fn stage<T>(
         &self,
         s: &mut CudaState,
-        enqueue: impl FnOnce(&Self, &mut CudaState) -> anyhow::Result<()>,
-    ) -> anyhow::Result<()> {
+        enqueue: impl FnOnce(&Self, &mut CudaState) -> anyhow::Result<T>,
+    ) -> anyhow::Result<T> {
         let r = enqueue(self, s);
         let Err(e) = r else {
             return r;
@@ -467,6 +468,7 @@ impl Backend for CudaBackend {
         boundary: &BoundaryParticles,
         capacity: usize,
     ) -> anyhow::Result<CudaState> {
+        self.outside_capture("creating a state")?;
         let (n, nb) = (fluid.len(), boundary.len());
         if capacity < n {
             bail!("capacity {capacity} is below the {n} fluid particles");
@@ -623,7 +625,7 @@ impl Backend for CudaBackend {
     }
 
     fn set_noise(&self, s: &mut CudaState, tile: &[f32], n: u32) -> anyhow::Result<()> {
-        self.upload_noise(s, tile, n)
+        self.stage(s, |b, s| b.upload_noise(s, tile, n))
     }
 
     fn wavelet_energy(
@@ -667,7 +669,7 @@ impl Backend for CudaBackend {
     }
 
     fn extremes(&self, s: &mut CudaState, _p: &SimParams) -> anyhow::Result<Extremes> {
-        self.reduce_extremes(s)
+        self.stage(s, Self::reduce_extremes)
     }
 
     fn removed_fluid(&self, s: &CudaState) -> anyhow::Result<Vec<(u32, Vec3)>> {
@@ -680,6 +682,7 @@ impl Backend for CudaBackend {
         params: &SimParams,
         spec: &SurfaceSpec,
     ) -> anyhow::Result<Mesh> {
+        self.outside_capture("extracting a surface")?;
         if spec.support > params.h {
             bail!(
                 "cuda: the surface's kernel support {} exceeds the neighbour grid's cell {}",
@@ -697,6 +700,7 @@ impl Backend for CudaBackend {
         spec: &SurfaceSpec,
         sub: &SubParticleParams,
     ) -> anyhow::Result<Mesh> {
+        self.outside_capture("extracting a surface")?;
         let t = SplatParams::new(sub);
         let splats = self.subparticle_splats(s, &t)?;
         self.splat_surface(s, params, spec, &t, &splats)
@@ -749,6 +753,7 @@ impl Backend for CudaBackend {
     }
 
     fn mark_time(&self, index: usize) -> anyhow::Result<bool> {
+        self.outside_capture("a timing mark")?;
         let mut clock = self.clock.borrow_mut();
         while clock.len() <= index {
             clock.push(Event::new(EventFlags::DEFAULT).context("creating a CUDA event")?);
