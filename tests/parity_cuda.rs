@@ -81,7 +81,8 @@ fn graphed() -> Option<CudaBackend> {
 }
 
 /// Batches of 8 steps launched as graphs against the same batches launched one kernel at a
-/// time, 80 steps of the dam break and of the jet (which removes particles inside batches):
+/// time, 80 steps of the dam break, of the jet (which removes particles inside batches) and of
+/// the dam break with wavelet turbulence and sub-particles (every stage of a step):
 /// the same steps in batches, removals and time (within 1e-5 of itself), the kinetic energy
 /// within the run tolerance (the sorts' atomic ranks order the sums differently in every run,
 /// graph or not). Each shape of batch (8 steps, and a shorter last one) is instantiated once
@@ -89,7 +90,10 @@ fn graphed() -> Option<CudaBackend> {
 /// launches' grids between batches.
 #[test]
 fn graph_batches_agree_with_batches_of_single_launches() {
-    for scene in [parsed(DAM), jet()] {
+    let turbulent = format!(
+        "{DAM}\n[turbulence]\namplitude = 0.2\n\n[subparticles]\nlevels = 2\ne_cri = 1e-3\n"
+    );
+    for scene in [parsed(DAM), jet(), parsed(&turbulent)] {
         let (Some(a), Some(b)) = (cuda(CudaBackend::new()), graphed()) else {
             return;
         };
