@@ -208,6 +208,16 @@ wants switches && for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
     bench "flood 1M filled, 16 steps/readback" $b paper-scenes/flood-1m.toml --resume "$work/flood"
     unset WAVESPH_STEPS_PER_READBACK
 done
+# The same batches each captured as one CUDA graph and launched as one (WAVESPH_CUDA_GRAPH=1,
+# src/backend/cuda/graph.rs; CUDA alone), beside the rows above: the host's launches and the
+# device's gaps between them are what the graph saves.
+if wants switches && [[ " ${WAVESPH_GPU_BACKENDS:-cuda wgpu} " == *" cuda "* ]]; then
+    export WAVESPH_STEPS_PER_READBACK=16 WAVESPH_CUDA_GRAPH=1
+    bench "valley 40k, 16 steps/readback, graph" cuda paper-scenes/valley.toml --resume "$work/valley"
+    bench "dam break 1M, 16 steps/readback, graph" cuda paper-scenes/dam-break-1m.toml --plain
+    bench "flood 1M filled, 16 steps/readback, graph" cuda paper-scenes/flood-1m.toml --resume "$work/flood"
+    unset WAVESPH_STEPS_PER_READBACK WAVESPH_CUDA_GRAPH
+fi
 
 # The sort's move of the sub-particles one thread per row (WAVESPH_SUBPARTICLE_ROWS=1, README
 # "GPU switches"; the rows above move them one thread per particle).

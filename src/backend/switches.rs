@@ -17,6 +17,10 @@ pub const SUBPARTICLE_ROWS_VAR: &str = "WAVESPH_SUBPARTICLE_ROWS";
 /// (one kernel, [`crate::backend::Backend::fuses_wavelet_energy`]), instead of a kernel of the
 /// energy walking the same neighbours again after them.
 pub const FUSED_ENERGY_VAR: &str = "WAVESPH_FUSED_ENERGY";
+/// `1`: the CUDA backend captures each batch of device-resident steps
+/// ([`super::resident`]) as a CUDA graph and launches it as one (`src/backend/cuda/graph.rs`),
+/// instead of enqueueing its launches one by one.
+pub const CUDA_GRAPH_VAR: &str = "WAVESPH_CUDA_GRAPH";
 
 /// What a GPU backend's switches ask for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -29,6 +33,8 @@ pub struct GpuSwitches {
     pub surface: SurfacePath,
     /// [`FUSED_ENERGY_VAR`].
     pub fused_energy: bool,
+    /// [`CUDA_GRAPH_VAR`] (the CUDA backend alone reads it).
+    pub cuda_graph: bool,
 }
 
 impl Default for GpuSwitches {
@@ -39,6 +45,7 @@ impl Default for GpuSwitches {
             subparticle_rows: false,
             surface: SurfacePath::Dense,
             fused_energy: false,
+            cuda_graph: false,
         }
     }
 }
@@ -52,6 +59,7 @@ impl GpuSwitches {
             subparticle_rows: flag_from_env(SUBPARTICLE_ROWS_VAR)?,
             surface: SurfacePath::from_env()?,
             fused_energy: flag_from_env(FUSED_ENERGY_VAR)?,
+            cuda_graph: flag_from_env(CUDA_GRAPH_VAR)?,
         })
     }
 }
@@ -105,5 +113,6 @@ mod tests {
         assert!(!d.subparticle_rows);
         assert_eq!(d.surface, SurfacePath::Dense);
         assert!(!d.fused_energy);
+        assert!(!d.cuda_graph);
     }
 }

@@ -16,7 +16,7 @@ use std::ops::Range;
 
 /// Threads per block of the neighbour loops (register-heavy; whole warps, which the lanes of
 /// a particle must not straddle) and of the streaming kernels.
-pub(super) const NEIGHBOUR_BLOCK: u32 = 128;
+pub(super) const NEIGHBOUR_BLOCK: u32 = super::args::NEIGHBOUR_THREADS;
 pub(super) const STREAM_BLOCK: u32 = 256;
 
 /// Threads of the heaviest neighbour sum, `forces`, that one multiprocessor keeps resident:
@@ -189,6 +189,7 @@ impl CudaBackend {
         if host.is_empty() {
             return Ok(());
         }
+        self.outside_capture("an upload")?;
         let mut dst = buf.index(at..at + host.len());
         // SAFETY: from pageable memory the driver stages `host` before returning, so it may
         // be dropped as soon as this returns.
@@ -211,6 +212,7 @@ impl CudaBackend {
         buf: &DeviceBuffer<T>,
         range: Range<usize>,
     ) -> anyhow::Result<Vec<T>> {
+        self.outside_capture("a download")?;
         let mut host = vec![T::zeroed(); range.len()];
         if !range.is_empty() {
             // SAFETY: into pageable memory the copy completes before this returns.
