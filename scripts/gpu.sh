@@ -19,7 +19,9 @@
 #   bash scripts/gpu.sh OUT surfaces ncu
 # (`fresh` empties the state; a part whose fill is missing makes it first.)
 # WAVESPH_GPU_QUICK=1 runs each benchmark for a few steps only (to try the script out);
-# WAVESPH_GPU_BACKENDS (default "cuda wgpu") names the backends benchmarked. The valley and the
+# WAVESPH_GPU_BACKENDS (default "cuda wgpu") names the backends benchmarked, and
+# WAVESPH_GPU_FILL_BACKEND (default cuda) the one that fills the valley and the flood: with
+# "wgpu" and "cpu" the script runs on a machine without CUDA (Mesa lavapipe), to try it out. The valley and the
 # 1M dam break also run with WAVESPH_CUDA_LANES = 2, 4, 8, auto and WAVESPH_WGPU_LANES = 4, auto,
 # and the valley and the 1M flood with WAVESPH_FUSED_ENERGY=1 (README, "GPU switches"); the
 # parity suites check every lane count and the fused energy on the device.
@@ -59,6 +61,7 @@ touch "$work/rows.jsonl"
 wants() { [[ " $parts " == *" $1 "* ]]; }
 
 quick="${WAVESPH_GPU_QUICK:-0}"
+fill_backend="${WAVESPH_GPU_FILL_BACKEND:-cuda}"
 steps=200; warmup=20; fill=1600
 if [[ "$quick" == 1 ]]; then steps=5; warmup=2; fill=50; fi
 
@@ -141,7 +144,7 @@ bench() { # label backend scene [bench args...]
 # benchmarks' input. Made once per state, by the first part that needs it.
 need_valley() {
     [[ -f "$work/valley.done" ]] && return
-    if "$bin/wavesph" run paper-scenes/valley.toml --backend cuda --steps "$fill" --every "$fill" \
+    if "$bin/wavesph" run paper-scenes/valley.toml --backend "$fill_backend" --steps "$fill" --every "$fill" \
         --checkpoint-every 1 --out "$work/valley" >"$out/valley-fill.log" 2>&1; then
         touch "$work/valley.done"
     else
@@ -155,7 +158,7 @@ need_flood() {
     [[ -f "$work/flood.done" ]] && return
     local flood_time=0.35
     [[ "$quick" == 1 ]] && flood_time=0.002
-    if "$bin/wavesph" run paper-scenes/flood-1m.toml --backend cuda --time "$flood_time" --every 1000000 \
+    if "$bin/wavesph" run paper-scenes/flood-1m.toml --backend "$fill_backend" --time "$flood_time" --every 1000000 \
         --checkpoint-every 1 --out "$work/flood" >"$out/flood-fill.log" 2>&1; then
         touch "$work/flood.done"
     else
