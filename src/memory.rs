@@ -21,14 +21,17 @@ pub fn available() -> u64 {
 /// An upper bound on the nodes of a lattice of spacing `cell` over the box `[min, max]`:
 /// ceil(extent / cell) + 1 along each axis.
 pub fn lattice_nodes(min: Vec3, max: Vec3, cell: f32) -> f64 {
-    (0..3)
-        .map(|k| {
-            ((max[k] as f64 - min[k] as f64) / cell as f64)
-                .ceil()
-                .max(0.0)
-                + 1.0
-        })
-        .product()
+    lattice_dims(min, max, cell).iter().product()
+}
+
+/// The nodes along each axis of [`lattice_nodes`]' lattice.
+pub fn lattice_dims(min: Vec3, max: Vec3, cell: f32) -> [f64; 3] {
+    std::array::from_fn(|k| {
+        ((max[k] as f64 - min[k] as f64) / cell as f64)
+            .ceil()
+            .max(0.0)
+            + 1.0
+    })
 }
 
 /// Whether `bytes` fit in the available memory; if not, a phrase saying what they need and

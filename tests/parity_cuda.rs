@@ -219,6 +219,12 @@ fn surface_bricks() {
     parity::surface_bricks_match(on_path);
 }
 
+/// The sparse path holds the nodes of the bricks the host marks, fewer than the grid's.
+#[test]
+fn surface_bricks_memory() {
+    parity::surface_bricks_hold_the_marked_nodes(on_path);
+}
+
 /// No fluid, and a lone particle below the level, have no surface on either path.
 #[test]
 fn empty_surfaces() {

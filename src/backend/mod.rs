@@ -25,6 +25,7 @@ use crate::subparticles::SubParticleParams;
 use crate::timestep::DtRule;
 use glam::Vec3;
 pub use resident::{LeapfrogHalf, StepDt, StepRecord};
+use surface_path::SurfacePath;
 
 /// The boundary particles' offsets from their body's centre with their wall condition in w
 /// (1 no-slip, 0 free-slip), as the GPU backends hold them: one vec4 that the boundary sort
@@ -251,6 +252,22 @@ pub trait Backend {
             &fluid.subparticles,
             sub,
         ))?)
+    }
+
+    /// The path of this backend's surface extractions, which sizes what they allocate
+    /// ([`surface_path`]): the GPU backends' switch; [`SurfacePath::Dense`] (this default)
+    /// where the backend extracts on the host.
+    fn surface_path(&self) -> SurfacePath {
+        SurfacePath::Dense
+    }
+
+    /// The nodes whose phi the last surface extraction of `state` held on the device: every
+    /// node of its grid on the dense path, those of the marked bricks on the sparse path
+    /// ([`crate::mesh::device`]); `None` before the first, and where the backend extracts on
+    /// the host (this default).
+    fn surface_nodes(&self, state: &Self::State) -> Option<u64> {
+        let _ = state;
+        None
     }
 
     /// Reduces the fluid state to its extremes (one small download), over the particles the

@@ -34,31 +34,60 @@
 //!    is there for the cells and edges that straddle brick borders: any cell with a corner of
 //!    phi > 0, and any edge with an end of phi > 0, has its lowest node in a flagged brick;
 //! 3. one exclusive scan of the flags (a word per brick) and a compaction: each flagged brick's
-//!    slot (in linear brick order) and the list of flagged bricks by slot;
+//!    slot (in linear brick order) and the list of flagged bricks by slot, whose count comes
+//!    back in a read-back of one word: it sizes the buffers of the flagged bricks' nodes (phi,
+//!    classes, offsets, [`BYTES_PER_MARKED_BRICK`]) and of their totals, so that the sparse
+//!    path's memory follows the flagged bricks; before the count only the words of every brick
+//!    ([`BYTES_PER_BRICK`]) are allocated;
 //! 4. field: phi at the nodes of the flagged bricks only, each by the same gather as the dense
 //!    path's, stored brick by brick;
 //! 5. classify: per node of a flagged brick its crossed edges and its cell's case, from the
 //!    true phi of all 8 corners (read from the neighbouring brick where a corner lies there,
 //!    0 where that brick is unflagged), the node's vertex and triangle offsets within its
 //!    brick (a workgroup scan), and the brick's totals;
-//! 6. two exclusive scans of the bricks' totals, a word per brick, whose two sums come back in
-//!    one read-back that sizes the mesh;
+//! 6. two exclusive scans of the bricks' totals, a word per flagged brick, whose two sums come
+//!    back in one read-back that sizes the mesh;
 //! 7. emit: per node of a flagged brick its vertices, and its cell's triangles, whose corners
 //!    are the vertices of the nodes (in this brick or a neighbour) that own their edges.
 //!
 //! phi at every node and so the classification are those of the dense path; the mesh is the
 //! same set of triangles, its vertices in brick order (flagged bricks in linear order, the
-//! nodes of a brick in linear order, x fastest) instead of node order. Three read-backs remain
-//! on either path: the bounds (which size the grid), the totals (which size the mesh), the
-//! mesh. The stages between them go to the device without a wait: the per-brick kernels run a
-//! fixed number of workgroups that stride over the flagged bricks, whose count only the device
-//! knows (it follows the list of flagged bricks).
+//! nodes of a brick in linear order, x fastest) instead of node order. The dense path reads
+//! back three times: the bounds (which size the grid), the totals (which size the mesh), the
+//! mesh. The sparse path reads back a fourth time, the count of flagged bricks (which sizes
+//! their buffers), after the compaction. The stages between the read-backs go to the device
+//! without a wait: the per-brick kernels run at most a fixed number of workgroups, each
+//! striding over the flagged bricks of the list, whose count they read from its end.
 
 use super::surface_field::FieldGrid;
 use super::tables::{CASE_TRIANGLES, CORNER_OFFSETS, EDGE_AXIS, EDGE_ORIGIN, TRI_TABLE};
 use super::SurfaceSpec;
 pub use crate::gpu::{SurfaceParams, SURFACE_BRICK};
 use glam::Vec3;
+
+/// Nodes of a brick of the sparse path, a workgroup of its per-brick kernels.
+pub const BRICK_NODES: u32 = SURFACE_BRICK * SURFACE_BRICK * SURFACE_BRICK;
+
+/// Bytes every brick of the grid takes on the sparse path before the flagged ones are
+/// counted: its flag, their scan, its slot and its entry of the list, a word each as the CUDA
+/// backend holds them (the wgpu backend scans the flags in place).
+pub const BYTES_PER_BRICK: u64 = 16;
+
+/// Bytes a flagged brick takes on the sparse path once they are counted: phi, the class and
+/// the offsets of each of its nodes, and its vertex and triangle totals and their scans.
+pub const BYTES_PER_MARKED_BRICK: u64 = 12 * BRICK_NODES as u64 + 16;
+
+/// The error of a sparse surface whose `marked` bricks need `need` bytes of the device, more
+/// than `have` bytes of `what` (its free memory, the largest buffer it binds).
+pub fn marked_bricks_exceed(marked: u32, need: u64, have: u64, what: &str) -> anyhow::Error {
+    let mib = |b: u64| b as f64 / 1048576.0;
+    anyhow::anyhow!(
+        "the sparse surface's {marked} marked bricks ({} nodes) need about {:.0} MiB on the device, more than the {:.0} MiB of {what}; give a larger --mesh-cell",
+        marked as u64 * BRICK_NODES as u64,
+        mib(need),
+        mib(have)
+    )
+}
 
 impl SurfaceParams {
     /// The kernels' parameters for `spec` over particles whose finite positions lie in

@@ -15,7 +15,7 @@ use wavesph::backend::lanes::{LaneChoice, Lanes};
 use wavesph::backend::surface_path::SurfacePath;
 use wavesph::backend::switches::GpuSwitches;
 use wavesph::backend::{Backend, Extremes, LeapfrogHalf, StepDt};
-use wavesph::mesh::device::{SurfaceParams, SURFACE_BRICK};
+use wavesph::mesh::device::{SurfaceParams, BRICK_NODES, SURFACE_BRICK};
 use wavesph::mesh::surface_field::FieldGrid;
 use wavesph::mesh::topology::{enclosed_volume, is_closed, is_consistently_oriented};
 use wavesph::mesh::{Mesh, SurfaceSpec, DEFAULT_CELL, DEFAULT_ISO};
@@ -940,6 +940,72 @@ pub fn surface_bricks_match<B: Backend>(make: impl Fn(SurfacePath) -> Option<B>)
             );
             assert!(straddling > 100 && split_cells > 100);
         }
+    }
+}
+
+/// The sparse surface path holds phi at the nodes of the marked bricks only: the nodes the
+/// backend that `make` makes for [`SurfacePath::Bricks`] reports for its last surface are
+/// those of the bricks that the host's marking of the same particles flags
+/// ([`SurfaceParams::marked_bricks`]), for the plain surface of [`block_and_ball_split`] and
+/// for its sub-particle surface (finer grid, splats of a wider reach); fewer than the grid's
+/// nodes, which the dense path reports.
+pub fn surface_bricks_hold_the_marked_nodes<B: Backend>(make: impl Fn(SurfacePath) -> Option<B>) {
+    let Some(dense) = make(SurfacePath::Dense) else {
+        return;
+    };
+    let bricks = make(SurfacePath::Bricks).expect("the backend starts");
+    let (state, sub, dp) = block_and_ball_split();
+    let plain = SurfaceSpec::for_run(&state.params, DEFAULT_CELL * dp, DEFAULT_ISO);
+    let fine = SurfaceSpec {
+        grid: FieldGrid {
+            cell: default_cell(SURFACE_LEVELS) * dp,
+            ..plain.grid
+        },
+        ..plain
+    };
+    let centres = &state.fluid.position[..];
+    let (lowest, highest) = centres
+        .iter()
+        .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &x| {
+            (lo.min(x), hi.max(x))
+        });
+    let held = |b: &B, spec: &SurfaceSpec, sub: Option<&SubParticleParams>| {
+        let s = b
+            .create(&state.params, &state.fluid, &state.boundary, state.capacity)
+            .unwrap();
+        let mesh = match sub {
+            Some(sub) => b.subparticle_surface(&s, &state.params, spec, sub),
+            None => b.fluid_surface(&s, &state.params, spec),
+        };
+        assert!(!mesh.unwrap().triangles.is_empty());
+        b.surface_nodes(&s)
+    };
+    for (spec, sub, what) in [
+        (plain, None, "surface"),
+        (fine, Some(&sub), "sub-particle surface"),
+    ] {
+        let reach = sub.map_or(spec.support, splat_reach);
+        let grid = SurfaceParams::reaching(&spec, lowest, highest, reach)
+            .unwrap()
+            .unwrap();
+        let marked = grid.marked_bricks(centres).iter().filter(|&&m| m).count() as u64;
+        let nodes = grid.nodes() as u64;
+        assert_eq!(
+            held(&dense, &spec, sub),
+            Some(nodes),
+            "{what}: the dense path"
+        );
+        let on_bricks = held(&bricks, &spec, sub);
+        println!(
+            "{what}: {marked} of {} bricks marked, {on_bricks:?} of {nodes} nodes held",
+            grid.brick_count()
+        );
+        assert_eq!(
+            on_bricks,
+            Some(marked * BRICK_NODES as u64),
+            "{what}: the nodes of the host's {marked} marked bricks"
+        );
+        assert!(marked * (BRICK_NODES as u64) < nodes, "{what}");
     }
 }
 

@@ -4,8 +4,10 @@
 //! triangle totals (8 bytes), and the finished mesh. The buffers stay with the state between
 //! frames and grow when a frame needs more. The turbulence-aware surface of the vortex
 //! sub-particles sums phi over their splats instead of the particles' (`splat_field`,
-//! [`crate::subparticles::device`]). [`SurfacePath`] picks the dense path or the bricks, whose
-//! read-backs are the same three.
+//! [`crate::subparticles::device`]). [`SurfacePath`] picks the dense path or the bricks, which
+//! wait a fourth time, after the marking and compaction, for the marked bricks' count (4
+//! bytes): it sizes the buffers of their nodes and totals, grown only where the device's free
+//! memory holds them.
 
 use super::args::{
     BrickFieldArgs, BrickSplatFieldArgs, ClassifyArgs, ClassifyBricksArgs, CompactBricksArgs,
@@ -18,13 +20,15 @@ use super::subparticles::SplatBuffers;
 use super::{CudaBackend, CudaState};
 use crate::backend::surface_path::SurfacePath;
 use crate::backend::Backend;
-use crate::mesh::device::{decode_bounds, SurfaceParams, EMPTY_BOUNDS, SURFACE_BRICK};
+use crate::mesh::device::{
+    decode_bounds, marked_bricks_exceed, SurfaceParams, BRICK_NODES, EMPTY_BOUNDS,
+};
 use crate::mesh::{Mesh, SurfaceSpec};
 use crate::params::SimParams;
 use crate::particles::FluidField as F;
 use crate::subparticles::device::SplatParams;
-use anyhow::bail;
-use cust::memory::DeviceBuffer;
+use anyhow::{bail, Context};
+use cust::memory::{DeviceBuffer, DeviceCopy};
 use cust::module::Module;
 use glam::Vec3;
 
@@ -45,12 +49,8 @@ pub(super) struct MeshKernels {
     emit_bricks: Kernel<EmitBricksArgs>,
 }
 
-/// Nodes of a brick, a block of the sparse path's per-brick kernels.
-const BRICK_NODES: u32 = SURFACE_BRICK * SURFACE_BRICK * SURFACE_BRICK;
-
 /// Blocks of [`BRICK_NODES`] threads an SM holds at most (Hopper's 32 resident blocks): the
-/// per-brick kernels run this many per SM, each striding over the marked bricks, whose count
-/// only the device knows.
+/// per-brick kernels run at most this many per SM, each striding over the marked bricks.
 const BRICK_BLOCKS_PER_SM: u32 = 32;
 
 impl MeshKernels {
@@ -73,7 +73,7 @@ impl MeshKernels {
 }
 
 /// A state's buffers of the surface extraction. On the sparse path `phi` and `classes` hold the
-/// nodes of the marked bricks, brick by brick.
+/// nodes of the marked bricks, brick by brick (slot by slot).
 #[derive(Debug)]
 pub(super) struct MeshBuffers {
     bounds: DeviceBuffer<u32>,
@@ -87,11 +87,15 @@ pub(super) struct MeshBuffers {
     normals: DeviceBuffer<[f32; 3]>,
     triangles: DeviceBuffer<[u32; 3]>,
     bricks: BrickBuffers,
+    /// The nodes the last surface held ([`Backend::surface_nodes`]).
+    pub held: Option<u64>,
 }
 
-/// The sparse path's buffers. `marks` and the two totals are zero between surfaces (zeroed
-/// when they grow, and by the scans that read them), so that a surface writes only what it
-/// marks and counts.
+/// The sparse path's buffers: a word per brick of the grid (`marks` to `list`), then, sized
+/// by the marked bricks' count, a word per node of a marked brick (`node_offsets`) and per
+/// marked brick (the totals and their scans). `marks` and the two totals are zero between
+/// surfaces (zeroed when they grow, and by the scans that read them), so that a surface
+/// writes only what it marks and counts.
 #[derive(Debug)]
 struct BrickBuffers {
     /// Per brick 1 where some splat reaches it.
@@ -123,6 +127,16 @@ pub(super) enum FieldNodes<'a> {
         list: &'a DeviceBuffer<u32>,
         blocks: u32,
     },
+}
+
+/// Gives `buf` back when it holds fewer than `len` elements, returning the bytes that
+/// [`grow`] then takes for it (0 where it holds them).
+fn give_back_short<T: DeviceCopy>(buf: &mut DeviceBuffer<T>, len: usize) -> anyhow::Result<u64> {
+    if buf.len() >= len {
+        return Ok(0);
+    }
+    *buf = alloc(0)?;
+    Ok(((len + len / 4) * std::mem::size_of::<T>()) as u64)
 }
 
 /// Makes `buf` hold at least `len` elements, all zero where it had to grow.
@@ -162,6 +176,7 @@ impl MeshBuffers {
                 vertex_offsets: alloc(0)?,
                 triangle_offsets: alloc(0)?,
             },
+            held: None,
         })
     }
 }
@@ -295,6 +310,7 @@ impl CudaBackend {
         }
         let bounds = self.download(&b.bounds, EMPTY_BOUNDS.len())?;
         self.sync()?;
+        b.held = Some(0);
         let Some((lowest, highest)) = decode_bounds(bounds.try_into().expect("six words")) else {
             return Ok(Mesh::default());
         };
@@ -313,6 +329,7 @@ impl CudaBackend {
         grow(&mut b.classes, nodes)?;
         grow(&mut b.vertex_offsets, nodes + 1)?;
         grow(&mut b.triangle_offsets, nodes + 1)?;
+        b.held = Some(nodes as u64);
         field(&surface, FieldNodes::Dense { phi: &b.phi, nodes })?;
         // SAFETY: phi and classes hold `nodes`, the offsets `nodes + 1`, the tables
         // marching_tables().
@@ -380,8 +397,9 @@ impl CudaBackend {
     }
 
     /// The sparse path of [`Self::extract`] (stages in [`crate::mesh::device`]) on the grid
-    /// `surface`: marking, compaction, the field `field` enqueues, classification and the
-    /// bricks' scans, one wait for the mesh totals, then the emission.
+    /// `surface`: marking and compaction, one wait for the marked bricks' count, which sizes
+    /// the buffers of their nodes and totals; the field `field` enqueues, classification and
+    /// the bricks' scans, one wait for the mesh totals; then the emission.
     fn extract_bricks(
         &self,
         s: &CudaState,
@@ -391,24 +409,11 @@ impl CudaBackend {
     ) -> anyhow::Result<Mesh> {
         let k = &self.mesh;
         let bricks = surface.brick_count() as usize;
-        let stored = bricks * BRICK_NODES as usize;
-        // At most 3 vertices and 5 triangles per node.
-        if 5 * stored as u64 >= SCAN_TOTAL_LIMIT || stored >= u32::MAX as usize {
-            bail!("a surface grid of {bricks} bricks exceeds the device scan's limit");
-        }
         let r = &mut b.bricks;
         grow_zeroed(self, &mut r.marks, bricks)?;
-        grow_zeroed(self, &mut r.vertex_totals, bricks)?;
-        grow_zeroed(self, &mut r.triangle_totals, bricks)?;
         grow(&mut r.offsets, bricks + 1)?;
         grow(&mut r.slots, bricks)?;
         grow(&mut r.list, bricks + 1)?;
-        grow(&mut r.vertex_offsets, bricks + 1)?;
-        grow(&mut r.triangle_offsets, bricks + 1)?;
-        grow(&mut r.node_offsets, stored)?;
-        grow(&mut b.phi, stored)?;
-        grow(&mut b.classes, stored)?;
-        let blocks = (bricks as u32).min(BRICK_BLOCKS_PER_SM * self.multiprocessors);
         // SAFETY: the fluid holds n_fluid; marks, slots `bricks`, offsets and list one more.
         unsafe {
             self.launch(
@@ -438,6 +443,14 @@ impl CudaBackend {
                 },
             )?;
         }
+        let marked = self.download_range(&r.list, bricks..bricks + 1)?[0];
+        self.sync()?;
+        if marked == 0 {
+            return Ok(Mesh::default());
+        }
+        self.grow_marked(b, marked)?;
+        let (m, r) = (marked as usize, &b.bricks);
+        let blocks = marked.min(BRICK_BLOCKS_PER_SM * self.multiprocessors);
         field(
             surface,
             FieldNodes::Bricks {
@@ -446,8 +459,9 @@ impl CudaBackend {
                 blocks,
             },
         )?;
-        // SAFETY: phi, classes and the node offsets hold BRICK_NODES per brick, slots and the
-        // totals a word per brick, the list one more, the tables marching_tables().
+        // SAFETY: phi, classes and the node offsets hold BRICK_NODES per marked brick, the
+        // totals a word per marked brick, slots a word per brick and the list one more, the
+        // tables marching_tables().
         unsafe {
             self.launch_blocks(
                 &k.classify_bricks,
@@ -467,10 +481,10 @@ impl CudaBackend {
             )?;
         }
         let (v, t) = (&r.vertex_offsets, &r.triangle_offsets);
-        self.exclusive_scan(&b.scan, bricks, &r.vertex_totals, v, true)?;
-        self.exclusive_scan(&b.scan, bricks, &r.triangle_totals, t, true)?;
-        let vertex_count = self.download_range(v, bricks..bricks + 1)?[0] as usize;
-        let triangle_count = self.download_range(t, bricks..bricks + 1)?[0] as usize;
+        self.exclusive_scan(&b.scan, m, &r.vertex_totals, v, true)?;
+        self.exclusive_scan(&b.scan, m, &r.triangle_totals, t, true)?;
+        let vertex_count = self.download_range(v, m..m + 1)?[0] as usize;
+        let triangle_count = self.download_range(t, m..m + 1)?[0] as usize;
         self.sync()?;
         grow(&mut b.vertices, vertex_count)?;
         grow(&mut b.normals, vertex_count)?;
@@ -499,6 +513,51 @@ impl CudaBackend {
             )?;
         }
         self.download_mesh(b, vertex_count, triangle_count)
+    }
+
+    /// Makes the sparse path's buffers of `marked` bricks' nodes and totals hold them: each
+    /// that must grow is given back first, and what they take anew must fit the device's free
+    /// memory, else an error that names what they need.
+    fn grow_marked(&self, b: &mut MeshBuffers, marked: u32) -> anyhow::Result<()> {
+        let (m, nodes) = (marked as usize, marked as usize * BRICK_NODES as usize);
+        // At most 3 vertices and 5 triangles per node.
+        if 5 * nodes as u64 >= SCAN_TOTAL_LIMIT || nodes >= u32::MAX as usize {
+            bail!("the sparse surface's {marked} marked bricks exceed the device scan's limit; give a larger --mesh-cell");
+        }
+        let r = &mut b.bricks;
+        let mut need = 0;
+        for (buf, len) in [
+            (&mut b.classes, nodes),
+            (&mut r.node_offsets, nodes),
+            (&mut r.vertex_totals, m),
+            (&mut r.triangle_totals, m),
+            (&mut r.vertex_offsets, m + 1),
+            (&mut r.triangle_offsets, m + 1),
+        ] {
+            need += give_back_short(buf, len)?;
+        }
+        need += give_back_short(&mut b.phi, nodes)?;
+        if need > 0 {
+            let (free, _) =
+                cust::memory::mem_get_info().context("querying the device's free memory")?;
+            if need > free as u64 {
+                return Err(marked_bricks_exceed(
+                    marked,
+                    need,
+                    free as u64,
+                    "free device memory",
+                ));
+            }
+        }
+        grow(&mut b.phi, nodes)?;
+        grow(&mut b.classes, nodes)?;
+        grow(&mut r.node_offsets, nodes)?;
+        grow_zeroed(self, &mut r.vertex_totals, m)?;
+        grow_zeroed(self, &mut r.triangle_totals, m)?;
+        grow(&mut r.vertex_offsets, m + 1)?;
+        grow(&mut r.triangle_offsets, m + 1)?;
+        b.held = Some(nodes as u64);
+        Ok(())
     }
 
     /// The first `vertex_count` vertices and normals and `triangle_count` triangles of `b`,

@@ -719,6 +719,14 @@ impl Backend for CudaBackend {
         self.splat_surface(s, params, spec, &t, &splats)
     }
 
+    fn surface_path(&self) -> SurfacePath {
+        self.surface_path
+    }
+
+    fn surface_nodes(&self, s: &CudaState) -> Option<u64> {
+        s.mesh.borrow().held
+    }
+
     fn sync(&self) -> anyhow::Result<()> {
         self.outside_capture("waiting for the stream")?;
         self.stream

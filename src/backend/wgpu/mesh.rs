@@ -3,7 +3,10 @@
 //! the next: the fluid's bounds (24 bytes), then the field, classification and scans with the
 //! vertex and triangle totals (8 bytes), then the emitted mesh. The turbulence-aware surface of the vortex sub-particles
 //! sums phi over their splats instead of the particles' (`splat_field`,
-//! [`crate::subparticles::device`]). [`SurfacePath`] picks the dense path or the bricks.
+//! [`crate::subparticles::device`]). [`SurfacePath`] picks the dense path or the bricks, whose
+//! marking and compaction are a submission of their own, ending in the read-back of the marked
+//! bricks' count (4 bytes) that sizes their nodes' buffers. Buffers are made per surface: the
+//! scanned ones must be of the scan's exact length (`grid.wgsl` reads it with `arrayLength`).
 
 use super::device::{Bound, Gpu, Kernel};
 use super::grid::GridShader;
@@ -11,7 +14,7 @@ use super::subparticles::Splats;
 use super::Buffers;
 use crate::backend::surface_path::SurfacePath;
 use crate::mesh::device::{
-    decode_bounds, marching_tables, SurfaceParams, EMPTY_BOUNDS, SURFACE_BRICK,
+    decode_bounds, marching_tables, marked_bricks_exceed, SurfaceParams, BRICK_NODES, EMPTY_BOUNDS,
 };
 use crate::mesh::{Mesh, SurfaceSpec};
 use crate::particles::FluidField as F;
@@ -20,13 +23,27 @@ use wgpu::Buffer;
 
 const SOURCE: &str = include_str!("../../../shaders-wgsl/mesh.wgsl");
 
-/// Nodes of a brick, a workgroup of the sparse path's per-brick kernels.
-const BRICK_NODES: u32 = SURFACE_BRICK * SURFACE_BRICK * SURFACE_BRICK;
-
-/// The most workgroups the per-brick kernels run; each strides over the marked bricks, whose
-/// count only the device knows. Enough to fill a large GPU (an H100 or H200 holds 32 resident
-/// workgroups of 64 threads on each of its 132 SMs).
+/// The most workgroups the per-brick kernels run, each striding over the marked bricks: enough
+/// to fill a large GPU (an H100 or H200 holds 32 resident workgroups of 64 threads on each of
+/// its 132 SMs).
 const BRICK_WORKGROUPS: u32 = 4096;
+
+/// A surface as the device extracted it: the mesh, and the nodes whose phi it held (every node
+/// of the grid on the dense path, the marked bricks' on the sparse path).
+pub(super) struct Extracted {
+    pub mesh: Mesh,
+    pub nodes: u64,
+}
+
+impl Extracted {
+    /// No surface, no node held.
+    fn none() -> Self {
+        Self {
+            mesh: Mesh::default(),
+            nodes: 0,
+        }
+    }
+}
 
 /// The pipelines of `mesh.wgsl` and the marching-cubes tables they read.
 pub(super) struct MeshShader {
@@ -94,9 +111,9 @@ impl MeshShader {
         s: &Buffers,
         n_fluid: u32,
         spec: &SurfaceSpec,
-    ) -> anyhow::Result<Mesh> {
+    ) -> anyhow::Result<Extracted> {
         let Some(grid) = self.grid(gpu, s, n_fluid, spec, spec.support)? else {
-            return Ok(Mesh::default());
+            return Ok(Extracted::none());
         };
         let kernels = FieldKernels {
             dense: &self.field,
@@ -123,9 +140,9 @@ impl MeshShader {
         n_fluid: u32,
         spec: &SurfaceSpec,
         splats: &Splats,
-    ) -> anyhow::Result<Mesh> {
+    ) -> anyhow::Result<Extracted> {
         let Some(grid) = self.grid(gpu, s, n_fluid, spec, splats.params.reach)? else {
-            return Ok(Mesh::default());
+            return Ok(Extracted::none());
         };
         let kernels = FieldKernels {
             dense: &self.splat_field,
@@ -176,7 +193,7 @@ impl MeshShader {
         surface: &SurfaceParams,
         kernels: FieldKernels,
         bind: impl FnOnce(&Kernel, &[(u32, &Buffer)]) -> anyhow::Result<Bound>,
-    ) -> anyhow::Result<Mesh> {
+    ) -> anyhow::Result<Extracted> {
         let uniform = gpu.uniform("surface", std::mem::size_of::<SurfaceParams>() as u64);
         gpu.write(&uniform, 0, bytemuck::bytes_of(surface));
         if self.path == SurfacePath::Bricks && surface.iso > 0.0 {
@@ -253,13 +270,17 @@ impl MeshShader {
             emit_triangles.threads(&mut pass, nodes);
         }
         gpu.submit(enc)?;
-        download_mesh(gpu, &vertices, &normals, &triangles, v, t)
+        Ok(Extracted {
+            mesh: download_mesh(gpu, &vertices, &normals, &triangles, v, t)?,
+            nodes: nodes as u64,
+        })
     }
 
-    /// The sparse path of [`Self::surface`] (stages in [`crate::mesh::device`]): marking,
-    /// compaction, field (the kernel `field` binds to `more`), classification and the bricks'
-    /// scans in one submission ending in the read-back of the brick count and the mesh totals,
-    /// then the emission.
+    /// The sparse path of [`Self::surface`] (stages in [`crate::mesh::device`]): marking and
+    /// compaction in one submission ending in the read-back of the marked bricks' count, which
+    /// sizes the buffers of their nodes and totals; then field (the kernel `field` binds to
+    /// `more`), classification and the bricks' scans, ending in the read-back of the mesh
+    /// totals; then the emission.
     #[allow(clippy::too_many_arguments)]
     fn bricks(
         &self,
@@ -270,18 +291,12 @@ impl MeshShader {
         surface: &SurfaceParams,
         uniform: &Buffer,
         field: impl FnOnce(&[(u32, &Buffer)]) -> anyhow::Result<Bound>,
-    ) -> anyhow::Result<Mesh> {
+    ) -> anyhow::Result<Extracted> {
         let k = &self.bricks;
         let bricks = surface.brick_count();
-        let stored = 4 * bricks as u64 * BRICK_NODES as u64;
         let marks = gpu.storage_u32s("brick marks", bricks + 1);
         let slots = gpu.storage("brick slots", 4 * bricks as u64);
         let list = gpu.storage("brick list", 4 * (bricks as u64 + 1));
-        let phi = gpu.storage("brick phi", stored);
-        let classes = gpu.storage("brick node classes", stored);
-        let offsets = gpu.storage("brick node offsets", stored);
-        let vertex_offsets = gpu.storage_u32s("brick vertex offsets", bricks + 1);
-        let triangle_offsets = gpu.storage_u32s("brick triangle offsets", bricks + 1);
         let mark = k.mark.bind(
             gpu,
             &[
@@ -296,6 +311,39 @@ impl MeshShader {
             gpu,
             &[(3, uniform), (21, &marks), (22, &slots), (23, &list)],
         )?;
+        let mut enc = gpu.encoder("surface bricks, marks");
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            mark.threads(&mut pass, n_fluid);
+            mark_scan.encode(&mut pass);
+            compact.threads(&mut pass, bricks + 1);
+        }
+        let count = gpu.storage("marked bricks", 4);
+        enc.copy_buffer_to_buffer(&list, 4 * bricks as u64, &count, 0, 4);
+        let staging = gpu.staging("marked bricks", 4);
+        let bytes = gpu.read(enc, &[(&count, &staging, 4)])?;
+        let marked: u32 = bytemuck::pod_read_unaligned(&bytes[0]);
+        if marked == 0 {
+            return Ok(Extracted::none());
+        }
+        let stored = 4 * marked as u64 * BRICK_NODES as u64;
+        let limits = gpu.device().limits();
+        let largest = limits
+            .max_buffer_size
+            .min(limits.max_storage_buffer_binding_size as u64);
+        if stored > largest {
+            return Err(marked_bricks_exceed(
+                marked,
+                stored,
+                largest,
+                "the largest buffer this adapter binds",
+            ));
+        }
+        let phi = gpu.storage("brick phi", stored);
+        let classes = gpu.storage("brick node classes", stored);
+        let offsets = gpu.storage("brick node offsets", stored);
+        let vertex_offsets = gpu.storage_u32s("brick vertex offsets", marked + 1);
+        let triangle_offsets = gpu.storage_u32s("brick triangle offsets", marked + 1);
         let field = field(&[(3, uniform), (5, &phi), (25, &list)])?;
         let classify = k.classify.bind(
             gpu,
@@ -311,22 +359,19 @@ impl MeshShader {
                 (28, &triangle_offsets),
             ],
         )?;
-        let vertex_scan = scan.block_scan(gpu, &vertex_offsets, bricks + 1)?;
-        let triangle_scan = scan.block_scan(gpu, &triangle_offsets, bricks + 1)?;
-        let groups = bricks.min(BRICK_WORKGROUPS);
+        let vertex_scan = scan.block_scan(gpu, &vertex_offsets, marked + 1)?;
+        let triangle_scan = scan.block_scan(gpu, &triangle_offsets, marked + 1)?;
+        let groups = marked.min(BRICK_WORKGROUPS);
         let mut enc = gpu.encoder("surface bricks, field and scans");
         {
             let mut pass = enc.begin_compute_pass(&Default::default());
-            mark.threads(&mut pass, n_fluid);
-            mark_scan.encode(&mut pass);
-            compact.threads(&mut pass, bricks + 1);
             field.groups(&mut pass, groups);
             classify.groups(&mut pass, groups);
             vertex_scan.encode(&mut pass);
             triangle_scan.encode(&mut pass);
         }
         let totals = gpu.storage("mesh totals", 8);
-        let last = 4 * bricks as u64;
+        let last = 4 * marked as u64;
         enc.copy_buffer_to_buffer(&vertex_offsets, last, &totals, 0, 4);
         enc.copy_buffer_to_buffer(&triangle_offsets, last, &totals, 4, 4);
         let staging = gpu.staging("mesh totals", 8);
@@ -356,7 +401,10 @@ impl MeshShader {
         let mut enc = gpu.encoder("brick mesh emission");
         emit.groups(&mut enc.begin_compute_pass(&Default::default()), groups);
         gpu.submit(enc)?;
-        download_mesh(gpu, &vertices, &normals, &triangles, v, t)
+        Ok(Extracted {
+            mesh: download_mesh(gpu, &vertices, &normals, &triangles, v, t)?,
+            nodes: marked as u64 * BRICK_NODES as u64,
+        })
     }
 
     /// The lowest and highest finite fluid position, or `None` without one.

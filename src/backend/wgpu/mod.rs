@@ -282,11 +282,21 @@ pub struct WgpuState {
     /// The [`SimParams`] last written to the uniform, so that an unchanged one is not written
     /// again (an ordered write is a copy and a command buffer).
     written_params: std::sync::Mutex<Option<SimParams>>,
+    /// The nodes the last surface held ([`Backend::surface_nodes`]).
+    surface_nodes: std::sync::Mutex<Option<u64>>,
     /// The records of device-resident steps, grown to the longest batch.
     records: Option<StepRecords>,
     /// The batch under way: its steps recorded so far, of room for how many, and the fluid
     /// count before it.
     batch: Option<Batch>,
+}
+
+impl WgpuState {
+    /// The mesh of `surface`, whose held nodes it keeps for [`Backend::surface_nodes`].
+    fn held(&self, surface: mesh::Extracted) -> Mesh {
+        *self.surface_nodes.lock().unwrap() = Some(surface.nodes);
+        surface.mesh
+    }
 }
 
 /// A batch of device-resident steps under way ([`Backend::begin_batch`]).
@@ -544,6 +554,7 @@ impl Backend for WgpuBackend {
             bodies,
             grid_dims: params.grid_dims,
             written_params: Default::default(),
+            surface_nodes: Default::default(),
             records: None,
             batch: None,
         };
@@ -835,8 +846,10 @@ impl Backend for WgpuBackend {
             params.h
         );
         self.set_params(s, params)?;
-        self.mesh
-            .fluid_surface(&self.gpu, &self.grid, &s.buffers, s.n_fluid, spec)
+        let surface = self
+            .mesh
+            .fluid_surface(&self.gpu, &self.grid, &s.buffers, s.n_fluid, spec)?;
+        Ok(s.held(surface))
     }
 
     fn subparticle_surface(
@@ -859,8 +872,18 @@ impl Backend for WgpuBackend {
             SplatParams::new(sub),
             s.n_fluid,
         )?;
-        self.mesh
-            .splat_surface(&self.gpu, &self.grid, b, s.n_fluid, spec, &splats)
+        let surface = self
+            .mesh
+            .splat_surface(&self.gpu, &self.grid, b, s.n_fluid, spec, &splats)?;
+        Ok(s.held(surface))
+    }
+
+    fn surface_path(&self) -> SurfacePath {
+        self.mesh.path
+    }
+
+    fn surface_nodes(&self, s: &WgpuState) -> Option<u64> {
+        *s.surface_nodes.lock().unwrap()
     }
 
     fn removed_fluid(&self, s: &WgpuState) -> anyhow::Result<Vec<(u32, Vec3)>> {

@@ -105,6 +105,11 @@ struct Frames {
     median_surface_ms: f64,
     /// The triangles of the last frame's surface.
     triangles: usize,
+    /// The nodes whose phi the last frame's surface held on the device: its grid's on the
+    /// dense path, its marked bricks' on the sparse path (`WAVESPH_SURFACE_BRICKS=1`); absent
+    /// where the backend extracts on the host.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    surface_nodes: Option<u64>,
     /// Node spacing of the surface grid, in particle spacings.
     mesh_cell: f32,
 }
@@ -160,6 +165,7 @@ fn frames<B: Backend>(sim: &mut Simulation<B>, count: u64, cell: f32) -> anyhow:
         median_frame_ms: median(frame_ms),
         median_surface_ms: median(surface_ms),
         triangles,
+        surface_nodes: sim.backend().surface_nodes(sim.state()),
         mesh_cell: cell,
     })
 }
@@ -211,6 +217,8 @@ struct Bench {
     /// `--frames`, and the surface grid's node spacing in particle spacings.
     frames: Option<u64>,
     mesh_cell: f32,
+    /// Whether `mesh_cell` came from `--mesh-cell`.
+    mesh_cell_given: bool,
 }
 
 /// The median of `v` (0 for none).
@@ -317,6 +325,10 @@ impl OnBackend for Bench {
     type Output = Report;
 
     fn run<B: Backend>(self, backend: B) -> anyhow::Result<Report> {
+        if self.frames.is_some() {
+            let path = backend.surface_path();
+            surface_fits(&self.scene, self.mesh_cell, self.mesh_cell_given, path)?;
+        }
         let mut sim = match self.start {
             Some(ck) => Simulation::resume(backend, self.scene, ck)?,
             None => Simulation::new(backend, self.scene)?,
@@ -380,12 +392,10 @@ pub fn bench(args: BenchArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     }
     let start = args.resume.as_deref().map(newest_checkpoint).transpose()?;
     let mesh_cell = args.mesh_cell.unwrap_or_else(|| default_mesh_cell(&scene));
-    if args.frames.is_some() {
-        surface_fits(&scene, mesh_cell, args.mesh_cell.is_some())?;
-    }
     let job = Bench {
         frames: args.frames,
         mesh_cell,
+        mesh_cell_given: args.mesh_cell.is_some(),
         name: file.display().to_string(),
         scene,
         start,
@@ -432,9 +442,12 @@ pub fn bench(args: BenchArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         writeln!(out, "  {:<16} {cell}", stage.name())?;
     }
     if let Some(f) = &r.frames {
+        let held = f
+            .surface_nodes
+            .map_or(String::new(), |n| format!(", {n} nodes held on the device"));
         writeln!(
             out,
-            "displayed frames (a step and its surface, {} spacings a node): median {:.3} ms, the surface {:.3} ms, {} triangles ({} frames)",
+            "displayed frames (a step and its surface, {} spacings a node): median {:.3} ms, the surface {:.3} ms, {} triangles{held} ({} frames)",
             f.mesh_cell, f.median_frame_ms, f.median_surface_ms, f.triangles, f.count
         )?;
     }

@@ -11,12 +11,14 @@ use indicatif::ProgressBar;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+use wavesph::backend::surface_path::SurfacePath;
 use wavesph::backend::Backend;
 use wavesph::io::checkpoint::{self, Saved};
 use wavesph::io::frames::OutputDir;
 use wavesph::io::points::Points;
 use wavesph::io::stats::{FrameStats, StageClock, StatsLog};
 use wavesph::memory;
+use wavesph::mesh::device::{BRICK_NODES, BYTES_PER_BRICK, SURFACE_BRICK};
 use wavesph::mesh::surface_field::Splat;
 use wavesph::mesh::{SurfaceSpec, BYTES_PER_NODE, DEFAULT_CELL, DEFAULT_ISO};
 use wavesph::scene::Scene;
@@ -151,9 +153,6 @@ pub fn run(args: RunArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         (None, None) => bail!("give --steps or --time"),
     };
     let mesh_cell = args.mesh_cell.unwrap_or_else(|| default_mesh_cell(&scene));
-    if args.mesh {
-        surface_fits(&scene, mesh_cell, args.mesh_cell.is_some())?;
-    }
     let job = RunJob {
         every: args.every.unwrap_or(scene.output.every),
         checkpoint_every: args
@@ -165,6 +164,7 @@ pub fn run(args: RunArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         target,
         mesh: args.mesh.then_some(MeshArgs {
             cell: mesh_cell,
+            given: args.mesh_cell.is_some(),
             iso: args.iso.unwrap_or(DEFAULT_ISO),
             obj: args.obj,
         }),
@@ -189,19 +189,41 @@ pub(crate) fn default_mesh_cell(scene: &Scene) -> f32 {
         .map_or(DEFAULT_CELL, |t| default_cell(t.levels))
 }
 
-/// Whether the surface extraction of every frame fits in memory: its grid of `cell` particle
-/// spacings over the domain and, with sub-particles, the splats of every particle's slots
-/// (Eq. 13-14). `given`: whether `cell` came from `--mesh-cell`.
-pub(crate) fn surface_fits(scene: &Scene, cell: f32, given: bool) -> anyhow::Result<()> {
+/// Whether the surface extraction of every frame fits in memory, on the surface path `path`
+/// of the backend: its grid of `cell` particle spacings over the domain (on the dense path
+/// every node, on the sparse path the words of every brick, which are all it allocates before
+/// the device has counted the marked ones) and, with sub-particles, the splats of every
+/// particle's slots (Eq. 13-14). `given`: whether `cell` came from `--mesh-cell`.
+pub(crate) fn surface_fits(
+    scene: &Scene,
+    cell: f32,
+    given: bool,
+    path: SurfacePath,
+) -> anyhow::Result<()> {
     let dp = scene.particles.spacing;
     let (min, max) = (scene.domain.min.into(), scene.domain.max.into());
-    let nodes = memory::lattice_nodes(min, max, cell * dp);
+    let dims = memory::lattice_dims(min, max, cell * dp);
+    let nodes: f64 = dims.iter().product();
+    let bricks: f64 = dims
+        .iter()
+        .map(|n| (n / SURFACE_BRICK as f64).ceil())
+        .product();
     let capacity = scene.capacity(scene.initial_fluid_count()) as f64;
     let splats = scene.subparticles.as_ref().map_or(0.0, |t| {
         capacity * (splat_slots(t.levels) as usize * std::mem::size_of::<Splat>()) as f64
     });
-    memory::fits(nodes * BYTES_PER_NODE as f64 + splats).map_err(|e| {
+    let grid_bytes = match path {
+        SurfacePath::Dense => nodes * BYTES_PER_NODE as f64,
+        SurfacePath::Bricks => bricks * BYTES_PER_BRICK as f64,
+    };
+    memory::fits(grid_bytes + splats).map_err(|e| {
         let grid = format!("a grid of up to {nodes:.3e} nodes {cell} particle spacings apart");
+        let grid = match path {
+            SurfacePath::Dense => grid,
+            SurfacePath::Bricks => format!(
+                "{grid} in {bricks:.3e} bricks of {BRICK_NODES}, before the marked ones are counted"
+            ),
+        };
         let what = match &scene.subparticles {
             Some(t) => format!(
                 "the sub-particle surface ({grid}{}, and {capacity:.3e} particles' splats at subparticles.levels = {})",
@@ -233,6 +255,8 @@ struct RunJob {
 struct MeshArgs {
     /// Node spacing in particle spacings.
     cell: f32,
+    /// Whether `cell` came from `--mesh-cell`.
+    given: bool,
     iso: f32,
     obj: bool,
 }
@@ -329,6 +353,9 @@ impl OnBackend for RunJob {
     type Output = String;
 
     fn run<B: Backend>(self, backend: B) -> anyhow::Result<String> {
+        if let Some(m) = self.mesh {
+            surface_fits(&self.scene, m.cell, m.given, backend.surface_path())?;
+        }
         let started = Instant::now();
         let (mut sim, frame) = if self.resume {
             self.resume(backend)?

@@ -82,7 +82,8 @@ impl<B: Backend> Live<B> {
     pub fn new(mut sim: Simulation<B>, name: String) -> Live<B> {
         sim.set_profiling(true);
         let scene = sim.scene();
-        let no_mesh = surface_fits(scene, default_mesh_cell(scene), false)
+        let path = sim.backend().surface_path();
+        let no_mesh = surface_fits(scene, default_mesh_cell(scene), false, path)
             .err()
             .map(|e| format!("{e:#}"));
         Live {
