@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::cli::{assert_ok, assert_refused, stderr, stdout, wavesph};
+use common::cli::{assert_ok, assert_refused, stderr, stdout, wavesph, wavesph_env};
 use std::path::{Path, PathBuf};
 use std::sync::LazyLock;
 use wavesph::io::{checkpoint, ply};
@@ -558,6 +558,79 @@ fn grids_beyond_memory_are_refused_before_they_are_allocated() {
             "sub-particle surface",
             "subparticles.levels = 5",
             "memory",
+        ],
+    );
+}
+
+/// On the sparse surface path (`WAVESPH_SURFACE_BRICKS=1`) the guard bounds what is allocated
+/// before the device counts the marked bricks, a few words per brick of the grid over the
+/// domain, not phi and the rest at every node: a domain whose dense grid would need four times
+/// the memory available, its bricks a sixteenth of it, is refused on the dense path and runs on
+/// the bricks, whose surface holds the nodes of the fluid's marked bricks only (under a
+/// hundredth of the domain's); a domain 4 times as wide, whose bricks would need 4 times the
+/// memory, is refused on the bricks too.
+#[cfg(feature = "wgpu")]
+#[test]
+fn the_sparse_surface_is_guarded_by_its_bricks() {
+    use wavesph::mesh::BYTES_PER_NODE;
+    let (dp, cell) = (0.02, 0.05);
+    let nodes = 4.0 * wavesph::memory::available() as f64 / BYTES_PER_NODE as f64;
+    let size = (nodes.cbrt() - 1.0) * cell * dp;
+    let domain = |size: f64| {
+        let text = format!(
+            "[domain]\nmin = [0.0, 0.0, 0.0]\nmax = [{size}, {size}, {size}]\n\n\
+             [particles]\nspacing = {dp}\n\n\
+             [[fluid]]\nmin = [0.0, 0.0, 0.0]\nmax = [0.06, 0.06, 0.06]\n"
+        );
+        scene(&text).0
+    };
+    let (dir, wide) = (domain(size), domain(4.0 * size));
+    let cell = cell.to_string();
+    let args = [
+        "bench",
+        "scene.toml",
+        "--backend",
+        "wgpu",
+        "--steps",
+        "1",
+        "--warmup",
+        "0",
+        "--frames",
+        "1",
+        "--mesh-cell",
+        &cell,
+        "--json",
+    ];
+    let dense = wavesph_env(&args, dir.path(), &[("WAVESPH_SURFACE_BRICKS", "0")]);
+    if !dense.status.success() && stderr(&dense).contains("no wgpu adapter") {
+        eprintln!("skipped: no wgpu adapter");
+        return;
+    }
+    assert_refused(
+        &dense,
+        &[
+            "--mesh-cell 0.05",
+            "a grid of up to",
+            "memory",
+            "larger --mesh-cell",
+        ],
+    );
+    assert!(!stderr(&dense).contains("bricks"), "{}", stderr(&dense));
+    let bricks = wavesph_env(&args, dir.path(), &[("WAVESPH_SURFACE_BRICKS", "1")]);
+    assert_ok(&bricks);
+    let r: serde_json::Value = serde_json::from_str(stdout(&bricks).trim()).unwrap();
+    let held = r["frames"]["surface_nodes"].as_u64().unwrap();
+    assert!(
+        held > 0 && (held as f64) < nodes / 100.0,
+        "{held} nodes held: {r}"
+    );
+    assert_refused(
+        &wavesph_env(&args, wide.path(), &[("WAVESPH_SURFACE_BRICKS", "1")]),
+        &[
+            "--mesh-cell 0.05",
+            "bricks of 64",
+            "memory",
+            "larger --mesh-cell",
         ],
     );
 }

@@ -15,6 +15,16 @@ pub fn wavesph(args: &[&str], cwd: &Path) -> Output {
         .expect("the wavesph binary runs")
 }
 
+/// As [`wavesph`], with the variables `env` set.
+pub fn wavesph_env(args: &[&str], cwd: &Path, env: &[(&str, &str)]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_wavesph"))
+        .args(args)
+        .envs(env.iter().copied())
+        .current_dir(cwd)
+        .output()
+        .expect("the wavesph binary runs")
+}
+
 pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
