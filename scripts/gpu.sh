@@ -177,6 +177,13 @@ wants bench && for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
     # What a live view of the 1M flood costs a frame: a step and the surface of its
     # sub-particles (split by energy), downloaded.
     bench "flood 1M, displayed frames" $b paper-scenes/flood-1m.toml --frames 10
+    # The same frames on the sparse surface path (README "GPU switches"), whose memory follows
+    # the marked bricks, at the default spacing and at the coarser --mesh-cell 0.5; the rows
+    # give the nodes the surface held.
+    export WAVESPH_SURFACE_BRICKS=1
+    bench "flood 1M, displayed frames, bricks" $b paper-scenes/flood-1m.toml --frames 10
+    bench "flood 1M, displayed frames, bricks, mesh cell 0.5" $b paper-scenes/flood-1m.toml --frames 10 --mesh-cell 0.5
+    unset WAVESPH_SURFACE_BRICKS
 done
 # The neighbour sums in lanes of threads per particle (src/backend/lanes.rs; the rows above
 # have one lane, the default): the valley and the 1M dam break at each count below.
@@ -367,8 +374,9 @@ for r in rows:
         stages = f"wavelet_energy in forces; {stages}"
     if "frames" in r:
         f = r["frames"]
+        held = f", {f['surface_nodes']:,} nodes held" if "surface_nodes" in f else ""
         stages = (f"displayed frame {f['median_frame_ms']:.3f} (surface {f['median_surface_ms']:.3f}, "
-                  f"{f['triangles']:,} triangles); {stages}")
+                  f"{f['triangles']:,} triangles{held}); {stages}")
     if "batched_median_step_ms" in r:
         stages = (f"batched {r['batched_median_step_ms']:.3f} ms/step ({r['batched_steps']} of "
                   f"{r['batched_steps_timed']} steps in batches of {r['batched_steps_per_readback']}); {stages}")
