@@ -36,8 +36,8 @@
 //! 3. one exclusive scan of the flags (a word per brick) and a compaction: each flagged brick's
 //!    slot (in linear brick order) and the list of flagged bricks by slot, whose count comes
 //!    back in a read-back of one word: it sizes the buffers of the flagged bricks' nodes (phi,
-//!    classes, offsets, [`BYTES_PER_MARKED_BRICK`]) and of their totals, so that the sparse
-//!    path's memory follows the flagged bricks; before the count only the words of every brick
+//!    class and offsets, a word each) and of their totals, so that the sparse path's memory
+//!    follows the flagged bricks; before the count only the words of every brick
 //!    ([`BYTES_PER_BRICK`]) are allocated;
 //! 4. field: phi at the nodes of the flagged bricks only, each by the same gather as the dense
 //!    path's, stored brick by brick;
@@ -72,10 +72,6 @@ pub const BRICK_NODES: u32 = SURFACE_BRICK * SURFACE_BRICK * SURFACE_BRICK;
 /// counted: its flag, their scan, its slot and its entry of the list, a word each as the CUDA
 /// backend holds them (the wgpu backend scans the flags in place).
 pub const BYTES_PER_BRICK: u64 = 16;
-
-/// Bytes a flagged brick takes on the sparse path once they are counted: phi, the class and
-/// the offsets of each of its nodes, and its vertex and triangle totals and their scans.
-pub const BYTES_PER_MARKED_BRICK: u64 = 12 * BRICK_NODES as u64 + 16;
 
 /// The error of a sparse surface whose `marked` bricks need `need` bytes of the device, more
 /// than `have` bytes of `what` (its free memory, the largest buffer it binds).

@@ -13,8 +13,8 @@
 //! sub-particles their step and a second reorder in the sort (`kernels-cuda/subparticles.cu`).
 //!
 //! The liquid surface of [`Backend::fluid_surface`] is extracted on the device too
-//! (`kernels-cuda/mesh.cu`, [`crate::mesh::device`]), with three read-backs: bounds, totals, mesh;
-//! so is the turbulence-aware surface of [`Backend::subparticle_surface`], from splats the
+//! (`kernels-cuda/mesh.cu`, [`crate::mesh::device`]), with three read-backs: bounds, totals, mesh
+//! (on the sparse path a fourth, the marked bricks' count); so is the turbulence-aware surface of [`Backend::subparticle_surface`], from splats the
 //! sub-particle kernels write ([`crate::subparticles::device`]).
 //!
 //! The counting sort ranks particles within a cell with atomics, so their order inside a cell
