@@ -88,7 +88,7 @@ pub(super) struct MeshBuffers {
     triangles: DeviceBuffer<[u32; 3]>,
     bricks: BrickBuffers,
     /// The nodes the last surface held ([`Backend::surface_nodes`]).
-    pub held: Option<u64>,
+    pub(super) held: Option<u64>,
 }
 
 /// The sparse path's buffers: a word per brick of the grid (`marks` to `list`), then, sized
@@ -191,8 +191,8 @@ impl CudaBackend {
     ) -> anyhow::Result<Mesh> {
         self.extract(s, spec, spec.support, |surface, target| {
             let (pos, start) = (ptr(s.fluid.vec4(F::Position)?), ptr(&s.fluid_start));
-            // SAFETY: phi holds `nodes` (or BRICK_NODES per brick of the list, which holds one
-            // past the grid's bricks), the fluid n_fluid, the cell starts `cells + 1`.
+            // SAFETY: phi holds `nodes` (or BRICK_NODES per marked brick of the list, which holds
+            // one past the grid's bricks), the fluid n_fluid, the cell starts `cells + 1`.
             unsafe {
                 match target {
                     FieldNodes::Dense { phi, nodes } => self.launch(
@@ -238,8 +238,8 @@ impl CudaBackend {
         self.extract(s, spec, t.reach, |surface, target| {
             let (pos, start) = (ptr(s.fluid.vec4(F::Position)?), ptr(&s.fluid_start));
             let (heads, splats) = (ptr(&splats.heads), ptr(&splats.splats));
-            // SAFETY: phi holds `nodes` (or BRICK_NODES per brick of the list, which holds one
-            // past the grid's bricks), the fluid n_fluid, the cell starts `cells + 1`, the
+            // SAFETY: phi holds `nodes` (or BRICK_NODES per marked brick of the list, which holds
+            // one past the grid's bricks), the fluid n_fluid, the cell starts `cells + 1`, the
             // splat buffers n_fluid heads and `t.slots` splats per particle.
             unsafe {
                 match target {
