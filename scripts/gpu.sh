@@ -177,6 +177,7 @@ wants bench && for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
     # What a live view of the 1M flood costs a frame: a step and the surface of its
     # sub-particles (split by energy), downloaded.
     bench "flood 1M, displayed frames" $b paper-scenes/flood-1m.toml --frames 10
+    bench "flood 1M, displayed frames, mesh cell 0.5" $b paper-scenes/flood-1m.toml --frames 10 --mesh-cell 0.5
     # The same frames on the sparse surface path (README "GPU switches"), whose memory follows
     # the marked bricks, at the default spacing and at the coarser --mesh-cell 0.5; the rows
     # give the nodes the surface held.
