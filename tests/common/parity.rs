@@ -1246,7 +1246,9 @@ pub fn fused_energy_matches<B: Backend>(
 /// The sort moving the sub-particles' rows one thread per row
 /// ([`GpuSwitches::subparticle_rows`]) leaves the same bits as one thread per particle, through
 /// [`SUB_STEPS`] sub-particle steps each followed by a sort, on the backend `make` makes with
-/// the switches given.
+/// the switches given: each particle keeps the same sub-particles to the bit. The particles
+/// are compared in the order of their positions, since the GPU sorts rank the particles of a
+/// cell by atomics, in an order that may differ between two runs.
 pub fn subparticle_rows_sort_as_particles<B: Backend>(make: impl Fn(GpuSwitches) -> Option<B>) {
     let (state, sub, dt) = sub_particle_state(Model::Paper);
     let after = |rows| {
@@ -1254,14 +1256,14 @@ pub fn subparticle_rows_sort_as_particles<B: Backend>(make: impl Fn(GpuSwitches)
             subparticle_rows: rows,
             ..GpuSwitches::default()
         };
-        make(switches).map(|b| sub_particles_after(&b, &state, &sub, dt))
+        make(switches).map(|b| in_position_order(sub_particles_after(&b, &state, &sub, dt)))
     };
-    let Some(by_particle) = after(false) else {
+    let Some((by_particle, p)) = after(false) else {
         return;
     };
-    let by_row = after(true).expect("the backend started once");
-    let (p, r) = (&by_particle.subparticles, &by_row.subparticles);
-    assert_eq!(by_particle.position, by_row.position);
+    let (by_row, r) = after(true).expect("the backend started once");
+    let (p, r) = (&p, &r);
+    assert_eq!(by_particle, by_row);
     assert!(p.len() > 0 && p.levels == sub.levels);
     assert_eq!(p.direction, r.direction);
     assert_eq!(p.axis, r.axis);
@@ -1277,6 +1279,15 @@ pub fn subparticle_rows_sort_as_particles<B: Backend>(make: impl Fn(GpuSwitches)
         "{} sub-particle rows moved by row as by particle",
         p.len() * p.pairs()
     );
+}
+
+/// The positions of `f` and its sub-particles, its particles in the order of their
+/// positions' bits ([`by_position`]).
+fn in_position_order(mut f: FluidParticles) -> (Vec<Vec3>, SubParticles) {
+    let order: Vec<u32> = by_position(&f).into_iter().map(|i| i as u32).collect();
+    f.subparticles.permute(&order);
+    let position = order.iter().map(|&i| f.position[i as usize]).collect();
+    (position, f.subparticles)
 }
 
 /// [`SUB_STEPS`] steps of the vortex sub-particles (Eq. 10-11) in `model`, with an append and
