@@ -1,5 +1,5 @@
-//! The parity suite run against the CUDA backend, and its neighbour sums in 2, 4, 8 and 32
-//! lanes per particle (`lanes_*`). Without a device (CI has the driver
+//! The parity suite run against the CUDA backend, its neighbour sums in 2, 4, 8 and 32
+//! lanes per particle (`lanes_*`) and its GPU switches' paths. Without a device (CI has the driver
 //! library but no GPU) every test says it was skipped and passes.
 #![cfg(feature = "cuda")]
 
@@ -9,8 +9,6 @@ use common::cli::DAM;
 use common::parity::{self, RUN_TOL};
 use common::resident::{advanced, jet, parsed};
 use wavesph::backend::cuda::{CudaBackend, CudaState, GraphCounts, NoCudaDevice};
-use wavesph::backend::lanes::{LaneChoice, Lanes};
-use wavesph::backend::surface_path::SurfacePath;
 use wavesph::backend::switches::GpuSwitches;
 use wavesph::backend::{Backend, LeapfrogHalf, StepDt};
 use wavesph::subparticles::SubParticles;
@@ -18,34 +16,7 @@ use wavesph::timestep::DtRule;
 
 common::parity::parity_suite!(cuda(CudaBackend::new()));
 common::parity::lanes_suite!(|lanes| cuda(CudaBackend::with_lanes(lanes)));
-
-/// The sort's per-row move of the sub-particles ([`wavesph::backend::switches`]) against the
-/// per-particle one, to the bit.
-#[test]
-fn subparticle_rows() {
-    common::parity::subparticle_rows_sort_as_particles(|switches| {
-        cuda(CudaBackend::with_switches(switches))
-    });
-}
-
-/// The forces with the wavelet energy in their walk (`WAVESPH_FUSED_ENERGY=1`) against the
-/// forces and the energy apart and against the CPU, in one lane per particle and in the lanes
-/// chosen by particle count.
-#[test]
-fn fused_energy() {
-    parity::fused_energy_matches(
-        |switches| cuda(CudaBackend::with_switches(switches)),
-        LaneChoice::Fixed(Lanes::ONE),
-    );
-}
-
-#[test]
-fn fused_energy_auto_lanes() {
-    parity::fused_energy_matches(
-        |switches| cuda(CudaBackend::with_switches(switches)),
-        LaneChoice::Auto,
-    );
-}
+common::parity::switches_suite!(|switches| cuda(CudaBackend::with_switches(switches)));
 
 /// The backend, or `None` (with a message) when there is no CUDA device; any other failure
 /// to start it fails the test.
@@ -205,28 +176,4 @@ fn a_failure_inside_a_captured_batch_puts_the_state_back() {
     assert!(records[0].extremes.max_speed > 0.0);
     assert_ne!(b.download_fluid(&s).unwrap().position, before.position);
     assert_eq!(b.graph_counts().unwrap().launched, 1);
-}
-
-/// The backend extracting its surfaces on `path`.
-fn on_path(path: SurfacePath) -> Option<CudaBackend> {
-    cuda(CudaBackend::new()).map(|b| b.with_surface_path(path))
-}
-
-/// The sparse surface path (bricks) against the dense path and the CPU, plain and of
-/// sub-particles, with walls and without.
-#[test]
-fn surface_bricks() {
-    parity::surface_bricks_match(on_path);
-}
-
-/// The sparse path holds the nodes of the bricks the host marks, fewer than the grid's.
-#[test]
-fn surface_bricks_memory() {
-    parity::surface_bricks_hold_the_marked_nodes(on_path);
-}
-
-/// No fluid, and a lone particle below the level, have no surface on either path.
-#[test]
-fn empty_surfaces() {
-    parity::empty_surfaces_match(on_path);
 }

@@ -1,47 +1,19 @@
 //! The parity suite against the wgpu backend, on whatever adapter wgpu finds (Mesa lavapipe
-//! in CI, `WGPU_BACKEND=vulkan`), and its neighbour sums in 2, 4, 8 and 32 lanes per particle
-//! (`lanes_*`). Without an adapter each test says so and passes; any other
+//! in CI, `WGPU_BACKEND=vulkan`), its neighbour sums in 2, 4, 8 and 32 lanes per particle
+//! (`lanes_*`) and its GPU switches' paths. Without an adapter each test says so and passes; any other
 //! failure to start the backend fails the test.
 #![cfg(feature = "wgpu")]
 
 mod common;
 
 use common::parity;
-use wavesph::backend::lanes::{LaneChoice, Lanes};
-use wavesph::backend::surface_path::SurfacePath;
+use wavesph::backend::lanes::Lanes;
 use wavesph::backend::wgpu::{NoAdapter, WgpuBackend};
 use wavesph::backend::Backend;
 
 common::parity::parity_suite!(started(WgpuBackend::new()));
 common::parity::lanes_suite!(|lanes| started(WgpuBackend::with_lanes(lanes)));
-
-/// The sort's per-row move of the sub-particles ([`wavesph::backend::switches`]) against the
-/// per-particle one, to the bit.
-#[test]
-fn subparticle_rows() {
-    common::parity::subparticle_rows_sort_as_particles(|switches| {
-        started(WgpuBackend::with_switches(switches))
-    });
-}
-
-/// The forces with the wavelet energy in their walk (`WAVESPH_FUSED_ENERGY=1`) against the
-/// forces and the energy apart and against the CPU, in one lane per particle and in the lanes
-/// chosen by particle count (8 for the suite's small scene).
-#[test]
-fn fused_energy() {
-    parity::fused_energy_matches(
-        |switches| started(WgpuBackend::with_switches(switches)),
-        LaneChoice::Fixed(Lanes::ONE),
-    );
-}
-
-#[test]
-fn fused_energy_auto_lanes() {
-    parity::fused_energy_matches(
-        |switches| started(WgpuBackend::with_switches(switches)),
-        LaneChoice::Auto,
-    );
-}
+common::parity::switches_suite!(|switches| started(WgpuBackend::with_switches(switches)));
 
 /// The backend, or `None` after printing that there is no adapter.
 fn started(opened: anyhow::Result<WgpuBackend>) -> Option<WgpuBackend> {
@@ -94,28 +66,4 @@ fn large_grid_sort_in_rows() {
     if let Some(b) = in_rows(16) {
         parity::large_grid_sort_keeps_every_field(b);
     }
-}
-
-/// The backend extracting its surfaces on `path`.
-fn on_path(path: SurfacePath) -> Option<WgpuBackend> {
-    started(WgpuBackend::new()).map(|b| b.with_surface_path(path))
-}
-
-/// The sparse surface path (bricks) against the dense path and the CPU, plain and of
-/// sub-particles, with walls and without.
-#[test]
-fn surface_bricks() {
-    parity::surface_bricks_match(on_path);
-}
-
-/// The sparse path holds the nodes of the bricks the host marks, fewer than the grid's.
-#[test]
-fn surface_bricks_memory() {
-    parity::surface_bricks_hold_the_marked_nodes(on_path);
-}
-
-/// No fluid, and a lone particle below the level, have no surface on either path.
-#[test]
-fn empty_surfaces() {
-    parity::empty_surfaces_match(on_path);
 }

@@ -1591,6 +1591,75 @@ macro_rules! lanes_suite {
 }
 pub(crate) use lanes_suite;
 
+/// The tests of the GPU switches ([`GpuSwitches`]) as `#[test]` functions for the backend
+/// that `$make` makes with the switches given (a closure from [`GpuSwitches`] to `Option<B>`,
+/// `None` where the backend cannot start on this machine): each switched path against the
+/// measured one and the CPU.
+macro_rules! switches_suite {
+    ($make:expr) => {
+        /// The sort's per-row move of the sub-particles against the per-particle one, to the
+        /// bit.
+        #[test]
+        fn subparticle_rows() {
+            $crate::common::parity::subparticle_rows_sort_as_particles($make);
+        }
+
+        /// The forces with the wavelet energy in their walk (`WAVESPH_FUSED_ENERGY=1`) against
+        /// the forces and the energy apart and against the CPU, in one lane per particle.
+        #[test]
+        fn fused_energy() {
+            $crate::common::parity::fused_energy_matches(
+                $make,
+                wavesph::backend::lanes::LaneChoice::Fixed(wavesph::backend::lanes::Lanes::ONE),
+            );
+        }
+
+        /// As `fused_energy`, in the lanes chosen by particle count (8 for the suite's small
+        /// scene).
+        #[test]
+        fn fused_energy_auto_lanes() {
+            $crate::common::parity::fused_energy_matches(
+                $make,
+                wavesph::backend::lanes::LaneChoice::Auto,
+            );
+        }
+
+        /// The sparse surface path (bricks) against the dense path and the CPU, plain and of
+        /// sub-particles, with walls and without.
+        #[test]
+        fn surface_bricks() {
+            $crate::common::parity::surface_bricks_match(|path| {
+                ($make)($crate::common::parity::on_surface_path(path))
+            });
+        }
+
+        /// The sparse path holds the nodes of the bricks the host marks, fewer than the grid's.
+        #[test]
+        fn surface_bricks_memory() {
+            $crate::common::parity::surface_bricks_hold_the_marked_nodes(|path| {
+                ($make)($crate::common::parity::on_surface_path(path))
+            });
+        }
+
+        /// No fluid, and a lone particle below the level, have no surface on either path.
+        #[test]
+        fn empty_surfaces() {
+            $crate::common::parity::empty_surfaces_match(|path| {
+                ($make)($crate::common::parity::on_surface_path(path))
+            });
+        }
+    };
+}
+pub(crate) use switches_suite;
+
+/// The measured paths' switches but the surface extraction on `path`.
+pub fn on_surface_path(path: SurfacePath) -> GpuSwitches {
+    GpuSwitches {
+        surface: path,
+        ..GpuSwitches::default()
+    }
+}
+
 /// The whole suite as `#[test]` functions for the backend that `$backend` makes: an
 /// expression of type `Option<B>`, `None` where the backend cannot start on this machine (the
 /// test then passes having said why). Each test makes its own backend.
