@@ -175,7 +175,7 @@ pub enum Step {
 }
 
 /// Uploads the flowing state to `b` and applies `steps` in order.
-fn state_after<B: Backend>(b: &B, state: &Flowing, steps: &[Step]) -> B::State {
+pub fn state_after<B: Backend>(b: &B, state: &Flowing, steps: &[Step]) -> B::State {
     let p = &state.params;
     let mut s = b
         .create(p, &state.fluid, &state.boundary, state.capacity)
@@ -843,6 +843,45 @@ fn surface_of<B: Backend>(
     }
 }
 
+/// The state the sparse surface tests mesh ([`block_and_ball_split`]), its plain surface's
+/// spec and its sub-particle surface's (the finer grid), and the corners of its particles'
+/// box, from which the surface grid is laid.
+struct BrickCase {
+    state: Flowing,
+    sub: SubParticleParams,
+    plain: SurfaceSpec,
+    fine: SurfaceSpec,
+    lowest: Vec3,
+    highest: Vec3,
+}
+
+impl BrickCase {
+    fn new() -> Self {
+        let (state, sub, dp) = block_and_ball_split();
+        let plain = SurfaceSpec::for_run(&state.params, DEFAULT_CELL * dp, DEFAULT_ISO);
+        let fine = SurfaceSpec {
+            grid: FieldGrid {
+                cell: default_cell(SURFACE_LEVELS) * dp,
+                ..plain.grid
+            },
+            ..plain
+        };
+        let (lowest, highest) = state.fluid.position[..]
+            .iter()
+            .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &x| {
+                (lo.min(x), hi.max(x))
+            });
+        Self {
+            state,
+            sub,
+            plain,
+            fine,
+            lowest,
+            highest,
+        }
+    }
+}
+
 /// The sparse surface path (bricks, `crate::mesh::device`) of the backend that `make` makes
 /// for a [`SurfacePath`] gives the dense path's mesh as a set (the same triangles, vertices
 /// and normals within rounding; phi is summed by the same gather at every node) and passes
@@ -858,20 +897,14 @@ pub fn surface_bricks_match<B: Backend>(make: impl Fn(SurfacePath) -> Option<B>)
         return;
     };
     let bricks = make(SurfacePath::Bricks).expect("the backend starts");
-    let (state, sub, dp) = block_and_ball_split();
-    let plain = SurfaceSpec::for_run(&state.params, DEFAULT_CELL * dp, DEFAULT_ISO);
-    let fine = SurfaceSpec {
-        grid: FieldGrid {
-            cell: default_cell(SURFACE_LEVELS) * dp,
-            ..plain.grid
-        },
-        ..plain
-    };
-    let (lowest, highest) = state.fluid.position[..]
-        .iter()
-        .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &x| {
-            (lo.min(x), hi.max(x))
-        });
+    let BrickCase {
+        state,
+        sub,
+        plain,
+        fine,
+        lowest,
+        highest,
+    } = BrickCase::new();
     // At a low level the surface lies near the edge of the splats' reach, where the marking's
     // node below and its rounding margin matter; at 1e-4 within a fraction of a node of it.
     let low = SurfaceSpec { iso: 0.02, ..plain };
@@ -954,21 +987,15 @@ pub fn surface_bricks_hold_the_marked_nodes<B: Backend>(make: impl Fn(SurfacePat
         return;
     };
     let bricks = make(SurfacePath::Bricks).expect("the backend starts");
-    let (state, sub, dp) = block_and_ball_split();
-    let plain = SurfaceSpec::for_run(&state.params, DEFAULT_CELL * dp, DEFAULT_ISO);
-    let fine = SurfaceSpec {
-        grid: FieldGrid {
-            cell: default_cell(SURFACE_LEVELS) * dp,
-            ..plain.grid
-        },
-        ..plain
-    };
+    let BrickCase {
+        state,
+        sub,
+        plain,
+        fine,
+        lowest,
+        highest,
+    } = BrickCase::new();
     let centres = &state.fluid.position[..];
-    let (lowest, highest) = centres
-        .iter()
-        .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &x| {
-            (lo.min(x), hi.max(x))
-        });
     let held = |b: &B, spec: &SurfaceSpec, sub: Option<&SubParticleParams>| {
         let s = b
             .create(&state.params, &state.fluid, &state.boundary, state.capacity)
@@ -1358,11 +1385,7 @@ pub fn subparticles_match_cpu<B: Backend>(b: B, model: Model) {
 /// The state after density and forces on `b`, its extremes and its download.
 fn reduced<B: Backend>(b: &B, state: &Flowing) -> (Extremes, FluidParticles) {
     let p = &state.params;
-    let mut s = b
-        .create(p, &state.fluid, &state.boundary, state.capacity)
-        .unwrap();
-    b.density(&mut s, p, StepDt::Host(0.0)).unwrap();
-    b.forces(&mut s, p, None).unwrap();
+    let mut s = state_after(b, state, &[Step::Density, Step::Forces]);
     (
         b.extremes(&mut s, p).unwrap(),
         b.download_fluid(&s).unwrap(),

@@ -4,8 +4,8 @@
 //! the check then passes.
 
 use super::cli::DAM;
-use super::parity::{self, RUN_TOL};
-use wavesph::backend::{Backend, StepDt};
+use super::parity::{self, Step, RUN_TOL};
+use wavesph::backend::Backend;
 use wavesph::scene::Scene;
 use wavesph::sim::Simulation;
 use wavesph::timestep::DtRule;
@@ -92,11 +92,7 @@ pub fn batches_remove_what_single_steps_remove<B: Backend>(open: impl Fn() -> Op
 pub fn the_device_chooses_the_dt_of_the_rust_rule<B: Backend>(b: &B, max_ulps: i64) {
     let state = parity::flowing(40);
     let p = &state.params;
-    let mut s = b
-        .create(p, &state.fluid, &state.boundary, state.capacity)
-        .unwrap();
-    b.density(&mut s, p, StepDt::Host(0.0)).unwrap();
-    b.forces(&mut s, p, None).unwrap();
+    let mut s = parity::state_after(b, &state, &[Step::Density, Step::Forces]);
     let base = DtRule::new(p, 0.4, 1e-3);
     let rules = [
         base,
