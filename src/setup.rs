@@ -644,8 +644,7 @@ impl EmitterState {
         room: usize,
     ) -> FluidParticles {
         let mut out = FluidParticles::default();
-        let active = t >= e.start as f64 && e.stop.is_none_or(|s| t < s as f64);
-        if !active || self.full || self.emitted >= e.max_count {
+        if t < e.start as f64 || self.finished(e, t) {
             return out;
         }
         let v = Vec3::from(e.velocity);
@@ -761,18 +760,23 @@ mod tests {
         );
     }
 
-    /// An emitter adds one layer each time the inflow has moved one spacing, and stops at its
-    /// count.
-    #[test]
-    fn emitter_adds_layers_at_the_inflow_rate_up_to_its_count() {
-        let e = crate::scene::Emitter {
+    /// A 0.1 m square inflow at 1 m/s along x from t = 0, of at most `max_count` particles.
+    fn inflow(max_count: usize) -> crate::scene::Emitter {
+        crate::scene::Emitter {
             center: [0.0, 0.0, 0.0],
             velocity: [1.0, 0.0, 0.0],
             size: [0.1, 0.1],
             start: 0.0,
             stop: None,
-            max_count: 250,
-        };
+            max_count,
+        }
+    }
+
+    /// An emitter adds one layer each time the inflow has moved one spacing, and stops at its
+    /// count.
+    #[test]
+    fn emitter_adds_layers_at_the_inflow_rate_up_to_its_count() {
+        let e = inflow(250);
         let mut s = EmitterState::new();
         let first = s.emit(&e, 0.0, 0.0101, 0.01, 1000.0, usize::MAX);
         assert_eq!(first.len(), 100, "one 10x10 layer");
@@ -787,14 +791,7 @@ mod tests {
     /// emits what fits, then nothing, even once there is room again.
     #[test]
     fn emitter_stops_for_good_at_the_capacity() {
-        let e = crate::scene::Emitter {
-            center: [0.0, 0.0, 0.0],
-            velocity: [1.0, 0.0, 0.0],
-            size: [0.1, 0.1],
-            start: 0.0,
-            stop: None,
-            max_count: 1000,
-        };
+        let e = inflow(1000);
         let mut s = EmitterState::new();
         assert_eq!(s.emit(&e, 0.0, 0.0101, 0.01, 1000.0, 1000).len(), 100);
         assert!(!s.full && !s.finished(&e, 0.0101), "room was left");
