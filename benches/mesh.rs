@@ -18,7 +18,8 @@
 //! `device sub-particle surface/<backend>` group; both again on the sparse path
 //! (`WAVESPH_SURFACE_BRICKS=1`, [`wavesph::mesh::device`]) in the `device surface bricks` and
 //! `device sub-particle surface bricks` groups, with the share of the grid's nodes that lie in
-//! marked bricks (computed on the host).
+//! marked bricks (computed on the host), and with the field gathered per brick
+//! (`WAVESPH_SURFACE_BRICKS=tiled`) in the `... tiled bricks` groups.
 //! `cargo bench --bench mesh`; the GPU groups alone:
 //! `cargo bench --bench mesh --features cuda -- "device "`.
 
@@ -263,13 +264,16 @@ fn bench_device<B: Backend>(
     eprintln!("{}: {}", backend.name(), backend.device());
     let group = match path {
         SurfacePath::Dense => group.to_string(),
-        SurfacePath::Bricks => {
+        SurfacePath::Bricks | SurfacePath::TiledBricks => {
             let reach = split.map_or(spec.support, |(sub, _)| splat_reach(sub));
             eprintln!(
                 "{group} bricks, {frame}: {}",
                 marked_share(spec, positions, reach)
             );
-            format!("{group} bricks")
+            match path {
+                SurfacePath::TiledBricks => format!("{group} tiled bricks"),
+                _ => format!("{group} bricks"),
+            }
         }
     };
     c.bench_function(&format!("{group}/{}/{what}", backend.name()), |b| {
@@ -288,7 +292,11 @@ fn bench_device_surfaces<B: Backend>(
     positions: &[Vec3],
     dp: f32,
 ) -> anyhow::Result<()> {
-    let paths = [SurfacePath::Dense, SurfacePath::Bricks];
+    let paths = [
+        SurfacePath::Dense,
+        SurfacePath::Bricks,
+        SurfacePath::TiledBricks,
+    ];
     let backends = paths
         .iter()
         .map(|&path| Ok((open(path)?, path)))

@@ -651,3 +651,239 @@ extern "C" __global__ void emit_bricks(EmitBricksArgs args) {
         }
     }
 }
+
+// ------------------------------------------------- the sparse path's shared gather (tiles)
+
+// Blocks of tiled_field and tiled_splat_field an SM keeps resident by their launch bound: their
+// registers held to 85 (ptxas gives them 73 and 80, no spills), 768 threads an SM; at 16 blocks
+// (64 registers) they spill.
+constexpr unsigned TILED_BLOCKS = 12;
+// Splats a block holds in shared memory between two barriers.
+constexpr unsigned TILE_SPLATS = 128;
+// A tile entry's owner: the thread that gathered its particle, with this bit on the last
+// entry of a particle.
+constexpr unsigned LAST_OF_PARTICLE = 0x80000000u;
+// How much wider than a splat's support (or a particle's reach) the brick's box is tested:
+// the box tests only choose what the nodes then test exactly, so a margin keeps every term
+// a node's own test would take, whatever the rounding of the box test.
+constexpr float TILE_MARGIN = 1.0e-3f;
+
+// What a block of tiled_field holds in shared memory: the splats of the tile (their centres,
+// supports, weights and owners), the positions of the chunk's candidate particles, and per row
+// of cells of the walk its end in the walk's flat order and its first particle less its start
+// there.
+struct TileMemory {
+    float4 at[TILE_SPLATS];
+    float weight[TILE_SPLATS];
+    unsigned owner[TILE_SPLATS];
+    float4 candidate[BRICK_NODES];
+    unsigned row_end[BRICK_NODES];
+    unsigned row_shift[BRICK_NODES];
+    unsigned sums[BRICK_NODES / 32];
+};
+
+// The sum of every thread's v of the block's last brick_inclusive_scan (its warps' totals).
+__device__ inline unsigned scanned_total(const unsigned* sums) {
+    unsigned total = 0;
+#pragma unroll
+    for (unsigned w = 0; w < BRICK_NODES / 32; ++w) {
+        total += sums[w];
+    }
+    return total;
+}
+
+// The squared distance from x to the box [lo, hi].
+__device__ inline float box_distance2(float3 lo, float3 hi, float3 x) {
+    float3 d = make_float3(fmaxf(fmaxf(lo.x - x.x, x.x - hi.x), 0.0f),
+                           fmaxf(fmaxf(lo.y - x.y, x.y - hi.y), 0.0f),
+                           fmaxf(fmaxf(lo.z - x.z, x.z - hi.z), 0.0f));
+    return dot(d, d);
+}
+
+// Whether a splat or particle at x within r of the box [lo, hi] (widened by TILE_MARGIN).
+__device__ inline bool touches_box(float3 lo, float3 hi, float3 x, float r) {
+    float wide = r * (1.0f + TILE_MARGIN);
+    return box_distance2(lo, hi, x) < wide * wide;
+}
+
+__device__ inline float3 mirrored3(uint3 choice, float3 x, float3 lo, float3 hi) {
+    return make_float3(mirrored(choice.x, x.x, lo.x, hi.x), mirrored(choice.y, x.y, lo.y, hi.y),
+                       mirrored(choice.z, x.z, lo.z, hi.z));
+}
+
+__device__ inline bool has_image3(uint3 choice, float3 q, float3 lo, float3 hi, float support) {
+    return has_image(choice.x, q.x, lo.x, hi.x, support) &&
+           has_image(choice.y, q.y, lo.y, hi.y, support) &&
+           has_image(choice.z, q.z, lo.z, hi.z, support);
+}
+
+// phi of Eq. 12 at the nodes of the marked bricks with the gather shared by a brick's nodes
+// (the sparse path's tiled field, WAVESPH_SURFACE_BRICKS=tiled): per brick and mirror choice,
+// the block walks once the cells within the splats' reach of the brick's box (around its
+// reflection), in chunks of a particle per thread, keeps in shared memory the splats (of the
+// particles, or of their sub-particles where SPLATS) whose support touches the box, and every
+// node sums those. A node takes exactly the terms of its own gather (particle_field_at,
+// splat_field_at: the same particle and splat tests, each particle's splats summed apart) in
+// the same order, the walk's order of cells and particles, so phi is the per-node field's.
+template <bool SPLATS>
+__device__ inline void gather_tiled(const SimParams& p, const SurfaceParams& s, const SplatParams& t,
+                                   const float4* __restrict__ pos, const unsigned* __restrict__ start,
+                                   const SplatHead* __restrict__ heads,
+                                   const float4* __restrict__ splats,
+                                   const unsigned* __restrict__ list, float* __restrict__ phi) {
+    __shared__ TileMemory m;
+    float3 lo = xyz(s.wall_min);
+    float3 hi = xyz(s.wall_max);
+    // The support images_reach tests (level 0's, the largest, for sub-particles) and the
+    // reach of a particle's splats from its centre.
+    float h = SPLATS ? t.level[0].y : s.support;
+    float reach = SPLATS ? t.reach : s.support;
+    float reach2 = reach * reach;
+    unsigned choices = s.walls ? 3 : 1;
+    unsigned count = list[s.bricks.w];
+    for (unsigned slot = blockIdx.x; slot < count; slot += gridDim.x) {
+        unsigned brick = list[slot];
+        uint3 c = brick_node(s, brick, threadIdx.x);
+        float3 x = node_position(s, c);
+        bool in = in_grid(s, c);
+        float3 box_lo = node_position(s, brick_node(s, brick, 0));
+        float3 box_hi = node_position(s, brick_node(s, brick, BRICK_NODES - 1));
+        float sum = 0.0f;
+        for (unsigned cz = 0; cz < choices; ++cz) {
+            for (unsigned cy = 0; cy < choices; ++cy) {
+                for (unsigned cx = 0; cx < choices; ++cx) {
+                    uint3 choice = make_uint3(cx, cy, cz);
+                    bool mine = in && images_reach(cz, x.z, lo.z, hi.z, h) &&
+                                images_reach(cy, x.y, lo.y, hi.y, h) &&
+                                images_reach(cx, x.x, lo.x, hi.x, h);
+                    if (!__syncthreads_or(mine)) {
+                        continue;
+                    }
+                    float3 around = mirrored3(choice, x, lo, hi);
+                    float3 e0 = mirrored3(choice, box_lo, lo, hi);
+                    float3 e1 = mirrored3(choice, box_hi, lo, hi);
+                    float3 around_lo = make_float3(fminf(e0.x, e1.x), fminf(e0.y, e1.y), fminf(e0.z, e1.z));
+                    float3 around_hi = make_float3(fmaxf(e0.x, e1.x), fmaxf(e0.y, e1.y), fmaxf(e0.z, e1.z));
+                    float3 r3 = make_float3(reach, reach, reach);
+                    int3 c0 = cell_coords(p, around_lo - r3);
+                    int3 c1 = cell_coords(p, around_hi + r3);
+                    unsigned ny = (unsigned)(c1.y - c0.y + 1);
+                    unsigned rows = ny * (unsigned)(c1.z - c0.z + 1);
+                    // The node's sum over the splats of the particle it is at.
+                    float partial = 0.0f;
+                    for (unsigned first_row = 0; first_row < rows; first_row += BRICK_NODES) {
+                        unsigned r = first_row + threadIdx.x;
+                        unsigned a = 0, len = 0;
+                        if (r < rows) {
+                            int y = c0.y + (int)(r % ny), z = c0.z + (int)(r / ny);
+                            a = start[cell_key(p, c0.x, y, z)];
+                            len = start[cell_key(p, c1.x, y, z) + 1] - a;
+                        }
+                        unsigned end = brick_inclusive_scan(len, m.sums);
+                        unsigned total = scanned_total(m.sums);
+                        m.row_end[threadIdx.x] = end;
+                        m.row_shift[threadIdx.x] = a - (end - len);
+                        __syncthreads();
+                        for (unsigned base = 0; base < total; base += BRICK_NODES) {
+                            unsigned f = base + threadIdx.x;
+                            unsigned long long pass = 0;
+                            unsigned j = 0;
+                            float3 q = make_float3(0.0f, 0.0f, 0.0f);
+                            SplatHead head = {};
+                            if (f < total) {
+                                // The row holding f: the first whose end lies past it.
+                                unsigned row = 0;
+                                for (unsigned half = BRICK_NODES / 2; half > 0; half >>= 1) {
+                                    if (m.row_end[row + half - 1] <= f) {
+                                        row += half;
+                                    }
+                                }
+                                j = f + m.row_shift[row];
+                                q = xyz(pos[j]);
+                                if (SPLATS) {
+                                    if (touches_box(around_lo, around_hi, q, reach)) {
+                                        head = heads[j];
+                                        unsigned n = head.count[0] + head.count[1];
+                                        for (unsigned k = 0; k < n; ++k) {
+                                            float4 sp = splats[j * t.slots + k];
+                                            float3 at = xyz(sp);
+                                            if (has_image3(choice, at, lo, hi, sp.w) &&
+                                                touches_box(box_lo, box_hi, mirrored3(choice, at, lo, hi), sp.w)) {
+                                                pass |= 1ull << k;
+                                            }
+                                        }
+                                    }
+                                } else if (has_image3(choice, q, lo, hi, s.support) &&
+                                           touches_box(box_lo, box_hi, mirrored3(choice, q, lo, hi), s.support)) {
+                                    pass = 1;
+                                }
+                            }
+                            unsigned mine_count = __popcll(pass);
+                            unsigned last = brick_inclusive_scan(mine_count, m.sums);
+                            unsigned kept = scanned_total(m.sums);
+                            m.candidate[threadIdx.x] = with_w0(q);
+                            for (unsigned window = 0; window < kept; window += TILE_SPLATS) {
+                                unsigned e = last - mine_count;
+                                for (unsigned long long left = pass; left != 0; ++e) {
+                                    unsigned k = __ffsll(left) - 1;
+                                    left &= left - 1;
+                                    if (e < window || e >= window + TILE_SPLATS) {
+                                        continue;
+                                    }
+                                    unsigned at = e - window;
+                                    if (SPLATS) {
+                                        float4 sp = splats[j * t.slots + k];
+                                        float3 image = mirrored3(choice, xyz(sp), lo, hi);
+                                        m.at[at] = make_float4(image.x, image.y, image.z, sp.w);
+                                        m.weight[at] = k < head.count[0] ? head.weight[0] : head.weight[1];
+                                    } else {
+                                        float3 image = mirrored3(choice, q, lo, hi);
+                                        m.at[at] = make_float4(image.x, image.y, image.z, s.support);
+                                        m.weight[at] = s.weight;
+                                    }
+                                    m.owner[at] = threadIdx.x | (left == 0 ? LAST_OF_PARTICLE : 0u);
+                                }
+                                __syncthreads();
+                                if (mine) {
+                                    unsigned held = min(kept - window, TILE_SPLATS);
+                                    for (unsigned e = 0; e < held; ++e) {
+                                        float4 splat = m.at[e];
+                                        unsigned owner = m.owner[e];
+                                        // The node's own test of the particle (splat_field_at).
+                                        float3 o = around - xyz(m.candidate[owner & ~LAST_OF_PARTICLE]);
+                                        if (!SPLATS || dot(o, o) < reach2) {
+                                            float3 d = x - xyz(splat);
+                                            float r2 = dot(d, d);
+                                            if (r2 < splat.w * splat.w) {
+                                                partial += splat_kernel(r2, splat.w, m.weight[e]);
+                                            }
+                                        }
+                                        if (owner & LAST_OF_PARTICLE) {
+                                            sum += partial;
+                                            partial = 0.0f;
+                                        }
+                                    }
+                                }
+                                __syncthreads();
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        phi[slot * BRICK_NODES + threadIdx.x] = in ? sum : 0.0f;
+    }
+}
+
+// phi of Eq. 12 at the nodes of the marked bricks over the particles, gathered per brick
+// (gather_tiled).
+extern "C" __global__ void __launch_bounds__(BRICK_NODES, TILED_BLOCKS) tiled_field(TiledFieldArgs args) {
+    TILED_FIELD_ARGS(args);
+    gather_tiled<false>(p, s, SplatParams{}, pos, start, nullptr, nullptr, list, phi);
+}
+
+// As tiled_field, over the sub-particles' splats.
+extern "C" __global__ void __launch_bounds__(BRICK_NODES, TILED_BLOCKS) tiled_splat_field(TiledSplatFieldArgs args) {
+    TILED_SPLAT_FIELD_ARGS(args);
+    gather_tiled<true>(p, s, t, pos, start, heads, splats, list, phi);
+}

@@ -493,6 +493,32 @@ kernel_args! {
         pub phi: PtrMut<f32>,
     }
 
+    /// `tiled_field`: phi of Eq. 12 at the nodes of the marked bricks over the particles,
+    /// gathered once per brick (`WAVESPH_SURFACE_BRICKS=tiled`).
+    #[kernel(tiled_field)]
+    pub struct TiledFieldArgs {
+        pub p: SimParams,
+        pub s: SurfaceParams,
+        pub pos: Ptr<[f32; 4]>,
+        pub start: Ptr<u32>,
+        pub list: Ptr<u32>,
+        pub phi: PtrMut<f32>,
+    }
+
+    /// `tiled_splat_field`: as `tiled_field`, over the sub-particles' splats.
+    #[kernel(tiled_splat_field)]
+    pub struct TiledSplatFieldArgs {
+        pub p: SimParams,
+        pub s: SurfaceParams,
+        pub t: SplatParams,
+        pub pos: Ptr<[f32; 4]>,
+        pub start: Ptr<u32>,
+        pub heads: Ptr<SplatHead>,
+        pub splats: Ptr<[f32; 4]>,
+        pub list: Ptr<u32>,
+        pub phi: PtrMut<f32>,
+    }
+
     /// `classify_bricks`: the classes of the marked bricks' nodes, their offsets within their
     /// brick and the bricks' vertex and triangle totals.
     #[kernel(classify_bricks)]

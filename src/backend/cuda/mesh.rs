@@ -12,7 +12,7 @@
 use super::args::{
     BrickFieldArgs, BrickSplatFieldArgs, ClassifyArgs, ClassifyBricksArgs, CompactBricksArgs,
     EmitBricksArgs, EmitTrianglesArgs, EmitVerticesArgs, FluidBoundsArgs, MarkBricksArgs,
-    SplatFieldArgs, SurfaceFieldArgs,
+    SplatFieldArgs, SurfaceFieldArgs, TiledFieldArgs, TiledSplatFieldArgs,
 };
 use super::launch::{alloc, flat_ptr, grow, ptr, Kernel, NEIGHBOUR_BLOCK, STREAM_BLOCK};
 use super::scan::{ScanScratch, SCAN_TOTAL_LIMIT};
@@ -45,6 +45,8 @@ pub(super) struct MeshKernels {
     compact: Kernel<CompactBricksArgs>,
     brick_field: Kernel<BrickFieldArgs>,
     brick_splat_field: Kernel<BrickSplatFieldArgs>,
+    tiled_field: Kernel<TiledFieldArgs>,
+    tiled_splat_field: Kernel<TiledSplatFieldArgs>,
     classify_bricks: Kernel<ClassifyBricksArgs>,
     emit_bricks: Kernel<EmitBricksArgs>,
 }
@@ -66,6 +68,8 @@ impl MeshKernels {
             compact: Kernel::find(module)?,
             brick_field: Kernel::find(module)?,
             brick_splat_field: Kernel::find(module)?,
+            tiled_field: Kernel::find(module)?,
+            tiled_splat_field: Kernel::find(module)?,
             classify_bricks: Kernel::find(module)?,
             emit_bricks: Kernel::find(module)?,
         })
@@ -207,6 +211,23 @@ impl CudaBackend {
                             phi: ptr(phi),
                         },
                     ),
+                    FieldNodes::Bricks { phi, list, blocks }
+                        if self.surface_path == SurfacePath::TiledBricks =>
+                    {
+                        self.launch_blocks(
+                            &self.mesh.tiled_field,
+                            blocks,
+                            BRICK_NODES,
+                            &TiledFieldArgs {
+                                p: *p,
+                                s: *surface,
+                                pos,
+                                start,
+                                list: ptr(list),
+                                phi: ptr(phi),
+                            },
+                        )
+                    }
                     FieldNodes::Bricks { phi, list, blocks } => self.launch_blocks(
                         &self.mesh.brick_field,
                         blocks,
@@ -258,6 +279,26 @@ impl CudaBackend {
                             phi: ptr(phi),
                         },
                     ),
+                    FieldNodes::Bricks { phi, list, blocks }
+                        if self.surface_path == SurfacePath::TiledBricks =>
+                    {
+                        self.launch_blocks(
+                            &self.mesh.tiled_splat_field,
+                            blocks,
+                            BRICK_NODES,
+                            &TiledSplatFieldArgs {
+                                p: *p,
+                                s: *surface,
+                                t: *t,
+                                pos,
+                                start,
+                                heads,
+                                splats,
+                                list: ptr(list),
+                                phi: ptr(phi),
+                            },
+                        )
+                    }
                     FieldNodes::Bricks { phi, list, blocks } => self.launch_blocks(
                         &self.mesh.brick_splat_field,
                         blocks,
@@ -317,7 +358,7 @@ impl CudaBackend {
         let Some(surface) = SurfaceParams::reaching(spec, lowest, highest, reach)? else {
             return Ok(Mesh::default());
         };
-        if self.surface_path == SurfacePath::Bricks && surface.iso > 0.0 {
+        if self.surface_path.is_sparse() && surface.iso > 0.0 {
             return self.extract_bricks(s, b, &surface, field);
         }
         let nodes = surface.nodes() as usize;

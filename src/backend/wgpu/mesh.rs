@@ -196,7 +196,7 @@ impl MeshShader {
     ) -> anyhow::Result<Extracted> {
         let uniform = gpu.uniform("surface", std::mem::size_of::<SurfaceParams>() as u64);
         gpu.write(&uniform, 0, bytemuck::bytes_of(surface));
-        if self.path == SurfacePath::Bricks && surface.iso > 0.0 {
+        if self.path.is_sparse() && surface.iso > 0.0 {
             return self.bricks(gpu, scan, s, n_fluid, surface, &uniform, |more| {
                 bind(kernels.bricks, more)
             });

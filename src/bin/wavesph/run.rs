@@ -214,13 +214,13 @@ pub(crate) fn surface_fits(
     });
     let grid_bytes = match path {
         SurfacePath::Dense => nodes * BYTES_PER_NODE as f64,
-        SurfacePath::Bricks => bricks * BYTES_PER_BRICK as f64,
+        SurfacePath::Bricks | SurfacePath::TiledBricks => bricks * BYTES_PER_BRICK as f64,
     };
     memory::fits(grid_bytes + splats).map_err(|e| {
         let grid = format!("a grid of up to {nodes:.3e} nodes {cell} particle spacings apart");
         let grid = match path {
             SurfacePath::Dense => grid,
-            SurfacePath::Bricks => format!(
+            SurfacePath::Bricks | SurfacePath::TiledBricks => format!(
                 "{grid} in {bricks:.3e} bricks of {BRICK_NODES}, before the marked ones are counted"
             ),
         };
