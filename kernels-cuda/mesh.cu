@@ -655,8 +655,8 @@ extern "C" __global__ void emit_bricks(EmitBricksArgs args) {
 // ------------------------------------------------- the sparse path's shared gather (tiles)
 
 // Blocks of tiled_field and tiled_splat_field an SM keeps resident by their launch bound: their
-// registers held to 85 (ptxas gives them 73 and 80, no spills), 768 threads an SM; at 16 blocks
-// (64 registers) they spill.
+// registers held to 85 without spills (at 16 blocks, 64 registers, they spill), so 768 threads an
+// SM.
 constexpr unsigned TILED_BLOCKS = 12;
 // Splats a block holds in shared memory between two barriers.
 constexpr unsigned TILE_SPLATS = 128;
