@@ -270,7 +270,7 @@ elif [[ -n "$frame" ]]; then
         echo "surface bench failed (mesh.log)"
     # criterion prints "<group>/<backend>/<frame>  time: [low median high]", or the name on a
     # line of its own and the time on the next (names longer than 23 characters, as these are):
-    # "device surface[ bricks]/..." and "device sub-particle surface[ bricks]/...".
+    # "device surface[ bricks| tiled bricks]/..." and "device sub-particle surface[ ...]/...".
     python3 - "$out/mesh.log" "$part" >>"$work/rows.jsonl" <<'PY'
 import json, re, sys
 name = None
@@ -291,6 +291,14 @@ PY
 else
     row '{"kind":"surface","label":"valley frame","error":"no valley frame (valley-fill.log)"}'
 fi
+# The 1M flood's displayed frames with the sparse surface's field gathered per brick
+# (WAVESPH_SURFACE_BRICKS=tiled), beside the bench part's dense and per-node bricks rows.
+wants surfaces && for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
+    export WAVESPH_SURFACE_BRICKS=tiled
+    bench "flood 1M, displayed frames, tiled bricks" $b paper-scenes/flood-1m.toml --frames 10
+    bench "flood 1M, displayed frames, tiled bricks, mesh cell 0.5" $b paper-scenes/flood-1m.toml --frames 10 --mesh-cell 0.5
+    unset WAVESPH_SURFACE_BRICKS
+done
 
 # ----------------------------------------------------------------- kernel profiles
 # Nsight Compute on a few steps of the valley (one lane and eight) and of the 1M dam break:
@@ -300,7 +308,9 @@ fi
 ncu_profile() { # name env scene [bench args...]
     local name="$1" env="$2" scene="$3"
     shift 3
-    env $env ncu --clock-control none --launch-skip 300 --launch-count "${ncu_count:-40}" \
+    local only=()
+    [[ -n "${ncu_kernels:-}" ]] && only=(--kernel-name "regex:$ncu_kernels")
+    env $env ncu --clock-control none --launch-skip "${ncu_skip:-300}" --launch-count "${ncu_count:-40}" "${only[@]}" \
         --section SpeedOfLight --section Occupancy --section LaunchStats --section WarpStateStats \
         --csv --page details \
         "$bin/wavesph" bench "$scene" --backend cuda --steps 10 --warmup 20 "$@" \
@@ -348,6 +358,13 @@ if wants ncu && [[ "${WAVESPH_GPU_NCU:-1}" == 1 ]] && command -v ncu >/dev/null 
     ncu_profile valley "WAVESPH_CUDA_LANES=1" paper-scenes/valley.toml --resume "$work/valley"
     ncu_profile valley-8-lanes "WAVESPH_CUDA_LANES=8" paper-scenes/valley.toml --resume "$work/valley"
     ncu_count=20 ncu_profile dam-break-1m "WAVESPH_CUDA_LANES=1" paper-scenes/dam-break-1m.toml --plain
+    # The surface kernels alone (of the sub-particle surfaces of the wake's displayed frames):
+    # where a surface's time goes on the dense path, on the bricks and with the tiled field
+    # (the scans are left out: the sort launches the same scan kernel every step).
+    for path in 0 1 tiled; do
+        ncu_kernels='fluid_bounds|_field|classify|emit_|_bricks|subparticle_splats' ncu_skip=0 ncu_count=60 \
+            ncu_profile "surface-$path" "WAVESPH_SURFACE_BRICKS=$path" paper-scenes/moving-ball-wake.toml --frames 3
+    done
 fi
 
 end_part

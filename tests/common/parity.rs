@@ -882,8 +882,9 @@ impl BrickCase {
     }
 }
 
-/// The sparse surface path (bricks, `crate::mesh::device`) of the backend that `make` makes
-/// for a [`SurfacePath`] gives the dense path's mesh as a set (the same triangles, vertices
+/// The sparse surface path `sparse` (bricks, `crate::mesh::device`, the field gathered per
+/// node or per brick) of the backend that `make` makes for a [`SurfacePath`] gives the dense
+/// path's mesh as a set (the same triangles, vertices
 /// and normals within rounding; phi is summed by the same gather at every node) and passes
 /// [`surface_matches_cpu`]'s checks against the host reference, for the plain surface of
 /// [`block_and_ball`] (also at two low levels, near the edge of the splats' reach, where a
@@ -892,11 +893,14 @@ impl BrickCase {
 /// their corner, its splats mirrored) and without them. The surface
 /// crosses brick borders: some of its edges join nodes of two bricks, some of its cells have
 /// corners in several, and both are classified from the true phi of the neighbouring brick.
-pub fn surface_bricks_match<B: Backend>(make: impl Fn(SurfacePath) -> Option<B>) {
+pub fn surface_bricks_match<B: Backend>(
+    make: impl Fn(SurfacePath) -> Option<B>,
+    sparse: SurfacePath,
+) {
     let Some(dense) = make(SurfacePath::Dense) else {
         return;
     };
-    let bricks = make(SurfacePath::Bricks).expect("the backend starts");
+    let bricks = make(sparse).expect("the backend starts");
     let BrickCase {
         state,
         sub,
@@ -926,7 +930,7 @@ pub fn surface_bricks_match<B: Backend>(make: impl Fn(SurfacePath) -> Option<B>)
             let cpu = surface_of(&CpuBackend, &state, &spec, sub);
             let d = surface_of(&dense, &state, &spec, sub);
             let b = surface_of(&bricks, &state, &spec, sub);
-            let what = format!("{what} in bricks");
+            let what = format!("{what} on {sparse:?}");
             assert_same_surface(bricks.name(), &what, &spec, !walls, &cpu, &b);
             let anchor = spec.grid.anchor();
             let (sd, sb) = (
@@ -972,6 +976,70 @@ pub fn surface_bricks_match<B: Backend>(make: impl Fn(SurfacePath) -> Option<B>)
                 sb.vertices.len()
             );
             assert!(straddling > 100 && split_cells > 100);
+        }
+    }
+}
+
+/// The field gathered once per brick ([`SurfacePath::TiledBricks`]: the splats that touch a
+/// brick kept in workgroup memory, each node summing those) takes the terms of each node's own
+/// gather ([`SurfacePath::Bricks`]) in the same order, so the backend that `make` makes gives
+/// the per-node bricks' mesh in the same order: the same triangles, vertices and normals
+/// within 1e-6 of a node spacing (equal in exact arithmetic; the kernels may round apart where
+/// the compiler fuses differently), for the plain surface of [`block_and_ball_split`] at the
+/// default level and near the splats' reach, and its sub-particle surface, with the walls and
+/// without. A splat of a particle left out of a tile, or summed twice, moves the vertices near
+/// it by far more.
+pub fn tiled_bricks_match_per_node_bricks<B: Backend>(make: impl Fn(SurfacePath) -> Option<B>) {
+    let Some(per_node) = make(SurfacePath::Bricks) else {
+        return;
+    };
+    let tiled = make(SurfacePath::TiledBricks).expect("the backend starts");
+    let BrickCase {
+        state,
+        sub,
+        plain,
+        fine,
+        ..
+    } = BrickCase::new();
+    let low = SurfaceSpec { iso: 1e-4, ..plain };
+    for (spec, sub, what) in [
+        (plain, None, "surface"),
+        (low, None, "surface at phi = 1e-4"),
+        (fine, Some(&sub), "sub-particle surface"),
+    ] {
+        for walls in [true, false] {
+            let spec = SurfaceSpec {
+                grid: FieldGrid {
+                    walls: spec.grid.walls.filter(|_| walls),
+                    ..spec.grid
+                },
+                ..spec
+            };
+            let what = format!("{what}, walls {walls}");
+            let a = surface_of(&per_node, &state, &spec, sub);
+            let b = surface_of(&tiled, &state, &spec, sub);
+            assert!(!a.triangles.is_empty(), "{what}");
+            assert_eq!(a.triangles, b.triangles, "{what}: triangles");
+            let apart = |x: &[Vec3], y: &[Vec3]| {
+                x.iter()
+                    .zip(y)
+                    .map(|(p, q)| (*p - *q).length())
+                    .fold(0.0f32, f32::max)
+            };
+            let (dx, dn) = (
+                apart(&a.vertices, &b.vertices),
+                apart(&a.normals, &b.normals),
+            );
+            println!(
+                "{what}: {} triangles; tiled against per node: vertices {}, within {dx:e} m, normals within {dn:e}",
+                a.triangles.len(),
+                if a.vertices == b.vertices { "the same bits" } else { "apart" }
+            );
+            assert_eq!(a.vertices.len(), b.vertices.len(), "{what}: vertices");
+            assert!(
+                dx <= 1e-6 * spec.grid.cell && dn <= 1e-5,
+                "{what}: {dx} m, {dn}"
+            );
         }
     }
 }
@@ -1036,7 +1104,7 @@ pub fn surface_bricks_hold_the_marked_nodes<B: Backend>(make: impl Fn(SurfacePat
     }
 }
 
-/// On both surface paths of the backend that `make` makes, a state without fluid has no
+/// On every surface path of the backend that `make` makes, a state without fluid has no
 /// surface (plain or of sub-particles), and neither has a lone particle, whose phi peaks below
 /// the level: its grid has marked bricks but no crossing. As on the CPU.
 pub fn empty_surfaces_match<B: Backend>(make: impl Fn(SurfacePath) -> Option<B>) {
@@ -1068,7 +1136,11 @@ pub fn empty_surfaces_match<B: Backend>(make: impl Fn(SurfacePath) -> Option<B>)
         capacity: 16,
     };
     assert_eq!(surface_on(&CpuBackend, &lone, &spec), Mesh::default());
-    for path in [SurfacePath::Dense, SurfacePath::Bricks] {
+    for path in [
+        SurfacePath::Dense,
+        SurfacePath::Bricks,
+        SurfacePath::TiledBricks,
+    ] {
         let Some(b) = make(path) else {
             return;
         };
@@ -1651,7 +1723,26 @@ macro_rules! switches_suite {
         /// sub-particles, with walls and without.
         #[test]
         fn surface_bricks() {
-            $crate::common::parity::surface_bricks_match(|path| {
+            $crate::common::parity::surface_bricks_match(
+                |path| ($make)($crate::common::parity::on_surface_path(path)),
+                wavesph::backend::surface_path::SurfacePath::Bricks,
+            );
+        }
+
+        /// The sparse path with the field gathered per brick (`WAVESPH_SURFACE_BRICKS=tiled`)
+        /// against the dense path and the CPU, as `surface_bricks`.
+        #[test]
+        fn surface_tiles() {
+            $crate::common::parity::surface_bricks_match(
+                |path| ($make)($crate::common::parity::on_surface_path(path)),
+                wavesph::backend::surface_path::SurfacePath::TiledBricks,
+            );
+        }
+
+        /// The field gathered per brick gives the per-node bricks' mesh.
+        #[test]
+        fn surface_tiles_per_node() {
+            $crate::common::parity::tiled_bricks_match_per_node_bricks(|path| {
                 ($make)($crate::common::parity::on_surface_path(path))
             });
         }
@@ -1664,7 +1755,7 @@ macro_rules! switches_suite {
             });
         }
 
-        /// No fluid, and a lone particle below the level, have no surface on either path.
+        /// No fluid, and a lone particle below the level, have no surface on any path.
         #[test]
         fn empty_surfaces() {
             $crate::common::parity::empty_surfaces_match(|path| {
