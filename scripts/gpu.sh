@@ -11,7 +11,8 @@
 #   surfaces   the surface benchmarks (benches/mesh.rs, the valley frame, on the device);
 #   ncu        Nsight Compute profiles of a few steps of the valley and the 1M dam break;
 # then one table (scene, backend, particles, ms per step, per stage) on stdout, of every row of
-# the state so far, and all of it as OUT_DIR/gpu.json; logs in OUT_DIR/*.log. A row that did
+# the state so far, each switch's rows against the rows of the path it would replace (the
+# ratio says which defaults the run can flip), and all of it as OUT_DIR/gpu.json; logs in OUT_DIR/*.log. A row that did
 # not run says so. The rows and the fills the parts share (the valley's and the flood's
 # checkpoints) stay in the git-ignored out/gpu-state/ between calls, so that a run longer than
 # one call of the device's limit goes as several calls on the same machine, e.g.
@@ -418,4 +419,53 @@ for r in rows:
     if r["kind"] == "surface":
         v = f"{r['median_ms']:.3f} ms" if "median_ms" in r else "not run (" + r["error"] + ")"
         print(f"surface {r['label']:60} {v}")
+
+# Each switch (README "GPU switches") against the path it would replace, row by row: a switch
+# whose rows are faster on both backends is one whose default the run can flip. A step is
+# compared unprofiled, a batch by its batched ms per step, a displayed frame by its surface.
+bench = {(r["label"], r["backend"]): r for r in rows if r["kind"] == "bench" and "error" not in r}
+surface = {r["label"]: r["median_ms"] for r in rows if r["kind"] == "surface" and "median_ms" in r}
+step = lambda r: r["unprofiled_median_step_ms"]
+batch = lambda r: r.get("batched_median_step_ms", float("nan"))
+frame = lambda r: r["frames"]["median_surface_ms"]
+pairs = []
+for lanes in ["2", "4", "8", "auto"]:
+    for base in ["valley 40k, turbulence", "dam break 1M, plain", "moving ball 23k, turbulence"]:
+        pairs.append((f"lanes {lanes}", base, f"{base}, {lanes} lanes", step, step))
+for base in ["flood 1M, turbulence + sub-particles", "moving ball 184k, plain"]:
+    pairs.append(("lanes auto", base, f"{base}, auto lanes", step, step))
+for base, filled in [("valley 40k, turbulence", "valley 40k"), ("dam break 1M, plain", "dam break 1M"),
+                     ("flood 1M filled", "flood 1M filled")]:
+    pairs.append(("16 steps/readback", base, f"{base}, 16 steps/readback", step, batch))
+    pairs.append(("CUDA graph", f"{base}, 16 steps/readback", f"{filled}, 16 steps/readback, graph", batch, batch))
+for base in ["flood 1M, turbulence + sub-particles", "moving ball 23k, sub-particles L3"]:
+    pairs.append(("sub-particle rows", base, f"{base}, rows", step, step))
+for base in ["valley 40k, turbulence", "valley 40k, turbulence, auto lanes", "flood 1M, turbulence + sub-particles",
+             "flood 1M filled"]:
+    pairs.append(("fused energy", base, f"{base}, fused energy", step, step))
+for cell in ["", ", mesh cell 0.5"]:
+    base = f"flood 1M, displayed frames{cell}"
+    pairs.append(("bricks", base, f"flood 1M, displayed frames, bricks{cell}", frame, frame))
+    pairs.append(("tiled bricks", base, f"flood 1M, displayed frames, tiled bricks{cell}", frame, frame))
+print()
+print(f"{'switch':18} {'backend':7} {'row':48} {'before':>8} {'after':>8} {'after/before':>12}")
+for switch, base, variant, of_base, of_variant in pairs:
+    for backend in ["cuda", "wgpu"]:
+        a, b = bench.get((base, backend)), bench.get((variant, backend))
+        if a is None or b is None:
+            continue
+        try:
+            x, y = of_base(a), of_variant(b)
+        except KeyError:
+            continue
+        print(f"{switch:18} {backend:7} {variant:48} {x:8.3f} {y:8.3f} {y / x:12.2f}")
+for name in sorted(surface):
+    group, _, rest = name.partition("/")
+    if not group.startswith("device ") or group.endswith("bricks"):
+        continue
+    for path in ["bricks", "tiled bricks"]:
+        other = f"{group} {path}/{rest}"
+        if other in surface:
+            x, y = surface[name], surface[other]
+            print(f"{path:18} {'':7} {other[:48]:48} {x:8.3f} {y:8.3f} {y / x:12.2f}")
 PY
