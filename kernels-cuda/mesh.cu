@@ -658,15 +658,7 @@ extern "C" __global__ void emit_bricks(EmitBricksArgs args) {
 // registers held to 85 without spills (at 16 blocks, 64 registers, they spill), so 768 threads an
 // SM.
 constexpr unsigned TILED_BLOCKS = 12;
-// Splats a block holds in shared memory between two barriers.
-constexpr unsigned TILE_SPLATS = 128;
-// A tile entry's owner: the thread that gathered its particle, with this bit on the last
-// entry of a particle.
-constexpr unsigned LAST_OF_PARTICLE = 0x80000000u;
-// How much wider than a splat's support (or a particle's reach) the brick's box is tested:
-// the box tests only choose what the nodes then test exactly, so a margin keeps every term
-// a node's own test would take, whatever the rounding of the box test.
-constexpr float TILE_MARGIN = 1.0e-3f;
+// TILE_SPLATS, LAST_OF_PARTICLE and TILE_MARGIN: src/gpu/structs.rs (shared with mesh.wgsl).
 
 // What a block of tiled_field holds in shared memory: the splats of the tile (their centres,
 // supports, weights and owners), the positions of the chunk's candidate particles, and per row

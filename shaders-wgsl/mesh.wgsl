@@ -6,7 +6,8 @@
 // surface of the vortex sub-particles sums phi over their splats instead (splat_field). The
 // sparse path (src/mesh/device.rs lists its stages) marks the bricks of nodes the splats reach,
 // compacts them, and runs the same field and marching cubes over their nodes only, a workgroup
-// per brick and a thread per node.
+// per brick and a thread per node; its tiled field (tiled_field, tiled_splat_field) gathers
+// once per brick the splats that touch it into workgroup memory, over which each node sums.
 
 @group(0) @binding(1) var<storage, read> pos: array<vec4<f32>>;
 @group(0) @binding(2) var<storage, read> fluid_start: array<u32>;
@@ -714,5 +715,396 @@ fn emit_bricks(
             let owned = brick_vertex_offsets[m / BRICK_NODES] + (node_offsets[m] & 0xffffu);
             triangles_out[3u * first + e] = owned + countOneBits(below);
         }
+    }
+}
+
+// ------------------------------------------------- the sparse path's shared gather (tiles)
+// gather_tiled of kernels-cuda/mesh.cu step for step, its block scans and __syncthreads_or
+// those of a workgroup (brick_scan, workgroup_any). tiled_field and tiled_splat_field each
+// write its loop: a pipeline's bind group layout follows every global its entry point's calls
+// name, so one function with a constant bool would have tiled_field bind the splats' buffers;
+// what does not touch them is shared below.
+
+// Threads of a run of brick_scan (a row of the brick's nodes), and the runs of a brick.
+const SCAN_RUN: u32 = SURFACE_BRICK;
+const SCAN_RUNS: u32 = BRICK_NODES / SCAN_RUN;
+
+// What a workgroup of tiled_field holds (TileMemory of kernels-cuda/mesh.cu): the splats of
+// the tile (their image centres and supports, weights and owners), the positions of the
+// chunk's candidate particles, and per row of cells of the walk its end in the walk's flat
+// order and its first particle less its start there.
+var<workgroup> tile_at: array<vec4<f32>, TILE_SPLATS>;
+var<workgroup> tile_weight: array<f32, TILE_SPLATS>;
+var<workgroup> tile_owner: array<u32, TILE_SPLATS>;
+var<workgroup> tile_candidate: array<vec4<f32>, BRICK_NODES>;
+var<workgroup> tile_row_end: array<u32, BRICK_NODES>;
+var<workgroup> tile_row_shift: array<u32, BRICK_NODES>;
+// brick_scan's values and its runs' totals.
+var<workgroup> scan_values: array<u32, BRICK_NODES>;
+var<workgroup> scan_runs: array<u32, SCAN_RUNS>;
+// workgroup_any's votes, a word per parity of its calls.
+var<workgroup> votes: array<atomic<u32>, 2>;
+
+// The inclusive scan of v over the workgroup's BRICK_NODES threads into *inclusive, and the
+// workgroup's total, the same in every thread: each run of SCAN_RUN threads summed from
+// scan_values, then the runs' totals before it from one workgroupUniformLoad. A scan's writes
+// come after every read of the scan before it: those of scan_values before its load's
+// barrier, those of scan_runs in the load.
+fn brick_scan(lid: u32, v: u32, inclusive: ptr<function, u32>) -> u32 {
+    scan_values[lid] = v;
+    workgroupBarrier();
+    let run = lid / SCAN_RUN;
+    var sum = 0u;
+    for (var k = run * SCAN_RUN; k <= lid; k++) {
+        sum += scan_values[k];
+    }
+    if lid % SCAN_RUN == SCAN_RUN - 1u {
+        scan_runs[run] = sum;
+    }
+    let runs = workgroupUniformLoad(&scan_runs);
+    var total = 0u;
+    for (var r = 0u; r < SCAN_RUNS; r++) {
+        if r < run {
+            sum += runs[r];
+        }
+        total += runs[r];
+    }
+    *inclusive = sum;
+    return total;
+}
+
+// Whether v holds in some thread of the workgroup, the same answer in every thread (CUDA's
+// __syncthreads_or); `vote` counts the calls from 1. A call's votes raise the word of its
+// parity to `vote` (the words start at 0, as all workgroup memory), so no word is reset, and
+// the next call's votes, in the other word, cannot race this call's load.
+fn workgroup_any(v: bool, vote: u32) -> bool {
+    if v {
+        atomicMax(&votes[vote % 2u], vote);
+    }
+    return workgroupUniformLoad(&votes[vote % 2u]) == vote;
+}
+
+// A particle's splats that pass the box tests, bit k for splat k, in two words (WGSL has no
+// 64-bit integer; splat_slots(MAX_LEVELS) = 48 fit).
+fn with_splat(bits: vec2<u32>, k: u32) -> vec2<u32> {
+    if k < 32u {
+        return bits | vec2<u32>(1u << k, 0u);
+    }
+    return bits | vec2<u32>(0u, 1u << (k - 32u));
+}
+
+// The lowest splat of a non-empty set.
+fn first_splat(bits: vec2<u32>) -> u32 {
+    if bits.x != 0u {
+        return firstTrailingBit(bits.x);
+    }
+    return 32u + firstTrailingBit(bits.y);
+}
+
+// The set less its lowest splat.
+fn without_first(bits: vec2<u32>) -> vec2<u32> {
+    if bits.x != 0u {
+        return vec2<u32>(bits.x & (bits.x - 1u), bits.y);
+    }
+    return vec2<u32>(0u, bits.y & (bits.y - 1u));
+}
+
+fn splat_count(bits: vec2<u32>) -> u32 {
+    return countOneBits(bits.x) + countOneBits(bits.y);
+}
+
+// The squared distance from x to the box [lo, hi].
+fn box_distance2(lo: vec3<f32>, hi: vec3<f32>, x: vec3<f32>) -> f32 {
+    let d = max(max(lo - x, x - hi), vec3<f32>(0.0));
+    return dot(d, d);
+}
+
+// Whether a splat or particle at x within r of the box [lo, hi] (widened by TILE_MARGIN).
+fn touches_box(lo: vec3<f32>, hi: vec3<f32>, x: vec3<f32>, r: f32) -> bool {
+    let wide = r * (1.0 + TILE_MARGIN);
+    return box_distance2(lo, hi, x) < wide * wide;
+}
+
+fn mirrored3(choice: vec3<u32>, x: vec3<f32>, lo: vec3<f32>, hi: vec3<f32>) -> vec3<f32> {
+    return vec3<f32>(
+        mirrored(choice.x, x.x, lo.x, hi.x),
+        mirrored(choice.y, x.y, lo.y, hi.y),
+        mirrored(choice.z, x.z, lo.z, hi.z),
+    );
+}
+
+fn has_image3(choice: vec3<u32>, q: vec3<f32>, lo: vec3<f32>, hi: vec3<f32>, support: f32) -> bool {
+    return has_image(choice.x, q.x, lo.x, hi.x, support) && has_image(choice.y, q.y, lo.y, hi.y, support)
+        && has_image(choice.z, q.z, lo.z, hi.z, support);
+}
+
+// Whether a node at x inside the grid takes the images of `choice` (images_reach on each axis
+// for the support h).
+fn takes_choice(inside: bool, choice: vec3<u32>, x: vec3<f32>, lo: vec3<f32>, hi: vec3<f32>, h: f32) -> bool {
+    return inside && images_reach(choice.z, x.z, lo.z, hi.z, h) && images_reach(choice.y, x.y, lo.y, hi.y, h)
+        && images_reach(choice.x, x.x, lo.x, hi.x, h);
+}
+
+// The box of the brick's nodes from box_lo to box_hi reflected by `choice`.
+struct TileBox {
+    lo: vec3<f32>,
+    hi: vec3<f32>,
+}
+
+fn reflected_box(choice: vec3<u32>, box_lo: vec3<f32>, box_hi: vec3<f32>, lo: vec3<f32>, hi: vec3<f32>) -> TileBox {
+    let e0 = mirrored3(choice, box_lo, lo, hi);
+    let e1 = mirrored3(choice, box_hi, lo, hi);
+    return TileBox(min(e0, e1), max(e0, e1));
+}
+
+// The cells within `reach` of a box, clipped to the grid.
+fn box_cells(around: TileBox, reach: f32) -> CellBlock {
+    let r3 = vec3<f32>(reach);
+    return CellBlock(cell_coords(around.lo - r3), cell_coords(around.hi + r3));
+}
+
+// Rows first_row .. first_row + BRICK_NODES - 1 of the walk's cells, a row per thread: per
+// row its end in the walk's flat order and its first particle less its start there, into
+// tile_row_end and tile_row_shift; returns the rows' particles, the same in every thread.
+fn tile_rows(lid: u32, cells: CellBlock, first_row: u32) -> u32 {
+    let r = first_row + lid;
+    var a = 0u;
+    var len = 0u;
+    if r < cell_rows(cells) {
+        let keys = row_keys(cells, r);
+        a = fluid_start[keys.x];
+        len = fluid_start[keys.y] - a;
+    }
+    var end = 0u;
+    let total = brick_scan(lid, len, &end);
+    tile_row_end[lid] = end;
+    tile_row_shift[lid] = a - (end - len);
+    workgroupBarrier();
+    return total;
+}
+
+// The particle at f of the walk's flat order, in the row holding f: the first whose end lies
+// past it.
+fn tile_particle(f: u32) -> u32 {
+    var row = 0u;
+    for (var half = BRICK_NODES / 2u; half > 0u; half >>= 1u) {
+        if tile_row_end[row + half - 1u] <= f {
+            row += half;
+        }
+    }
+    return f + tile_row_shift[row];
+}
+
+// A node's terms at x over the `held` splats of the tile, with exactly its own gather's
+// tests: where `splats`, the particle's reach test (splat_field_at) against its owner's
+// position from `around`, the node's reflection; each particle's splats summed into
+// *partial, added to *sum at the particle's last entry.
+fn sum_tile(
+    held: u32,
+    x: vec3<f32>,
+    around: vec3<f32>,
+    reach2: f32,
+    splats: bool,
+    partial: ptr<function, f32>,
+    sum: ptr<function, f32>,
+) {
+    for (var e = 0u; e < held; e++) {
+        let splat = tile_at[e];
+        let owner = tile_owner[e];
+        var near = true;
+        if splats {
+            let o = around - tile_candidate[owner & ~LAST_OF_PARTICLE].xyz;
+            near = dot(o, o) < reach2;
+        }
+        if near {
+            let d = x - splat.xyz;
+            let r2 = dot(d, d);
+            if r2 < splat.w * splat.w {
+                *partial += splat_kernel(r2, splat.w, tile_weight[e]);
+            }
+        }
+        if (owner & LAST_OF_PARTICLE) != 0u {
+            *sum += *partial;
+            *partial = 0.0;
+        }
+    }
+}
+
+// phi of Eq. 12 at the nodes of the marked bricks with the gather shared by a brick's nodes
+// (the sparse path's tiled field, WAVESPH_SURFACE_BRICKS=tiled): per brick and mirror choice,
+// the workgroup walks once the cells within the splats' reach of the brick's box (around its
+// reflection), in chunks of a particle per thread, keeps in workgroup memory the particles
+// whose support touches the box, and every node sums those. A node takes exactly the terms
+// of its own gather (particle_field_at: the same particle tests) in the same order, the
+// walk's order of cells and particles, so phi is the per-node field's.
+@compute @workgroup_size(BRICK_NODES)
+fn tiled_field(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let lo = surface.wall_min.xyz;
+    let hi = surface.wall_max.xyz;
+    let h = surface.support;
+    let choices = select(1u, 3u, surface.walls != 0u);
+    let count = brick_list[surface.bricks.w];
+    var vote = 0u;
+    for (var s = wid.y * nwg.x + wid.x; s < count; s += nwg.x * nwg.y) {
+        let brick = brick_list[s];
+        let c = brick_node(brick, lid);
+        let x = node_position(c);
+        let inside = all(c < surface.dims.xyz);
+        let box_lo = node_position(brick_node(brick, 0u));
+        let box_hi = node_position(brick_node(brick, BRICK_NODES - 1u));
+        var sum = 0.0;
+        for (var cz = 0u; cz < choices; cz++) {
+            for (var cy = 0u; cy < choices; cy++) {
+                for (var cx = 0u; cx < choices; cx++) {
+                    let choice = vec3<u32>(cx, cy, cz);
+                    let mine = takes_choice(inside, choice, x, lo, hi, h);
+                    vote += 1u;
+                    if !workgroup_any(mine, vote) {
+                        continue;
+                    }
+                    let around = mirrored3(choice, x, lo, hi);
+                    let cells = box_cells(reflected_box(choice, box_lo, box_hi, lo, hi), h);
+                    let rows = cell_rows(cells);
+                    // The node's sum over the splat of the particle it is at.
+                    var partial = 0.0;
+                    for (var first_row = 0u; first_row < rows; first_row += BRICK_NODES) {
+                        let total = tile_rows(lid, cells, first_row);
+                        for (var base = 0u; base < total; base += BRICK_NODES) {
+                            let f = base + lid;
+                            var passing = vec2<u32>(0u);
+                            var q = vec3<f32>(0.0);
+                            if f < total {
+                                q = pos[tile_particle(f)].xyz;
+                                if has_image3(choice, q, lo, hi, h)
+                                    && touches_box(box_lo, box_hi, mirrored3(choice, q, lo, hi), h) {
+                                    passing = vec2<u32>(1u, 0u);
+                                }
+                            }
+                            let mine_count = splat_count(passing);
+                            var last = 0u;
+                            let kept = brick_scan(lid, mine_count, &last);
+                            for (var window = 0u; window < kept; window += TILE_SPLATS) {
+                                let e = last - mine_count;
+                                if mine_count != 0u && e >= window && e < window + TILE_SPLATS {
+                                    let at = e - window;
+                                    tile_at[at] = vec4<f32>(mirrored3(choice, q, lo, hi), h);
+                                    tile_weight[at] = surface.weight;
+                                    tile_owner[at] = lid | LAST_OF_PARTICLE;
+                                }
+                                workgroupBarrier();
+                                if mine {
+                                    sum_tile(min(kept - window, TILE_SPLATS), x, around, 0.0, false, &partial, &sum);
+                                }
+                                workgroupBarrier();
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        phi_out[s * BRICK_NODES + lid] = select(0.0, sum, inside);
+    }
+}
+
+// As tiled_field, over the sub-particles' splats: a candidate particle within their reach of
+// the box keeps those of its splats that have an image of the choice touching the box, and a
+// node sums them with splat_field_at's tests (the particle's reach from the node's
+// reflection, each splat's support), each particle's splats summed apart.
+@compute @workgroup_size(BRICK_NODES)
+fn tiled_splat_field(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let lo = surface.wall_min.xyz;
+    let hi = surface.wall_max.xyz;
+    // The support images_reach tests (level 0's, the largest) and the reach of a particle's
+    // splats from its centre.
+    let h = splat_params.level[0].y;
+    let reach = splat_params.reach;
+    let reach2 = reach * reach;
+    let choices = select(1u, 3u, surface.walls != 0u);
+    let count = brick_list[surface.bricks.w];
+    var vote = 0u;
+    for (var s = wid.y * nwg.x + wid.x; s < count; s += nwg.x * nwg.y) {
+        let brick = brick_list[s];
+        let c = brick_node(brick, lid);
+        let x = node_position(c);
+        let inside = all(c < surface.dims.xyz);
+        let box_lo = node_position(brick_node(brick, 0u));
+        let box_hi = node_position(brick_node(brick, BRICK_NODES - 1u));
+        var sum = 0.0;
+        for (var cz = 0u; cz < choices; cz++) {
+            for (var cy = 0u; cy < choices; cy++) {
+                for (var cx = 0u; cx < choices; cx++) {
+                    let choice = vec3<u32>(cx, cy, cz);
+                    let mine = takes_choice(inside, choice, x, lo, hi, h);
+                    vote += 1u;
+                    if !workgroup_any(mine, vote) {
+                        continue;
+                    }
+                    let around = mirrored3(choice, x, lo, hi);
+                    let reflected = reflected_box(choice, box_lo, box_hi, lo, hi);
+                    let cells = box_cells(reflected, reach);
+                    let rows = cell_rows(cells);
+                    // The node's sum over the splats of the particle it is at.
+                    var partial = 0.0;
+                    for (var first_row = 0u; first_row < rows; first_row += BRICK_NODES) {
+                        let total = tile_rows(lid, cells, first_row);
+                        for (var base = 0u; base < total; base += BRICK_NODES) {
+                            let f = base + lid;
+                            var passing = vec2<u32>(0u);
+                            var j = 0u;
+                            var q = vec3<f32>(0.0);
+                            var head = SplatHead();
+                            if f < total {
+                                j = tile_particle(f);
+                                q = pos[j].xyz;
+                                if touches_box(reflected.lo, reflected.hi, q, reach) {
+                                    head = heads[j];
+                                    for (var k = 0u; k < head.count.x + head.count.y; k++) {
+                                        let sp = splats[j * splat_params.slots + k];
+                                        if has_image3(choice, sp.xyz, lo, hi, sp.w)
+                                            && touches_box(box_lo, box_hi, mirrored3(choice, sp.xyz, lo, hi), sp.w) {
+                                            passing = with_splat(passing, k);
+                                        }
+                                    }
+                                }
+                            }
+                            let mine_count = splat_count(passing);
+                            var last = 0u;
+                            let kept = brick_scan(lid, mine_count, &last);
+                            tile_candidate[lid] = vec4<f32>(q, 0.0);
+                            for (var window = 0u; window < kept; window += TILE_SPLATS) {
+                                var e = last - mine_count;
+                                for (var left = passing; any(left != vec2<u32>(0u)); e++) {
+                                    let k = first_splat(left);
+                                    left = without_first(left);
+                                    if e < window || e >= window + TILE_SPLATS {
+                                        continue;
+                                    }
+                                    let at = e - window;
+                                    let sp = splats[j * splat_params.slots + k];
+                                    tile_at[at] = vec4<f32>(mirrored3(choice, sp.xyz, lo, hi), sp.w);
+                                    tile_weight[at] = select(head.weight.y, head.weight.x, k < head.count.x);
+                                    let last_of_particle = all(left == vec2<u32>(0u));
+                                    tile_owner[at] = lid | select(0u, LAST_OF_PARTICLE, last_of_particle);
+                                }
+                                workgroupBarrier();
+                                if mine {
+                                    sum_tile(min(kept - window, TILE_SPLATS), x, around, reach2, true, &partial, &sum);
+                                }
+                                workgroupBarrier();
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        phi_out[s * BRICK_NODES + lid] = select(0.0, sum, inside);
     }
 }

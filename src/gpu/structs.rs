@@ -14,6 +14,16 @@ gpu_constants! {
     /// ([`crate::mesh::device`]): a brick of 4^3 = 64 nodes is one workgroup (one CUDA block)
     /// of one thread per node.
     pub const SURFACE_BRICK: u32 = 4;
+    /// Splats a workgroup of the sparse path's tiled field (`tiled_field`,
+    /// `tiled_splat_field`) holds in workgroup memory between two barriers.
+    pub const TILE_SPLATS: u32 = 128;
+    /// A tile entry's owner: the thread that gathered its particle, with this bit on the last
+    /// entry of a particle.
+    pub const LAST_OF_PARTICLE: u32 = 0x8000_0000;
+    /// How much wider than a splat's support (or a particle's reach) the tiled field tests a
+    /// brick's box: the box tests only choose what the nodes then test exactly, so a margin
+    /// keeps every term a node's own test would take, whatever the rounding of the box test.
+    pub const TILE_MARGIN: f32 = 1.0e-3;
 }
 
 gpu_structs! {

@@ -40,7 +40,10 @@
 //!    follows the flagged bricks; before the count only the words of every brick
 //!    ([`BYTES_PER_BRICK`]) are allocated;
 //! 4. field: phi at the nodes of the flagged bricks only, each by the same gather as the dense
-//!    path's, stored brick by brick;
+//!    path's, stored brick by brick; or (`WAVESPH_SURFACE_BRICKS=tiled`) with the gather shared
+//!    by a brick's nodes: per mirror choice the workgroup walks once the cells within reach of
+//!    the brick, keeps the splats that touch it in workgroup memory, and each node sums those
+//!    with its own gather's tests, in its order, so that phi is the same;
 //! 5. classify: per node of a flagged brick its crossed edges and its cell's case, from the
 //!    true phi of all 8 corners (read from the neighbouring brick where a corner lies there,
 //!    0 where that brick is unflagged), the node's vertex and triangle offsets within its

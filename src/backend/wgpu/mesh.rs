@@ -5,8 +5,10 @@
 //! sums phi over their splats instead of the particles' (`splat_field`,
 //! [`crate::subparticles::device`]). [`SurfacePath`] picks the dense path or the bricks, whose
 //! marking and compaction are a submission of their own, ending in the read-back of the marked
-//! bricks' count (4 bytes) that sizes their nodes' buffers. Buffers are made per surface: the
-//! scanned ones must be of the scan's exact length (`grid.wgsl` reads it with `arrayLength`).
+//! bricks' count (4 bytes) that sizes their nodes' buffers, and whose field each node gathers
+//! on its own (`brick_field`) or a brick's nodes together (`tiled_field`). Buffers are made
+//! per surface: the scanned ones must be of the scan's exact length (`grid.wgsl` reads it with
+//! `arrayLength`).
 
 use super::device::{Bound, Gpu, Kernel};
 use super::grid::GridShader;
@@ -63,10 +65,19 @@ pub(super) struct MeshShader {
 struct BrickKernels {
     mark: Kernel,
     compact: Kernel,
-    field: Kernel,
-    splat_field: Kernel,
+    /// The field gathered per node ([`SurfacePath::Bricks`]).
+    per_node: BrickFields,
+    /// The field gathered per brick ([`SurfacePath::TiledBricks`]).
+    tiled: BrickFields,
     classify: Kernel,
     emit: Kernel,
+}
+
+/// The sparse path's field kernels of one gather: over the particles, over their
+/// sub-particles' splats.
+struct BrickFields {
+    particles: Kernel,
+    splats: Kernel,
 }
 
 /// The kernel that computes phi on either path: the dense one over every node, or the brick
@@ -92,8 +103,14 @@ impl MeshShader {
             bricks: BrickKernels {
                 mark: m.kernel(gpu, "mark_bricks")?,
                 compact: m.kernel(gpu, "compact_bricks")?,
-                field: m.kernel(gpu, "brick_field")?,
-                splat_field: m.kernel(gpu, "brick_splat_field")?,
+                per_node: BrickFields {
+                    particles: m.kernel(gpu, "brick_field")?,
+                    splats: m.kernel(gpu, "brick_splat_field")?,
+                },
+                tiled: BrickFields {
+                    particles: m.kernel(gpu, "tiled_field")?,
+                    splats: m.kernel(gpu, "tiled_splat_field")?,
+                },
                 classify: m.kernel(gpu, "classify_bricks")?,
                 emit: m.kernel(gpu, "emit_bricks")?,
             },
@@ -117,7 +134,7 @@ impl MeshShader {
         };
         let kernels = FieldKernels {
             dense: &self.field,
-            bricks: &self.bricks.field,
+            bricks: &self.brick_fields().particles,
         };
         self.surface(gpu, scan, s, n_fluid, &grid, kernels, |kernel, more| {
             let mut buffers = vec![
@@ -146,7 +163,7 @@ impl MeshShader {
         };
         let kernels = FieldKernels {
             dense: &self.splat_field,
-            bricks: &self.bricks.splat_field,
+            bricks: &self.brick_fields().splats,
         };
         self.surface(gpu, scan, s, n_fluid, &grid, kernels, |kernel, more| {
             let mut buffers = vec![
@@ -160,6 +177,14 @@ impl MeshShader {
             buffers.extend_from_slice(more);
             kernel.bind(gpu, &buffers)
         })
+    }
+
+    /// The sparse path's field kernels of [`Self::path`]: tiled, or per node.
+    fn brick_fields(&self) -> &BrickFields {
+        match self.path {
+            SurfacePath::TiledBricks => &self.bricks.tiled,
+            SurfacePath::Bricks | SurfacePath::Dense => &self.bricks.per_node,
+        }
     }
 
     /// The node grid of `spec` covering the first `n_fluid` particles' bounds widened by
