@@ -846,11 +846,20 @@ __device__ inline void gather_tiled(const SimParams& p, const SurfaceParams& s, 
                                         if (!SPLATS || dot(o, o) < reach2) {
                                             float3 d = x - xyz(splat);
                                             float r2 = dot(d, d);
+                                            // A particle's own splat adds to the sum as
+                                            // particle_field_at adds it; sub-particles' to
+                                            // their particle's sum first, as particle_splats_at
+                                            // sums them (the same roundings, fused or not).
                                             if (r2 < splat.w * splat.w) {
-                                                partial += splat_kernel(r2, splat.w, m.weight[e]);
+                                                float term = splat_kernel(r2, splat.w, m.weight[e]);
+                                                if (SPLATS) {
+                                                    partial += term;
+                                                } else {
+                                                    sum += term;
+                                                }
                                             }
                                         }
-                                        if (owner & LAST_OF_PARTICLE) {
+                                        if (SPLATS && (owner & LAST_OF_PARTICLE)) {
                                             sum += partial;
                                             partial = 0.0f;
                                         }

@@ -897,8 +897,8 @@ fn tile_particle(f: u32) -> u32 {
 
 // A node's terms at x over the `held` splats of the tile, with exactly its own gather's
 // tests: where `splats`, the particle's reach test (splat_field_at) against its owner's
-// position from `around`, the node's reflection; each particle's splats summed into
-// *partial, added to *sum at the particle's last entry.
+// position from `around`, the node's reflection, and each particle's splats summed into
+// *partial, added to *sum at the particle's last entry; else each term added to *sum.
 fn sum_tile(
     held: u32,
     x: vec3<f32>,
@@ -919,11 +919,18 @@ fn sum_tile(
         if near {
             let d = x - splat.xyz;
             let r2 = dot(d, d);
+            // A particle's own splat adds to the sum as particle_field_at adds it;
+            // sub-particles' to their particle's sum first, as particle_splats_at sums them
+            // (the same roundings, fused or not).
             if r2 < splat.w * splat.w {
-                *partial += splat_kernel(r2, splat.w, tile_weight[e]);
+                if splats {
+                    *partial += splat_kernel(r2, splat.w, tile_weight[e]);
+                } else {
+                    *sum += splat_kernel(r2, splat.w, tile_weight[e]);
+                }
             }
         }
-        if (owner & LAST_OF_PARTICLE) != 0u {
+        if splats && (owner & LAST_OF_PARTICLE) != 0u {
             *sum += *partial;
             *partial = 0.0;
         }

@@ -982,18 +982,19 @@ pub fn surface_bricks_match<B: Backend>(
 
 /// The field gathered once per brick ([`SurfacePath::TiledBricks`]: the splats that touch a
 /// brick kept in workgroup memory, each node summing those) takes the terms of each node's own
-/// gather ([`SurfacePath::Bricks`]) in the same order, so the backend that `make` makes gives
-/// the per-node bricks' mesh in the same order: the same triangles, vertices and normals
-/// within 1e-6 of a node spacing (equal in exact arithmetic; the kernels may round apart where
-/// the compiler fuses differently), for the plain surface of [`block_and_ball_split`] at the
-/// default level and near the splats' reach, and its sub-particle surface, with the walls and
-/// without. A splat of a particle left out of a tile, or summed twice, moves the vertices near
-/// it by far more.
-pub fn tiled_bricks_match_per_node_bricks<B: Backend>(make: impl Fn(SurfacePath) -> Option<B>) {
+/// gather ([`SurfacePath::Bricks`]), with the same tests, in the same order and with the same
+/// roundings, so it gives the per-node bricks' mesh to the bit: for one state of the backend
+/// that `make` makes for the per-node bricks, then `repath` turns to the tiled field (a state
+/// of its own would sort its cells' particles in another order), the plain surface of
+/// [`block_and_ball_split`] at the default level and near the splats' reach, and its
+/// sub-particle surface, with the walls (27 mirror choices) and without.
+pub fn tiled_bricks_match_per_node_bricks<B: Backend>(
+    make: impl Fn(SurfacePath) -> Option<B>,
+    repath: impl Fn(B, SurfacePath) -> B,
+) {
     let Some(per_node) = make(SurfacePath::Bricks) else {
         return;
     };
-    let tiled = make(SurfacePath::TiledBricks).expect("the backend starts");
     let BrickCase {
         state,
         sub,
@@ -1001,13 +1002,18 @@ pub fn tiled_bricks_match_per_node_bricks<B: Backend>(make: impl Fn(SurfacePath)
         fine,
         ..
     } = BrickCase::new();
+    let s = per_node
+        .create(&state.params, &state.fluid, &state.boundary, state.capacity)
+        .unwrap();
     let low = SurfaceSpec { iso: 1e-4, ..plain };
-    for (spec, sub, what) in [
+    let cases: Vec<(SurfaceSpec, Option<&SubParticleParams>, String)> = [
         (plain, None, "surface"),
         (low, None, "surface at phi = 1e-4"),
         (fine, Some(&sub), "sub-particle surface"),
-    ] {
-        for walls in [true, false] {
+    ]
+    .into_iter()
+    .flat_map(|(spec, sub, what)| {
+        [true, false].map(|walls| {
             let spec = SurfaceSpec {
                 grid: FieldGrid {
                     walls: spec.grid.walls.filter(|_| walls),
@@ -1015,32 +1021,32 @@ pub fn tiled_bricks_match_per_node_bricks<B: Backend>(make: impl Fn(SurfacePath)
                 },
                 ..spec
             };
-            let what = format!("{what}, walls {walls}");
-            let a = surface_of(&per_node, &state, &spec, sub);
-            let b = surface_of(&tiled, &state, &spec, sub);
-            assert!(!a.triangles.is_empty(), "{what}");
-            assert_eq!(a.triangles, b.triangles, "{what}: triangles");
-            let apart = |x: &[Vec3], y: &[Vec3]| {
-                x.iter()
-                    .zip(y)
-                    .map(|(p, q)| (*p - *q).length())
-                    .fold(0.0f32, f32::max)
-            };
-            let (dx, dn) = (
-                apart(&a.vertices, &b.vertices),
-                apart(&a.normals, &b.normals),
-            );
-            println!(
-                "{what}: {} triangles; tiled against per node: vertices {}, within {dx:e} m, normals within {dn:e}",
-                a.triangles.len(),
-                if a.vertices == b.vertices { "the same bits" } else { "apart" }
-            );
-            assert_eq!(a.vertices.len(), b.vertices.len(), "{what}: vertices");
-            assert!(
-                dx <= 1e-6 * spec.grid.cell && dn <= 1e-5,
-                "{what}: {dx} m, {dn}"
-            );
-        }
+            (spec, sub, format!("{what}, walls {walls}"))
+        })
+    })
+    .collect();
+    let meshes = |b: &B| -> Vec<Mesh> {
+        cases
+            .iter()
+            .map(|(spec, sub, _)| match sub {
+                Some(sub) => b.subparticle_surface(&s, &state.params, spec, sub),
+                None => b.fluid_surface(&s, &state.params, spec),
+            })
+            .collect::<anyhow::Result<_>>()
+            .unwrap()
+    };
+    let before = meshes(&per_node);
+    let tiled = repath(per_node, SurfacePath::TiledBricks);
+    for ((a, b), (_, _, what)) in before.iter().zip(meshes(&tiled)).zip(&cases) {
+        println!(
+            "{what}: {} triangles, {} vertices",
+            a.triangles.len(),
+            a.vertices.len()
+        );
+        assert!(!a.triangles.is_empty(), "{what}");
+        assert_eq!(a.triangles, b.triangles, "{what}: triangles");
+        assert!(a.vertices == b.vertices, "{what}: vertices");
+        assert!(a.normals == b.normals, "{what}: normals");
     }
 }
 
@@ -1739,12 +1745,13 @@ macro_rules! switches_suite {
             );
         }
 
-        /// The field gathered per brick gives the per-node bricks' mesh.
+        /// The field gathered per brick gives the per-node bricks' mesh, to the bit.
         #[test]
         fn surface_tiles_per_node() {
-            $crate::common::parity::tiled_bricks_match_per_node_bricks(|path| {
-                ($make)($crate::common::parity::on_surface_path(path))
-            });
+            $crate::common::parity::tiled_bricks_match_per_node_bricks(
+                |path| ($make)($crate::common::parity::on_surface_path(path)),
+                |b, path| b.with_surface_path(path),
+            );
         }
 
         /// The sparse path holds the nodes of the bricks the host marks, fewer than the grid's.
