@@ -709,6 +709,23 @@ __device__ inline bool has_image3(uint3 choice, float3 q, float3 lo, float3 hi, 
            has_image(choice.z, q.z, lo.z, hi.z, support);
 }
 
+// Whether a node at x takes the mirror choice: the images of each axis's choice reach it
+// (particle_field_at's and splat_field_at's images_reach tests).
+__device__ inline bool takes_choice(uint3 choice, float3 x, float3 lo, float3 hi, float h) {
+    return images_reach(choice.z, x.z, lo.z, hi.z, h) && images_reach(choice.y, x.y, lo.y, hi.y, h) &&
+           images_reach(choice.x, x.x, lo.x, hi.x, h);
+}
+
+// Whether some node of the brick from box_lo to box_hi takes the mirror choice: images_reach
+// holds more the nearer a node lies to its wall, so the brick's node nearest each wall decides
+// (its highest node may lie past the grid: that only walks a choice no node takes).
+__device__ inline bool brick_takes_choice(uint3 choice, float3 box_lo, float3 box_hi, float3 lo,
+                                          float3 hi, float h) {
+    float3 near = make_float3(choice.x == 2 ? box_hi.x : box_lo.x, choice.y == 2 ? box_hi.y : box_lo.y,
+                              choice.z == 2 ? box_hi.z : box_lo.z);
+    return takes_choice(choice, near, lo, hi, h);
+}
+
 // phi of Eq. 12 at the nodes of the marked bricks with the gather shared by a brick's nodes
 // (the sparse path's tiled field, WAVESPH_SURFACE_BRICKS=tiled): per brick and mirror choice,
 // the block walks once the cells within the splats' reach of the brick's box (around its
@@ -745,10 +762,8 @@ __device__ inline void gather_tiled(const SimParams& p, const SurfaceParams& s, 
             for (unsigned cy = 0; cy < choices; ++cy) {
                 for (unsigned cx = 0; cx < choices; ++cx) {
                     uint3 choice = make_uint3(cx, cy, cz);
-                    bool mine = in && images_reach(cz, x.z, lo.z, hi.z, h) &&
-                                images_reach(cy, x.y, lo.y, hi.y, h) &&
-                                images_reach(cx, x.x, lo.x, hi.x, h);
-                    if (!__syncthreads_or(mine)) {
+                    bool mine = in && takes_choice(choice, x, lo, hi, h);
+                    if (!brick_takes_choice(choice, box_lo, box_hi, lo, hi, h)) {
                         continue;
                     }
                     float3 around = mirrored3(choice, x, lo, hi);

@@ -719,8 +719,8 @@ fn emit_bricks(
 }
 
 // ------------------------------------------------- the sparse path's shared gather (tiles)
-// gather_tiled of kernels-cuda/mesh.cu step for step, its block scans and __syncthreads_or
-// those of a workgroup (brick_scan, workgroup_any). tiled_field and tiled_splat_field each
+// gather_tiled of kernels-cuda/mesh.cu step for step, its block scans those of a workgroup
+// (brick_scan). tiled_field and tiled_splat_field each
 // write its loop: a pipeline's bind group layout follows every global its entry point's calls
 // name, so one function with a constant bool would have tiled_field bind the splats' buffers;
 // what does not touch them is shared below.
@@ -742,8 +742,6 @@ var<workgroup> tile_row_shift: array<u32, BRICK_NODES>;
 // brick_scan's values and its runs' totals.
 var<workgroup> scan_values: array<u32, BRICK_NODES>;
 var<workgroup> scan_runs: array<u32, SCAN_RUNS>;
-// workgroup_any's votes, a word per parity of its calls.
-var<workgroup> votes: array<atomic<u32>, 2>;
 
 // The inclusive scan of v over the workgroup's BRICK_NODES threads into *inclusive, and the
 // workgroup's total, the same in every thread: each run of SCAN_RUN threads summed from
@@ -771,17 +769,6 @@ fn brick_scan(lid: u32, v: u32, inclusive: ptr<function, u32>) -> u32 {
     }
     *inclusive = sum;
     return total;
-}
-
-// Whether v holds in some thread of the workgroup, the same answer in every thread (CUDA's
-// __syncthreads_or); `vote` counts the calls from 1. A call's votes raise the word of its
-// parity to `vote` (the words start at 0, as all workgroup memory), so no word is reset, and
-// the next call's votes, in the other word, cannot race this call's load.
-fn workgroup_any(v: bool, vote: u32) -> bool {
-    if v {
-        atomicMax(&votes[vote % 2u], vote);
-    }
-    return workgroupUniformLoad(&votes[vote % 2u]) == vote;
 }
 
 // A particle's splats that pass the box tests, bit k for splat k, in two words (WGSL has no
@@ -843,6 +830,13 @@ fn has_image3(choice: vec3<u32>, q: vec3<f32>, lo: vec3<f32>, hi: vec3<f32>, sup
 fn takes_choice(inside: bool, choice: vec3<u32>, x: vec3<f32>, lo: vec3<f32>, hi: vec3<f32>, h: f32) -> bool {
     return inside && images_reach(choice.z, x.z, lo.z, hi.z, h) && images_reach(choice.y, x.y, lo.y, hi.y, h)
         && images_reach(choice.x, x.x, lo.x, hi.x, h);
+}
+
+// Whether some node of the brick from box_lo to box_hi takes the mirror choice: images_reach
+// holds more the nearer a node lies to its wall, so the brick's node nearest each wall decides
+// (its highest node may lie past the grid: that only walks a choice no node takes).
+fn brick_takes_choice(choice: vec3<u32>, box_lo: vec3<f32>, box_hi: vec3<f32>, lo: vec3<f32>, hi: vec3<f32>, h: f32) -> bool {
+    return takes_choice(true, choice, select(box_lo, box_hi, choice == vec3<u32>(2u)), lo, hi, h);
 }
 
 // The box of the brick's nodes from box_lo to box_hi reflected by `choice`.
@@ -955,7 +949,6 @@ fn tiled_field(
     let h = surface.support;
     let choices = select(1u, 3u, surface.walls != 0u);
     let count = brick_list[surface.bricks.w];
-    var vote = 0u;
     for (var s = wid.y * nwg.x + wid.x; s < count; s += nwg.x * nwg.y) {
         let brick = brick_list[s];
         let c = brick_node(brick, lid);
@@ -969,8 +962,7 @@ fn tiled_field(
                 for (var cx = 0u; cx < choices; cx++) {
                     let choice = vec3<u32>(cx, cy, cz);
                     let mine = takes_choice(inside, choice, x, lo, hi, h);
-                    vote += 1u;
-                    if !workgroup_any(mine, vote) {
+                    if !brick_takes_choice(choice, box_lo, box_hi, lo, hi, h) {
                         continue;
                     }
                     let around = mirrored3(choice, x, lo, hi);
@@ -1036,7 +1028,6 @@ fn tiled_splat_field(
     let reach2 = reach * reach;
     let choices = select(1u, 3u, surface.walls != 0u);
     let count = brick_list[surface.bricks.w];
-    var vote = 0u;
     for (var s = wid.y * nwg.x + wid.x; s < count; s += nwg.x * nwg.y) {
         let brick = brick_list[s];
         let c = brick_node(brick, lid);
@@ -1050,8 +1041,7 @@ fn tiled_splat_field(
                 for (var cx = 0u; cx < choices; cx++) {
                     let choice = vec3<u32>(cx, cy, cz);
                     let mine = takes_choice(inside, choice, x, lo, hi, h);
-                    vote += 1u;
-                    if !workgroup_any(mine, vote) {
+                    if !brick_takes_choice(choice, box_lo, box_hi, lo, hi, h) {
                         continue;
                     }
                     let around = mirrored3(choice, x, lo, hi);
