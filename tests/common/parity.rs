@@ -987,7 +987,9 @@ pub fn surface_bricks_match<B: Backend>(
 /// that `make` makes for the per-node bricks, then `repath` turns to the tiled field (a state
 /// of its own would sort its cells' particles in another order), the plain surface of
 /// [`block_and_ball_split`] at the default level and near the splats' reach, and its
-/// sub-particle surface, with the walls (27 mirror choices) and without.
+/// sub-particle surface, with the walls (27 mirror choices) and without, on their grids (where
+/// some chunks' splats fill several tiles) and on one so coarse that a brick's walk has its
+/// rows of cells in several groups.
 pub fn tiled_bricks_match_per_node_bricks<B: Backend>(
     make: impl Fn(SurfacePath) -> Option<B>,
     repath: impl Fn(B, SurfacePath) -> B,
@@ -1006,10 +1008,27 @@ pub fn tiled_bricks_match_per_node_bricks<B: Backend>(
         .create(&state.params, &state.fluid, &state.boundary, state.capacity)
         .unwrap();
     let low = SurfaceSpec { iso: 1e-4, ..plain };
+    // Nodes three supports apart: a brick's box is nine supports wide, so the cells within
+    // reach of it form more rows than a workgroup has threads (at least 10 x 10 for a brick
+    // inside the grid), which it takes in several groups. (On their own grid the sub-particle
+    // surfaces already give chunks with more splats touching the box than the tile holds.)
+    let coarse = |spec: SurfaceSpec| SurfaceSpec {
+        grid: FieldGrid {
+            cell: 3.0 * spec.support,
+            ..spec.grid
+        },
+        ..spec
+    };
     let cases: Vec<(SurfaceSpec, Option<&SubParticleParams>, String)> = [
         (plain, None, "surface"),
         (low, None, "surface at phi = 1e-4"),
         (fine, Some(&sub), "sub-particle surface"),
+        (coarse(plain), None, "surface, nodes 3 supports apart"),
+        (
+            coarse(fine),
+            Some(&sub),
+            "sub-particle surface, nodes 3 supports apart",
+        ),
     ]
     .into_iter()
     .flat_map(|(spec, sub, what)| {
