@@ -18,7 +18,15 @@
 # one call of the device's limit goes as several calls on the same machine, e.g.
 #   bash scripts/gpu.sh OUT fresh parity bench;  bash scripts/gpu.sh OUT switches;
 #   bash scripts/gpu.sh OUT surfaces ncu
-# (`fresh` empties the state; a part whose fill is missing makes it first.)
+# (`fresh` empties the state; a part whose fill is missing makes it first.) With
+# WAVESPH_GPU_DEADLINE=S no unit (a suite, a bench row, the surface benches, a profile) starts
+# after S seconds, so that a call ends, table printed, before the machine's limit; `keep` then
+# goes on where it stopped, running only the units of the parts named that have no row yet:
+#   WAVESPH_GPU_DEADLINE=420 bash scripts/gpu.sh OUT fresh parity bench switches surfaces ncu
+#   WAVESPH_GPU_DEADLINE=420 bash scripts/gpu.sh OUT keep parity bench switches surfaces ncu  # again until done
+# Every call also writes the state's rows to OUT_DIR/rows.jsonl: where the next call gets
+# another machine (the fills are made again there), put that file in out/gpu-carried/ and carry
+# it; `keep` adds its rows to the new state.
 # WAVESPH_GPU_QUICK=1 runs each benchmark for a few steps only (to try the script out);
 # WAVESPH_GPU_BACKENDS (default "cuda wgpu") names the backends benchmarked, and
 # WAVESPH_GPU_FILL_BACKEND (default cuda) the one that fills the valley and the flood: with
@@ -53,13 +61,59 @@ all_parts="parity bench switches surfaces ncu"
 parts="${*:2}"
 [[ -z "$parts" ]] && parts="fresh $all_parts"
 for p in $parts; do
-    [[ " fresh $all_parts " == *" $p "* ]] || { echo "gpu.sh: no part \"$p\" (the parts: fresh $all_parts)" >&2; exit 2; }
+    [[ " fresh keep $all_parts " == *" $p "* ]] || { echo "gpu.sh: no part \"$p\" (the parts: fresh keep $all_parts)" >&2; exit 2; }
 done
 work="$repo/out/gpu-state"
 [[ " $parts " == *" fresh "* ]] && rm -rf "$work"
 mkdir -p "$work"
 touch "$work/rows.jsonl"
+# The rows of a call on another machine (its OUT_DIR/rows.jsonl, carried to out/gpu-carried/):
+# `keep` adds those the state lacks, so that a run goes on where a machine taken back left it.
+carried="$repo/out/gpu-carried/rows.jsonl"
+if [[ " $parts " == *" keep "* && -f "$carried" ]]; then
+    python3 - "$work/rows.jsonl" "$carried" <<'PY'
+import sys
+have = open(sys.argv[1]).read().splitlines()
+new = [l for l in open(sys.argv[2]).read().splitlines() if l.strip() and l not in have]
+open(sys.argv[1], "a").writelines(l + "\n" for l in new)
+print(f"{len(new)} rows carried from an earlier machine")
+PY
+fi
 wants() { [[ " $parts " == *" $1 "* ]]; }
+keep=0
+wants keep && keep=1
+# WAVESPH_GPU_DEADLINE: seconds after the start past which no further unit (a test suite, a
+# bench row, the surface benches, a profile) begins; those left wait for a later call with
+# `keep`, which leaves the rows that ran and runs only what has none.
+deadline="${WAVESPH_GPU_DEADLINE:-}"
+left_for_later=0
+# Whether the unit `what` may start now: not where `keep` finds its row (`has_row` KIND KEY
+# VALUE...: a row of that kind whose fields KEY equal VALUE, without an error), nor past the
+# deadline (then it counts as left for later).
+may_start() { # what kind key value [key value...]
+    local what="$1"
+    shift
+    if [[ "$keep" == 1 ]] && python3 - "$work/rows.jsonl" "$@" <<'PY'
+import json, sys
+kind, pairs = sys.argv[2], sys.argv[3:]
+want = dict(zip(pairs[::2], pairs[1::2]))
+for line in open(sys.argv[1]):
+    if line.strip():
+        r = json.loads(line)
+        if r.get("kind") == kind and "error" not in r and all(str(r.get(k)) == v for k, v in want.items()):
+            sys.exit(0)
+sys.exit(1)
+PY
+    then
+        echo "$what: kept from an earlier call"
+        return 1
+    fi
+    if [[ -n "$deadline" ]] && ((SECONDS >= deadline)); then
+        echo "$what: left for later (past WAVESPH_GPU_DEADLINE=$deadline s)"
+        left_for_later=$((left_for_later + 1))
+        return 1
+    fi
+}
 
 quick="${WAVESPH_GPU_QUICK:-0}"
 fill_backend="${WAVESPH_GPU_FILL_BACKEND:-cuda}"
@@ -75,10 +129,11 @@ if [[ "$quick" == 1 ]]; then steps=5; warmup=2; fill=50; fi
 # A part's rows carry its name; running a part again replaces them.
 part=""
 part_start=0
-begin_part() { # name
+begin_part() { # name: drops the part's rows of an earlier call, unless `keep`
     end_part
     part="$1"
     part_start=$SECONDS
+    [[ "$keep" == 1 ]] && { echo "== part $part (keeping its rows)"; return; }
     python3 - "$work/rows.jsonl" "$part" <<'PY'
 import json, sys
 rows = [l for l in open(sys.argv[1]) if l.strip() and json.loads(l).get("part") != sys.argv[2]]
@@ -99,6 +154,7 @@ row() { # json: appends it to the state's rows, tagged with the part
 # Each test in a process of its own: the NVIDIA Vulkan driver stopped handing out adapters to
 # one process after a few dozen devices had come and gone in it (the later tests skipped).
 parity() { # name binary
+    may_start "parity $1" parity suite "$1" || return 0
     local log="$out/parity_$1.log"
     : >"$log"
     local rc=0 passed=0 failed=0 t
@@ -126,6 +182,7 @@ fi
 bench() { # label backend scene [bench args...]
     local label="$1" backend="$2" scene="$3"
     shift 3
+    may_start "bench $label / $backend" bench label "$label" backend "$backend" || return 0
     local log="$out/bench.log"
     echo "== $label / $backend: wavesph bench $scene $*" >>"$log"
     local json
@@ -264,6 +321,8 @@ wants surfaces && begin_part surfaces && need_valley
 frame="$(ls "$work"/valley/particles/*.ply 2>/dev/null | sort | tail -1)"
 if ! wants surfaces; then
     :
+elif ! may_start "surface benches" surface part surfaces; then
+    :
 elif [[ -n "$frame" ]]; then
     mesh_args=(--bench "device ")
     [[ "$quick" == 1 ]] && mesh_args+=(--warm-up-time 1 --measurement-time 2 --sample-size 10)
@@ -309,6 +368,7 @@ done
 ncu_profile() { # name env scene [bench args...]
     local name="$1" env="$2" scene="$3"
     shift 3
+    may_start "ncu $name" ncu label "$name" || return 0
     local only=()
     [[ -n "${ncu_kernels:-}" ]] && only=(--kernel-name "regex:$ncu_kernels")
     env $env ncu --clock-control none --launch-skip "${ncu_skip:-300}" --launch-count "${ncu_count:-40}" "${only[@]}" \
@@ -369,8 +429,13 @@ if wants ncu && [[ "${WAVESPH_GPU_NCU:-1}" == 1 ]] && command -v ncu >/dev/null 
 fi
 
 end_part
+if ((left_for_later > 0)); then
+    rest="$(for p in $parts; do [[ "$p" == fresh || "$p" == keep ]] || printf ' %s' "$p"; done)"
+    echo "$left_for_later units left for later: run the same parts again with keep (bash scripts/gpu.sh OUT keep$rest)"
+fi
 
 # ------------------------------------------------------------------------- the table
+cp "$work/rows.jsonl" "$out/rows.jsonl"
 python3 - "$work/rows.jsonl" "$out/gpu.json" "$(cat "$bin/COMMIT")" <<'PY'
 import json, sys
 rows = [json.loads(l) for l in open(sys.argv[1]) if l.strip()]
@@ -459,13 +524,17 @@ for switch, base, variant, of_base, of_variant in pairs:
         except KeyError:
             continue
         print(f"{switch:18} {backend:7} {variant:48} {x:8.3f} {y:8.3f} {y / x:12.2f}")
-for name in sorted(surface):
+# criterion cuts long names short, at the same length for every group: a surface is its
+# group, backend and frame up to the frame's counts.
+def surface_key(name):
     group, _, rest = name.partition("/")
+    return group, rest.split(" (")[0]
+by_key = {surface_key(n): v for n, v in surface.items()}
+for (group, rest), x in sorted(by_key.items()):
     if not group.startswith("device ") or group.endswith("bricks"):
         continue
     for path in ["bricks", "tiled bricks"]:
-        other = f"{group} {path}/{rest}"
-        if other in surface:
-            x, y = surface[name], surface[other]
-            print(f"{path:18} {'':7} {other[:48]:48} {x:8.3f} {y:8.3f} {y / x:12.2f}")
+        y = by_key.get((f"{group} {path}", rest))
+        if y is not None:
+            print(f"{path:18} {'':7} {(group + ' ' + path + '/' + rest)[:48]:48} {x:8.3f} {y:8.3f} {y / x:12.2f}")
 PY

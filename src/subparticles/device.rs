@@ -26,9 +26,13 @@ pub use crate::gpu::{SplatHead, SplatParams};
 
 /// The most splats of Eq. 14 one particle of `levels` levels has: 2^(L_max - 1) + 2^L_max,
 /// those of the two finest levels when L_i lies between them.
-pub fn splat_slots(levels: u32) -> u32 {
+pub const fn splat_slots(levels: u32) -> u32 {
     3 << (levels - 1)
 }
+
+// The tiled surface field (`gather_tiled` of kernels-cuda/mesh.cu, its WGSL twin) flags a
+// particle's splats that touch a brick in 64 bits.
+const _: () = assert!(splat_slots(MAX_LEVELS) <= 64);
 
 impl SplatParams {
     /// The kernels' parameters for the sub-particles `sub`.
