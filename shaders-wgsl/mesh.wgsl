@@ -889,42 +889,43 @@ fn tile_particle(f: u32) -> u32 {
     return f + tile_row_shift[row];
 }
 
-// A node's terms at x over the `held` splats of the tile, with exactly its own gather's
-// tests: where `splats`, the particle's reach test (splat_field_at) against its owner's
-// position from `around`, the node's reflection, and each particle's splats summed into
-// *partial, added to *sum at the particle's last entry; else each term added to *sum.
-fn sum_tile(
+// A node's terms at x over the `held` splats of the tile, particles' own splats, each added to
+// *sum as particle_field_at adds it.
+fn sum_tile_plain(held: u32, x: vec3<f32>, sum: ptr<function, f32>) {
+    for (var e = 0u; e < held; e++) {
+        let splat = tile_at[e];
+        let d = x - splat.xyz;
+        let r2 = dot(d, d);
+        if r2 < splat.w * splat.w {
+            *sum += splat_kernel(r2, splat.w, tile_weight[e]);
+        }
+    }
+}
+
+// A node's terms at x over the `held` sub-particle splats of the tile, with exactly its own
+// gather's tests (splat_field_at): the particle's reach test against its owner's position from
+// `around`, the node's reflection, then each splat's; a particle's splats summed into *partial
+// as particle_splats_at sums them, added to *sum at the particle's last entry.
+fn sum_tile_splats(
     held: u32,
     x: vec3<f32>,
     around: vec3<f32>,
     reach2: f32,
-    splats: bool,
     partial: ptr<function, f32>,
     sum: ptr<function, f32>,
 ) {
     for (var e = 0u; e < held; e++) {
         let splat = tile_at[e];
         let owner = tile_owner[e];
-        var near = true;
-        if splats {
-            let o = around - tile_candidate[owner & ~LAST_OF_PARTICLE].xyz;
-            near = dot(o, o) < reach2;
-        }
-        if near {
+        let o = around - tile_candidate[owner & ~LAST_OF_PARTICLE].xyz;
+        if dot(o, o) < reach2 {
             let d = x - splat.xyz;
             let r2 = dot(d, d);
-            // A particle's own splat adds to the sum as particle_field_at adds it;
-            // sub-particles' to their particle's sum first, as particle_splats_at sums them
-            // (the same roundings, fused or not).
             if r2 < splat.w * splat.w {
-                if splats {
-                    *partial += splat_kernel(r2, splat.w, tile_weight[e]);
-                } else {
-                    *sum += splat_kernel(r2, splat.w, tile_weight[e]);
-                }
+                *partial += splat_kernel(r2, splat.w, tile_weight[e]);
             }
         }
-        if splats && (owner & LAST_OF_PARTICLE) != 0u {
+        if (owner & LAST_OF_PARTICLE) != 0u {
             *sum += *partial;
             *partial = 0.0;
         }
@@ -965,11 +966,8 @@ fn tiled_field(
                     if !brick_takes_choice(choice, box_lo, box_hi, lo, hi, h) {
                         continue;
                     }
-                    let around = mirrored3(choice, x, lo, hi);
                     let cells = box_cells(reflected_box(choice, box_lo, box_hi, lo, hi), h);
                     let rows = cell_rows(cells);
-                    // The node's sum over the splat of the particle it is at.
-                    var partial = 0.0;
                     for (var first_row = 0u; first_row < rows; first_row += BRICK_NODES) {
                         let total = tile_rows(lid, cells, first_row);
                         for (var base = 0u; base < total; base += BRICK_NODES) {
@@ -996,7 +994,7 @@ fn tiled_field(
                                 }
                                 workgroupBarrier();
                                 if mine {
-                                    sum_tile(min(kept - window, TILE_SPLATS), x, around, 0.0, false, &partial, &sum);
+                                    sum_tile_plain(min(kept - window, TILE_SPLATS), x, &sum);
                                 }
                                 workgroupBarrier();
                             }
@@ -1093,7 +1091,7 @@ fn tiled_splat_field(
                                 }
                                 workgroupBarrier();
                                 if mine {
-                                    sum_tile(min(kept - window, TILE_SPLATS), x, around, reach2, true, &partial, &sum);
+                                    sum_tile_splats(min(kept - window, TILE_SPLATS), x, around, reach2, &partial, &sum);
                                 }
                                 workgroupBarrier();
                             }
