@@ -317,21 +317,12 @@ wants switches && for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
 done
 
 # ------------------------------------------------------------------------- surfaces
-wants surfaces && begin_part surfaces && need_valley
-frame="$(ls "$work"/valley/particles/*.ply 2>/dev/null | sort | tail -1)"
-if ! wants surfaces; then
-    :
-elif ! may_start "surface benches" surface part surfaces; then
-    :
-elif [[ -n "$frame" ]]; then
-    mesh_args=(--bench "device ")
-    [[ "$quick" == 1 ]] && mesh_args+=(--warm-up-time 1 --measurement-time 2 --sample-size 10)
-    WAVESPH_MESH_FRAME="$frame" "$bin/mesh" "${mesh_args[@]}" >"$out/mesh.log" 2>&1 ||
-        echo "surface bench failed (mesh.log)"
-    # criterion prints "<group>/<backend>/<frame>  time: [low median high]", or the name on a
-    # line of its own and the time on the next (names longer than 23 characters, as these are):
-    # "device surface[ bricks| tiled bricks]/..." and "device sub-particle surface[ ...]/...".
-    python3 - "$out/mesh.log" "$part" >>"$work/rows.jsonl" <<'PY'
+# The surface rows of a criterion log of benches/mesh.rs, each group named with `tag` after it.
+# criterion prints "<group>/<backend>/<frame>  time: [low median high]", or the name on a line
+# of its own and the time on the next (names longer than 23 characters, as these are):
+# "device surface[ bricks| tiled bricks]/..." and "device sub-particle surface[ ...]/...".
+surface_rows() { # log tag
+    python3 - "$1" "$part" "$2" >>"$work/rows.jsonl" <<'PY'
 import json, re, sys
 name = None
 units = {"ns": 1e-6, "us": 1e-3, "µs": 1e-3, "ms": 1.0, "s": 1e3}
@@ -343,10 +334,32 @@ for line in open(sys.argv[1], encoding="utf-8", errors="replace"):
             name = s
         continue
     label = (m.group(1) or "").strip() or name
+    group, _, rest = label.partition("/")
     parts = m.group(2).split()
     median = float(parts[2]) * units[parts[3]]
-    print(json.dumps({"kind": "surface", "label": label, "median_ms": median, "part": sys.argv[2]}))
+    print(json.dumps({"kind": "surface", "label": f"{group}{sys.argv[3]}/{rest}", "median_ms": median,
+                      "part": sys.argv[2]}))
 PY
+}
+wants surfaces && begin_part surfaces && need_valley
+frame="$(ls "$work"/valley/particles/*.ply 2>/dev/null | sort | tail -1)"
+if ! wants surfaces; then
+    :
+elif ! may_start "surface benches" surface part surfaces; then
+    :
+elif [[ -n "$frame" ]]; then
+    mesh_args=(--bench "device ")
+    [[ "$quick" == 1 ]] && mesh_args+=(--warm-up-time 1 --measurement-time 2 --sample-size 10)
+    WAVESPH_MESH_FRAME="$frame" "$bin/mesh" "${mesh_args[@]}" >"$out/mesh.log" 2>&1 ||
+        echo "surface bench failed (mesh.log)"
+    surface_rows "$out/mesh.log" ""
+    # The CUDA surfaces again with their meshes downloaded through page-locked memory
+    # (WAVESPH_CUDA_PINNED_MESH=1), their groups named "... pinned mesh".
+    if [[ " ${WAVESPH_GPU_BACKENDS:-cuda wgpu} " == *" cuda "* ]]; then
+        WAVESPH_CUDA_PINNED_MESH=1 WAVESPH_MESH_FRAME="$frame" "$bin/mesh" --bench "^device .*/cuda/" "${mesh_args[@]:2}" \
+            >"$out/mesh-pinned.log" 2>&1 || echo "pinned surface bench failed (mesh-pinned.log)"
+        surface_rows "$out/mesh-pinned.log" " pinned mesh"
+    fi
     grep -E "triangles|frame" "$out/mesh.log" 2>/dev/null | head -20 >"$out/mesh-notes.log"
 else
     row '{"kind":"surface","label":"valley frame","error":"no valley frame (valley-fill.log)"}'
@@ -359,6 +372,13 @@ wants surfaces && for b in ${WAVESPH_GPU_BACKENDS:-cuda wgpu}; do
     bench "flood 1M, displayed frames, tiled bricks, mesh cell 0.5" $b paper-scenes/flood-1m.toml --frames 10 --mesh-cell 0.5
     unset WAVESPH_SURFACE_BRICKS
 done
+# The same frames on CUDA with their meshes downloaded through page-locked memory
+# (WAVESPH_CUDA_PINNED_MESH=1).
+if wants surfaces && [[ " ${WAVESPH_GPU_BACKENDS:-cuda wgpu} " == *" cuda "* ]]; then
+    export WAVESPH_CUDA_PINNED_MESH=1
+    bench "flood 1M, displayed frames, pinned mesh" cuda paper-scenes/flood-1m.toml --frames 10
+    unset WAVESPH_CUDA_PINNED_MESH
+fi
 
 # ----------------------------------------------------------------- kernel profiles
 # Nsight Compute on a few steps of the valley (one lane and eight) and of the 1M dam break:
@@ -512,6 +532,7 @@ for cell in ["", ", mesh cell 0.5"]:
     base = f"flood 1M, displayed frames{cell}"
     pairs.append(("bricks", base, f"flood 1M, displayed frames, bricks{cell}", frame, frame))
     pairs.append(("tiled bricks", base, f"flood 1M, displayed frames, tiled bricks{cell}", frame, frame))
+pairs.append(("pinned mesh", "flood 1M, displayed frames", "flood 1M, displayed frames, pinned mesh", frame, frame))
 print()
 print(f"{'switch':18} {'backend':7} {'row':48} {'before':>8} {'after':>8} {'after/before':>12}")
 for switch, base, variant, of_base, of_variant in pairs:
@@ -531,9 +552,7 @@ def surface_key(name):
     return group, rest.split(" (")[0]
 by_key = {surface_key(n): v for n, v in surface.items()}
 for (group, rest), x in sorted(by_key.items()):
-    if not group.startswith("device ") or group.endswith("bricks"):
-        continue
-    for path in ["bricks", "tiled bricks"]:
+    for path in ["bricks", "tiled bricks", "pinned mesh"]:
         y = by_key.get((f"{group} {path}", rest))
         if y is not None:
             print(f"{path:18} {'':7} {(group + ' ' + path + '/' + rest)[:48]:48} {x:8.3f} {y:8.3f} {y / x:12.2f}")

@@ -11,6 +11,8 @@ use common::resident::{advanced, jet, parsed};
 use wavesph::backend::cuda::{CudaBackend, CudaState, GraphCounts, NoCudaDevice};
 use wavesph::backend::switches::GpuSwitches;
 use wavesph::backend::{Backend, LeapfrogHalf, StepDt};
+use wavesph::mesh::{Mesh, SurfaceSpec, DEFAULT_CELL, DEFAULT_ISO};
+use wavesph::subparticles::surface::default_cell;
 use wavesph::subparticles::SubParticles;
 use wavesph::timestep::DtRule;
 
@@ -176,4 +178,44 @@ fn a_failure_inside_a_captured_batch_puts_the_state_back() {
     assert!(records[0].extremes.max_speed > 0.0);
     assert_ne!(b.download_fluid(&s).unwrap().position, before.position);
     assert_eq!(b.graph_counts().unwrap().launched, 1);
+}
+
+/// Meshes downloaded through page-locked memory (`WAVESPH_CUDA_PINNED_MESH=1`) are those
+/// downloaded into new pageable memory, to the bit: on one state, the plain surface of the
+/// block and ball, its sub-particle surface (more vertices and triangles, so that the
+/// page-locked buffers grow), the plain one again from the grown buffers, and a surface above
+/// every phi, which has no vertex.
+#[test]
+fn pinned_meshes_are_the_pageable_ones() {
+    let Some(pageable) = cuda(CudaBackend::with_switches(GpuSwitches::default())) else {
+        return;
+    };
+    let (state, sub, dp) = parity::block_and_ball_split();
+    let spec = SurfaceSpec::for_run(&state.params, DEFAULT_CELL * dp, DEFAULT_ISO);
+    let fine = SurfaceSpec::for_run(
+        &state.params,
+        default_cell(parity::SURFACE_LEVELS) * dp,
+        DEFAULT_ISO,
+    );
+    let none = SurfaceSpec { iso: 1e9, ..spec };
+    let s = pageable
+        .create(&state.params, &state.fluid, &state.boundary, state.capacity)
+        .unwrap();
+    let meshes = |b: &CudaBackend| -> Vec<Mesh> {
+        vec![
+            b.fluid_surface(&s, &state.params, &spec).unwrap(),
+            b.subparticle_surface(&s, &state.params, &fine, &sub)
+                .unwrap(),
+            b.fluid_surface(&s, &state.params, &spec).unwrap(),
+            b.fluid_surface(&s, &state.params, &none).unwrap(),
+        ]
+    };
+    let before = meshes(&pageable);
+    let pinned = pageable.with_pinned_mesh(true);
+    assert!(before[1].triangles.len() > before[0].triangles.len());
+    assert_eq!(before[3], Mesh::default());
+    for (i, (a, b)) in before.iter().zip(meshes(&pinned)).enumerate() {
+        println!("surface {i}: {} triangles", a.triangles.len());
+        assert!(*a == b, "surface {i}");
+    }
 }

@@ -21,6 +21,11 @@ pub const FUSED_ENERGY_VAR: &str = "WAVESPH_FUSED_ENERGY";
 /// ([`super::resident`]) as a CUDA graph and launches it as one (`src/backend/cuda/graph.rs`),
 /// instead of enqueueing its launches one by one.
 pub const CUDA_GRAPH_VAR: &str = "WAVESPH_CUDA_GRAPH";
+/// `1`: the CUDA backend downloads each surface's mesh into page-locked host memory that it
+/// keeps between surfaces, then copies it out on every core (`src/backend/cuda/mesh.rs`),
+/// instead of downloading into new pageable memory, which the driver stages through a buffer
+/// of its own on one core.
+pub const CUDA_PINNED_MESH_VAR: &str = "WAVESPH_CUDA_PINNED_MESH";
 
 /// What a GPU backend's switches ask for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -35,6 +40,8 @@ pub struct GpuSwitches {
     pub fused_energy: bool,
     /// [`CUDA_GRAPH_VAR`] (the CUDA backend alone reads it).
     pub cuda_graph: bool,
+    /// [`CUDA_PINNED_MESH_VAR`] (the CUDA backend alone reads it).
+    pub cuda_pinned_mesh: bool,
 }
 
 impl Default for GpuSwitches {
@@ -46,6 +53,7 @@ impl Default for GpuSwitches {
             surface: SurfacePath::Dense,
             fused_energy: false,
             cuda_graph: false,
+            cuda_pinned_mesh: false,
         }
     }
 }
@@ -60,6 +68,7 @@ impl GpuSwitches {
             surface: SurfacePath::from_env()?,
             fused_energy: flag_from_env(FUSED_ENERGY_VAR)?,
             cuda_graph: flag_from_env(CUDA_GRAPH_VAR)?,
+            cuda_pinned_mesh: flag_from_env(CUDA_PINNED_MESH_VAR)?,
         })
     }
 }
@@ -114,5 +123,6 @@ mod tests {
         assert_eq!(d.surface, SurfacePath::Dense);
         assert!(!d.fused_energy);
         assert!(!d.cuda_graph);
+        assert!(!d.cuda_pinned_mesh);
     }
 }

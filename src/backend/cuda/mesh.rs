@@ -7,7 +7,8 @@
 //! [`crate::subparticles::device`]). [`SurfacePath`] picks the dense path or the bricks, which
 //! wait a fourth time, after the marking and compaction, for the marked bricks' count (4
 //! bytes): it sizes the buffers of their nodes and totals, grown only where the device's free
-//! memory holds them.
+//! memory holds them. The mesh comes back into new pageable memory, or with
+//! `WAVESPH_CUDA_PINNED_MESH=1` through page-locked memory kept with the buffers.
 
 use super::args::{
     BrickFieldArgs, BrickSplatFieldArgs, ClassifyArgs, ClassifyBricksArgs, CompactBricksArgs,
@@ -28,9 +29,10 @@ use crate::params::SimParams;
 use crate::particles::FluidField as F;
 use crate::subparticles::device::SplatParams;
 use anyhow::{bail, Context};
-use cust::memory::{DeviceBuffer, DeviceCopy};
+use cust::memory::{AsyncCopyDestination, DeviceBuffer, DeviceCopy, LockedBuffer};
 use cust::module::Module;
 use glam::Vec3;
+use rayon::prelude::*;
 
 /// The kernels of `kernels-cuda/mesh.cu`.
 #[derive(Debug)]
@@ -93,6 +95,10 @@ pub(super) struct MeshBuffers {
     bricks: BrickBuffers,
     /// The nodes the last surface held ([`Backend::surface_nodes`]).
     pub(super) held: Option<u64>,
+    /// Page-locked host memory the mesh comes back through where
+    /// [`CudaBackend::pinned_mesh`]: the vertices then the normals, and the triangles.
+    pinned_points: LockedBuffer<[f32; 3]>,
+    pinned_triangles: LockedBuffer<[u32; 3]>,
 }
 
 /// The sparse path's buffers: a word per brick of the grid (`marks` to `list`), then, sized
@@ -161,6 +167,8 @@ impl MeshBuffers {
     pub fn new(backend: &CudaBackend) -> anyhow::Result<Self> {
         Ok(Self {
             bounds: alloc(EMPTY_BOUNDS.len())?,
+            pinned_points: locked(0)?,
+            pinned_triangles: locked(0)?,
             phi: alloc(0)?,
             classes: alloc(0)?,
             vertex_offsets: alloc(0)?,
@@ -602,13 +610,17 @@ impl CudaBackend {
     }
 
     /// The first `vertex_count` vertices and normals and `triangle_count` triangles of `b`,
-    /// after the stream's work.
+    /// after the stream's work: through `b`'s page-locked memory where
+    /// [`CudaBackend::pinned_mesh`], else into new pageable memory.
     fn download_mesh(
         &self,
-        b: &MeshBuffers,
+        b: &mut MeshBuffers,
         vertex_count: usize,
         triangle_count: usize,
     ) -> anyhow::Result<Mesh> {
+        if self.pinned_mesh {
+            return self.download_mesh_pinned(b, vertex_count, triangle_count);
+        }
         let vertices = self.download(&b.vertices, vertex_count)?;
         let normals = self.download(&b.normals, vertex_count)?;
         let triangles = self.download(&b.triangles, triangle_count)?;
@@ -621,4 +633,59 @@ impl CudaBackend {
             triangles,
         })
     }
+
+    /// [`Self::download_mesh`] through page-locked memory, grown where the mesh needs more:
+    /// the copies run at the link's speed with no staging by the driver, and the mesh is then
+    /// copied out of it on every core.
+    fn download_mesh_pinned(
+        &self,
+        b: &mut MeshBuffers,
+        vertex_count: usize,
+        triangle_count: usize,
+    ) -> anyhow::Result<Mesh> {
+        self.outside_capture("a download")?;
+        grow_locked(&mut b.pinned_points, 2 * vertex_count)?;
+        grow_locked(&mut b.pinned_triangles, triangle_count)?;
+        let (points, normals) = b.pinned_points[..2 * vertex_count].split_at_mut(vertex_count);
+        let triangles = &mut b.pinned_triangles[..triangle_count];
+        // SAFETY: the page-locked buffers live in `b` beyond the sync below, before which
+        // nothing reads or moves them.
+        unsafe {
+            if vertex_count > 0 {
+                b.vertices
+                    .index(..vertex_count)
+                    .async_copy_to(points, &self.stream)?;
+                b.normals
+                    .index(..vertex_count)
+                    .async_copy_to(normals, &self.stream)?;
+            }
+            if triangle_count > 0 {
+                b.triangles
+                    .index(..triangle_count)
+                    .async_copy_to(triangles, &self.stream)?;
+            }
+        }
+        self.sync()?;
+        let vec3s =
+            |v: &[[f32; 3]]| -> Vec<Vec3> { v.par_iter().map(|&a| Vec3::from_array(a)).collect() };
+        Ok(Mesh {
+            vertices: vec3s(points),
+            normals: vec3s(normals),
+            triangles: triangles.par_iter().copied().collect(),
+        })
+    }
+}
+
+/// Page-locked host memory of `len` elements, written before it is read.
+fn locked<T: DeviceCopy>(len: usize) -> anyhow::Result<LockedBuffer<T>> {
+    // SAFETY: every element is written (by a download) before it is read.
+    Ok(unsafe { LockedBuffer::uninitialized(len) }.context("allocating page-locked memory")?)
+}
+
+/// Makes `buf` hold at least `len` elements, with a quarter more room when it must grow.
+fn grow_locked<T: DeviceCopy>(buf: &mut LockedBuffer<T>, len: usize) -> anyhow::Result<()> {
+    if buf.len() < len {
+        *buf = locked(len + len / 4)?;
+    }
+    Ok(())
 }

@@ -110,6 +110,8 @@ pub struct CudaBackend {
     subparticle_rows: bool,
     /// The extraction the surfaces take (`mesh.rs`).
     surface_path: SurfacePath,
+    /// Whether meshes come back through page-locked memory ([`GpuSwitches::cuda_pinned_mesh`]).
+    pinned_mesh: bool,
     /// Whether the forces sum the wavelet energy in their walk
     /// ([`crate::backend::switches::FUSED_ENERGY_VAR`]).
     fused_energy: bool,
@@ -376,6 +378,13 @@ impl CudaBackend {
         self
     }
 
+    /// The same backend, its meshes downloaded through page-locked memory or not
+    /// ([`GpuSwitches::cuda_pinned_mesh`]); its states stay valid.
+    pub fn with_pinned_mesh(mut self, pinned: bool) -> Self {
+        self.pinned_mesh = pinned;
+        self
+    }
+
     /// As [`Self::with_switches`] of the measured paths but `lanes` threads per particle in the
     /// neighbour sums, whatever the environment says.
     pub fn with_lanes(lanes: impl Into<LaneChoice>) -> anyhow::Result<Self> {
@@ -402,6 +411,9 @@ impl CudaBackend {
         device.push_str(&lanes.describe());
         if switches.cuda_graph {
             device.push_str(", batches as CUDA graphs");
+        }
+        if switches.cuda_pinned_mesh {
+            device.push_str(", meshes through page-locked memory");
         }
         let multiprocessors = attr(DeviceAttribute::MultiprocessorCount)? as u32;
         let load = |file: &str, text: &str| {
@@ -447,6 +459,7 @@ impl CudaBackend {
             lanes,
             subparticle_rows: switches.subparticle_rows,
             surface_path: switches.surface,
+            pinned_mesh: switches.cuda_pinned_mesh,
             fused_energy: switches.fused_energy,
             clock: RefCell::new(Vec::new()),
             context: Rc::new(context),
