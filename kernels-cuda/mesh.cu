@@ -99,6 +99,18 @@ __device__ inline bool has_image(unsigned choice, float p, float lo, float hi, f
     return inside && (choice == 1 ? p - lo < support : hi - p < support);
 }
 
+// mirrored and has_image on each axis, for the choices (choice.x, choice.y, choice.z).
+__device__ inline float3 mirrored3(uint3 choice, float3 x, float3 lo, float3 hi) {
+    return make_float3(mirrored(choice.x, x.x, lo.x, hi.x), mirrored(choice.y, x.y, lo.y, hi.y),
+                       mirrored(choice.z, x.z, lo.z, hi.z));
+}
+
+__device__ inline bool has_image3(uint3 choice, float3 q, float3 lo, float3 hi, float support) {
+    return has_image(choice.x, q.x, lo.x, hi.x, support) &&
+           has_image(choice.y, q.y, lo.y, hi.y, support) &&
+           has_image(choice.z, q.z, lo.z, hi.z, support);
+}
+
 // phi of Eq. 12 at node x: the splats of the particles, and with walls those of their mirror
 // images, each gathered from the neighbour grid's cells around the node's reflection.
 __device__ inline float particle_field_at(const SimParams& p, const SurfaceParams& s,
@@ -122,9 +134,8 @@ __device__ inline float particle_field_at(const SimParams& p, const SurfaceParam
                 if (!images_reach(cx, x.x, lo.x, hi.x, h)) {
                     continue;
                 }
-                float3 around = make_float3(mirrored(cx, x.x, lo.x, hi.x),
-                                            mirrored(cy, x.y, lo.y, hi.y),
-                                            mirrored(cz, x.z, lo.z, hi.z));
+                uint3 choice = make_uint3(cx, cy, cz);
+                float3 around = mirrored3(choice, x, lo, hi);
                 int3 c = cell_coords(p, around);
                 int x0 = max(c.x - 1, 0);
                 int x1 = min(c.x + 1, (int)p.grid_dims.x - 1);
@@ -136,12 +147,8 @@ __device__ inline float particle_field_at(const SimParams& p, const SurfaceParam
                         unsigned b = start[cell_key(p, x1, y, z) + 1];
                         for (unsigned j = a; j < b; ++j) {
                             float3 q = xyz(pos[j]);
-                            if (has_image(cx, q.x, lo.x, hi.x, h) && has_image(cy, q.y, lo.y, hi.y, h) &&
-                                has_image(cz, q.z, lo.z, hi.z, h)) {
-                                float3 image = make_float3(mirrored(cx, q.x, lo.x, hi.x),
-                                                           mirrored(cy, q.y, lo.y, hi.y),
-                                                           mirrored(cz, q.z, lo.z, hi.z));
-                                float3 d = x - image;
+                            if (has_image3(choice, q, lo, hi, h)) {
+                                float3 d = x - mirrored3(choice, q, lo, hi);
                                 float r2 = dot(d, d);
                                 if (r2 < s2) {
                                     sum += splat_kernel(r2, h, s.weight);
@@ -167,21 +174,17 @@ extern "C" __global__ void surface_field(SurfaceFieldArgs args) {
 }
 
 // The terms at node x of the splats of one particle (subparticles.cu `subparticle_splats`:
-// `count` splats of `head`'s weights from `own`), or of their mirror images of choices
-// (cx, cy, cz).
-__device__ inline float particle_splats_at(float3 x, float3 lo, float3 hi, unsigned cx, unsigned cy,
-                                           unsigned cz, SplatHead head,
-                                           const float4* __restrict__ own) {
+// `count` splats of `head`'s weights from `own`), or of their mirror images of `choice`.
+__device__ inline float particle_splats_at(float3 x, float3 lo, float3 hi, uint3 choice,
+                                           SplatHead head, const float4* __restrict__ own) {
     float sum = 0.0f;
     unsigned count = head.count[0] + head.count[1];
     for (unsigned k = 0; k < count; ++k) {
         float4 q = own[k];
         float h = q.w;
-        if (has_image(cx, q.x, lo.x, hi.x, h) && has_image(cy, q.y, lo.y, hi.y, h) &&
-            has_image(cz, q.z, lo.z, hi.z, h)) {
-            float3 image = make_float3(mirrored(cx, q.x, lo.x, hi.x), mirrored(cy, q.y, lo.y, hi.y),
-                                       mirrored(cz, q.z, lo.z, hi.z));
-            float3 d = x - image;
+        float3 at = xyz(q);
+        if (has_image3(choice, at, lo, hi, h)) {
+            float3 d = x - mirrored3(choice, at, lo, hi);
             float r2 = dot(d, d);
             if (r2 < h * h) {
                 sum += splat_kernel(r2, h, k < head.count[0] ? head.weight[0] : head.weight[1]);
@@ -220,9 +223,8 @@ __device__ inline float splat_field_at(const SimParams& p, const SurfaceParams& 
                 if (!images_reach(cx, x.x, lo.x, hi.x, h)) {
                     continue;
                 }
-                float3 around = make_float3(mirrored(cx, x.x, lo.x, hi.x),
-                                            mirrored(cy, x.y, lo.y, hi.y),
-                                            mirrored(cz, x.z, lo.z, hi.z));
+                uint3 choice = make_uint3(cx, cy, cz);
+                float3 around = mirrored3(choice, x, lo, hi);
                 int3 c0 = cell_coords(p, around - reach);
                 int3 c1 = cell_coords(p, around + reach);
                 for (int z = c0.z; z <= c1.z; ++z) {
@@ -232,7 +234,7 @@ __device__ inline float splat_field_at(const SimParams& p, const SurfaceParams& 
                         for (unsigned j = a; j < b; ++j) {
                             float3 d = around - xyz(pos[j]);
                             if (dot(d, d) < reach2) {
-                                sum += particle_splats_at(x, lo, hi, cx, cy, cz, heads[j],
+                                sum += particle_splats_at(x, lo, hi, choice, heads[j],
                                                           splats + j * t.slots);
                             }
                         }
@@ -696,17 +698,6 @@ __device__ inline float box_distance2(float3 lo, float3 hi, float3 x) {
 __device__ inline bool touches_box(float3 lo, float3 hi, float3 x, float r) {
     float wide = r * (1.0f + TILE_MARGIN);
     return box_distance2(lo, hi, x) < wide * wide;
-}
-
-__device__ inline float3 mirrored3(uint3 choice, float3 x, float3 lo, float3 hi) {
-    return make_float3(mirrored(choice.x, x.x, lo.x, hi.x), mirrored(choice.y, x.y, lo.y, hi.y),
-                       mirrored(choice.z, x.z, lo.z, hi.z));
-}
-
-__device__ inline bool has_image3(uint3 choice, float3 q, float3 lo, float3 hi, float support) {
-    return has_image(choice.x, q.x, lo.x, hi.x, support) &&
-           has_image(choice.y, q.y, lo.y, hi.y, support) &&
-           has_image(choice.z, q.z, lo.z, hi.z, support);
 }
 
 // Whether a node at x takes the mirror choice: the images of each axis's choice reach it

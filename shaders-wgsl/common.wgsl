@@ -183,7 +183,12 @@ fn row_keys(cells: CellBlock, r: u32) -> vec2<u32> {
 // The block of cells that hold the particles within `reach` of a position along each axis,
 // clipped to the grid.
 fn reach_block(x: vec3<f32>, reach: f32) -> CellBlock {
-    return CellBlock(cell_coords(x - vec3<f32>(reach)), cell_coords(x + vec3<f32>(reach)));
+    return box_reach_block(x, x, reach);
+}
+
+// The same for the positions of the box [lo, hi].
+fn box_reach_block(lo: vec3<f32>, hi: vec3<f32>, reach: f32) -> CellBlock {
+    return CellBlock(cell_coords(lo - vec3<f32>(reach)), cell_coords(hi + vec3<f32>(reach)));
 }
 
 // ------------------------------------------------------- src/turbulence/wavelet.rs

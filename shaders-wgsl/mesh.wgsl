@@ -183,24 +183,15 @@ fn particle_field_at(x: vec3<f32>) -> f32 {
                 if !images_reach(cx, x.x, lo.x, hi.x, h) {
                     continue;
                 }
-                let around = vec3<f32>(
-                    mirrored(cx, x.x, lo.x, hi.x),
-                    mirrored(cy, x.y, lo.y, hi.y),
-                    mirrored(cz, x.z, lo.z, hi.z),
-                );
+                let choice = vec3<u32>(cx, cy, cz);
+                let around = mirrored3(choice, x, lo, hi);
                 let cells = neighbour_block(around);
                 for (var r = 0u; r < cell_rows(cells); r++) {
                     let row = row_keys(cells, r);
                     for (var j = fluid_start[row.x]; j < fluid_start[row.y]; j++) {
                         let p = pos[j].xyz;
-                        if has_image(cx, p.x, lo.x, hi.x, h) && has_image(cy, p.y, lo.y, hi.y, h)
-                            && has_image(cz, p.z, lo.z, hi.z, h) {
-                            let image = vec3<f32>(
-                                mirrored(cx, p.x, lo.x, hi.x),
-                                mirrored(cy, p.y, lo.y, hi.y),
-                                mirrored(cz, p.z, lo.z, hi.z),
-                            );
-                            let d = x - image;
+                        if has_image3(choice, p, lo, hi, h) {
+                            let d = x - mirrored3(choice, p, lo, hi);
                             let r2 = dot(d, d);
                             if r2 < s2 {
                                 sum += splat_kernel(r2, h, surface.weight);
@@ -237,14 +228,8 @@ fn particle_splats_at(x: vec3<f32>, lo: vec3<f32>, hi: vec3<f32>, c: vec3<u32>, 
     for (var k = 0u; k < head.count.x + head.count.y; k++) {
         let q = splats[first + k];
         let h = q.w;
-        if has_image(c.x, q.x, lo.x, hi.x, h) && has_image(c.y, q.y, lo.y, hi.y, h)
-            && has_image(c.z, q.z, lo.z, hi.z, h) {
-            let image = vec3<f32>(
-                mirrored(c.x, q.x, lo.x, hi.x),
-                mirrored(c.y, q.y, lo.y, hi.y),
-                mirrored(c.z, q.z, lo.z, hi.z),
-            );
-            let d = x - image;
+        if has_image3(c, q.xyz, lo, hi, h) {
+            let d = x - mirrored3(c, q.xyz, lo, hi);
             let r2 = dot(d, d);
             if r2 < h * h {
                 sum += splat_kernel(r2, h, select(head.weight.y, head.weight.x, k < head.count.x));
@@ -278,18 +263,15 @@ fn splat_field_at(x: vec3<f32>) -> f32 {
                 if !images_reach(cx, x.x, lo.x, hi.x, h) {
                     continue;
                 }
-                let around = vec3<f32>(
-                    mirrored(cx, x.x, lo.x, hi.x),
-                    mirrored(cy, x.y, lo.y, hi.y),
-                    mirrored(cz, x.z, lo.z, hi.z),
-                );
+                let choice = vec3<u32>(cx, cy, cz);
+                let around = mirrored3(choice, x, lo, hi);
                 let cells = reach_block(around, splat_params.reach);
                 for (var r = 0u; r < cell_rows(cells); r++) {
                     let row = row_keys(cells, r);
                     for (var j = fluid_start[row.x]; j < fluid_start[row.y]; j++) {
                         let d = around - pos[j].xyz;
                         if dot(d, d) < reach2 {
-                            sum += particle_splats_at(x, lo, hi, vec3<u32>(cx, cy, cz), j);
+                            sum += particle_splats_at(x, lo, hi, choice, j);
                         }
                     }
                 }
@@ -851,11 +833,6 @@ fn reflected_box(choice: vec3<u32>, box_lo: vec3<f32>, box_hi: vec3<f32>, lo: ve
     return TileBox(min(e0, e1), max(e0, e1));
 }
 
-// The cells within `reach` of a box, clipped to the grid.
-fn box_cells(around: TileBox, reach: f32) -> CellBlock {
-    let r3 = vec3<f32>(reach);
-    return CellBlock(cell_coords(around.lo - r3), cell_coords(around.hi + r3));
-}
 
 // Rows first_row .. first_row + BRICK_NODES - 1 of the walk's cells, a row per thread: per
 // row its end in the walk's flat order and its first particle less its start there, into
@@ -966,7 +943,8 @@ fn tiled_field(
                     if !brick_takes_choice(choice, box_lo, box_hi, lo, hi, h) {
                         continue;
                     }
-                    let cells = box_cells(reflected_box(choice, box_lo, box_hi, lo, hi), h);
+                    let reflected = reflected_box(choice, box_lo, box_hi, lo, hi);
+                    let cells = box_reach_block(reflected.lo, reflected.hi, h);
                     let rows = cell_rows(cells);
                     for (var first_row = 0u; first_row < rows; first_row += BRICK_NODES) {
                         let total = tile_rows(lid, cells, first_row);
@@ -1044,7 +1022,7 @@ fn tiled_splat_field(
                     }
                     let around = mirrored3(choice, x, lo, hi);
                     let reflected = reflected_box(choice, box_lo, box_hi, lo, hi);
-                    let cells = box_cells(reflected, reach);
+                    let cells = box_reach_block(reflected.lo, reflected.hi, reach);
                     let rows = cell_rows(cells);
                     // The node's sum over the splats of the particle it is at.
                     var partial = 0.0;
