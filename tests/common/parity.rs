@@ -843,6 +843,17 @@ fn surface_of<B: Backend>(
     }
 }
 
+/// `spec` with its walls where `walls`, without them where not.
+fn walled(spec: SurfaceSpec, walls: bool) -> SurfaceSpec {
+    SurfaceSpec {
+        grid: FieldGrid {
+            walls: spec.grid.walls.filter(|_| walls),
+            ..spec.grid
+        },
+        ..spec
+    }
+}
+
 /// The state the sparse surface tests mesh ([`block_and_ball_split`]), its plain surface's
 /// spec and its sub-particle surface's (the finer grid), and the corners of its particles'
 /// box, from which the surface grid is laid.
@@ -920,13 +931,7 @@ pub fn surface_bricks_match<B: Backend>(
         (fine, Some(&sub), "sub-particle surface"),
     ] {
         for walls in [true, false] {
-            let spec = SurfaceSpec {
-                grid: FieldGrid {
-                    walls: spec.grid.walls.filter(|_| walls),
-                    ..spec.grid
-                },
-                ..spec
-            };
+            let spec = walled(spec, walls);
             let cpu = surface_of(&CpuBackend, &state, &spec, sub);
             let d = surface_of(&dense, &state, &spec, sub);
             let b = surface_of(&bricks, &state, &spec, sub);
@@ -1032,16 +1037,7 @@ pub fn tiled_bricks_match_per_node_bricks<B: Backend>(
     ]
     .into_iter()
     .flat_map(|(spec, sub, what)| {
-        [true, false].map(|walls| {
-            let spec = SurfaceSpec {
-                grid: FieldGrid {
-                    walls: spec.grid.walls.filter(|_| walls),
-                    ..spec.grid
-                },
-                ..spec
-            };
-            (spec, sub, format!("{what}, walls {walls}"))
-        })
+        [true, false].map(|walls| (walled(spec, walls), sub, format!("{what}, walls {walls}")))
     })
     .collect();
     let meshes = |b: &B| -> Vec<Mesh> {
